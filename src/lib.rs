@@ -1,0 +1,10 @@
+//! `rpp_control`: inverse-dynamics fuzzy-PD control of an RPP (cylindrical) arm, tuned by
+//! particle swarm optimisation (after Mahmoodabadi & Ziaei 2019), run as ROS 2 nodes.
+//!
+//! Functional core (no I/O, no clocks): [`model`], [`control`], [`sim`], [`tune`].
+
+pub mod control;
+pub mod gains;
+pub mod model;
+pub mod sim;
+pub mod tune;

@@ -1,0 +1,5 @@
+//! Pure tuning: the PSO solver, the objective (a cost over closed-loop episodes) and
+//! the two tuning stages.
+
+pub mod objective;
+pub mod pso;
