@@ -6,5 +6,6 @@
 pub mod control;
 pub mod gains;
 pub mod model;
+pub mod plot;
 pub mod sim;
 pub mod tune;
