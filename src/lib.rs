@@ -7,5 +7,7 @@ pub mod control;
 pub mod gains;
 pub mod model;
 pub mod plot;
+pub mod report;
+pub mod ros;
 pub mod sim;
 pub mod tune;

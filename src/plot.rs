@@ -19,12 +19,12 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::chart::SeriesAnno;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{register_font, FontStyle};
 
 /// One line on a panel.
@@ -100,7 +100,7 @@ pub const MIN_WIDTH_PX: u32 = 200;
 /// Smallest accepted panel height in pixels.
 pub const MIN_PANEL_HEIGHT_PX: u32 = 120;
 /// Largest accepted figure width / total height in pixels.
-pub const MAX_SIDE_PX: u32 = 16_384;
+pub const MAX_SIDE_PX: u32 = 8_192;
 
 const FONT_FAMILY: &str = "sans-serif";
 const FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
@@ -261,7 +261,13 @@ fn render(
         let x = panel.x_range.clone();
         if panel.log_y {
             let fmt = |v: &f64| fmt_log_tick(*v);
-            draw_panel(area, panel, x, panel.y_range.clone().log_scale(), Some(&fmt))?;
+            draw_panel(
+                area,
+                panel,
+                x,
+                panel.y_range.clone().log_scale(),
+                Some(&fmt),
+            )?;
         } else {
             draw_panel(area, panel, x, panel.y_range.clone(), None)?;
         }
@@ -297,8 +303,9 @@ where
 
     {
         let mut mesh = chart.configure_mesh();
+        // The y description is drawn by `draw_y_desc`: plotters' ab_glyph text backend
+        // ignores font rotation, so `y_desc` would come out horizontal.
         mesh.x_desc(panel.x_label.as_str())
-            .y_desc(panel.y_label.as_str())
             .label_style((FONT_FAMILY, 13))
             .axis_desc_style((FONT_FAMILY, 15))
             .bold_line_style(RGBColor(200, 200, 200))
@@ -310,8 +317,15 @@ where
         }
         mesh.draw().map_err(draw_err)?;
     }
+    {
+        let base = area.get_base_pixel();
+        let rows = chart.plotting_area().get_pixel_range().1;
+        let center_y = (rows.start + rows.end) / 2 - base.1;
+        let max_len = u32::try_from(rows.end - rows.start).unwrap_or(0);
+        draw_y_desc(area, &panel.y_label, (Y_DESC_CENTER_X, center_y), max_len)?;
+    }
 
-    let mut any_label = false;
+    let mut legend_entries: Vec<String> = Vec::new();
     for (i, s) in panel.series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
         let line = color.stroke_width(2);
@@ -319,8 +333,9 @@ where
 
         let mut labelled = false;
         for seg in &s.segments {
-            let anno = if seg.len() == 1 {
-                // An isolated valid point between gaps: a dot, as a line would be invisible.
+            let anno = if seg.iter().all(|p| *p == seg[0]) {
+                // An isolated valid point between gaps (or a run of identical points): a dot,
+                // as a zero-length line would be invisible.
                 chart
                     .draw_series(std::iter::once(Circle::new(seg[0], 2, color.filled())))
                     .map_err(draw_err)?
@@ -335,6 +350,7 @@ where
             };
             if !labelled && !s.label.is_empty() {
                 set_legend(anno, s.label.clone(), line, dashed);
+                legend_entries.push(s.label.clone());
                 labelled = true;
             }
         }
@@ -343,24 +359,184 @@ where
             let anno = chart
                 .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
                 .map_err(draw_err)?;
-            set_legend(anno, format!("{} (no data)", s.label), line, dashed);
-            labelled = true;
+            let label = format!("{} (no data)", s.label);
+            set_legend(anno, label.clone(), line, dashed);
+            legend_entries.push(label);
         }
-        any_label |= labelled;
     }
 
-    if any_label {
+    if !legend_entries.is_empty() {
+        let position = legend_position(panel, &chart, legend_entries)?;
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT_FAMILY, 13))
+            .position(position)
+            .label_font((FONT_FAMILY, LEGEND_FONT_PX))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(120, 120, 120))
-            .margin(8)
+            .margin(LEGEND_MARGIN_PX)
             .draw()
             .map_err(draw_err)?;
     }
     Ok(())
+}
+
+/// Horizontal centre (px from the panel's left edge) of the rotated y-axis description.
+const Y_DESC_CENTER_X: i32 = 20;
+const Y_DESC_FONT_PX: u32 = 15;
+const LEGEND_FONT_PX: u32 = 13;
+const LEGEND_MARGIN_PX: u32 = 8;
+
+/// Draw `text` rotated 90° counter-clockwise (reading bottom to top) centred on `center`.
+///
+/// The text is rendered horizontally into a small in-memory bitmap and copied pixel by pixel
+/// (as black with the glyph coverage as alpha), rotated. The font shrinks (down to 9 px) if
+/// the text is longer than `max_len` pixels.
+fn draw_y_desc<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    center: (i32, i32),
+    max_len: u32,
+) -> Result<(), RenderError> {
+    if text.trim().is_empty() {
+        return Ok(());
+    }
+    let mut font_px = Y_DESC_FONT_PX;
+    let mut style = TextStyle::from((FONT_FAMILY, font_px).into_font()).color(&BLACK);
+    let (mut tw, _) = area.estimate_text_size(text, &style).map_err(draw_err)?;
+    while tw > max_len && font_px > 9 {
+        font_px -= 1;
+        style = TextStyle::from((FONT_FAMILY, font_px).into_font()).color(&BLACK);
+        tw = area.estimate_text_size(text, &style).map_err(draw_err)?.0;
+    }
+    // Generous box: the layout estimate ignores descenders and overhangs.
+    let pad = font_px;
+    let (bw, bh) = (tw.min(MAX_SIDE_PX) + 2 * pad, 3 * font_px);
+    let mut buf = vec![255u8; bw as usize * bh as usize * 3];
+    {
+        let backend: BitMapBackend =
+            BitMapBackend::with_buffer_and_format(&mut buf, (bw, bh)).map_err(draw_err)?;
+        let tmp = backend.into_drawing_area();
+        let style = style.pos(Pos::new(HPos::Left, VPos::Center));
+        tmp.draw_text(text, &style, (pad as i32, (bh / 2) as i32))
+            .map_err(draw_err)?;
+        tmp.present().map_err(draw_err)?;
+    }
+
+    // Coverage per pixel (0 = background), and the inked bounding box for exact centring.
+    let cover = |x: u32, y: u32| 255 - buf[(y as usize * bw as usize + x as usize) * 3];
+    let (mut x0, mut x1, mut y0, mut y1) = (u32::MAX, 0, u32::MAX, 0);
+    for y in 0..bh {
+        for x in 0..bw {
+            if cover(x, y) > 0 {
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            }
+        }
+    }
+    if x0 > x1 {
+        return Ok(()); // nothing inked (e.g. only spaces or missing glyphs)
+    }
+    let (mx, my) = ((x0 + x1) as i32 / 2, (y0 + y1) as i32 / 2);
+    let (w, h) = area.dim_in_pixel();
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let c = cover(x, y);
+            if c == 0 {
+                continue;
+            }
+            let tx = center.0 + (y as i32 - my);
+            let ty = center.1 - (x as i32 - mx);
+            if tx < 0 || ty < 0 || tx >= w as i32 || ty >= h as i32 {
+                continue;
+            }
+            area.draw_pixel((tx, ty), &BLACK.mix(f64::from(c) / 255.0))
+                .map_err(draw_err)?;
+        }
+    }
+    Ok(())
+}
+
+/// Pick the legend corner that covers the fewest data points (ties: upper right first).
+fn legend_position<DB: DrawingBackend, CT: plotters::coord::CoordTranslate>(
+    panel: &PreparedPanel,
+    chart: &ChartContext<'_, DB, CT>,
+    entries: Vec<String>,
+) -> Result<SeriesLabelPosition, RenderError> {
+    let plot = chart.plotting_area();
+    let (pw, ph) = plot.dim_in_pixel();
+    if pw == 0 || ph == 0 {
+        return Ok(SeriesLabelPosition::UpperRight);
+    }
+    let style = TextStyle::from((FONT_FAMILY, LEGEND_FONT_PX).into_font());
+    let mut text_w = 0;
+    for e in &entries {
+        text_w = text_w.max(plot.estimate_text_size(e, &style).map_err(draw_err)?.0);
+    }
+    // Same layout as plotters: 30 px marker area + text, inner margin on both sides, rows of
+    // 1.25 font heights (plotters' font height is size / 1.24), 5 px from the plot edge; plus
+    // a few px of slack.
+    let lw = text_w + 30 + 2 * LEGEND_MARGIN_PX + 8;
+    let lh = entries.len() as u32 * (LEGEND_FONT_PX + 1) + 2 * LEGEND_MARGIN_PX + 8;
+    let (fw, fh) = (f64::from(lw) / f64::from(pw), f64::from(lh) / f64::from(ph));
+
+    let xr = &panel.x_range;
+    let fx = |x: f64| (x - xr.start) / (xr.end - xr.start);
+    let (ylo, yhi) = (panel.y_range.start, panel.y_range.end);
+    let fy = |y: f64| {
+        if panel.log_y {
+            (y.ln() - ylo.ln()) / (yhi.ln() - ylo.ln())
+        } else {
+            (y - ylo) / (yhi - ylo)
+        }
+    };
+
+    use SeriesLabelPosition as P;
+    // (position, x window, y window) in fractions of the plotting area, y = 0 at the bottom.
+    let mid = (0.5 - fw / 2.0, 0.5 + fw / 2.0);
+    let candidates = [
+        (P::UpperRight, (1.0 - fw, 1.0), (1.0 - fh, 1.0)),
+        (P::UpperLeft, (0.0, fw), (1.0 - fh, 1.0)),
+        (P::LowerRight, (1.0 - fw, 1.0), (0.0, fh)),
+        (P::LowerLeft, (0.0, fw), (0.0, fh)),
+        (P::UpperMiddle, mid, (1.0 - fh, 1.0)),
+        (P::LowerMiddle, mid, (0.0, fh)),
+    ];
+    let mut hits = [0usize; 6];
+    let mut count = |x: f64, y: f64| {
+        let (x, y) = (fx(x), fy(y));
+        for (k, (_, (xa, xb), (ya, yb))) in candidates.iter().enumerate() {
+            if (*xa..=*xb).contains(&x) && (*ya..=*yb).contains(&y) {
+                hits[k] += 1;
+            }
+        }
+    };
+    for seg in panel.series.iter().flat_map(|s| s.segments.iter()) {
+        if let Some(&(x, y)) = seg.first() {
+            count(x, y);
+        }
+        // Also sample along each line piece, so sparse data still occupies its corner.
+        for w in seg.windows(2) {
+            let ((xa, ya), (xb, yb)) = (w[0], w[1]);
+            // About one sample per 2.5 % of the plot along the piece.
+            let span = (fx(xb) - fx(xa)).abs().max((fy(yb) - fy(ya)).abs());
+            let steps = (span * 40.0).ceil().clamp(1.0, 40.0) as u32;
+            for k in 1..=steps {
+                let t = f64::from(k) / f64::from(steps);
+                let y = if panel.log_y {
+                    (ya.ln() + t * (yb.ln() - ya.ln())).exp()
+                } else {
+                    ya + t * (yb - ya)
+                };
+                count(xa + t * (xb - xa), y);
+            }
+        }
+    }
+    let best = (0..candidates.len())
+        .min_by_key(|&k| (hits[k], k))
+        .unwrap_or(0);
+    Ok(candidates
+        .into_iter()
+        .nth(best)
+        .map_or(P::UpperRight, |c| c.0))
 }
 
 /// Label a drawn series and give it a legend marker matching its line style.
@@ -596,7 +772,15 @@ mod tests {
         assert_eq!(prepare_segments(&x, &y, false).len(), 3);
         // log: -1.0 is dropped too
         let segs = prepare_segments(&x, &y, true);
-        assert_eq!(segs, vec![vec![(0.0, 1.0)], vec![(2.0, 2.0)], vec![(4.0, 3.0)], vec![(6.0, 5.0)]]);
+        assert_eq!(
+            segs,
+            vec![
+                vec![(0.0, 1.0)],
+                vec![(2.0, 2.0)],
+                vec![(4.0, 3.0)],
+                vec![(6.0, 5.0)]
+            ]
+        );
     }
 
     #[test]
@@ -612,12 +796,24 @@ mod tests {
             (1.0, 1.0 + 1e-15),
         ] {
             let r = linear_range(lo, hi, 0.05);
-            assert!(r.start.is_finite() && r.end.is_finite() && r.start < r.end, "{lo} {hi} -> {r:?}");
+            assert!(
+                r.start.is_finite() && r.end.is_finite() && r.start < r.end,
+                "{lo} {hi} -> {r:?}"
+            );
             assert!(r.start <= lo && r.end >= hi, "{lo} {hi} -> {r:?}");
         }
-        for (lo, hi) in [(1.0, 1.0), (2.0, 5.0), (1e-320, 1e-320), (1e-3, 1e3), (f64::MAX, f64::MAX)] {
+        for (lo, hi) in [
+            (1.0, 1.0),
+            (2.0, 5.0),
+            (1e-320, 1e-320),
+            (1e-3, 1e3),
+            (f64::MAX, f64::MAX),
+        ] {
             let r = log_range(lo, hi);
-            assert!(r.start > 0.0 && r.end.is_finite() && r.start < r.end, "{lo} {hi} -> {r:?}");
+            assert!(
+                r.start > 0.0 && r.end.is_finite() && r.start < r.end,
+                "{lo} {hi} -> {r:?}"
+            );
         }
         assert_eq!(log_range(2.0, 5.0), 1.0..10.0);
     }

@@ -146,7 +146,7 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
     s.plant_payload_kg = 1.0;
     let heavy = run_episode(&mut c, &Plant::new(s.plant_dynamics(&p.dynamics()), p.limits(), 1), &s, &names, &mut ());
     // steady state: m_model (kp e) = -m_p g  =>  e = -m_p g / (m_lift kp)
-    let expect = -1.0 * p.gravity_m_s2 / (p.dynamics().m_lift * kp[1]);
+    let expect = -p.gravity_m_s2 / (p.dynamics().m_lift * kp[1]);
     assert!((heavy.joints[1].final_error - expect).abs() < 1e-4, "{} vs {expect}", heavy.joints[1].final_error);
     assert_ne!(heavy.joints[0].iae, nominal.joints[0].iae);
     // seeded noise: same seed same result, other seed other result

@@ -46,8 +46,7 @@ fn controller_and_plant_steps_allocate_nothing() {
         kd_base: Vector3::new(10.0, 8.0, 9.0),
         kd_reg: Vector3::new(10.0, 8.0, 9.0),
     };
-    let mut sched = SchedulerConfig::default();
-    sched.dw2_input = Dw2Input::ErrorRate;
+    let sched = SchedulerConfig { dw2_input: Dw2Input::ErrorRate, ..SchedulerConfig::default() };
     let cfg = ControllerConfig { model: p.dynamics(), gains: Gains::FuzzyPd(g), scheduler: sched, effort_limit: Some(p.limits().effort_max) };
     let mut c = Controller::new(cfg).unwrap();
     let plant = Plant::new(p.dynamics(), p.limits(), 2);

@@ -69,7 +69,11 @@ fn check_png(bytes: &[u8]) -> (u32, u32) {
         let len = be_u32(&bytes[pos..]) as usize;
         let kind = &bytes[pos + 4..pos + 8];
         let end = pos + 8 + len;
-        assert!(end + 4 <= bytes.len(), "truncated chunk {:?}", String::from_utf8_lossy(kind));
+        assert!(
+            end + 4 <= bytes.len(),
+            "truncated chunk {:?}",
+            String::from_utf8_lossy(kind)
+        );
         let stored_crc = be_u32(&bytes[end..]);
         assert_eq!(
             crc32(&bytes[pos + 4..end]),
@@ -83,14 +87,21 @@ fn check_png(bytes: &[u8]) -> (u32, u32) {
             let d = &bytes[pos + 8..end];
             size = Some((be_u32(d), be_u32(&d[4..])));
             assert_eq!(d[8], 8, "bit depth");
-            assert!(matches!(d[9], 2 | 6), "RGB or RGBA colour type, got {}", d[9]);
+            assert!(
+                matches!(d[9], 2 | 6),
+                "RGB or RGBA colour type, got {}",
+                d[9]
+            );
         }
         chunks.push(String::from_utf8_lossy(kind).into_owned());
         pos = end + 4;
     }
     assert_eq!(chunks.first().map(String::as_str), Some("IHDR"));
     assert_eq!(chunks.last().map(String::as_str), Some("IEND"));
-    assert!(chunks.iter().any(|c| c == "IDAT"), "no image data: {chunks:?}");
+    assert!(
+        chunks.iter().any(|c| c == "IDAT"),
+        "no image data: {chunks:?}"
+    );
     size.expect("IHDR")
 }
 
@@ -111,7 +122,9 @@ fn sample_panels(n: usize) -> Vec<Panel> {
         .map(|&t| (t * 1.5).sin() * (1.0 - (-4.0 * t).exp()) + 0.02 * (40.0 * t).sin())
         .collect();
     let e: Vec<f64> = q_ref.iter().zip(&q).map(|(r, q)| r - q).collect();
-    let cost: Vec<f64> = (0..60).map(|k| 10.0 * (-0.12 * k as f64).exp() + 1e-3).collect();
+    let cost: Vec<f64> = (0..60)
+        .map(|k| 10.0 * (-0.12 * k as f64).exp() + 1e-3)
+        .collect();
     let iters: Vec<f64> = (0..60).map(f64::from).collect();
     vec![
         Panel {
@@ -145,8 +158,14 @@ fn sample_panels(n: usize) -> Vec<Panel> {
 fn three_panel_png_has_expected_size_and_structure() {
     let dir = TempDir::new("three");
     let path = dir.path().join("three.png");
-    write_panels(&path, "RPP arm — test figure", &sample_panels(5000), 900, 300)
-        .expect("write_panels");
+    write_panels(
+        &path,
+        "RPP arm — test figure",
+        &sample_panels(5000),
+        900,
+        300,
+    )
+    .expect("write_panels");
 
     let bytes = std::fs::read(&path).expect("read png");
     // A 900x(44+3*300) RGB image with text and lines: well above a blank-image size, far
@@ -209,7 +228,12 @@ fn degenerate_data_still_renders() {
             x_label: "x".into(),
             y_label: "y".into(),
             series: vec![
-                series("mixed", vec![0.0, 1.0, 2.0, 3.0], vec![-1.0, 0.0, 5.0, nan], false),
+                series(
+                    "mixed",
+                    vec![0.0, 1.0, 2.0, 3.0],
+                    vec![-1.0, 0.0, 5.0, nan],
+                    false,
+                ),
                 series("all negative", vec![0.0, 1.0], vec![-1.0, -2.0], true),
             ],
             log_y: true,
@@ -244,12 +268,18 @@ fn bad_arguments_are_errors_not_panics() {
     let path = dir.path().join("bad.png");
 
     let err = write_panels(&path, "t", &[], 500, 200).unwrap_err();
-    assert!(matches!(err, PlotError::PanelCount { count: 0, .. }), "{err:?}");
+    assert!(
+        matches!(err, PlotError::PanelCount { count: 0, .. }),
+        "{err:?}"
+    );
     assert!(err.to_string().contains(&path.display().to_string()));
 
     let five = [sample_panels(10), sample_panels(10)].concat();
     let err = write_panels(&path, "t", &five[..5], 500, 200).unwrap_err();
-    assert!(matches!(err, PlotError::PanelCount { count: 5, .. }), "{err:?}");
+    assert!(
+        matches!(err, PlotError::PanelCount { count: 5, .. }),
+        "{err:?}"
+    );
 
     let err = write_panels(&path, "t", &sample_panels(10), 0, 200).unwrap_err();
     assert!(matches!(err, PlotError::Size { .. }), "{err:?}");
@@ -260,7 +290,16 @@ fn bad_arguments_are_errors_not_panics() {
     p[1].series[0].y.pop();
     let err = write_panels(&path, "t", &p, 500, 200).unwrap_err();
     assert!(
-        matches!(err, PlotError::SeriesLength { panel: 1, series: 0, x_len: 10, y_len: 9, .. }),
+        matches!(
+            err,
+            PlotError::SeriesLength {
+                panel: 1,
+                series: 0,
+                x_len: 10,
+                y_len: 9,
+                ..
+            }
+        ),
         "{err:?}"
     );
     assert!(err.to_string().contains(&path.display().to_string()));
@@ -292,8 +331,14 @@ fn overwrites_existing_file_and_is_thread_safe() {
 #[ignore]
 fn render_sample() {
     let path = Path::new("/tmp/plot_sample.png");
-    write_panels(path, "RPP arm — sample report figure", &sample_panels(5000), 1000, 300)
-        .unwrap();
+    write_panels(
+        path,
+        "RPP arm — sample report figure",
+        &sample_panels(5000),
+        1000,
+        300,
+    )
+    .unwrap();
     let degenerate = Path::new("/tmp/plot_sample_degenerate.png");
     let nan = f64::NAN;
     let panels = vec![
@@ -302,7 +347,12 @@ fn render_sample() {
             x_label: "x".into(),
             y_label: "y".into(),
             series: vec![
-                series("gappy", vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0], vec![0.0, 1.0, nan, 2.0, nan, 1.0, 0.5], false),
+                series(
+                    "gappy",
+                    vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+                    vec![0.0, 1.0, nan, 2.0, nan, 1.0, 0.5],
+                    false,
+                ),
                 series("const", vec![0.0, 6.0], vec![1.0, 1.0], true),
                 series("empty", vec![], vec![], false),
             ],
@@ -319,7 +369,12 @@ fn render_sample() {
             title: "log, one decade".into(),
             x_label: "x".into(),
             y_label: "y".into(),
-            series: vec![series("y", vec![0.0, 1.0, 2.0, 3.0], vec![-1.0, 2.0, 5.0, 3.0], false)],
+            series: vec![series(
+                "y",
+                vec![0.0, 1.0, 2.0, 3.0],
+                vec![-1.0, 2.0, 5.0, 3.0],
+                false,
+            )],
             log_y: true,
         },
     ];

@@ -1,5 +1,7 @@
 //! Pure tuning: the PSO solver, the objective (a cost over closed-loop episodes) and
 //! the two tuning stages.
 
+pub mod job;
 pub mod objective;
+pub mod presets;
 pub mod pso;

@@ -1,0 +1,162 @@
+//! Report writing for `rpp_tune` (the imperative shell): CSV traces and histories, PNG
+//! figures in the layout of the paper's Figs. 3–6, and Markdown text.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use crate::plot::{write_panels, Panel, PlotError, Series};
+use crate::sim::{EpisodeMetrics, Trace};
+use crate::tune::pso::IterationRecord;
+
+/// CSV of every sample: time, state, reference, command, scheduled gains, fuzzy outputs.
+pub fn trace_csv(trace: &Trace, names: &[String; 3]) -> String {
+    let mut s = String::from("t_s");
+    for col in ["q", "qd", "q_ref", "qd_ref", "effort", "effort_unsat", "kp", "kd", "dw1", "dw2", "saturated"] {
+        for n in names {
+            let _ = write!(s, ",{col}_{n}");
+        }
+    }
+    s.push('\n');
+    for smp in &trace.samples {
+        let _ = write!(s, "{:?}", smp.t);
+        let c = &smp.command;
+        for v in [
+            &smp.state.position,
+            &smp.state.velocity,
+            &smp.reference.position,
+            &smp.reference.velocity,
+            &c.effort,
+            &c.effort_unsaturated,
+            &c.kp,
+            &c.kd,
+            &c.dw1,
+            &c.dw2,
+        ] {
+            for x in v.iter() {
+                let _ = write!(s, ",{x:?}");
+            }
+        }
+        for b in c.saturated {
+            let _ = write!(s, ",{}", b as u8);
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// CSV of the PSO histories: stage, iteration, best, mean, evaluations.
+pub fn convergence_csv(stages: &[(&str, &[IterationRecord])]) -> String {
+    let mut s = String::from("stage,iteration,best_cost,mean_cost,evaluations\n");
+    for (name, hist) in stages {
+        for r in *hist {
+            let _ = writeln!(s, "{name},{},{:?},{:?},{}", r.iteration, r.best_cost, r.mean_cost, r.evaluations);
+        }
+    }
+    s
+}
+
+fn series(label: &str, trace: &Trace, f: impl Fn(&crate::sim::Sample) -> f64, dashed: bool) -> Series {
+    Series {
+        label: label.to_string(),
+        x: trace.samples.iter().map(|s| s.t).collect(),
+        y: trace.samples.iter().map(f).collect(),
+        dashed,
+    }
+}
+
+const UNITS_Q: [&str; 3] = ["rad", "m", "m"];
+const UNITS_QD: [&str; 3] = ["rad/s", "m/s", "m/s"];
+const UNITS_U: [&str; 3] = ["N·m", "N", "N"];
+
+/// Figures 3–6: convergence, and position / effort / velocity per joint for the two
+/// controllers. `traces` are (label, trace) pairs, e.g. ("optimal PD", …), ("optimal fuzzy PD", …).
+pub fn write_figures(
+    dir: &Path,
+    names: &[String; 3],
+    histories: &[(&str, &[IterationRecord])],
+    traces: &[(&str, &Trace)],
+) -> Result<Vec<PathBuf>, PlotError> {
+    let mut out = Vec::new();
+    // Fig. 3: convergence
+    let panels: Vec<Panel> = histories
+        .iter()
+        .map(|(name, h)| Panel {
+            title: format!("PSO convergence: {name}"),
+            x_label: "iteration".into(),
+            y_label: "objective".into(),
+            series: vec![
+                Series {
+                    label: "best".into(),
+                    x: h.iter().map(|r| r.iteration as f64).collect(),
+                    y: h.iter().map(|r| r.best_cost).collect(),
+                    dashed: false,
+                },
+                Series {
+                    label: "swarm mean".into(),
+                    x: h.iter().map(|r| r.iteration as f64).collect(),
+                    y: h.iter().map(|r| r.mean_cost).collect(),
+                    dashed: true,
+                },
+            ],
+            log_y: true,
+        })
+        .collect();
+    let p = dir.join("convergence.png");
+    write_panels(&p, "Convergence of the PSO (cf. paper Fig. 3)", &panels, 1000, 320)?;
+    out.push(p);
+    // Figs. 4-6
+    type Getter = fn(&crate::sim::Sample, usize) -> f64;
+    let figs: [(&str, &str, &[&str; 3], Getter, bool); 3] = [
+        ("position.png", "Joint positions (cf. paper Fig. 4)", &UNITS_Q, |s, i| s.state.position[i], true),
+        ("effort.png", "Actuator force/torque (cf. paper Fig. 5)", &UNITS_U, |s, i| s.command.effort[i], false),
+        ("velocity.png", "Joint velocities (cf. paper Fig. 6)", &UNITS_QD, |s, i| s.state.velocity[i], false),
+    ];
+    for (file, title, units, get, with_ref) in figs {
+        let panels: Vec<Panel> = (0..3)
+            .map(|i| {
+                let mut ser: Vec<Series> = traces.iter().map(|(label, t)| series(label, t, |s| get(s, i), false)).collect();
+                if with_ref {
+                    if let Some((_, t)) = traces.first() {
+                        ser.push(series("setpoint", t, |s| s.reference.position[i], true));
+                    }
+                }
+                Panel {
+                    title: names[i].clone(),
+                    x_label: "t [s]".into(),
+                    y_label: format!("{} [{}]", names[i], units[i]),
+                    series: ser,
+                    log_y: false,
+                }
+            })
+            .collect();
+        let p = dir.join(file);
+        write_panels(&p, title, &panels, 1000, 300)?;
+        out.push(p);
+    }
+    Ok(out)
+}
+
+/// A Markdown table of per-joint metrics for several labelled runs.
+pub fn metrics_table(runs: &[(&str, &EpisodeMetrics)]) -> String {
+    let mut s = String::from(
+        "| controller | joint | IAE (SI) | IAE θ1 (deg·s) | settling 2 % (s) | overshoot (%) | peak effort | RMS effort | saturated (s) | final error |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (label, m) in runs {
+        for (i, j) in m.joints.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "| {label} | {} | {:.5} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2e} |",
+                j.name,
+                j.iae,
+                if i == 0 { format!("{:.3}", m.iae_theta1_deg_s) } else { "".into() },
+                j.settling_time_s.map(|t| format!("{t:.3}")).unwrap_or_else(|| "not settled".into()),
+                j.overshoot_pct,
+                j.peak_effort,
+                j.rms_effort,
+                j.saturation_time_s,
+                j.final_error
+            );
+        }
+    }
+    s
+}

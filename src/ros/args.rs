@@ -1,0 +1,1 @@
+//! ROS 2 command-line arguments (in progress).

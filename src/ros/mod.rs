@@ -1,0 +1,4 @@
+//! The ROS 2 edge: messages, ROS argument parsing.
+
+pub mod args;
+pub mod msgs;
