@@ -1,1 +1,134 @@
-fn main(){}
+//! Speed of the core, printed as figures (run: `cargo bench --bench core`).
+//!
+//! * controller step (PD and fuzzy PD, computed torque), ns/step
+//! * plant step (RK4), ns/step
+//! * one 5 s episode at 1 kHz (fuzzy PD + computed torque + RK4), µs/episode
+//! * the paper preset's two tuning stages (2 × 10 × 101 episodes), wall time on all cores
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use rpp_control::control::{
+    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig,
+};
+use rpp_control::model::ModelParams;
+use rpp_control::sim::{run_episode, Plant, Scenario};
+use rpp_control::tune::job::run_stage;
+use rpp_control::tune::objective::Stage;
+use rpp_control::tune::presets::TuneSettings;
+
+fn best_of<F: FnMut() -> f64>(reps: usize, mut f: F) -> f64 {
+    (0..reps).map(|_| f()).fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    let p = ModelParams::preset("physical").unwrap();
+    let fz = Gains::FuzzyPd(FuzzyPdGains {
+        kp_base: Vector3::new(50.0, 27.92, 35.69),
+        kp_reg: Vector3::new(50.0, 27.79, 35.03),
+        kd_base: Vector3::new(10.99, 10.61, 12.0),
+        kd_reg: Vector3::new(14.0, 10.0, 12.0),
+    });
+    let pd = Gains::Pd(PdGains {
+        kp: Vector3::new(50.0, 30.0, 40.0),
+        kd: Vector3::new(14.0, 10.0, 12.0),
+    });
+    let cfg = |g| ControllerConfig {
+        model: p.dynamics(),
+        gains: g,
+        scheduler: SchedulerConfig::default(),
+        effort_limit: Some(p.limits().effort_max),
+    };
+    let s = Scenario::table4();
+    let x = s.initial_state();
+    let r = Reference::hold(s.target_vector());
+    let n = 2_000_000;
+    for (label, g) in [("PD", pd), ("fuzzy PD", fz)] {
+        let mut c = Controller::new(cfg(g)).unwrap();
+        let ns = best_of(5, || {
+            let t0 = Instant::now();
+            let mut xs = x;
+            for k in 0..n {
+                xs.position[0] = 0.3 + (k & 255) as f64 * 1e-3;
+                black_box(c.update(black_box(&xs), black_box(&r), 1e-3));
+            }
+            t0.elapsed().as_secs_f64() * 1e9 / n as f64
+        });
+        println!("controller step ({label} + computed torque): {ns:.1} ns/step");
+    }
+    let plant = Plant::new(p.dynamics(), p.limits(), 1);
+    let ns = best_of(5, || {
+        let t0 = Instant::now();
+        let mut xs = x;
+        for _ in 0..n {
+            xs = plant.step(
+                black_box(&xs),
+                black_box(&Vector3::new(1.0, 60.0, 1.0)),
+                1e-6,
+            );
+        }
+        black_box(xs);
+        t0.elapsed().as_secs_f64() * 1e9 / n as f64
+    });
+    println!("plant step (RK4, 1 substep, end stops): {ns:.1} ns/step");
+    let names = p.joint_names();
+    let mut fuzzy_episode_us = 0.0;
+    for (label, g) in [("PD", pd), ("fuzzy PD", fz)] {
+        let mut c = Controller::new(cfg(g)).unwrap();
+        let us = best_of(5, || {
+            let reps = 400;
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                black_box(run_episode(&mut c, &plant, black_box(&s), &names, &mut ()));
+            }
+            t0.elapsed().as_secs_f64() * 1e6 / reps as f64
+        });
+        println!("episode (5 s at 1 kHz, {label}, computed torque, RK4): {us:.1} µs/episode");
+        fuzzy_episode_us = us;
+    }
+    // the same sampled-data loop in plain numpy (benches/numpy_episode.py), same run
+    let d = p.dynamics();
+    let params = format!(
+        "{},{},{},{},{},{}",
+        d.j0, d.mu, d.m_lift, d.m_rad, d.c3, d.g
+    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_episode.py");
+    match std::process::Command::new("python3")
+        .args([script, "--reps", "3", "--params", &params])
+        .output()
+    {
+        Ok(o) if o.status.success() => {
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+            let np_s = v["seconds_per_episode"].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "numpy episode (same loop, numpy {}): {:.1} ms/episode -> Rust is {:.0}x faster",
+                v["numpy"].as_str().unwrap_or("?"),
+                np_s * 1e3,
+                np_s * 1e6 / fuzzy_episode_us
+            );
+        }
+        Ok(o) => println!(
+            "numpy comparison skipped: {}",
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+        ),
+        Err(e) => println!("numpy comparison skipped: python3 not runnable: {e}"),
+    }
+    let settings = TuneSettings::paper(1);
+    let pp = ModelParams::preset("paper").unwrap();
+    let wall = best_of(3, || {
+        let t0 = Instant::now();
+        let a = run_stage(&settings, &pp, Stage::Pd, &mut ()).unwrap();
+        let b = run_stage(&settings, &pp, Stage::FuzzyPd, &mut ()).unwrap();
+        black_box((a.cost, b.cost));
+        t0.elapsed().as_secs_f64()
+    });
+    println!(
+        "paper preset, both stages ({} episodes, {} rayon threads): {wall:.3} s wall",
+        2 * settings.pso.particles * (settings.pso.max_iterations + 1),
+        rayon::current_num_threads()
+    );
+}

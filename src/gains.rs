@@ -62,18 +62,33 @@ pub enum GainFileError {
     #[error("{file}: not a ROS 2 parameter file: {message}")]
     Format { file: String, message: String },
     #[error("{file}: parameter `{param}`: {problem}")]
-    Param { file: String, param: String, problem: String },
+    Param {
+        file: String,
+        param: String,
+        problem: String,
+    },
 }
 
 fn fmt_err(file: &str, message: impl Into<String>) -> GainFileError {
-    GainFileError::Format { file: file.to_string(), message: message.into() }
+    GainFileError::Format {
+        file: file.to_string(),
+        message: message.into(),
+    }
 }
 
 fn param_err(file: &str, param: &str, problem: impl Into<String>) -> GainFileError {
-    GainFileError::Param { file: file.to_string(), param: param.to_string(), problem: problem.into() }
+    GainFileError::Param {
+        file: file.to_string(),
+        param: param.to_string(),
+        problem: problem.into(),
+    }
 }
 
-fn yaml_to_param(file: &str, name: &str, v: &serde_yaml::Value) -> Result<ParamValue, GainFileError> {
+fn yaml_to_param(
+    file: &str,
+    name: &str,
+    v: &serde_yaml::Value,
+) -> Result<ParamValue, GainFileError> {
     use serde_yaml::Value as Y;
     Ok(match v {
         Y::Bool(b) => ParamValue::Bool(*b),
@@ -81,39 +96,78 @@ fn yaml_to_param(file: &str, name: &str, v: &serde_yaml::Value) -> Result<ParamV
             if let Some(i) = n.as_i64() {
                 ParamValue::Integer(i)
             } else {
-                ParamValue::Double(n.as_f64().ok_or_else(|| param_err(file, name, "number out of range"))?)
+                ParamValue::Double(
+                    n.as_f64()
+                        .ok_or_else(|| param_err(file, name, "number out of range"))?,
+                )
             }
         }
         Y::String(s) => ParamValue::String(s.clone()),
         Y::Sequence(seq) => {
             if seq.is_empty() {
-                return Err(param_err(file, name, "empty arrays have no type in ROS 2 parameter files"));
+                return Err(param_err(
+                    file,
+                    name,
+                    "empty arrays have no type in ROS 2 parameter files",
+                ));
             }
             let all = |f: fn(&Y) -> bool| seq.iter().all(f);
             if all(|x| x.is_bool()) {
-                ParamValue::BoolArray(seq.iter().map(|x| x.as_bool().unwrap_or_default()).collect())
+                ParamValue::BoolArray(
+                    seq.iter()
+                        .map(|x| x.as_bool().unwrap_or_default())
+                        .collect(),
+                )
             } else if all(|x| x.is_i64()) {
-                ParamValue::IntegerArray(seq.iter().map(|x| x.as_i64().unwrap_or_default()).collect())
+                ParamValue::IntegerArray(
+                    seq.iter().map(|x| x.as_i64().unwrap_or_default()).collect(),
+                )
             } else if all(|x| x.is_number()) {
-                ParamValue::DoubleArray(seq.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
+                ParamValue::DoubleArray(
+                    seq.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect(),
+                )
             } else if all(|x| x.is_string()) {
-                ParamValue::StringArray(seq.iter().map(|x| x.as_str().unwrap_or_default().to_string()).collect())
+                ParamValue::StringArray(
+                    seq.iter()
+                        .map(|x| x.as_str().unwrap_or_default().to_string())
+                        .collect(),
+                )
             } else {
-                return Err(param_err(file, name, "array elements must all have one type (bool, integer, double or string)"));
+                return Err(param_err(
+                    file,
+                    name,
+                    "array elements must all have one type (bool, integer, double or string)",
+                ));
             }
         }
         Y::Null => return Err(param_err(file, name, "has no value")),
-        Y::Mapping(_) | Y::Tagged(_) => return Err(param_err(file, name, "unexpected nested value")),
+        Y::Mapping(_) | Y::Tagged(_) => {
+            return Err(param_err(file, name, "unexpected nested value"))
+        }
     })
 }
 
-fn flatten(file: &str, prefix: &str, map: &serde_yaml::Mapping, out: &mut ParamMap) -> Result<(), GainFileError> {
+fn flatten(
+    file: &str,
+    prefix: &str,
+    map: &serde_yaml::Mapping,
+    out: &mut ParamMap,
+) -> Result<(), GainFileError> {
     for (k, v) in map {
         let key = match k {
             serde_yaml::Value::String(s) => s.clone(),
-            other => return Err(fmt_err(file, format!("parameter name {other:?} under `{prefix}` is not a string"))),
+            other => {
+                return Err(fmt_err(
+                    file,
+                    format!("parameter name {other:?} under `{prefix}` is not a string"),
+                ))
+            }
         };
-        let name = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
+        let name = if prefix.is_empty() {
+            key
+        } else {
+            format!("{prefix}.{key}")
+        };
         match v {
             serde_yaml::Value::Mapping(m) => flatten(file, &name, m, out)?,
             other => {
@@ -132,7 +186,11 @@ pub fn node_key_matches(key: &str, fqn: &str) -> bool {
     if key == "/**" || key == "**" {
         return true;
     }
-    let key_abs = if key.starts_with('/') { key.to_string() } else { format!("/{key}") };
+    let key_abs = if key.starts_with('/') {
+        key.to_string()
+    } else {
+        format!("/{key}")
+    };
     let kt: Vec<&str> = key_abs.trim_start_matches('/').split('/').collect();
     let nt: Vec<&str> = fqn.trim_start_matches('/').split('/').collect();
     fn m(k: &[&str], n: &[&str]) -> bool {
@@ -148,12 +206,17 @@ pub fn node_key_matches(key: &str, fqn: &str) -> bool {
 
 /// Parse ROS 2 parameter YAML text and return the parameters for the node `fqn`.
 pub fn parse_params_for_node(text: &str, file: &str, fqn: &str) -> Result<ParamMap, GainFileError> {
-    let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| fmt_err(file, e.to_string()))?;
-    let top = doc.as_mapping().ok_or_else(|| fmt_err(file, "top level must be a map of node names"))?;
+    let doc: serde_yaml::Value =
+        serde_yaml::from_str(text).map_err(|e| fmt_err(file, e.to_string()))?;
+    let top = doc
+        .as_mapping()
+        .ok_or_else(|| fmt_err(file, "top level must be a map of node names"))?;
     let mut out = ParamMap::new();
     let mut matched = false;
     for (k, v) in top {
-        let key = k.as_str().ok_or_else(|| fmt_err(file, "node names must be strings"))?;
+        let key = k
+            .as_str()
+            .ok_or_else(|| fmt_err(file, "node names must be strings"))?;
         let section = v
             .as_mapping()
             .ok_or_else(|| fmt_err(file, format!("node `{key}` must map to `ros__parameters:`")))?;
@@ -169,7 +232,10 @@ pub fn parse_params_for_node(text: &str, file: &str, fqn: &str) -> Result<ParamM
         }
     }
     if !matched {
-        return Err(fmt_err(file, format!("no entry for node `{fqn}` (nor `/**`)")));
+        return Err(fmt_err(
+            file,
+            format!("no entry for node `{fqn}` (nor `/**`)"),
+        ));
     }
     Ok(out)
 }
@@ -188,27 +254,49 @@ fn vec3(file: &str, params: &ParamMap, name: &str) -> Result<Option<Vector3<f64>
         None => Ok(None),
         Some(ParamValue::DoubleArray(v)) => {
             if v.len() != 3 {
-                return Err(param_err(file, name, format!("needs 3 values (one per joint), got {}", v.len())));
+                return Err(param_err(
+                    file,
+                    name,
+                    format!("needs 3 values (one per joint), got {}", v.len()),
+                ));
             }
             for (i, x) in v.iter().enumerate() {
                 if !x.is_finite() {
-                    return Err(param_err(file, name, format!("element {i} = {x} is not finite")));
+                    return Err(param_err(
+                        file,
+                        name,
+                        format!("element {i} = {x} is not finite"),
+                    ));
                 }
             }
             Ok(Some(Vector3::new(v[0], v[1], v[2])))
         }
         Some(ParamValue::IntegerArray(v)) => {
             if v.len() != 3 {
-                return Err(param_err(file, name, format!("needs 3 values (one per joint), got {}", v.len())));
+                return Err(param_err(
+                    file,
+                    name,
+                    format!("needs 3 values (one per joint), got {}", v.len()),
+                ));
             }
             Ok(Some(Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)))
         }
-        Some(other) => Err(param_err(file, name, format!("must be a double array, got {}", other.type_name()))),
+        Some(other) => Err(param_err(
+            file,
+            name,
+            format!("must be a double array, got {}", other.type_name()),
+        )),
     }
 }
 
-fn req3(file: &str, params: &ParamMap, name: &str, mode: &str) -> Result<Vector3<f64>, GainFileError> {
-    vec3(file, params, name)?.ok_or_else(|| param_err(file, name, format!("missing (required by mode `{mode}`)")))
+fn req3(
+    file: &str,
+    params: &ParamMap,
+    name: &str,
+    mode: &str,
+) -> Result<Vector3<f64>, GainFileError> {
+    vec3(file, params, name)?
+        .ok_or_else(|| param_err(file, name, format!("missing (required by mode `{mode}`)")))
 }
 
 fn scalar(file: &str, params: &ParamMap, name: &str) -> Result<Option<f64>, GainFileError> {
@@ -217,7 +305,11 @@ fn scalar(file: &str, params: &ParamMap, name: &str) -> Result<Option<f64>, Gain
         Some(ParamValue::Double(x)) if x.is_finite() => Ok(Some(*x)),
         Some(ParamValue::Double(x)) => Err(param_err(file, name, format!("{x} is not finite"))),
         Some(ParamValue::Integer(i)) => Ok(Some(*i as f64)),
-        Some(other) => Err(param_err(file, name, format!("must be a double, got {}", other.type_name()))),
+        Some(other) => Err(param_err(
+            file,
+            name,
+            format!("must be a double, got {}", other.type_name()),
+        )),
     }
 }
 
@@ -227,18 +319,33 @@ impl GainSet {
     pub fn from_params(params: &ParamMap, file: &str) -> Result<Self, GainFileError> {
         let mode = match params.get("mode") {
             Some(ParamValue::String(s)) => s.clone(),
-            Some(other) => return Err(param_err(file, "mode", format!("must be a string, got {}", other.type_name()))),
+            Some(other) => {
+                return Err(param_err(
+                    file,
+                    "mode",
+                    format!("must be a string, got {}", other.type_name()),
+                ))
+            }
             None => return Err(param_err(file, "mode", "missing (pd or fuzzy_pd)")),
         };
         let gains = match mode.as_str() {
-            "pd" => Gains::Pd(PdGains { kp: req3(file, params, "pd.kp", "pd")?, kd: req3(file, params, "pd.kd", "pd")? }),
+            "pd" => Gains::Pd(PdGains {
+                kp: req3(file, params, "pd.kp", "pd")?,
+                kd: req3(file, params, "pd.kd", "pd")?,
+            }),
             "fuzzy_pd" => Gains::FuzzyPd(FuzzyPdGains {
                 kp_base: req3(file, params, "fuzzy_pd.kp_base", "fuzzy_pd")?,
                 kp_reg: req3(file, params, "fuzzy_pd.kp_reg", "fuzzy_pd")?,
                 kd_base: req3(file, params, "fuzzy_pd.kd_base", "fuzzy_pd")?,
                 kd_reg: req3(file, params, "fuzzy_pd.kd_reg", "fuzzy_pd")?,
             }),
-            other => return Err(param_err(file, "mode", format!("unknown mode `{other}` (pd or fuzzy_pd)"))),
+            other => {
+                return Err(param_err(
+                    file,
+                    "mode",
+                    format!("unknown mode `{other}` (pd or fuzzy_pd)"),
+                ))
+            }
         };
         gains.validate().map_err(|p| {
             let (group, rest) = match gains {
@@ -267,9 +374,15 @@ impl GainSet {
         match params.get("fuzzy.dw2_input") {
             None => {}
             Some(ParamValue::String(s)) if s == "error" => scheduler.dw2_input = Dw2Input::Error,
-            Some(ParamValue::String(s)) if s == "error_rate" => scheduler.dw2_input = Dw2Input::ErrorRate,
+            Some(ParamValue::String(s)) if s == "error_rate" => {
+                scheduler.dw2_input = Dw2Input::ErrorRate
+            }
             Some(other) => {
-                return Err(param_err(file, "fuzzy.dw2_input", format!("must be `error` or `error_rate`, got {other:?}")))
+                return Err(param_err(
+                    file,
+                    "fuzzy.dw2_input",
+                    format!("must be `error` or `error_rate`, got {other:?}"),
+                ))
             }
         }
         scheduler.validate().map_err(|p| {
@@ -291,7 +404,11 @@ impl GainSet {
                 })
             })
             .collect();
-        Ok(Self { gains, scheduler, provenance })
+        Ok(Self {
+            gains,
+            scheduler,
+            provenance,
+        })
     }
 
     /// Parse a gain file's text for node `fqn`.
@@ -302,7 +419,10 @@ impl GainSet {
     /// Read a gain file for node `fqn` (default node: `/rpp_controller`).
     pub fn from_file(path: &Path, fqn: &str) -> Result<Self, GainFileError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| GainFileError::Io { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| GainFileError::Io {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
         Self::from_yaml_str(&text, &file, fqn)
     }
 

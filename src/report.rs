@@ -11,7 +11,19 @@ use crate::tune::pso::IterationRecord;
 /// CSV of every sample: time, state, reference, command, scheduled gains, fuzzy outputs.
 pub fn trace_csv(trace: &Trace, names: &[String; 3]) -> String {
     let mut s = String::from("t_s");
-    for col in ["q", "qd", "q_ref", "qd_ref", "effort", "effort_unsat", "kp", "kd", "dw1", "dw2", "saturated"] {
+    for col in [
+        "q",
+        "qd",
+        "q_ref",
+        "qd_ref",
+        "effort",
+        "effort_unsat",
+        "kp",
+        "kd",
+        "dw1",
+        "dw2",
+        "saturated",
+    ] {
         for n in names {
             let _ = write!(s, ",{col}_{n}");
         }
@@ -49,13 +61,22 @@ pub fn convergence_csv(stages: &[(&str, &[IterationRecord])]) -> String {
     let mut s = String::from("stage,iteration,best_cost,mean_cost,evaluations\n");
     for (name, hist) in stages {
         for r in *hist {
-            let _ = writeln!(s, "{name},{},{:?},{:?},{}", r.iteration, r.best_cost, r.mean_cost, r.evaluations);
+            let _ = writeln!(
+                s,
+                "{name},{},{:?},{:?},{}",
+                r.iteration, r.best_cost, r.mean_cost, r.evaluations
+            );
         }
     }
     s
 }
 
-fn series(label: &str, trace: &Trace, f: impl Fn(&crate::sim::Sample) -> f64, dashed: bool) -> Series {
+fn series(
+    label: &str,
+    trace: &Trace,
+    f: impl Fn(&crate::sim::Sample) -> f64,
+    dashed: bool,
+) -> Series {
     Series {
         label: label.to_string(),
         x: trace.samples.iter().map(|s| s.t).collect(),
@@ -102,19 +123,46 @@ pub fn write_figures(
         })
         .collect();
     let p = dir.join("convergence.png");
-    write_panels(&p, "Convergence of the PSO (cf. paper Fig. 3)", &panels, 1000, 320)?;
+    write_panels(
+        &p,
+        "Convergence of the PSO (cf. paper Fig. 3)",
+        &panels,
+        1000,
+        320,
+    )?;
     out.push(p);
     // Figs. 4-6
     type Getter = fn(&crate::sim::Sample, usize) -> f64;
     let figs: [(&str, &str, &[&str; 3], Getter, bool); 3] = [
-        ("position.png", "Joint positions (cf. paper Fig. 4)", &UNITS_Q, |s, i| s.state.position[i], true),
-        ("effort.png", "Actuator force/torque (cf. paper Fig. 5)", &UNITS_U, |s, i| s.command.effort[i], false),
-        ("velocity.png", "Joint velocities (cf. paper Fig. 6)", &UNITS_QD, |s, i| s.state.velocity[i], false),
+        (
+            "position.png",
+            "Joint positions (cf. paper Fig. 4)",
+            &UNITS_Q,
+            |s, i| s.state.position[i],
+            true,
+        ),
+        (
+            "effort.png",
+            "Actuator force/torque (cf. paper Fig. 5)",
+            &UNITS_U,
+            |s, i| s.command.effort[i],
+            false,
+        ),
+        (
+            "velocity.png",
+            "Joint velocities (cf. paper Fig. 6)",
+            &UNITS_QD,
+            |s, i| s.state.velocity[i],
+            false,
+        ),
     ];
     for (file, title, units, get, with_ref) in figs {
         let panels: Vec<Panel> = (0..3)
             .map(|i| {
-                let mut ser: Vec<Series> = traces.iter().map(|(label, t)| series(label, t, |s| get(s, i), false)).collect();
+                let mut ser: Vec<Series> = traces
+                    .iter()
+                    .map(|(label, t)| series(label, t, |s| get(s, i), false))
+                    .collect();
                 if with_ref {
                     if let Some((_, t)) = traces.first() {
                         ser.push(series("setpoint", t, |s| s.reference.position[i], true));
@@ -148,8 +196,14 @@ pub fn metrics_table(runs: &[(&str, &EpisodeMetrics)]) -> String {
                 "| {label} | {} | {:.5} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {:.2e} |",
                 j.name,
                 j.iae,
-                if i == 0 { format!("{:.3}", m.iae_theta1_deg_s) } else { "".into() },
-                j.settling_time_s.map(|t| format!("{t:.3}")).unwrap_or_else(|| "not settled".into()),
+                if i == 0 {
+                    format!("{:.3}", m.iae_theta1_deg_s)
+                } else {
+                    "".into()
+                },
+                j.settling_time_s
+                    .map(|t| format!("{t:.3}"))
+                    .unwrap_or_else(|| "not settled".into()),
                 j.overshoot_pct,
                 j.peak_effort,
                 j.rms_effort,

@@ -1,7 +1,9 @@
 //! Closed-loop episodes against the analytic solution of ë + K_D ė + K_P e = 0.
 
 use nalgebra::Vector3;
-use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, SchedulerConfig};
+use rpp_control::control::{
+    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, SchedulerConfig,
+};
 use rpp_control::model::ModelParams;
 use rpp_control::sim::{run_episode, Plant, Scenario, Trace};
 
@@ -21,13 +23,28 @@ fn analytic(e0: f64, kp: f64, kd: f64, t: f64) -> f64 {
     }
 }
 
-fn setup(preset: &str, gains: Gains, dt: f64, duration: f64) -> (Controller, Plant, Scenario, [String; 3]) {
+fn setup(
+    preset: &str,
+    gains: Gains,
+    dt: f64,
+    duration: f64,
+) -> (Controller, Plant, Scenario, [String; 3]) {
     let p = ModelParams::preset(preset).unwrap();
-    let cfg = ControllerConfig { model: p.dynamics(), gains, scheduler: SchedulerConfig::default(), effort_limit: None };
+    let cfg = ControllerConfig {
+        model: p.dynamics(),
+        gains,
+        scheduler: SchedulerConfig::default(),
+        effort_limit: None,
+    };
     let mut s = Scenario::table4();
     s.dt_s = dt;
     s.duration_s = duration;
-    (Controller::new(cfg).unwrap(), Plant::new(p.dynamics(), p.limits(), 1), s, p.joint_names())
+    (
+        Controller::new(cfg).unwrap(),
+        Plant::new(p.dynamics(), p.limits(), 1),
+        s,
+        p.joint_names(),
+    )
 }
 
 #[test]
@@ -84,7 +101,10 @@ fn overdamped_iae_equals_e0_kd_over_kp() {
     for i in 0..3 {
         let expect = (s.initial_position[i] - s.target[i]).abs() * kd[i] / kp[i];
         let got = m.joints[i].iae;
-        assert!(((got - expect) / expect).abs() < 2e-3, "joint {i}: IAE {got} vs {expect}");
+        assert!(
+            ((got - expect) / expect).abs() < 2e-3,
+            "joint {i}: IAE {got} vs {expect}"
+        );
         assert!(m.joints[i].overshoot_pct < 1e-6, "overdamped: no overshoot");
     }
     assert!((m.iae_theta1_deg_s - m.joints[0].iae.to_degrees()).abs() < 1e-12);
@@ -101,7 +121,12 @@ fn settling_time_and_overshoot_match_the_second_order_closed_forms() {
     let zeta: f64 = 0.5;
     let os = 100.0 * (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp();
     for j in &m.joints {
-        assert!((j.overshoot_pct - os).abs() < 0.2, "{}: overshoot {} vs {os}", j.name, j.overshoot_pct);
+        assert!(
+            (j.overshoot_pct - os).abs() < 0.2,
+            "{}: overshoot {} vs {os}",
+            j.name,
+            j.overshoot_pct
+        );
     }
     // settling time: last time the analytic |e| leaves the 2 % band
     let e0 = s.initial_position[0] - s.target[0];
@@ -122,7 +147,12 @@ fn fuzzy_pd_with_zero_regulation_equals_pd() {
     let kp = Vector3::new(50.0, 30.0, 40.0);
     let kd = Vector3::new(14.0, 10.0, 12.0);
     let (mut a, plant, s, names) = setup("physical", Gains::Pd(PdGains { kp, kd }), 1e-3, 5.0);
-    let fz = FuzzyPdGains { kp_base: kp, kp_reg: Vector3::zeros(), kd_base: kd, kd_reg: Vector3::zeros() };
+    let fz = FuzzyPdGains {
+        kp_base: kp,
+        kp_reg: Vector3::zeros(),
+        kd_base: kd,
+        kd_reg: Vector3::zeros(),
+    };
     let (mut b, _, _, _) = setup("physical", Gains::FuzzyPd(fz), 1e-3, 5.0);
     let ma = run_episode(&mut a, &plant, &s, &names, &mut ());
     let mb = run_episode(&mut b, &plant, &s, &names, &mut ());
@@ -135,19 +165,45 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
     let kd = Vector3::new(14.0, 10.0, 12.0);
     let (mut c, _, mut s, names) = setup("physical", Gains::Pd(PdGains { kp, kd }), 1e-3, 5.0);
     let p = ModelParams::preset("physical").unwrap();
-    let nominal = run_episode(&mut c, &Plant::new(p.dynamics(), p.limits(), 1), &s, &names, &mut ());
+    let nominal = run_episode(
+        &mut c,
+        &Plant::new(p.dynamics(), p.limits(), 1),
+        &s,
+        &names,
+        &mut (),
+    );
     // a 5 N constant disturbance on d2 leaves a steady error f / (m_lift kp) (PD, no integral)
     s.disturbance = [0.0, 5.0, 0.0];
-    let dist = run_episode(&mut c, &Plant::new(p.dynamics(), p.limits(), 1), &s, &names, &mut ());
+    let dist = run_episode(
+        &mut c,
+        &Plant::new(p.dynamics(), p.limits(), 1),
+        &s,
+        &names,
+        &mut (),
+    );
     let expect = 5.0 / (p.dynamics().m_lift * kp[1]);
-    assert!((dist.joints[1].final_error - expect).abs() < 1e-4 * expect.max(1.0), "{} vs {expect}", dist.joints[1].final_error);
+    assert!(
+        (dist.joints[1].final_error - expect).abs() < 1e-4 * expect.max(1.0),
+        "{} vs {expect}",
+        dist.joints[1].final_error
+    );
     // payload mismatch: the plant is heavier than the model; gravity is under-compensated on d2
     s.disturbance = [0.0; 3];
     s.plant_payload_kg = 1.0;
-    let heavy = run_episode(&mut c, &Plant::new(s.plant_dynamics(&p.dynamics()), p.limits(), 1), &s, &names, &mut ());
+    let heavy = run_episode(
+        &mut c,
+        &Plant::new(s.plant_dynamics(&p.dynamics()), p.limits(), 1),
+        &s,
+        &names,
+        &mut (),
+    );
     // steady state: m_model (kp e) = -m_p g  =>  e = -m_p g / (m_lift kp)
     let expect = -p.gravity_m_s2 / (p.dynamics().m_lift * kp[1]);
-    assert!((heavy.joints[1].final_error - expect).abs() < 1e-4, "{} vs {expect}", heavy.joints[1].final_error);
+    assert!(
+        (heavy.joints[1].final_error - expect).abs() < 1e-4,
+        "{} vs {expect}",
+        heavy.joints[1].final_error
+    );
     assert_ne!(heavy.joints[0].iae, nominal.joints[0].iae);
     // seeded noise: same seed same result, other seed other result
     s.plant_payload_kg = 0.0;
@@ -166,7 +222,10 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
 fn end_stops_hold_the_arm_inside_its_limits() {
     let p = ModelParams::preset("physical").unwrap();
     let plant = Plant::new(p.dynamics(), p.limits(), 1);
-    let mut x = rpp_control::model::JointState::new(Vector3::new(0.0, 0.9, 1.1), Vector3::new(0.0, 1.0, 1.0));
+    let mut x = rpp_control::model::JointState::new(
+        Vector3::new(0.0, 0.9, 1.1),
+        Vector3::new(0.0, 1.0, 1.0),
+    );
     for _ in 0..1000 {
         x = plant.step(&x, &Vector3::new(0.0, 200.0, 50.0), 1e-3);
         assert!(p.limits().contains_position(&x.position));

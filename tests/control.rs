@@ -2,7 +2,9 @@
 
 use nalgebra::Vector3;
 use rpp_control::control::fuzzy::{FuzzySet, FuzzySystem, MembershipFn, Rule};
-use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig};
+use rpp_control::control::{
+    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig,
+};
 use rpp_control::model::{JointState, ModelParams};
 
 fn mu_z(x: f64) -> f64 {
@@ -15,7 +17,11 @@ fn paper_scheduler_equals_one_minus_half_mu_z() {
     let mut x = -3.0;
     while x <= 3.0 {
         let expect = 1.0 - 0.5 * mu_z(x);
-        assert!((f.evaluate(&[x]) - expect).abs() < 1e-12, "x = {x}: {} vs {expect}", f.evaluate(&[x]));
+        assert!(
+            (f.evaluate(&[x]) - expect).abs() < 1e-12,
+            "x = {x}: {} vs {expect}",
+            f.evaluate(&[x])
+        );
         x += 0.01;
     }
     assert_eq!(f.evaluate(&[0.0]), 0.5);
@@ -30,17 +36,55 @@ fn paper_scheduler_equals_one_minus_half_mu_z() {
 fn two_input_rule_table_matches_hand_computation() {
     // Inputs x1 (sets N: tri(-2,-1,0), P: tri(0,1,2)) and x2 (sets S: trap(-inf,-inf,0,1), B: trap(0,1,inf,inf)).
     // Rules: (N,S)->-1, (N,B)->2, (P,S)->3, (P,B)->-4, (any, B)->10.
-    let tri = |l, p, r| MembershipFn::Triangle { left: l, peak: p, right: r };
+    let tri = |l, p, r| MembershipFn::Triangle {
+        left: l,
+        peak: p,
+        right: r,
+    };
     let inf = f64::INFINITY;
     let inputs = vec![
-        vec![FuzzySet { name: "N".into(), membership: tri(-2.0, -1.0, 0.0) }, FuzzySet { name: "P".into(), membership: tri(0.0, 1.0, 2.0) }],
         vec![
-            FuzzySet { name: "S".into(), membership: MembershipFn::Trapezoid { a: -inf, b: -inf, c: 0.0, d: 1.0 } },
-            FuzzySet { name: "B".into(), membership: MembershipFn::Trapezoid { a: 0.0, b: 1.0, c: inf, d: inf } },
+            FuzzySet {
+                name: "N".into(),
+                membership: tri(-2.0, -1.0, 0.0),
+            },
+            FuzzySet {
+                name: "P".into(),
+                membership: tri(0.0, 1.0, 2.0),
+            },
+        ],
+        vec![
+            FuzzySet {
+                name: "S".into(),
+                membership: MembershipFn::Trapezoid {
+                    a: -inf,
+                    b: -inf,
+                    c: 0.0,
+                    d: 1.0,
+                },
+            },
+            FuzzySet {
+                name: "B".into(),
+                membership: MembershipFn::Trapezoid {
+                    a: 0.0,
+                    b: 1.0,
+                    c: inf,
+                    d: inf,
+                },
+            },
         ],
     ];
-    let r = |a: Option<u8>, b: Option<u8>, y: f64| Rule { antecedent: [a, b, None, None], output: y };
-    let rules = vec![r(Some(0), Some(0), -1.0), r(Some(0), Some(1), 2.0), r(Some(1), Some(0), 3.0), r(Some(1), Some(1), -4.0), r(None, Some(1), 10.0)];
+    let r = |a: Option<u8>, b: Option<u8>, y: f64| Rule {
+        antecedent: [a, b, None, None],
+        output: y,
+    };
+    let rules = vec![
+        r(Some(0), Some(0), -1.0),
+        r(Some(0), Some(1), 2.0),
+        r(Some(1), Some(0), 3.0),
+        r(Some(1), Some(1), -4.0),
+        r(None, Some(1), 10.0),
+    ];
     let f = FuzzySystem::new(inputs, rules, 0.0).unwrap();
     // x = (-0.25, 0.4): mu_N = 0.25, mu_P = 0; mu_S = 0.6, mu_B = 0.4
     // w = (0.15, 0.10, 0, 0, 0.4); num = -0.15 + 0.2 + 4.0 = 4.05; den = 0.65
@@ -53,14 +97,34 @@ fn two_input_rule_table_matches_hand_computation() {
 #[test]
 fn invalid_fuzzy_configurations_are_refused() {
     let bad = FuzzySystem::new(
-        vec![vec![FuzzySet { name: "Z".into(), membership: MembershipFn::Triangle { left: 1.0, peak: 0.0, right: 2.0 } }]],
-        vec![Rule { antecedent: [Some(0), None, None, None], output: 1.0 }],
+        vec![vec![FuzzySet {
+            name: "Z".into(),
+            membership: MembershipFn::Triangle {
+                left: 1.0,
+                peak: 0.0,
+                right: 2.0,
+            },
+        }]],
+        vec![Rule {
+            antecedent: [Some(0), None, None, None],
+            output: 1.0,
+        }],
         0.0,
     );
     assert!(bad.unwrap_err().to_string().contains("`Z`"));
     let bad_rule = FuzzySystem::new(
-        vec![vec![FuzzySet { name: "Z".into(), membership: MembershipFn::Triangle { left: -1.0, peak: 0.0, right: 1.0 } }]],
-        vec![Rule { antecedent: [Some(3), None, None, None], output: 1.0 }],
+        vec![vec![FuzzySet {
+            name: "Z".into(),
+            membership: MembershipFn::Triangle {
+                left: -1.0,
+                peak: 0.0,
+                right: 1.0,
+            },
+        }]],
+        vec![Rule {
+            antecedent: [Some(3), None, None, None],
+            output: 1.0,
+        }],
         0.0,
     );
     assert!(bad_rule.unwrap_err().to_string().contains("rule 0"));
@@ -68,7 +132,12 @@ fn invalid_fuzzy_configurations_are_refused() {
 
 fn config(gains: Gains) -> ControllerConfig {
     let p = ModelParams::preset("physical").unwrap();
-    ControllerConfig { model: p.dynamics(), gains, scheduler: SchedulerConfig::default(), effort_limit: None }
+    ControllerConfig {
+        model: p.dynamics(),
+        gains,
+        scheduler: SchedulerConfig::default(),
+        effort_limit: None,
+    }
 }
 
 #[test]
@@ -79,7 +148,11 @@ fn pd_step_is_the_computed_torque_law() {
     let kd = Vector3::new(14.0, 10.0, 12.0);
     let mut c = Controller::new(config(Gains::Pd(PdGains { kp, kd }))).unwrap();
     let x = JointState::new(Vector3::new(0.5, 0.1, 0.5), Vector3::new(0.2, -0.1, 0.3));
-    let r = Reference { position: Vector3::new(0.2, 0.5, 1.0), velocity: Vector3::new(0.0, 0.1, 0.0), acceleration: Vector3::new(1.0, 0.0, -1.0) };
+    let r = Reference {
+        position: Vector3::new(0.2, 0.5, 1.0),
+        velocity: Vector3::new(0.0, 0.1, 0.0),
+        acceleration: Vector3::new(1.0, 0.0, -1.0),
+    };
     let u = c.update(&x, &r, 1e-3);
     // by hand, joint by joint
     let e = x.position - r.position;
@@ -126,11 +199,24 @@ fn fuzzy_gains_follow_the_schedule_and_saturation_is_flagged() {
 
 #[test]
 fn bad_gains_are_refused_and_old_gains_stay() {
-    let good = Gains::Pd(PdGains { kp: Vector3::new(1.0, 2.0, 3.0), kd: Vector3::new(1.0, 1.0, 1.0) });
+    let good = Gains::Pd(PdGains {
+        kp: Vector3::new(1.0, 2.0, 3.0),
+        kd: Vector3::new(1.0, 1.0, 1.0),
+    });
     let mut c = Controller::new(config(good)).unwrap();
-    let e = c.set_gains(Gains::Pd(PdGains { kp: Vector3::new(1.0, f64::NAN, 3.0), kd: Vector3::zeros() })).unwrap_err();
+    let e = c
+        .set_gains(Gains::Pd(PdGains {
+            kp: Vector3::new(1.0, f64::NAN, 3.0),
+            kd: Vector3::zeros(),
+        }))
+        .unwrap_err();
     assert!(e.to_string().contains("kp[1]"), "{e}");
-    let e = c.set_gains(Gains::Pd(PdGains { kp: Vector3::new(1.0, 2.0, 3.0), kd: Vector3::new(0.0, -1.0, 0.0) })).unwrap_err();
+    let e = c
+        .set_gains(Gains::Pd(PdGains {
+            kp: Vector3::new(1.0, 2.0, 3.0),
+            kd: Vector3::new(0.0, -1.0, 0.0),
+        }))
+        .unwrap_err();
     assert!(e.to_string().contains("kd[1]"), "{e}");
     assert_eq!(c.config().gains, good);
 }

@@ -5,7 +5,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::Vector3;
-use rpp_control::control::{Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig};
+use rpp_control::control::{
+    Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig,
+};
 use rpp_control::model::{JointState, ModelParams};
 use rpp_control::sim::metrics::MetricsAccumulator;
 use rpp_control::sim::{run_episode, Plant, Scenario};
@@ -46,8 +48,16 @@ fn controller_and_plant_steps_allocate_nothing() {
         kd_base: Vector3::new(10.0, 8.0, 9.0),
         kd_reg: Vector3::new(10.0, 8.0, 9.0),
     };
-    let sched = SchedulerConfig { dw2_input: Dw2Input::ErrorRate, ..SchedulerConfig::default() };
-    let cfg = ControllerConfig { model: p.dynamics(), gains: Gains::FuzzyPd(g), scheduler: sched, effort_limit: Some(p.limits().effort_max) };
+    let sched = SchedulerConfig {
+        dw2_input: Dw2Input::ErrorRate,
+        ..SchedulerConfig::default()
+    };
+    let cfg = ControllerConfig {
+        model: p.dynamics(),
+        gains: Gains::FuzzyPd(g),
+        scheduler: sched,
+        effort_limit: Some(p.limits().effort_max),
+    };
     let mut c = Controller::new(cfg).unwrap();
     let plant = Plant::new(p.dynamics(), p.limits(), 2);
     let s = Scenario::table4();
@@ -60,12 +70,21 @@ fn controller_and_plant_steps_allocate_nothing() {
     let mut sum = 0.0;
     for k in 0..5000 {
         let cmd = c.update(&x, &r, 1e-3);
-        acc.add(k as f64 * 1e-3, &(x.position - r.position), Some((&cmd.effort, &cmd.saturated)));
+        acc.add(
+            k as f64 * 1e-3,
+            &(x.position - r.position),
+            Some((&cmd.effort, &cmd.saturated)),
+        );
         x = plant.step(&x, &cmd.effort, 1e-3);
         sum += cmd.effort[0];
     }
     let after = allocations();
-    assert_eq!(after - before, 0, "the real-time path allocated {} times", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "the real-time path allocated {} times",
+        after - before
+    );
     // the loop did real work (and is not optimised away)
     assert!(sum.is_finite() && (x.position - s.target_vector()).norm() < 1e-3);
     // a whole episode without a recorder allocates only for its result (names, joint vec)
@@ -73,6 +92,9 @@ fn controller_and_plant_steps_allocate_nothing() {
     let before = allocations();
     let _m = run_episode(&mut c, &plant, &s, &names, &mut ());
     let per_episode = allocations() - before;
-    assert!(per_episode <= 8, "episode allocated {per_episode} times (only its result may allocate)");
+    assert!(
+        per_episode <= 8,
+        "episode allocated {per_episode} times (only its result may allocate)"
+    );
     let _ = JointState::default();
 }

@@ -18,41 +18,81 @@ fn presets_load_and_validate() {
     for name in ["physical", "paper"] {
         let p = ModelParams::preset(name).unwrap();
         assert_eq!(p.name, name);
-        assert_eq!(p.joint_names(), ["theta1".to_string(), "d2".into(), "d3".into()]);
+        assert_eq!(
+            p.joint_names(),
+            ["theta1".to_string(), "d2".into(), "d3".into()]
+        );
     }
-    assert!(ModelParams::preset("nope").unwrap_err().to_string().contains("nope"));
+    assert!(ModelParams::preset("nope")
+        .unwrap_err()
+        .to_string()
+        .contains("nope"));
 }
 
 #[test]
 fn negative_mass_is_refused() {
-    refuse(|t| t.replacen("mass_kg: 2.0", "mass_kg: -2.0", 1), "links[2].mass_kg", "mass must be > 0");
+    refuse(
+        |t| t.replacen("mass_kg: 2.0", "mass_kg: -2.0", 1),
+        "links[2].mass_kg",
+        "mass must be > 0",
+    );
 }
 
 #[test]
 fn nan_is_refused() {
-    refuse(|t| t.replacen("gravity_m_s2: 9.81", "gravity_m_s2: .nan", 1), "gravity_m_s2", "finite");
+    refuse(
+        |t| t.replacen("gravity_m_s2: 9.81", "gravity_m_s2: .nan", 1),
+        "gravity_m_s2",
+        "finite",
+    );
 }
 
 #[test]
 fn non_positive_definite_inertia_is_refused() {
-    refuse(|t| t.replacen("[0.015, 0.015, 0.02]", "[0.015, 0.0, 0.02]", 1), "links[1].inertia_kg_m2", "positive definite");
-    refuse(|t| t.replacen("[0.015, 0.015, 0.02]", "[0.001, 0.001, 0.02]", 1), "links[1].inertia_kg_m2", "triangle");
+    refuse(
+        |t| t.replacen("[0.015, 0.015, 0.02]", "[0.015, 0.0, 0.02]", 1),
+        "links[1].inertia_kg_m2",
+        "positive definite",
+    );
+    refuse(
+        |t| t.replacen("[0.015, 0.015, 0.02]", "[0.001, 0.001, 0.02]", 1),
+        "links[1].inertia_kg_m2",
+        "triangle",
+    );
 }
 
 #[test]
 fn lower_limit_above_upper_is_refused() {
-    refuse(|t| t.replacen("position_min: 0.25", "position_min: 1.5", 1), "joints[2].position_min", "not below upper");
+    refuse(
+        |t| t.replacen("position_min: 0.25", "position_min: 1.5", 1),
+        "joints[2].position_min",
+        "not below upper",
+    );
 }
 
 #[test]
 fn missing_field_and_wrong_type_are_refused() {
-    refuse(|t| t.replacen("base_height_m: 0.5\n", "", 1), "base_height_m", "missing field");
-    refuse(|t| t.replacen("velocity_max: 3.0", "velocity_max: fast", 1), "velocity_max", "invalid type");
-    refuse(|t| t.replacen("gravity_m_s2: 9.81", "gravity_m_s2: 9.81\ngravity: 3", 1), "gravity", "unknown field");
+    refuse(
+        |t| t.replacen("base_height_m: 0.5\n", "", 1),
+        "base_height_m",
+        "missing field",
+    );
+    refuse(
+        |t| t.replacen("velocity_max: 3.0", "velocity_max: fast", 1),
+        "velocity_max",
+        "invalid type",
+    );
+    refuse(
+        |t| t.replacen("gravity_m_s2: 9.81", "gravity_m_s2: 9.81\ngravity: 3", 1),
+        "gravity",
+        "unknown field",
+    );
 }
 
 #[test]
 fn missing_file_names_the_path() {
-    let e = ModelParams::load("/nonexistent/params.yaml").unwrap_err().to_string();
+    let e = ModelParams::load("/nonexistent/params.yaml")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/nonexistent/params.yaml"), "{e}");
 }

@@ -11,13 +11,17 @@
 # Every array has one entry per joint, in the order of joint_names (match joints by
 # name, never by position), and the same length as joint_names.
 
+# Values of `mode`.
+string MODE_PD="pd"
+string MODE_FUZZY_PD="fuzzy_pd"
+
 # header.stamp: the stamp of the joint state this step answered (plant time).
 std_msgs/Header header
 
-# Joint names, e.g. ["joint1", "joint2", "joint3"] (revolute, prismatic, prismatic).
+# Joint names, as in the URDF / parameter file (the RPP arm: revolute, prismatic, prismatic).
 string[] joint_names
 
-# Control mode: "pd" (fixed gains) or "fuzzy_pd" (fuzzy-scheduled gains).
+# Control mode: MODE_PD ("pd", fixed gains) or MODE_FUZZY_PD ("fuzzy_pd", fuzzy-scheduled gains).
 string mode
 
 # Scheduled proportional gain KP_hat used this step, per joint (1/s^2).

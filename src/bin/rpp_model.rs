@@ -10,7 +10,11 @@ use rpp_control::model::{kinematics, urdf, ModelParams};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "rpp_model", about = "Kinematics and dynamics of the RPP arm as JSON, or its URDF", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "rpp_model",
+    about = "Kinematics and dynamics of the RPP arm as JSON, or its URDF",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,
@@ -48,10 +52,16 @@ struct EvalArgs {
 }
 
 fn vec3(name: &str, s: Option<&str>) -> Result<Vector3<f64>> {
-    let Some(s) = s else { return Ok(Vector3::zeros()) };
+    let Some(s) = s else {
+        return Ok(Vector3::zeros());
+    };
     let v: Vec<f64> = s
         .split(',')
-        .map(|x| x.trim().parse::<f64>().with_context(|| format!("--{name}: `{x}` is not a number")))
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .with_context(|| format!("--{name}: `{x}` is not a number"))
+        })
         .collect::<Result<_>>()?;
     if v.len() != 3 {
         bail!("--{name}: needs 3 comma-separated values, got {}", v.len());
@@ -63,7 +73,9 @@ fn vec3(name: &str, s: Option<&str>) -> Result<Vector3<f64>> {
 }
 
 fn rows(m: DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|r| (0..m.ncols()).map(|c| m[(r, c)]).collect()).collect()
+    (0..m.nrows())
+        .map(|r| (0..m.ncols()).map(|c| m[(r, c)]).collect())
+        .collect()
 }
 
 fn main() -> Result<()> {

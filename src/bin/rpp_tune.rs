@@ -24,7 +24,11 @@ use rpp_control::tune::pso::{IterationRecord, Observer};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "rpp_tune", about = "PSO tuning of PD and fuzzy-PD gains for the RPP arm", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "rpp_tune",
+    about = "PSO tuning of PD and fuzzy-PD gains for the RPP arm",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Cmd>,
@@ -175,21 +179,33 @@ struct Progress {
 impl Observer for Progress {
     fn observe(&mut self, record: &IterationRecord, _best_x: &[f64]) {
         self.bar.set_position(record.iteration as u64);
-        self.bar.set_message(format!("best {:.6}", record.best_cost));
+        self.bar
+            .set_message(format!("best {:.6}", record.best_cost));
         self.csv_rows.push(record.clone());
     }
 }
 
-fn nominal_trace(settings: &TuneSettings, params: &ModelParams, gains: Gains) -> Result<(Trace, EpisodeMetrics)> {
+fn nominal_trace(
+    settings: &TuneSettings,
+    params: &ModelParams,
+    gains: Gains,
+) -> Result<(Trace, EpisodeMetrics)> {
     let s = &settings.objective.scenarios[0];
     let cfg = ControllerConfig {
         model: params.dynamics(),
         gains,
         scheduler: settings.scheduler,
-        effort_limit: settings.objective.saturate.then(|| params.limits().effort_max),
+        effort_limit: settings
+            .objective
+            .saturate
+            .then(|| params.limits().effort_max),
     };
     let mut c = Controller::new(cfg)?;
-    let plant = Plant::new(s.plant_dynamics(&params.dynamics()), params.limits(), s.substeps);
+    let plant = Plant::new(
+        s.plant_dynamics(&params.dynamics()),
+        params.limits(),
+        s.substeps,
+    );
     let mut trace = Trace::default();
     let m = run_episode(&mut c, &plant, s, &params.joint_names(), &mut trace);
     Ok((trace, m))
@@ -199,18 +215,34 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-fn provenance(settings: &TuneSettings, r: &StageResult, elapsed_s: f64) -> BTreeMap<String, String> {
+fn provenance(
+    settings: &TuneSettings,
+    r: &StageResult,
+    elapsed_s: f64,
+) -> BTreeMap<String, String> {
     let mut p = BTreeMap::new();
-    p.insert("tool".into(), format!("rpp_tune {}", env!("CARGO_PKG_VERSION")));
+    p.insert(
+        "tool".into(),
+        format!("rpp_tune {}", env!("CARGO_PKG_VERSION")),
+    );
     p.insert("preset".into(), settings.preset.clone());
     p.insert("model".into(), settings.model.clone());
     p.insert("stage".into(), format!("{:?}", r.stage).to_lowercase());
     p.insert("seed".into(), settings.pso.seed.to_string());
     p.insert("objective".into(), format!("{:?}", r.cost));
-    p.insert("objective_kind".into(), describe_objective(&settings.objective));
-    p.insert("pso".into(), serde_json::to_string(&settings.pso).unwrap_or_default());
+    p.insert(
+        "objective_kind".into(),
+        describe_objective(&settings.objective),
+    );
+    p.insert(
+        "pso".into(),
+        serde_json::to_string(&settings.pso).unwrap_or_default(),
+    );
     p.insert("evaluations".into(), r.pso.evaluations.to_string());
-    p.insert("iterations".into(), (r.pso.history.len().saturating_sub(1)).to_string());
+    p.insert(
+        "iterations".into(),
+        (r.pso.history.len().saturating_sub(1)).to_string(),
+    );
     p.insert("stop".into(), format!("{:?}", r.pso.stop));
     p.insert("tuning_wall_s".into(), format!("{elapsed_s:.3}"));
     p
@@ -241,7 +273,8 @@ fn tune(a: TuneArgs) -> Result<()> {
     }
     if a.robust {
         let base = settings.objective.scenarios[0].clone();
-        settings.objective.scenarios = ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
+        settings.objective.scenarios =
+            ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
     }
     if a.nominal_only {
         settings.objective.scenarios.truncate(1);
@@ -258,12 +291,16 @@ fn tune(a: TuneArgs) -> Result<()> {
     }
     settings.pso.validate()?;
     if let Some(t) = a.threads {
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().context("--threads")?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("--threads")?;
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let style = ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
+    let style =
+        ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
     let mut results = Vec::new();
     let mut timings = Vec::new();
     for stage in [Stage::Pd, Stage::FuzzyPd] {
@@ -273,7 +310,10 @@ fn tune(a: TuneArgs) -> Result<()> {
             Stage::Pd => "PD",
             Stage::FuzzyPd => "fuzzy PD",
         });
-        let mut obs = Progress { bar, csv_rows: Vec::new() };
+        let mut obs = Progress {
+            bar,
+            csv_rows: Vec::new(),
+        };
         let t0 = Instant::now();
         let r = run_stage(&settings, &params, stage, &mut obs)?;
         let dt = t0.elapsed().as_secs_f64();
@@ -291,8 +331,15 @@ fn tune(a: TuneArgs) -> Result<()> {
     }
     let (pd, fz) = (&results[0], &results[1]);
     // gain files
-    for (r, file, dt) in [(pd, "pd_gains.yaml", timings[0]), (fz, "fuzzy_pd_gains.yaml", timings[1])] {
-        let set = GainSet { gains: r.gains, scheduler: settings.scheduler, provenance: provenance(&settings, r, dt) };
+    for (r, file, dt) in [
+        (pd, "pd_gains.yaml", timings[0]),
+        (fz, "fuzzy_pd_gains.yaml", timings[1]),
+    ] {
+        let set = GainSet {
+            gains: r.gains,
+            scheduler: settings.scheduler,
+            provenance: provenance(&settings, r, dt),
+        };
         let header = format!(
             "Gains tuned by rpp_tune (preset `{}`, seed {}), stage {:?}.\nLoad with: rpp_controller --ros-args --params-file {file}",
             settings.preset, settings.pso.seed, r.stage
@@ -307,11 +354,18 @@ fn tune(a: TuneArgs) -> Result<()> {
     let (pd_trace, pd_m) = nominal_trace(&settings, &params, pd.gains)?;
     let (fz_trace, fz_m) = nominal_trace(&settings, &params, fz.gains)?;
     let names = params.joint_names();
-    write(&a.out.join("trace_pd.csv"), &report::trace_csv(&pd_trace, &names))?;
-    write(&a.out.join("trace_fuzzy_pd.csv"), &report::trace_csv(&fz_trace, &names))?;
+    write(
+        &a.out.join("trace_pd.csv"),
+        &report::trace_csv(&pd_trace, &names),
+    )?;
+    write(
+        &a.out.join("trace_fuzzy_pd.csv"),
+        &report::trace_csv(&fz_trace, &names),
+    )?;
     // the paper's own gains on the same set-up
     let paper_pd = GainSet::from_yaml_str(PAPER_T3, "paper_table3_pd.yaml", "/rpp_controller")?;
-    let paper_fz = GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
+    let paper_fz =
+        GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
     let (_, t3_m) = nominal_trace(&settings, &params, paper_pd.gains)?;
     let (_, t5_m) = nominal_trace(&settings, &params, paper_fz.gains)?;
     let mut plot_s = 0.0;
@@ -321,12 +375,17 @@ fn tune(a: TuneArgs) -> Result<()> {
         figures = report::write_figures(
             &a.out,
             &names,
-            &[("optimal PD", &pd.pso.history), ("optimal fuzzy PD", &fz.pso.history)],
+            &[
+                ("optimal PD", &pd.pso.history),
+                ("optimal fuzzy PD", &fz.pso.history),
+            ],
             &[("optimal PD", &pd_trace), ("optimal fuzzy PD", &fz_trace)],
         )?;
         plot_s = t0.elapsed().as_secs_f64();
     }
-    let md = markdown(&settings, pd, fz, &pd_m, &fz_m, &t3_m, &t5_m, &timings, plot_s, &figures);
+    let md = markdown(
+        &settings, pd, fz, &pd_m, &fz_m, &t3_m, &t5_m, &timings, plot_s, &figures,
+    );
     write(&a.out.join("report.md"), &md)?;
     let js = json!({
         "settings": settings,
@@ -339,7 +398,10 @@ fn tune(a: TuneArgs) -> Result<()> {
         "paper_table5": { "iae_theta1": 43.89, "iae_d2": 0.11, "iae_d3": 1.25 },
         "timing_s": { "pd_stage": timings[0], "fuzzy_pd_stage": timings[1], "tuning_total": timings[0] + timings[1], "plots": plot_s },
     });
-    write(&a.out.join("report.json"), &serde_json::to_string_pretty(&js)?)?;
+    write(
+        &a.out.join("report.json"),
+        &serde_json::to_string_pretty(&js)?,
+    )?;
     eprintln!(
         "tuning {:.3} s (PD {:.3} s + fuzzy PD {:.3} s), plots {:.3} s; wrote {}",
         timings[0] + timings[1],
@@ -371,18 +433,46 @@ fn markdown(
     use std::fmt::Write;
     let mut m = String::new();
     let _ = writeln!(m, "# rpp_tune report — preset `{}`\n", s.preset);
-    let _ = writeln!(m, "Model `{}`; objective: {}.", s.model, describe_objective(&s.objective));
+    let _ = writeln!(
+        m,
+        "Model `{}`; objective: {}.",
+        s.model,
+        describe_objective(&s.objective)
+    );
     let _ = writeln!(
         m,
         "PSO: {} particles × {} iterations, inertia {:?}, C1 = {}, C2 = {}, velocity clamp {:?}, seed {}.\n",
         s.pso.particles, s.pso.max_iterations, s.pso.inertia, s.pso.c1, s.pso.c2, s.pso.velocity_clamp_frac, s.pso.seed
     );
     let _ = writeln!(m, "## Table 5 of the paper against this run\n");
-    let _ = writeln!(m, "| variable | paper (Table 5) | this run | bounds |\n|---|---|---|---|");
-    let paper = [50.00, 27.92, 35.69, 50.00, 27.79, 35.03, 10.99, 10.61, 12.00, f64::NAN, 10.00, 12.00];
-    let names = ["K_P1^b", "K_P2^b", "K_P3^b", "K_P1^r", "K_P2^r", "K_P3^r", "K_D1^b", "K_D2^b", "K_D3^b", "K_D1^r", "K_D2^r", "K_D3^r"];
+    let _ = writeln!(
+        m,
+        "| variable | paper (Table 5) | this run | bounds |\n|---|---|---|---|"
+    );
+    let paper = [
+        50.00,
+        27.92,
+        35.69,
+        50.00,
+        27.79,
+        35.03,
+        10.99,
+        10.61,
+        12.00,
+        f64::NAN,
+        10.00,
+        12.00,
+    ];
+    let names = [
+        "K_P1^b", "K_P2^b", "K_P3^b", "K_P1^r", "K_P2^r", "K_P3^r", "K_D1^b", "K_D2^b", "K_D3^b",
+        "K_D1^r", "K_D2^r", "K_D3^r",
+    ];
     for i in 0..12 {
-        let pv = if paper[i].is_nan() { "(lost in the extracted table)".to_string() } else { format!("{:.2}", paper[i]) };
+        let pv = if paper[i].is_nan() {
+            "(lost in the extracted table)".to_string()
+        } else {
+            format!("{:.2}", paper[i])
+        };
         let _ = writeln!(
             m,
             "| {} | {} | {:.2} | [{}, {}] |",
@@ -390,7 +480,10 @@ fn markdown(
         );
     }
     let iae = |e: &EpisodeMetrics| (e.iae_theta1_deg_s, e.joints[1].iae, e.joints[2].iae);
-    let _ = writeln!(m, "\n| ∫\\|e\\| dt on Table 4's step | θ1 (deg·s) | d2 (m·s) | d3 (m·s) |\n|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "\n| ∫\\|e\\| dt on Table 4's step | θ1 (deg·s) | d2 (m·s) | d3 (m·s) |\n|---|---|---|---|"
+    );
     let _ = writeln!(m, "| paper, Table 5 | 43.89 | 0.11 | 1.25 |");
     for (label, e) in [
         ("this run, optimal fuzzy PD", fz_m),
@@ -401,7 +494,11 @@ fn markdown(
         let (a, b, c) = iae(e);
         let _ = writeln!(m, "| {label} | {a:.3} | {b:.4} | {c:.4} |");
     }
-    let _ = writeln!(m, "\nObjective of the winners: PD {:.6}, fuzzy PD {:.6}.\n", pd.cost, fz.cost);
+    let _ = writeln!(
+        m,
+        "\nObjective of the winners: PD {:.6}, fuzzy PD {:.6}.\n",
+        pd.cost, fz.cost
+    );
     let _ = writeln!(m, "### Why the numbers differ from the paper's\n");
     let e0 = (20f64.to_radians(), 0.4, 0.5);
     let _ = writeln!(
@@ -424,7 +521,10 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
         s.model
     );
     let _ = writeln!(m, "## Nominal run of the winners (Table 4's step)\n");
-    m.push_str(&report::metrics_table(&[("optimal PD", pd_m), ("optimal fuzzy PD", fz_m)]));
+    m.push_str(&report::metrics_table(&[
+        ("optimal PD", pd_m),
+        ("optimal fuzzy PD", fz_m),
+    ]));
     let _ = writeln!(
         m,
         "\nFuzzy PD vs PD objective: {:.6} vs {:.6} ({:+.1} %).\n",
@@ -432,11 +532,21 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
         pd.cost,
         100.0 * (fz.cost - pd.cost) / pd.cost
     );
-    let _ = writeln!(m, "## Timing\n\nTuning {:.3} s (PD {:.3} s, fuzzy PD {:.3} s); figures {:.3} s.\n", timings[0] + timings[1], timings[0], timings[1], plot_s);
+    let _ = writeln!(
+        m,
+        "## Timing\n\nTuning {:.3} s (PD {:.3} s, fuzzy PD {:.3} s); figures {:.3} s.\n",
+        timings[0] + timings[1],
+        timings[0],
+        timings[1],
+        plot_s
+    );
     if !figures.is_empty() {
         let _ = writeln!(m, "## Figures\n");
         for f in figures {
-            let name = f.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+            let name = f
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
             let _ = writeln!(m, "![{name}]({name})");
         }
     }
@@ -455,10 +565,17 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         model: params.dynamics(),
         gains: set.gains,
         scheduler: set.scheduler,
-        effort_limit: settings.objective.saturate.then(|| params.limits().effort_max),
+        effort_limit: settings
+            .objective
+            .saturate
+            .then(|| params.limits().effort_max),
     };
     let mut c = Controller::new(cfg).with_context(|| format!("{}", a.gains.display()))?;
-    let plant = Plant::new(scenario.plant_dynamics(&params.dynamics()), params.limits(), scenario.substeps);
+    let plant = Plant::new(
+        scenario.plant_dynamics(&params.dynamics()),
+        params.limits(),
+        scenario.substeps,
+    );
     let mut trace = Trace::default();
     let m = run_episode(&mut c, &plant, &scenario, &params.joint_names(), &mut trace);
     if let Some(p) = &a.trace {
@@ -480,7 +597,10 @@ fn evaluate(a: EvalArgs) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt().with_writer(std::io::stderr).with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).init();
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .init();
     let cli = Cli::parse();
     match cli.command {
         Some(Cmd::Evaluate(a)) => evaluate(a),

@@ -52,7 +52,10 @@ impl Gains {
                     return Err(format!("{name}[{i}] = {} is not finite", v[i]));
                 }
                 if v[i] < 0.0 {
-                    return Err(format!("{name}[{i}] = {} is negative (the loop would be unstable)", v[i]));
+                    return Err(format!(
+                        "{name}[{i}] = {} is negative (the loop would be unstable)",
+                        v[i]
+                    ));
                 }
             }
             Ok(())
@@ -102,7 +105,14 @@ impl Default for SchedulerConfig {
     /// E = the Table 4 step sizes (20° = 0.349 rad, 0.4 m, 0.5 m), Ė = E · 1 s⁻¹.
     fn default() -> Self {
         let e = Vector3::new(20f64.to_radians(), 0.4, 0.5);
-        Self { error_scale: e, rate_scale: e, dw2_input: Dw2Input::Error, width: 1.0, outer: 1.0, centre: 0.5 }
+        Self {
+            error_scale: e,
+            rate_scale: e,
+            dw2_input: Dw2Input::Error,
+            width: 1.0,
+            outer: 1.0,
+            centre: 0.5,
+        }
     }
 }
 
@@ -111,10 +121,16 @@ impl SchedulerConfig {
     pub fn validate(&self) -> Result<(), String> {
         for i in 0..3 {
             if !(self.error_scale[i].is_finite() && self.error_scale[i] > 0.0) {
-                return Err(format!("error_scale[{i}] = {} must be finite and > 0", self.error_scale[i]));
+                return Err(format!(
+                    "error_scale[{i}] = {} must be finite and > 0",
+                    self.error_scale[i]
+                ));
             }
             if !(self.rate_scale[i].is_finite() && self.rate_scale[i] > 0.0) {
-                return Err(format!("rate_scale[{i}] = {} must be finite and > 0", self.rate_scale[i]));
+                return Err(format!(
+                    "rate_scale[{i}] = {} must be finite and > 0",
+                    self.rate_scale[i]
+                ));
             }
         }
         if !(self.width.is_finite() && self.width > 0.0) {
@@ -141,7 +157,11 @@ pub struct Reference {
 impl Reference {
     /// A constant setpoint (a step when it changes).
     pub fn hold(position: Vector3<f64>) -> Self {
-        Self { position, velocity: Vector3::zeros(), acceleration: Vector3::zeros() }
+        Self {
+            position,
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+        }
     }
 }
 
@@ -195,24 +215,42 @@ pub struct Controller {
     config: ControllerConfig,
     dw1: FuzzySystem,
     dw2: FuzzySystem,
+    /// ΔW2 uses the same system and input as ΔW1, so it is not evaluated twice.
+    dw2_is_dw1: bool,
+    /// 1 / E and 1 / Ė per joint (precomputed).
+    inv_error_scale: Vector3<f64>,
+    inv_rate_scale: Vector3<f64>,
 }
 
 impl Controller {
     /// Validate and build.
     pub fn new(config: ControllerConfig) -> Result<Self, ControllerError> {
         config.gains.validate().map_err(ControllerError::Gains)?;
-        config.scheduler.validate().map_err(ControllerError::Scheduler)?;
+        config
+            .scheduler
+            .validate()
+            .map_err(ControllerError::Scheduler)?;
         if let Some(l) = config.effort_limit {
             for i in 0..3 {
                 if !(l[i].is_finite() && l[i] > 0.0) {
-                    return Err(ControllerError::Limits(format!("effort_limit[{i}] = {} must be finite and > 0", l[i])));
+                    return Err(ControllerError::Limits(format!(
+                        "effort_limit[{i}] = {} must be finite and > 0",
+                        l[i]
+                    )));
                 }
             }
         }
         let s = config.scheduler;
         let dw1 = FuzzySystem::paper_scheduler(s.width, s.outer, s.centre)?;
         let dw2 = dw1.clone();
-        Ok(Self { config, dw1, dw2 })
+        Ok(Self {
+            config,
+            dw1,
+            dw2,
+            dw2_is_dw1: s.dw2_input == Dw2Input::Error,
+            inv_error_scale: s.error_scale.map(|v| 1.0 / v),
+            inv_rate_scale: s.rate_scale.map(|v| 1.0 / v),
+        })
     }
 
     /// Build with user-supplied fuzzy systems (single input each) instead of the paper's.
@@ -222,6 +260,7 @@ impl Controller {
         dw2: FuzzySystem,
     ) -> Result<Self, ControllerError> {
         let mut c = Self::new(config)?;
+        c.dw2_is_dw1 = c.dw2_is_dw1 && dw1 == dw2;
         c.dw1 = dw1;
         c.dw2 = dw2;
         Ok(c)
@@ -257,17 +296,20 @@ impl Controller {
         let (kp, kd, dw1, dw2) = match &self.config.gains {
             Gains::Pd(g) => (g.kp, g.kd, Vector3::zeros(), Vector3::zeros()),
             Gains::FuzzyPd(g) => {
-                let s = &self.config.scheduler;
                 let mut w1 = Vector3::zeros();
                 let mut w2 = Vector3::zeros();
                 for i in 0..3 {
-                    let x1 = e[i] / s.error_scale[i];
+                    let x1 = e[i] * self.inv_error_scale[i];
                     w1[i] = self.dw1.evaluate(&[x1]);
-                    let x2 = match s.dw2_input {
-                        Dw2Input::Error => x1,
-                        Dw2Input::ErrorRate => ed[i] / s.rate_scale[i],
+                    w2[i] = if self.dw2_is_dw1 {
+                        w1[i]
+                    } else {
+                        let x2 = match self.config.scheduler.dw2_input {
+                            Dw2Input::Error => x1,
+                            Dw2Input::ErrorRate => ed[i] * self.inv_rate_scale[i],
+                        };
+                        self.dw2.evaluate(&[x2])
                     };
-                    w2[i] = self.dw2.evaluate(&[x2]);
                 }
                 (
                     g.kp_base + g.kp_reg.component_mul(&w1),
@@ -283,6 +325,16 @@ impl Controller {
             Some(l) => law::saturate(&u, l),
             None => (u, [false; 3]),
         };
-        Command { effort, effort_unsaturated: u, saturated, kp, kd, dw1, dw2, error: e, error_rate: ed }
+        Command {
+            effort,
+            effort_unsaturated: u,
+            saturated,
+            kp,
+            kd,
+            dw1,
+            dw2,
+            error: e,
+            error_rate: ed,
+        }
     }
 }

@@ -72,10 +72,15 @@ impl MembershipFn {
                     return Err("trapezoid corners must not be NaN".into());
                 }
                 if !(a <= b && b <= c && c <= d) {
-                    return Err(format!("trapezoid needs a <= b <= c <= d, got {a}, {b}, {c}, {d}"));
+                    return Err(format!(
+                        "trapezoid needs a <= b <= c <= d, got {a}, {b}, {c}, {d}"
+                    ));
                 }
                 if (a.is_infinite() && b != a) || (d.is_infinite() && c != d) {
-                    return Err("an infinite corner makes a shoulder: use a = b = -inf or c = d = +inf".into());
+                    return Err(
+                        "an infinite corner makes a shoulder: use a = b = -inf or c = d = +inf"
+                            .into(),
+                    );
                 }
                 if (b.is_infinite() && b > 0.0) || (c.is_infinite() && c < 0.0) {
                     return Err("trapezoid core [b, c] is empty".into());
@@ -108,7 +113,11 @@ pub enum FuzzyError {
     #[error("fuzzy system needs 1..={MAX_INPUTS} inputs, got {0}")]
     InputCount(usize),
     #[error("input {input} set `{set}`: {problem}")]
-    BadSet { input: usize, set: String, problem: String },
+    BadSet {
+        input: usize,
+        set: String,
+        problem: String,
+    },
     #[error("input {0} has no sets")]
     NoSets(usize),
     #[error("rule {rule}: {problem}")]
@@ -141,11 +150,13 @@ impl FuzzySystem {
                 return Err(FuzzyError::NoSets(i));
             }
             for s in sets {
-                s.membership.validate().map_err(|problem| FuzzyError::BadSet {
-                    input: i,
-                    set: s.name.clone(),
-                    problem,
-                })?;
+                s.membership
+                    .validate()
+                    .map_err(|problem| FuzzyError::BadSet {
+                        input: i,
+                        set: s.name.clone(),
+                        problem,
+                    })?;
             }
         }
         if rules.is_empty() {
@@ -153,14 +164,20 @@ impl FuzzySystem {
         }
         for (k, r) in rules.iter().enumerate() {
             if !r.output.is_finite() {
-                return Err(FuzzyError::BadRule { rule: k, problem: "output must be finite".into() });
+                return Err(FuzzyError::BadRule {
+                    rule: k,
+                    problem: "output must be finite".into(),
+                });
             }
             for (i, a) in r.antecedent.iter().enumerate() {
                 if let Some(set) = a {
                     if i >= inputs.len() {
                         return Err(FuzzyError::BadRule {
                             rule: k,
-                            problem: format!("names input {i}, but the system has {} inputs", inputs.len()),
+                            problem: format!(
+                                "names input {i}, but the system has {} inputs",
+                                inputs.len()
+                            ),
                         });
                     }
                     if *set as usize >= inputs[i].len() {
@@ -173,9 +190,16 @@ impl FuzzySystem {
             }
         }
         if !default_output.is_finite() {
-            return Err(FuzzyError::BadRule { rule: usize::MAX, problem: "default output must be finite".into() });
+            return Err(FuzzyError::BadRule {
+                rule: usize::MAX,
+                problem: "default output must be finite".into(),
+            });
         }
-        Ok(Self { inputs, rules, default_output })
+        Ok(Self {
+            inputs,
+            rules,
+            default_output,
+        })
     }
 
     /// Number of inputs.
@@ -226,18 +250,39 @@ impl FuzzySystem {
         let sets = vec![
             FuzzySet {
                 name: "NL".into(),
-                membership: MembershipFn::Trapezoid { a: -inf, b: -inf, c: -width, d: 0.0 },
+                membership: MembershipFn::Trapezoid {
+                    a: -inf,
+                    b: -inf,
+                    c: -width,
+                    d: 0.0,
+                },
             },
             FuzzySet {
                 name: "Z".into(),
-                membership: MembershipFn::Triangle { left: -width, peak: 0.0, right: width },
+                membership: MembershipFn::Triangle {
+                    left: -width,
+                    peak: 0.0,
+                    right: width,
+                },
             },
             FuzzySet {
                 name: "PL".into(),
-                membership: MembershipFn::Trapezoid { a: 0.0, b: width, c: inf, d: inf },
+                membership: MembershipFn::Trapezoid {
+                    a: 0.0,
+                    b: width,
+                    c: inf,
+                    d: inf,
+                },
             },
         ];
-        let rule = |set: u8, output: f64| Rule { antecedent: [Some(set), None, None, None], output };
-        Self::new(vec![sets], vec![rule(0, outer), rule(1, centre), rule(2, outer)], centre)
+        let rule = |set: u8, output: f64| Rule {
+            antecedent: [Some(set), None, None, None],
+            output,
+        };
+        Self::new(
+            vec![sets],
+            vec![rule(0, outer), rule(1, centre), rule(2, outer)],
+            centre,
+        )
     }
 }

@@ -6,6 +6,6 @@ pub mod fuzzy;
 pub mod law;
 
 pub use controller::{
-    Command, Controller, ControllerConfig, ControllerError, Dw2Input, FuzzyPdGains, Gains, PdGains, Reference,
-    SchedulerConfig,
+    Command, Controller, ControllerConfig, ControllerError, Dw2Input, FuzzyPdGains, Gains, PdGains,
+    Reference, SchedulerConfig,
 };

@@ -39,9 +39,15 @@ impl Dynamics {
     pub fn coriolis_matrix(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
         let mr = self.mu * self.radius(q);
         Matrix3::new(
-            mr * qd[2], 0.0, mr * qd[0], //
-            0.0, 0.0, 0.0, //
-            -mr * qd[0], 0.0, 0.0,
+            mr * qd[2],
+            0.0,
+            mr * qd[0], //
+            0.0,
+            0.0,
+            0.0, //
+            -mr * qd[0],
+            0.0,
+            0.0,
         )
     }
 
@@ -64,11 +70,18 @@ impl Dynamics {
         self.mass_diagonal(q).component_mul(qdd) + self.coriolis_vector(q, qd) + self.gravity(q)
     }
 
-    /// Forward dynamics q̈ = D(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)); D is diagonal and positive.
+    /// Forward dynamics q̈ = D(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)); D is diagonal and positive,
+    /// so componentwise: θ̈1 = (τ1 − 2 μ r ḋ3 θ̇1) / (J0 + μ r²), d̈2 = f2 / m_lift − g,
+    /// d̈3 = (f3 + μ r θ̇1²) / m_rad.
     #[inline]
     pub fn forward(&self, q: &Vector3<f64>, qd: &Vector3<f64>, tau: &Vector3<f64>) -> Vector3<f64> {
-        let rhs = tau - self.coriolis_vector(q, qd) - self.gravity(q);
-        rhs.component_div(&self.mass_diagonal(q))
+        let r = q[2] + self.c3;
+        let mr = self.mu * r;
+        Vector3::new(
+            (tau[0] - 2.0 * mr * qd[2] * qd[0]) / (self.j0 + mr * r),
+            (tau[1] - self.m_lift * self.g) / self.m_lift,
+            (tau[2] + mr * qd[0] * qd[0]) / self.m_rad,
+        )
     }
 
     /// Kinetic energy K = ½ q̇ᵀ D(q) q̇ (J).

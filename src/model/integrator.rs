@@ -19,14 +19,20 @@ impl JointState {
 
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.position.iter().chain(self.velocity.iter()).all(|v| v.is_finite())
+        self.position
+            .iter()
+            .chain(self.velocity.iter())
+            .all(|v| v.is_finite())
     }
 }
 
-/// One RK4 step of length `h` (s) with generalised force `tau` held constant.
-#[inline]
-pub fn rk4_step(dynamics: &Dynamics, x: &JointState, tau: &Vector3<f64>, h: f64) -> JointState {
-    let f = |q: &Vector3<f64>, qd: &Vector3<f64>| dynamics.forward(q, qd, tau);
+/// One RK4 step of length `h` (s) of q̈ = f(q, q̇) (force held constant inside `f`).
+#[inline(always)]
+pub fn rk4_step_with<F: Fn(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>>(
+    f: F,
+    x: &JointState,
+    h: f64,
+) -> JointState {
     let (q, v) = (x.position, x.velocity);
     let a1 = f(&q, &v);
     let (q2, v2) = (q + v * (0.5 * h), v + a1 * (0.5 * h));
@@ -40,6 +46,12 @@ pub fn rk4_step(dynamics: &Dynamics, x: &JointState, tau: &Vector3<f64>, h: f64)
         position: q + (v + v2 * 2.0 + v3 * 2.0 + v4) * h6,
         velocity: v + (a1 + a2 * 2.0 + a3 * 2.0 + a4) * h6,
     }
+}
+
+/// One RK4 step of length `h` (s) with generalised force `tau` held constant.
+#[inline]
+pub fn rk4_step(dynamics: &Dynamics, x: &JointState, tau: &Vector3<f64>, h: f64) -> JointState {
+    rk4_step_with(|q, qd| dynamics.forward(q, qd, tau), x, h)
 }
 
 /// Advance `dt` (s) in `substeps` equal RK4 steps (substeps ≥ 1).

@@ -17,10 +17,22 @@ pub fn dh_transform(theta: f64, d: f64, a: f64, alpha: f64) -> Matrix4<f64> {
     let (st, ct) = theta.sin_cos();
     let (sa, ca) = alpha.sin_cos();
     Matrix4::new(
-        ct, -st * ca, st * sa, a * ct, //
-        st, ct * ca, -ct * sa, a * st, //
-        0.0, sa, ca, d, //
-        0.0, 0.0, 0.0, 1.0,
+        ct,
+        -st * ca,
+        st * sa,
+        a * ct, //
+        st,
+        ct * ca,
+        -ct * sa,
+        a * st, //
+        0.0,
+        sa,
+        ca,
+        d, //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -38,10 +50,22 @@ pub fn forward(base_height_m: f64, q: &Vector3<f64>) -> Matrix4<f64> {
     let (s1, c1) = q[0].sin_cos();
     let d3 = q[2];
     Matrix4::new(
-        c1, 0.0, -s1, -d3 * s1, //
-        s1, 0.0, c1, d3 * c1, //
-        0.0, -1.0, 0.0, base_height_m + q[1], //
-        0.0, 0.0, 0.0, 1.0,
+        c1,
+        0.0,
+        -s1,
+        -d3 * s1, //
+        s1,
+        0.0,
+        c1,
+        d3 * c1, //
+        0.0,
+        -1.0,
+        0.0,
+        base_height_m + q[1], //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -79,7 +103,12 @@ pub enum IkError {
     #[error("target ({0}, {1}, {2}) is not finite")]
     NotFinite(f64, f64, f64),
     #[error("target needs joint `{joint}` = {value:.6}, outside its limits [{min}, {max}]")]
-    OutsideLimits { joint: usize, value: f64, min: f64, max: f64 },
+    OutsideLimits {
+        joint: usize,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
 }
 
 /// Closed-form inverse kinematics of the tool position: θ1 = atan2(−x, y),
@@ -93,11 +122,7 @@ pub fn inverse(
     if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
         return Err(IkError::NotFinite(p[0], p[1], p[2]));
     }
-    let q = Vector3::new(
-        (-p[0]).atan2(p[1]),
-        p[2] - base_height_m,
-        p[0].hypot(p[1]),
-    );
+    let q = Vector3::new((-p[0]).atan2(p[1]), p[2] - base_height_m, p[0].hypot(p[1]));
     for i in 0..3 {
         if q[i] < limits.position_min[i] || q[i] > limits.position_max[i] {
             return Err(IkError::OutsideLimits {

@@ -18,7 +18,8 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The shipped `physical` preset (file `launch_scripts/config/model_physical.yaml`).
-pub const PHYSICAL_PRESET_YAML: &str = include_str!("../../launch_scripts/config/model_physical.yaml");
+pub const PHYSICAL_PRESET_YAML: &str =
+    include_str!("../../launch_scripts/config/model_physical.yaml");
 /// The shipped `paper` preset (file `launch_scripts/config/model_paper.yaml`).
 pub const PAPER_PRESET_YAML: &str = include_str!("../../launch_scripts/config/model_paper.yaml");
 
@@ -26,11 +27,21 @@ pub const PAPER_PRESET_YAML: &str = include_str!("../../launch_scripts/config/mo
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
     #[error("{source_name}: cannot read file: {message}")]
-    Io { source_name: String, message: String },
+    Io {
+        source_name: String,
+        message: String,
+    },
     #[error("{source_name}: invalid YAML or wrong field/type: {message}")]
-    Parse { source_name: String, message: String },
+    Parse {
+        source_name: String,
+        message: String,
+    },
     #[error("{source_name}: field `{field}`: {problem}")]
-    Invalid { source_name: String, field: String, problem: String },
+    Invalid {
+        source_name: String,
+        field: String,
+        problem: String,
+    },
     #[error("unknown preset `{0}` (known presets: physical, paper; or give a file path)")]
     UnknownPreset(String),
 }
@@ -188,7 +199,11 @@ impl ModelParams {
             return Err(bad("gravity_m_s2".into(), "must be >= 0"));
         }
         finite(self.base_height_m, "base_height_m".into())?;
-        let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Prismatic];
+        let kinds = [
+            JointKind::Revolute,
+            JointKind::Prismatic,
+            JointKind::Prismatic,
+        ];
         for (i, j) in self.joints.iter().enumerate() {
             let f = |s: &str| format!("joints[{i}].{s}");
             if j.name.trim().is_empty() {
@@ -238,7 +253,10 @@ impl ModelParams {
             let f = |s: &str| format!("links[{i}].{s}");
             finite(l.mass_kg, f("mass_kg"))?;
             if l.mass_kg <= 0.0 {
-                return Err(bad(f("mass_kg"), &format!("mass must be > 0 kg, got {}", l.mass_kg)));
+                return Err(bad(
+                    f("mass_kg"),
+                    &format!("mass must be > 0 kg, got {}", l.mass_kg),
+                ));
             }
             for (k, v) in l.com_m.iter().enumerate() {
                 finite(*v, format!("links[{i}].com_m[{k}]"))?;
@@ -281,7 +299,10 @@ impl ModelParams {
         }
         match (self.formulation, &self.paper) {
             (Formulation::Paper, None) => {
-                return Err(bad("paper".into(), "formulation `paper` needs a `paper:` block with iyy_kg_m2 and izz_kg_m2"))
+                return Err(bad(
+                    "paper".into(),
+                    "formulation `paper` needs a `paper:` block with iyy_kg_m2 and izz_kg_m2",
+                ))
             }
             (Formulation::Paper, Some(p)) => {
                 finite(p.iyy_kg_m2, "paper.iyy_kg_m2".into())?;
@@ -302,7 +323,11 @@ impl ModelParams {
 
     /// The lumped coefficients of this parameter set's formulation.
     pub fn dynamics(&self) -> Dynamics {
-        let m = [self.links[0].mass_kg, self.links[1].mass_kg, self.links[2].mass_kg];
+        let m = [
+            self.links[0].mass_kg,
+            self.links[1].mass_kg,
+            self.links[2].mass_kg,
+        ];
         match self.formulation {
             Formulation::Physical => Dynamics {
                 j0: self.links.iter().map(|l| l.inertia_kg_m2[2]).sum(),

@@ -32,7 +32,11 @@ pub fn to_urdf(params: &ModelParams) -> String {
     let _ = writeln!(s, "  <link name=\"base_link\"/>");
     let link_names = ["link1", "link2", "link3"];
     let parents = ["base_link", "link1", "link2"];
-    let origins = [format!("0 0 {}", num(params.base_height_m)), "0 0 0".into(), "0 0 0".into()];
+    let origins = [
+        format!("0 0 {}", num(params.base_height_m)),
+        "0 0 0".into(),
+        "0 0 0".into(),
+    ];
     let axes = ["0 0 1", "0 0 1", "0 1 0"];
     for i in 0..3 {
         let l = &params.links[i];
@@ -81,7 +85,11 @@ pub fn to_urdf(params: &ModelParams) -> String {
     let _ = writeln!(s, "  <joint name=\"tool0_fixed\" type=\"fixed\">");
     let _ = writeln!(s, "    <parent link=\"link3\"/>");
     let _ = writeln!(s, "    <child link=\"tool0\"/>");
-    let _ = writeln!(s, "    <origin xyz=\"0 0 0\" rpy=\"{} 0 0\"/>", num(-std::f64::consts::FRAC_PI_2));
+    let _ = writeln!(
+        s,
+        "    <origin xyz=\"0 0 0\" rpy=\"{} 0 0\"/>",
+        num(-std::f64::consts::FRAC_PI_2)
+    );
     let _ = writeln!(s, "  </joint>");
     let _ = writeln!(s, "</robot>");
     s

@@ -69,7 +69,11 @@ pub struct Noise {
 
 impl Noise {
     pub fn new(seed: u64, position_std: Vector3<f64>, velocity_std: Vector3<f64>) -> Self {
-        Self { rng: ChaCha8Rng::seed_from_u64(seed), position_std, velocity_std }
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            position_std,
+            velocity_std,
+        }
     }
 
     /// x plus independent Gaussian noise on each component.
@@ -128,9 +132,23 @@ pub fn run_episode_with_reference<R: Recorder, S: ReferenceSource>(
             None => x,
         };
         let cmd = controller.update(&y, &r, dt);
-        recorder.record(&Sample { t, state: x, measured: y, reference: r, command: cmd });
-        metrics.add(t, &(x.position - r.position), Some((&cmd.effort, &cmd.saturated)));
-        let force = if t >= scenario.disturbance_start_s { cmd.effort + disturbance } else { cmd.effort };
+        recorder.record(&Sample {
+            t,
+            state: x,
+            measured: y,
+            reference: r,
+            command: cmd,
+        });
+        metrics.add(
+            t,
+            &(x.position - r.position),
+            Some((&cmd.effort, &cmd.saturated)),
+        );
+        let force = if t >= scenario.disturbance_start_s {
+            cmd.effort + disturbance
+        } else {
+            cmd.effort
+        };
         x = plant.step(&x, &force, dt);
         if !x.is_finite() {
             metrics.mark_diverged();

@@ -72,7 +72,10 @@ impl Scenario {
     }
 
     pub fn initial_state(&self) -> JointState {
-        JointState::new(Vector3::from(self.initial_position), Vector3::from(self.initial_velocity))
+        JointState::new(
+            Vector3::from(self.initial_position),
+            Vector3::from(self.initial_velocity),
+        )
     }
 
     pub fn target_vector(&self) -> Vector3<f64> {
@@ -86,11 +89,16 @@ impl Scenario {
 
     /// The plant's true dynamics given the nominal (controller's) model.
     pub fn plant_dynamics(&self, nominal: &Dynamics) -> Dynamics {
-        nominal.scaled_masses(self.plant_mass_scale).with_payload(self.plant_payload_kg)
+        nominal
+            .scaled_masses(self.plant_mass_scale)
+            .with_payload(self.plant_payload_kg)
     }
 
     pub fn has_noise(&self) -> bool {
-        self.noise_position_std.iter().chain(self.noise_velocity_std.iter()).any(|s| *s > 0.0)
+        self.noise_position_std
+            .iter()
+            .chain(self.noise_velocity_std.iter())
+            .any(|s| *s > 0.0)
     }
 
     /// Validate every field; the message names the field.
@@ -99,14 +107,20 @@ impl Scenario {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("scenario `{}`: {n} = {v} must be finite and > 0", self.name))
+                Err(format!(
+                    "scenario `{}`: {n} = {v} must be finite and > 0",
+                    self.name
+                ))
             }
         };
         pos(self.duration_s, "duration_s")?;
         pos(self.dt_s, "dt_s")?;
         pos(self.plant_mass_scale, "plant_mass_scale")?;
         if self.dt_s > self.duration_s {
-            return Err(format!("scenario `{}`: dt_s is longer than duration_s", self.name));
+            return Err(format!(
+                "scenario `{}`: dt_s is longer than duration_s",
+                self.name
+            ));
         }
         if self.substeps == 0 {
             return Err(format!("scenario `{}`: substeps must be >= 1", self.name));
@@ -122,20 +136,37 @@ impl Scenario {
         for (a, n) in arrays {
             for (i, v) in a.iter().enumerate() {
                 if !v.is_finite() {
-                    return Err(format!("scenario `{}`: {n}[{i}] = {v} is not finite", self.name));
+                    return Err(format!(
+                        "scenario `{}`: {n}[{i}] = {v} is not finite",
+                        self.name
+                    ));
                 }
             }
         }
-        for (i, v) in self.noise_position_std.iter().chain(self.noise_velocity_std.iter()).enumerate() {
+        for (i, v) in self
+            .noise_position_std
+            .iter()
+            .chain(self.noise_velocity_std.iter())
+            .enumerate()
+        {
             if *v < 0.0 {
-                return Err(format!("scenario `{}`: noise std #{i} = {v} is negative", self.name));
+                return Err(format!(
+                    "scenario `{}`: noise std #{i} = {v} is negative",
+                    self.name
+                ));
             }
         }
         if !(self.plant_payload_kg.is_finite() && self.plant_payload_kg >= 0.0) {
-            return Err(format!("scenario `{}`: plant_payload_kg must be finite and >= 0", self.name));
+            return Err(format!(
+                "scenario `{}`: plant_payload_kg must be finite and >= 0",
+                self.name
+            ));
         }
         if !self.disturbance_start_s.is_finite() {
-            return Err(format!("scenario `{}`: disturbance_start_s is not finite", self.name));
+            return Err(format!(
+                "scenario `{}`: disturbance_start_s is not finite",
+                self.name
+            ));
         }
         Ok(())
     }

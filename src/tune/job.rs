@@ -25,7 +25,10 @@ pub struct StageResult {
 /// The tuning problem of `stage` under `settings` for the arm `params`.
 pub fn build_problem(settings: &TuneSettings, params: &ModelParams, stage: Stage) -> TuneProblem {
     let b = settings.bounds(stage);
-    let placeholder = Gains::Pd(PdGains { kp: Vector3::repeat(1.0), kd: Vector3::repeat(1.0) });
+    let placeholder = Gains::Pd(PdGains {
+        kp: Vector3::repeat(1.0),
+        kd: Vector3::repeat(1.0),
+    });
     TuneProblem {
         stage,
         lower: b.lower.clone(),
@@ -54,5 +57,11 @@ pub fn run_stage<O: Observer>(
     let problem = build_problem(settings, params, stage);
     let pso = minimize(&problem, &settings.pso, observer)?;
     let (cost, metrics) = problem.evaluate(&pso.best_x);
-    Ok(StageResult { stage, gains: stage.decode(&pso.best_x), cost, metrics, pso })
+    Ok(StageResult {
+        stage,
+        gains: stage.decode(&pso.best_x),
+        cost,
+        metrics,
+        pso,
+    })
 }

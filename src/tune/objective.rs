@@ -39,7 +39,10 @@ impl Stage {
             Stage::Pd => &["kp", "kd"],
             Stage::FuzzyPd => &["kp_base", "kp_reg", "kd_base", "kd_reg"],
         };
-        groups.iter().flat_map(|g| (1..=3).map(move |i| format!("{g}{i}"))).collect()
+        groups
+            .iter()
+            .flat_map(|g| (1..=3).map(move |i| format!("{g}{i}")))
+            .collect()
     }
 
     /// Decision vector → gains.
@@ -47,7 +50,12 @@ impl Stage {
         let v = |k: usize| Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
         match self {
             Stage::Pd => Gains::Pd(PdGains { kp: v(0), kd: v(1) }),
-            Stage::FuzzyPd => Gains::FuzzyPd(FuzzyPdGains { kp_base: v(0), kp_reg: v(1), kd_base: v(2), kd_reg: v(3) }),
+            Stage::FuzzyPd => Gains::FuzzyPd(FuzzyPdGains {
+                kp_base: v(0),
+                kp_reg: v(1),
+                kd_base: v(2),
+                kd_reg: v(3),
+            }),
         }
     }
 
@@ -55,7 +63,9 @@ impl Stage {
     pub fn encode(&self, g: &Gains) -> Option<Vec<f64>> {
         let parts: Vec<&Vector3<f64>> = match (self, g) {
             (Stage::Pd, Gains::Pd(p)) => vec![&p.kp, &p.kd],
-            (Stage::FuzzyPd, Gains::FuzzyPd(f)) => vec![&f.kp_base, &f.kp_reg, &f.kd_base, &f.kd_reg],
+            (Stage::FuzzyPd, Gains::FuzzyPd(f)) => {
+                vec![&f.kp_base, &f.kp_reg, &f.kd_base, &f.kd_reg]
+            }
             _ => return None,
         };
         Some(parts.iter().flat_map(|v| v.iter().copied()).collect())
@@ -139,7 +149,11 @@ pub fn episode_cost(objective: &ObjectiveConfig, m: &EpisodeMetrics, limits: &Li
     }
     let mut c = 0.0;
     for i in 0..3 {
-        let iae = if i == 0 && objective.theta1_in_degrees { m.joints[0].iae.to_degrees() } else { m.joints[i].iae };
+        let iae = if i == 0 && objective.theta1_in_degrees {
+            m.joints[0].iae.to_degrees()
+        } else {
+            m.joints[i].iae
+        };
         c += objective.joint_weights[i] * iae;
         if objective.effort_weight != 0.0 {
             c += objective.effort_weight * m.joints[i].rms_effort / limits.effort_max[i];
@@ -157,7 +171,11 @@ impl TuneProblem {
     pub fn controller_config(&self, x: &[f64]) -> ControllerConfig {
         ControllerConfig {
             gains: self.stage.decode(x),
-            effort_limit: if self.objective.saturate { Some(self.limits.effort_max) } else { None },
+            effort_limit: if self.objective.saturate {
+                Some(self.limits.effort_max)
+            } else {
+                None
+            },
             ..self.base
         }
     }
@@ -179,7 +197,14 @@ impl TuneProblem {
             Aggregate::Mean => costs.iter().sum::<f64>() / costs.len().max(1) as f64,
             Aggregate::Worst => costs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         };
-        (if cost.is_finite() { cost } else { f64::INFINITY }, all)
+        (
+            if cost.is_finite() {
+                cost
+            } else {
+                f64::INFINITY
+            },
+            all,
+        )
     }
 
     fn run(&self, ctrl: &mut Controller, s: &Scenario) -> EpisodeMetrics {
