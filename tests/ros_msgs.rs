@@ -650,7 +650,7 @@ fn time_from_and_to_seconds() {
         i32::MAX
     );
 
-    for s in [0.0, 0.5, 1.25, -0.25, -3.5, 12345.678_901, 1.7e9] {
+    for s in [0.0, 0.5, 1.25, -0.25, -3.5, 12_345.678_901, 1.7e9] {
         let t = Time::from_secs_f64(s);
         assert!(t.nanosec < 1_000_000_000);
         assert!((t.to_secs_f64() - s).abs() < 1e-6, "{s} → {t:?}");

@@ -4,6 +4,7 @@
 pub mod controller;
 pub mod fuzzy;
 pub mod law;
+pub mod trajectory;
 
 pub use controller::{
     Command, Controller, ControllerConfig, ControllerError, Dw2Input, FuzzyPdGains, Gains, PdGains,
