@@ -8,7 +8,7 @@ pub mod gains;
 pub mod model;
 pub mod plot;
 pub mod report;
-pub mod rt;
 pub mod ros;
+pub mod rt;
 pub mod sim;
 pub mod tune;

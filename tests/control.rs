@@ -227,11 +227,21 @@ fn trajectories_step_move_and_path_hit_their_knots() {
     let nan = f64::NAN;
     let q0 = Vector3::new(0.5, 0.1, 0.5);
     // a step
-    let mut s = Trajectory::from_points(&[Knot { time_s: 0.0, position: Vector3::new(0.2, 0.5, 1.0), velocity: Vector3::repeat(nan) }]).unwrap();
+    let mut s = Trajectory::from_points(&[Knot {
+        time_s: 0.0,
+        position: Vector3::new(0.2, 0.5, 1.0),
+        velocity: Vector3::repeat(nan),
+    }])
+    .unwrap();
     s.activate(&q0);
     assert_eq!(s.sample(0.0).position, Vector3::new(0.2, 0.5, 1.0));
     // a smooth move over 2 s: min-jerk midpoint is exactly halfway, peak velocity 15/8 d/T
-    let mut m = Trajectory::from_points(&[Knot { time_s: 2.0, position: Vector3::new(0.2, 0.5, nan), velocity: Vector3::repeat(nan) }]).unwrap();
+    let mut m = Trajectory::from_points(&[Knot {
+        time_s: 2.0,
+        position: Vector3::new(0.2, 0.5, nan),
+        velocity: Vector3::repeat(nan),
+    }])
+    .unwrap();
     m.activate(&q0);
     let mid = m.sample(1.0);
     assert!((mid.position - Vector3::new(0.35, 0.3, 0.5)).norm() < 1e-12);
@@ -239,7 +249,11 @@ fn trajectories_step_move_and_path_hit_their_knots() {
     assert!(mid.acceleration.norm() < 1e-12);
     assert_eq!(m.sample(0.0).position, q0);
     assert!(m.sample(0.0).velocity.norm() < 1e-15);
-    assert_eq!(m.sample(5.0).position, Vector3::new(0.2, 0.5, 0.5), "unnamed d3 holds");
+    assert_eq!(
+        m.sample(5.0).position,
+        Vector3::new(0.2, 0.5, 0.5),
+        "unnamed d3 holds"
+    );
     // velocity is the derivative of position (central difference)
     let h = 1e-6;
     let fd = (m.sample(0.7 + h).position - m.sample(0.7 - h).position) / (2.0 * h);
@@ -247,12 +261,22 @@ fn trajectories_step_move_and_path_hit_their_knots() {
     let fa = (m.sample(0.7 + h).velocity - m.sample(0.7 - h).velocity) / (2.0 * h);
     assert!((fa - m.sample(0.7).acceleration).norm() < 1e-5);
     // a path through two knots, passing the via point at its time with its velocity
-    let via = Knot { time_s: 1.0, position: Vector3::new(0.0, 0.3, 0.8), velocity: Vector3::new(0.1, 0.0, 0.2) };
-    let end = Knot { time_s: 3.0, position: Vector3::new(-0.2, 0.6, 1.0), velocity: Vector3::repeat(nan) };
+    let via = Knot {
+        time_s: 1.0,
+        position: Vector3::new(0.0, 0.3, 0.8),
+        velocity: Vector3::new(0.1, 0.0, 0.2),
+    };
+    let end = Knot {
+        time_s: 3.0,
+        position: Vector3::new(-0.2, 0.6, 1.0),
+        velocity: Vector3::repeat(nan),
+    };
     let mut p = Trajectory::from_points(&[via, end]).unwrap();
     p.activate(&q0);
     let at = p.sample(1.0);
-    assert!((at.position - via.position).norm() < 1e-12 && (at.velocity - via.velocity).norm() < 1e-12);
+    assert!(
+        (at.position - via.position).norm() < 1e-12 && (at.velocity - via.velocity).norm() < 1e-12
+    );
     assert_eq!(p.sample(3.0).position, end.position);
     // refused: decreasing times, too many points, empty
     assert!(Trajectory::from_points(&[via, Knot { time_s: 0.5, ..end }]).is_err());

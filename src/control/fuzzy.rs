@@ -289,21 +289,50 @@ impl FuzzySystem {
     /// Re-shape a system built by [`FuzzySystem::paper_scheduler`] in place (no
     /// allocation): new breakpoint `width` and rule outputs. Refused (nothing changes) if
     /// the values are invalid or the system does not have the paper's shape.
-    pub fn reshape_paper_scheduler(&mut self, width: f64, outer: f64, centre: f64) -> Result<(), FuzzyError> {
+    pub fn reshape_paper_scheduler(
+        &mut self,
+        width: f64,
+        outer: f64,
+        centre: f64,
+    ) -> Result<(), FuzzyError> {
         if self.inputs.len() != 1 || self.inputs[0].len() != 3 || self.rules.len() != 3 {
-            return Err(FuzzyError::BadRule { rule: 0, problem: "not a paper-shaped scheduler".into() });
+            return Err(FuzzyError::BadRule {
+                rule: 0,
+                problem: "not a paper-shaped scheduler".into(),
+            });
         }
         let inf = f64::INFINITY;
         let sets = [
-            MembershipFn::Trapezoid { a: -inf, b: -inf, c: -width, d: 0.0 },
-            MembershipFn::Triangle { left: -width, peak: 0.0, right: width },
-            MembershipFn::Trapezoid { a: 0.0, b: width, c: inf, d: inf },
+            MembershipFn::Trapezoid {
+                a: -inf,
+                b: -inf,
+                c: -width,
+                d: 0.0,
+            },
+            MembershipFn::Triangle {
+                left: -width,
+                peak: 0.0,
+                right: width,
+            },
+            MembershipFn::Trapezoid {
+                a: 0.0,
+                b: width,
+                c: inf,
+                d: inf,
+            },
         ];
         for (i, m) in sets.iter().enumerate() {
-            m.validate().map_err(|problem| FuzzyError::BadSet { input: 0, set: self.inputs[0][i].name.clone(), problem })?;
+            m.validate().map_err(|problem| FuzzyError::BadSet {
+                input: 0,
+                set: self.inputs[0][i].name.clone(),
+                problem,
+            })?;
         }
         if !(outer.is_finite() && centre.is_finite()) {
-            return Err(FuzzyError::BadRule { rule: 0, problem: "rule outputs must be finite".into() });
+            return Err(FuzzyError::BadRule {
+                rule: 0,
+                problem: "rule outputs must be finite".into(),
+            });
         }
         for (i, m) in sets.into_iter().enumerate() {
             self.inputs[0][i].membership = m;

@@ -48,8 +48,16 @@ pub enum TrajectoryError {
 impl Trajectory {
     /// Hold `position` from now on.
     pub fn hold(position: Vector3<f64>) -> Self {
-        let mut t = Self { knots: [Knot::default(); MAX_POINTS + 1], len: 1, activated: true };
-        t.knots[0] = Knot { time_s: 0.0, position, velocity: Vector3::zeros() };
+        let mut t = Self {
+            knots: [Knot::default(); MAX_POINTS + 1],
+            len: 1,
+            activated: true,
+        };
+        t.knots[0] = Knot {
+            time_s: 0.0,
+            position,
+            velocity: Vector3::zeros(),
+        };
         t
     }
 
@@ -65,15 +73,28 @@ impl Trajectory {
         }
         let mut prev = -1.0;
         for (i, p) in points.iter().enumerate() {
-            let ok = p.time_s.is_finite() && p.time_s >= 0.0 && (p.time_s > prev || (i == 0 && p.time_s == 0.0));
+            let ok = p.time_s.is_finite()
+                && p.time_s >= 0.0
+                && (p.time_s > prev || (i == 0 && p.time_s == 0.0));
             if !ok {
-                return Err(TrajectoryError::BadTime { point: i, time: p.time_s });
+                return Err(TrajectoryError::BadTime {
+                    point: i,
+                    time: p.time_s,
+                });
             }
             prev = p.time_s;
         }
-        let mut t = Self { knots: [Knot::default(); MAX_POINTS + 1], len: points.len() + 1, activated: false };
+        let mut t = Self {
+            knots: [Knot::default(); MAX_POINTS + 1],
+            len: points.len() + 1,
+            activated: false,
+        };
         for (i, p) in points.iter().enumerate() {
-            t.knots[i + 1] = Knot { time_s: p.time_s, position: p.position, velocity: p.velocity.map(|v| if v.is_finite() { v } else { 0.0 }) };
+            t.knots[i + 1] = Knot {
+                time_s: p.time_s,
+                position: p.position,
+                velocity: p.velocity.map(|v| if v.is_finite() { v } else { 0.0 }),
+            };
         }
         Ok(t)
     }
@@ -82,7 +103,11 @@ impl Trajectory {
     /// the start knot becomes `current` at rest, and joints a knot does not name follow
     /// the previous knot (so an unnamed joint holds `current`). No allocation.
     pub fn activate(&mut self, current: &Vector3<f64>) {
-        self.knots[0] = Knot { time_s: 0.0, position: *current, velocity: Vector3::zeros() };
+        self.knots[0] = Knot {
+            time_s: 0.0,
+            position: *current,
+            velocity: Vector3::zeros(),
+        };
         for k in 1..self.len {
             for j in 0..3 {
                 if !self.knots[k].position[j].is_finite() {
@@ -136,7 +161,14 @@ impl Trajectory {
         }
         let mut r = Reference::default();
         for j in 0..3 {
-            let (p, v, a2) = quintic(a.position[j], a.velocity[j], b.position[j], b.velocity[j], h, t - a.time_s);
+            let (p, v, a2) = quintic(
+                a.position[j],
+                a.velocity[j],
+                b.position[j],
+                b.velocity[j],
+                h,
+                t - a.time_s,
+            );
             r.position[j] = p;
             r.velocity[j] = v;
             r.acceleration[j] = a2;

@@ -13,7 +13,9 @@ pub struct Slot<T: Copy> {
 
 impl<T: Copy> Slot<T> {
     pub fn new() -> Self {
-        Self { inner: Mutex::new((0, None)) }
+        Self {
+            inner: Mutex::new((0, None)),
+        }
     }
 
     /// Store `v` (non-real-time side; blocks only for another short write).

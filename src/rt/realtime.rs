@@ -5,7 +5,9 @@
 pub fn apply(priority: i32, cpu: i32, lock_memory: bool) -> Vec<String> {
     let mut warnings = Vec::new();
     if priority > 0 {
-        let param = libc::sched_param { sched_priority: priority };
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
         // SAFETY: pid 0 = this thread; valid param.
         let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
         if r != 0 {
@@ -27,14 +29,20 @@ pub fn apply(priority: i32, cpu: i32, lock_memory: bool) -> Vec<String> {
             }
         };
         if r != 0 {
-            warnings.push(format!("realtime.cpu: cannot pin the loop to CPU {cpu} ({})", std::io::Error::last_os_error()));
+            warnings.push(format!(
+                "realtime.cpu: cannot pin the loop to CPU {cpu} ({})",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     if lock_memory {
         // SAFETY: flags are valid.
         let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
         if r != 0 {
-            warnings.push(format!("realtime.mlockall: cannot lock memory ({}); raise RLIMIT_MEMLOCK", std::io::Error::last_os_error()));
+            warnings.push(format!(
+                "realtime.mlockall: cannot lock memory ({}); raise RLIMIT_MEMLOCK",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     warnings

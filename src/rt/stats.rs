@@ -70,7 +70,11 @@ impl Histogram {
         let total: u64 = counts.iter().sum();
         HistogramSummary {
             count: total,
-            mean_us: if total > 0 { self.sum_ns.load(Relaxed) as f64 / total as f64 / 1e3 } else { 0.0 },
+            mean_us: if total > 0 {
+                self.sum_ns.load(Relaxed) as f64 / total as f64 / 1e3
+            } else {
+                0.0
+            },
             p50_us: self.percentile(&counts, total, 0.50),
             p99_us: self.percentile(&counts, total, 0.99),
             p999_us: self.percentile(&counts, total, 0.999),
