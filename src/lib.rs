@@ -6,6 +6,7 @@
 pub mod control;
 pub mod gains;
 pub mod model;
+pub mod node;
 pub mod plot;
 pub mod report;
 pub mod ros;

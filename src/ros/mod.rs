@@ -1,4 +1,8 @@
 //! The ROS 2 edge: messages, ROS argument parsing.
 
 pub mod args;
+pub mod bus;
 pub mod msgs;
+pub mod node_params;
+pub mod param_services;
+pub mod setpoint;

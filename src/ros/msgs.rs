@@ -840,3 +840,17 @@ pub fn msg_dependencies(text: &str, package: &str) -> BTreeSet<String> {
     }
     deps
 }
+
+// ros2-client's marker trait for every message the nodes publish or subscribe.
+impl ros2_client::Message for Time {}
+impl ros2_client::Message for Duration {}
+impl ros2_client::Message for Header {}
+impl ros2_client::Message for Clock {}
+impl ros2_client::Message for JointState {}
+impl ros2_client::Message for JointTrajectoryPoint {}
+impl ros2_client::Message for JointTrajectory {}
+impl ros2_client::Message for JointTrajectoryControllerState {}
+impl ros2_client::Message for KeyValue {}
+impl ros2_client::Message for DiagnosticStatus {}
+impl ros2_client::Message for DiagnosticArray {}
+impl ros2_client::Message for FuzzyPdState {}

@@ -1,0 +1,162 @@
+//! One cycle of the controller daemon's loop, as a plain state machine (no threads, no
+//! clocks: time comes in): take the newest inputs, check staleness, pick the
+//! reference, run the core controller step. Allocates nothing.
+
+use crate::control::trajectory::Trajectory;
+use crate::control::{Command, Controller, ControllerConfig, Reference};
+use crate::model::JointState;
+use crate::ros::setpoint::StateSample;
+
+/// A setpoint handed to the loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SetpointCmd {
+    /// Stop and hold the current reference position.
+    Hold,
+    /// Run this trajectory from the current reference.
+    Run(Trajectory),
+}
+
+/// What one cycle produced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CycleOutput {
+    /// A command to send, with what it was computed from.
+    Command {
+        state: StateSample,
+        reference: Reference,
+        command: Command,
+    },
+    /// No fresh state: nothing is commanded.
+    Stale,
+}
+
+/// Events worth reporting (counted by the caller).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CycleEvents {
+    /// The state went stale this cycle.
+    pub became_stale: bool,
+    /// Fresh states returned this cycle (the loop now holds the current position).
+    pub resumed: bool,
+    /// A state older than (or as old as) the last one was discarded.
+    pub older_state: bool,
+}
+
+/// The loop's state between cycles.
+#[derive(Clone, Debug)]
+pub struct LoopCore {
+    controller: Controller,
+    state: Option<StateSample>,
+    trajectory: Trajectory,
+    trajectory_t0_ns: i64,
+    pending: Option<SetpointCmd>,
+    hold_pending: bool,
+    stale: bool,
+    state_timeout_ns: i64,
+    /// In simulated-time mode the cycle is driven by states: no staleness by wall time.
+    sim_time: bool,
+}
+
+impl LoopCore {
+    pub fn new(controller: Controller, state_timeout_s: f64, sim_time: bool) -> Self {
+        Self {
+            controller,
+            state: None,
+            trajectory: Trajectory::hold(nalgebra::Vector3::zeros()),
+            trajectory_t0_ns: 0,
+            pending: None,
+            hold_pending: true,
+            stale: true,
+            state_timeout_ns: (state_timeout_s * 1e9) as i64,
+            sim_time,
+        }
+    }
+
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Whether the loop is waiting for fresh states.
+    pub fn is_stale(&self) -> bool {
+        self.stale
+    }
+
+    /// Apply an already validated configuration (no allocation).
+    pub fn apply_config(&mut self, cfg: ControllerConfig) -> bool {
+        self.controller.update_config(cfg).is_ok()
+    }
+
+    pub fn set_state_timeout(&mut self, s: f64) {
+        self.state_timeout_ns = (s * 1e9) as i64;
+    }
+
+    /// One cycle at time `now_ns` (monotonic ns in wall-clock mode; the state's stamp in
+    /// simulated time), with whatever arrived since the last cycle.
+    pub fn cycle(
+        &mut self,
+        now_ns: i64,
+        dt_s: f64,
+        new_state: Option<StateSample>,
+        new_setpoint: Option<SetpointCmd>,
+        events: &mut CycleEvents,
+    ) -> CycleOutput {
+        *events = CycleEvents::default();
+        if let Some(s) = new_state {
+            match &self.state {
+                Some(last) if s.stamp_ns <= last.stamp_ns => events.older_state = true,
+                _ => self.state = Some(s),
+            }
+        }
+        if let Some(sp) = new_setpoint {
+            self.pending = Some(sp);
+        }
+        let fresh = match &self.state {
+            None => false,
+            Some(s) => self.sim_time || now_ns - s.recv_ns <= self.state_timeout_ns,
+        };
+        let Some(state) = self.state.filter(|_| fresh) else {
+            if !self.stale {
+                self.stale = true;
+                events.became_stale = true;
+            }
+            self.hold_pending = true;
+            return CycleOutput::Stale;
+        };
+        let now = if self.sim_time {
+            state.stamp_ns
+        } else {
+            now_ns
+        };
+        if self.stale {
+            self.stale = false;
+            events.resumed = true;
+        }
+        if self.hold_pending {
+            self.trajectory = Trajectory::hold(state.position);
+            self.trajectory_t0_ns = now;
+            self.hold_pending = false;
+        }
+        if let Some(sp) = self.pending.take() {
+            let here = self
+                .trajectory
+                .sample((now - self.trajectory_t0_ns) as f64 * 1e-9)
+                .position;
+            self.trajectory = match sp {
+                SetpointCmd::Hold => Trajectory::hold(here),
+                SetpointCmd::Run(mut t) => {
+                    t.activate(&here);
+                    t
+                }
+            };
+            self.trajectory_t0_ns = now;
+        }
+        let reference = self
+            .trajectory
+            .sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
+        let js = JointState::new(state.position, state.velocity);
+        let command = self.controller.update(&js, &reference, dt_s);
+        CycleOutput::Command {
+            state,
+            reference,
+            command,
+        }
+    }
+}

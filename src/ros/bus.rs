@@ -1,0 +1,84 @@
+//! DDS context, QoS profiles and topic creation shared by the nodes.
+//!
+//! QoS choices (bus.md): publishers are *reliable*, volatile, KeepLast(10), with
+//! `WhenFull::Fail` so a slow subscriber can never block the publishing thread (the
+//! sample is dropped and counted instead). Streaming subscriptions (`joint_states`,
+//! `joint_commands`) are best-effort KeepLast(10): they match both reliable publishers
+//! (rclpy's default, ros2_control) and best-effort sensor-data publishers, and the
+//! newest sample wins anyway. Setpoints are reliable KeepLast(10), as rclpy publishes them.
+
+use std::net::Ipv4Addr;
+
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::ros2::Name;
+use ros2_client::{Context, MessageTypeName, Node, QosProfile};
+
+use super::args::domain_id_from_process_env;
+
+/// True when discovery must stay on this host (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`,
+/// Jazzy's variable, or the older `ROS_LOCALHOST_ONLY=1`).
+pub fn localhost_only() -> bool {
+    std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .map(|v| v.eq_ignore_ascii_case("LOCALHOST"))
+        .unwrap_or(false)
+        || std::env::var("ROS_LOCALHOST_ONLY")
+            .map(|v| v == "1")
+            .unwrap_or(false)
+}
+
+/// A DDS context on `ROS_DOMAIN_ID` (validated), loopback-only when asked.
+pub fn make_context() -> anyhow::Result<(Context, u16)> {
+    let domain = domain_id_from_process_env()?;
+    let ctx = if localhost_only() {
+        let dp = DomainParticipantBuilder::new(domain)
+            .with_only_networks([Ipv4Addr::LOCALHOST])
+            .build()?;
+        Context::from_domain_participant(dp)?
+    } else {
+        Context::with_options(ros2_client::ContextOptions::new().domain_id(domain))?
+    };
+    Ok((ctx, domain))
+}
+
+/// Reliable, volatile, KeepLast(depth), never blocking.
+pub fn qos_publisher(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Best-effort, volatile, KeepLast(depth): matches any publisher.
+pub fn qos_stream_subscription(depth: usize) -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth })
+}
+
+/// Reliable, volatile, KeepLast(depth) subscription (setpoints).
+pub fn qos_reliable_subscription(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// A ros2-client `Name` from a fully resolved topic name like `/arm/joint_states`.
+pub fn topic_name(resolved: &str) -> anyhow::Result<Name> {
+    let (ns, base) = match resolved.rfind('/') {
+        Some(0) => ("/", &resolved[1..]),
+        Some(i) => (&resolved[..i], &resolved[i + 1..]),
+        None => ("/", resolved),
+    };
+    Ok(Name::new(ns, base)?)
+}
+
+/// Create a topic of ROS type `pkg/Type` on a resolved name.
+pub fn topic(
+    node: &mut Node,
+    resolved: &str,
+    pkg: &str,
+    ty: &str,
+    qos: &QosProfile,
+) -> anyhow::Result<ros2_client::dds::rustdds::Topic> {
+    Ok(node.create_topic(&topic_name(resolved)?, MessageTypeName::new(pkg, ty), qos)?)
+}

@@ -1,0 +1,495 @@
+//! Parameters of the nodes: defaults, `--params-file` files (node-name keys, `/**`,
+//! `/*`), `-p` overrides, all as one flat [`ParamMap`]; typed views with validation that
+//! names the parameter; conversion to and from ros2-client's `ParameterValue`.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+use ros2_client::parameters::ParameterValue;
+
+use crate::control::{ControllerConfig, Gains};
+use crate::gains::{parse_params_for_node, GainFileError, GainSet, ParamMap, ParamValue};
+use crate::model::ModelParams;
+use crate::ros::args::{ParamArg, RosArgs};
+
+/// The gain file the controller loads when none is given (tuned by `rpp_tune`, default preset).
+pub const DEFAULT_GAINS_YAML: &str =
+    include_str!("../../launch_scripts/config/tuned_fuzzy_pd.yaml");
+/// Its name in messages.
+pub const DEFAULT_GAINS_NAME: &str = "launch_scripts/config/tuned_fuzzy_pd.yaml (built in)";
+
+/// Why parameters were refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NodeParamError {
+    #[error(transparent)]
+    File(#[from] GainFileError),
+    #[error("parameter `{param}`: {problem}")]
+    Invalid { param: String, problem: String },
+    #[error("parameter `{param}` (model {model}): {problem}")]
+    Model {
+        param: String,
+        model: String,
+        problem: String,
+    },
+}
+
+fn invalid(param: &str, problem: impl Into<String>) -> NodeParamError {
+    NodeParamError::Invalid {
+        param: param.to_string(),
+        problem: problem.into(),
+    }
+}
+
+/// `-p` value → parameter value.
+pub fn from_arg(a: &ParamArg) -> ParamValue {
+    match a {
+        ParamArg::Bool(b) => ParamValue::Bool(*b),
+        ParamArg::Integer(i) => ParamValue::Integer(*i),
+        ParamArg::Double(d) => ParamValue::Double(*d),
+        ParamArg::String(s) => ParamValue::String(s.clone()),
+        ParamArg::BoolArray(v) => ParamValue::BoolArray(v.clone()),
+        ParamArg::IntegerArray(v) => ParamValue::IntegerArray(v.clone()),
+        ParamArg::DoubleArray(v) => ParamValue::DoubleArray(v.clone()),
+        ParamArg::StringArray(v) => ParamValue::StringArray(v.clone()),
+    }
+}
+
+/// Project value → ros2-client value.
+pub fn to_ros(v: &ParamValue) -> ParameterValue {
+    match v {
+        ParamValue::Bool(b) => ParameterValue::Boolean(*b),
+        ParamValue::Integer(i) => ParameterValue::Integer(*i),
+        ParamValue::Double(d) => ParameterValue::Double(*d),
+        ParamValue::String(s) => ParameterValue::String(s.clone()),
+        ParamValue::BoolArray(v) => ParameterValue::BooleanArray(v.clone()),
+        ParamValue::IntegerArray(v) => ParameterValue::IntegerArray(v.clone()),
+        ParamValue::DoubleArray(v) => ParameterValue::DoubleArray(v.clone()),
+        ParamValue::StringArray(v) => ParameterValue::StringArray(v.clone()),
+    }
+}
+
+/// ros2-client value → project value (`None` for NotSet and byte arrays).
+pub fn from_ros(v: &ParameterValue) -> Option<ParamValue> {
+    Some(match v {
+        ParameterValue::Boolean(b) => ParamValue::Bool(*b),
+        ParameterValue::Integer(i) => ParamValue::Integer(*i),
+        ParameterValue::Double(d) => ParamValue::Double(*d),
+        ParameterValue::String(s) => ParamValue::String(s.clone()),
+        ParameterValue::BooleanArray(v) => ParamValue::BoolArray(v.clone()),
+        ParameterValue::IntegerArray(v) => ParamValue::IntegerArray(v.clone()),
+        ParameterValue::DoubleArray(v) => ParamValue::DoubleArray(v.clone()),
+        ParameterValue::StringArray(v) => ParamValue::StringArray(v.clone()),
+        _ => return None,
+    })
+}
+
+/// Merge `over` into `base` (later sources win).
+pub fn merge(base: &mut ParamMap, over: ParamMap) {
+    for (k, v) in over {
+        base.insert(k, v);
+    }
+}
+
+/// Read a parameters file for node `fqn` into `map`.
+pub fn merge_file(map: &mut ParamMap, path: &Path, fqn: &str) -> Result<(), NodeParamError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| GainFileError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    merge(map, parse_params_for_node(&text, &file, fqn)?);
+    Ok(())
+}
+
+/// Build the parameter map: `defaults`, then the files of `args` in order, then the
+/// `-p` overrides. `gains_file` (if present after that) is loaded and its gain
+/// parameters applied *under* explicit `-p` overrides.
+pub fn collect(defaults: ParamMap, args: &RosArgs, fqn: &str) -> Result<ParamMap, NodeParamError> {
+    let mut map = defaults;
+    for f in &args.params_files {
+        merge_file(&mut map, f, fqn)?;
+    }
+    let overrides: ParamMap = args
+        .params
+        .iter()
+        .map(|(k, v)| (k.clone(), from_arg(v)))
+        .collect();
+    merge(&mut map, overrides.clone());
+    if let Some(ParamValue::String(g)) = map.get("gains_file").cloned() {
+        if !g.is_empty() {
+            apply_gains_file(&mut map, Path::new(&g), fqn)?;
+            merge(&mut map, overrides);
+        }
+    }
+    Ok(map)
+}
+
+/// Load a gain file and write its gain and scheduler parameters into `map` (validated
+/// first: on error `map` is unchanged).
+pub fn apply_gains_file(map: &mut ParamMap, path: &Path, fqn: &str) -> Result<(), NodeParamError> {
+    let set = GainSet::from_file(path, fqn)?;
+    apply_gain_set(map, &set);
+    Ok(())
+}
+
+/// Write a gain set's parameters into `map`.
+pub fn apply_gain_set(map: &mut ParamMap, set: &GainSet) {
+    let text = set.to_yaml("n", "");
+    if let Ok(m) = parse_params_for_node(&text, "gains", "/n") {
+        for (k, v) in m {
+            if !k.starts_with("provenance.") {
+                map.insert(k, v);
+            }
+        }
+    }
+}
+
+fn get_f64(map: &ParamMap, name: &str) -> Result<f64, NodeParamError> {
+    match map.get(name) {
+        Some(ParamValue::Double(d)) => Ok(*d),
+        Some(ParamValue::Integer(i)) => Ok(*i as f64),
+        Some(o) => Err(invalid(
+            name,
+            format!("must be a double, got {}", o.type_name()),
+        )),
+        None => Err(invalid(name, "missing")),
+    }
+}
+
+fn get_bool(map: &ParamMap, name: &str) -> Result<bool, NodeParamError> {
+    match map.get(name) {
+        Some(ParamValue::Bool(b)) => Ok(*b),
+        Some(o) => Err(invalid(
+            name,
+            format!("must be a bool, got {}", o.type_name()),
+        )),
+        None => Err(invalid(name, "missing")),
+    }
+}
+
+fn get_i64(map: &ParamMap, name: &str) -> Result<i64, NodeParamError> {
+    match map.get(name) {
+        Some(ParamValue::Integer(i)) => Ok(*i),
+        Some(o) => Err(invalid(
+            name,
+            format!("must be an integer, got {}", o.type_name()),
+        )),
+        None => Err(invalid(name, "missing")),
+    }
+}
+
+fn get_str(map: &ParamMap, name: &str) -> Result<String, NodeParamError> {
+    match map.get(name) {
+        Some(ParamValue::String(s)) => Ok(s.clone()),
+        Some(o) => Err(invalid(
+            name,
+            format!("must be a string, got {}", o.type_name()),
+        )),
+        None => Err(invalid(name, "missing")),
+    }
+}
+
+fn get_vec3(map: &ParamMap, name: &str) -> Result<Vector3<f64>, NodeParamError> {
+    let v: Vec<f64> = match map.get(name) {
+        Some(ParamValue::DoubleArray(v)) => v.clone(),
+        Some(ParamValue::IntegerArray(v)) => v.iter().map(|x| *x as f64).collect(),
+        Some(o) => {
+            return Err(invalid(
+                name,
+                format!("must be a double array, got {}", o.type_name()),
+            ))
+        }
+        None => return Err(invalid(name, "missing")),
+    };
+    if v.len() != 3 {
+        return Err(invalid(
+            name,
+            format!("needs 3 values (one per joint), got {}", v.len()),
+        ));
+    }
+    if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(invalid(name, format!("element {i} = {x} is not finite")));
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
+}
+
+fn positive(name: &str, v: f64) -> Result<f64, NodeParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(name, format!("{v} must be finite and > 0")))
+    }
+}
+
+fn joint_names(map: &ParamMap, model: &ModelParams) -> Result<[String; 3], NodeParamError> {
+    match map.get("joint_names") {
+        None => Ok(model.joint_names()),
+        Some(ParamValue::StringArray(v)) => {
+            if v.len() != 3 {
+                return Err(invalid(
+                    "joint_names",
+                    format!("needs 3 names, got {}", v.len()),
+                ));
+            }
+            if v.iter().any(|s| s.trim().is_empty()) {
+                return Err(invalid("joint_names", "names must not be empty"));
+            }
+            if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
+                return Err(invalid("joint_names", "names must be distinct"));
+            }
+            Ok([v[0].clone(), v[1].clone(), v[2].clone()])
+        }
+        Some(o) => Err(invalid(
+            "joint_names",
+            format!("must be a string array, got {}", o.type_name()),
+        )),
+    }
+}
+
+fn load_model(map: &ParamMap) -> Result<(String, ModelParams), NodeParamError> {
+    let spec = get_str(map, "model")?;
+    let m = ModelParams::load(&spec).map_err(|e| NodeParamError::Model {
+        param: "model".into(),
+        model: spec.clone(),
+        problem: e.to_string(),
+    })?;
+    Ok((spec, m))
+}
+
+/// What the controller node runs with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerParams {
+    pub rate_hz: f64,
+    pub state_timeout_s: f64,
+    pub use_sim_time: bool,
+    pub model_spec: String,
+    pub model: ModelParams,
+    pub joint_names: [String; 3],
+    pub saturate: bool,
+    pub controller: ControllerConfig,
+    pub realtime_priority: i32,
+    pub realtime_cpu: i32,
+    pub realtime_mlockall: bool,
+    pub diagnostics_period_s: f64,
+    pub state_publish_every: u32,
+}
+
+/// Defaults of the controller (gain parameters from the built-in tuned gain file).
+pub fn controller_defaults() -> ParamMap {
+    let mut m = ParamMap::new();
+    m.insert("rate_hz".into(), ParamValue::Double(1000.0));
+    m.insert("state_timeout".into(), ParamValue::Double(0.05));
+    m.insert("use_sim_time".into(), ParamValue::Bool(false));
+    m.insert("model".into(), ParamValue::String("physical".into()));
+    m.insert("saturate".into(), ParamValue::Bool(true));
+    m.insert("gains_file".into(), ParamValue::String(String::new()));
+    m.insert("realtime.priority".into(), ParamValue::Integer(0));
+    m.insert("realtime.cpu".into(), ParamValue::Integer(-1));
+    m.insert("realtime.mlockall".into(), ParamValue::Bool(false));
+    m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
+    m.insert("state_publish_every".into(), ParamValue::Integer(1));
+    if let Ok(set) =
+        GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller")
+    {
+        // both modes' gains are always present so `mode` can be switched at run time
+        let pd = GainSet::from_yaml_str(
+            include_str!("../../launch_scripts/config/tuned_pd.yaml"),
+            "tuned_pd",
+            "/rpp_controller",
+        );
+        if let Ok(pd) = pd {
+            apply_gain_set(&mut m, &pd);
+        }
+        apply_gain_set(&mut m, &set);
+    }
+    m
+}
+
+impl ControllerParams {
+    /// Typed, validated view of the controller's parameters.
+    pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
+        let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
+        if rate_hz > 20_000.0 {
+            return Err(invalid(
+                "rate_hz",
+                format!("{rate_hz} Hz is above the supported 20 kHz"),
+            ));
+        }
+        let state_timeout_s = positive("state_timeout", get_f64(map, "state_timeout")?)?;
+        let (model_spec, model) = load_model(map)?;
+        let joint_names = joint_names(map, &model)?;
+        let saturate = get_bool(map, "saturate")?;
+        let set = GainSet::from_params(map, "parameters")?;
+        let controller = ControllerConfig {
+            model: model.dynamics(),
+            gains: set.gains,
+            scheduler: set.scheduler,
+            effort_limit: saturate.then(|| model.limits().effort_max),
+        };
+        crate::control::Controller::new(controller).map_err(|e| invalid("gains", e.to_string()))?;
+        let realtime_priority = get_i64(map, "realtime.priority")?;
+        if !(0..=99).contains(&realtime_priority) {
+            return Err(invalid("realtime.priority", "must be 0 (off) or 1..=99"));
+        }
+        let diagnostics_period_s =
+            positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?;
+        let every = get_i64(map, "state_publish_every")?;
+        if !(1..=10_000).contains(&every) {
+            return Err(invalid("state_publish_every", "must be in 1..=10000"));
+        }
+        Ok(Self {
+            rate_hz,
+            state_timeout_s,
+            use_sim_time: get_bool(map, "use_sim_time")?,
+            model_spec,
+            model,
+            joint_names,
+            saturate,
+            controller,
+            realtime_priority: realtime_priority as i32,
+            realtime_cpu: get_i64(map, "realtime.cpu")?.clamp(-1, 4096) as i32,
+            realtime_mlockall: get_bool(map, "realtime.mlockall")?,
+            diagnostics_period_s,
+            state_publish_every: every as u32,
+        })
+    }
+
+    pub fn mode(&self) -> &'static str {
+        match self.controller.gains {
+            Gains::Pd(_) => "pd",
+            Gains::FuzzyPd(_) => "fuzzy_pd",
+        }
+    }
+}
+
+/// What to do when commands stop arriving.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeoutAction {
+    /// Viscous brake that also holds against gravity: τ = G(q) − D(q) b q̇.
+    Brake,
+    /// No force at all.
+    ZeroEffort,
+}
+
+/// What the sim node runs with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimParams {
+    pub rate_hz: f64,
+    pub substeps: u32,
+    pub model_spec: String,
+    pub model: ModelParams,
+    pub joint_names: [String; 3],
+    pub initial_position: Vector3<f64>,
+    pub command_timeout_s: f64,
+    pub timeout_action: TimeoutAction,
+    pub brake_rate: f64,
+    pub end_stops: bool,
+    pub noise_position_std: Vector3<f64>,
+    pub noise_velocity_std: Vector3<f64>,
+    pub noise_seed: u64,
+    pub payload_kg: f64,
+    pub use_sim_time: bool,
+    pub lockstep: bool,
+    pub diagnostics_period_s: f64,
+}
+
+/// Defaults of the sim (Table 4's initial position).
+pub fn sim_defaults() -> ParamMap {
+    let mut m = ParamMap::new();
+    m.insert("rate_hz".into(), ParamValue::Double(1000.0));
+    m.insert("substeps".into(), ParamValue::Integer(1));
+    m.insert("model".into(), ParamValue::String("physical".into()));
+    m.insert(
+        "initial_position".into(),
+        ParamValue::DoubleArray(vec![30f64.to_radians(), 0.1, 0.5]),
+    );
+    m.insert("command_timeout".into(), ParamValue::Double(0.1));
+    m.insert("timeout_action".into(), ParamValue::String("brake".into()));
+    m.insert("brake_rate".into(), ParamValue::Double(30.0));
+    m.insert("end_stops".into(), ParamValue::Bool(true));
+    m.insert(
+        "noise.position_std".into(),
+        ParamValue::DoubleArray(vec![0.0; 3]),
+    );
+    m.insert(
+        "noise.velocity_std".into(),
+        ParamValue::DoubleArray(vec![0.0; 3]),
+    );
+    m.insert("noise.seed".into(), ParamValue::Integer(0));
+    m.insert("payload_kg".into(), ParamValue::Double(0.0));
+    m.insert("use_sim_time".into(), ParamValue::Bool(false));
+    m.insert("lockstep".into(), ParamValue::Bool(true));
+    m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
+    m
+}
+
+impl SimParams {
+    pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
+        let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
+        let substeps = get_i64(map, "substeps")?;
+        if !(1..=1000).contains(&substeps) {
+            return Err(invalid("substeps", "must be in 1..=1000"));
+        }
+        let (model_spec, model) = load_model(map)?;
+        let joint_names = joint_names(map, &model)?;
+        let initial_position = get_vec3(map, "initial_position")?;
+        if !model.limits().contains_position(&initial_position) {
+            return Err(invalid(
+                "initial_position",
+                format!("{initial_position:?} is outside the joint limits"),
+            ));
+        }
+        let timeout_action = match get_str(map, "timeout_action")?.as_str() {
+            "brake" => TimeoutAction::Brake,
+            "zero_effort" => TimeoutAction::ZeroEffort,
+            other => {
+                return Err(invalid(
+                    "timeout_action",
+                    format!("`{other}`: must be `brake` or `zero_effort`"),
+                ))
+            }
+        };
+        let nonneg3 = |name: &str| -> Result<Vector3<f64>, NodeParamError> {
+            let v = get_vec3(map, name)?;
+            if v.iter().any(|x| *x < 0.0) {
+                return Err(invalid(name, "standard deviations must be >= 0"));
+            }
+            Ok(v)
+        };
+        let payload_kg = get_f64(map, "payload_kg")?;
+        if !(payload_kg.is_finite() && payload_kg >= 0.0) {
+            return Err(invalid("payload_kg", "must be finite and >= 0"));
+        }
+        let seed = get_i64(map, "noise.seed")?;
+        if seed < 0 {
+            return Err(invalid("noise.seed", "must be >= 0"));
+        }
+        Ok(Self {
+            rate_hz,
+            substeps: substeps as u32,
+            model_spec,
+            model,
+            joint_names,
+            initial_position,
+            command_timeout_s: positive("command_timeout", get_f64(map, "command_timeout")?)?,
+            timeout_action,
+            brake_rate: positive("brake_rate", get_f64(map, "brake_rate")?)?,
+            end_stops: get_bool(map, "end_stops")?,
+            noise_position_std: nonneg3("noise.position_std")?,
+            noise_velocity_std: nonneg3("noise.velocity_std")?,
+            noise_seed: seed as u64,
+            payload_kg,
+            use_sim_time: get_bool(map, "use_sim_time")?,
+            lockstep: get_bool(map, "lockstep")?,
+            diagnostics_period_s: positive(
+                "diagnostics_period",
+                get_f64(map, "diagnostics_period")?,
+            )?,
+        })
+    }
+}
+
+/// A path relative to the repository (for shipped files), resolved from the executable.
+pub fn shipped_path(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
