@@ -9,9 +9,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector3;
-use rpp_control::control::{
-    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig,
-};
+use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig};
 use rpp_control::model::ModelParams;
 use rpp_control::sim::{run_episode, Plant, Scenario};
 use rpp_control::tune::job::run_stage;
@@ -62,11 +60,7 @@ fn main() {
         let t0 = Instant::now();
         let mut xs = x;
         for _ in 0..n {
-            xs = plant.step(
-                black_box(&xs),
-                black_box(&Vector3::new(1.0, 60.0, 1.0)),
-                1e-6,
-            );
+            xs = plant.step(black_box(&xs), black_box(&Vector3::new(1.0, 60.0, 1.0)), 1e-6);
         }
         black_box(xs);
         t0.elapsed().as_secs_f64() * 1e9 / n as f64
@@ -89,10 +83,7 @@ fn main() {
     }
     // the same sampled-data loop in plain numpy (benches/numpy_episode.py), same run
     let d = p.dynamics();
-    let params = format!(
-        "{},{},{},{},{},{}",
-        d.j0, d.mu, d.m_lift, d.m_rad, d.c3, d.g
-    );
+    let params = format!("{},{},{},{},{},{}", d.j0, d.mu, d.m_lift, d.m_rad, d.c3, d.g);
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/numpy_episode.py");
     match std::process::Command::new("python3")
         .args([script, "--reps", "3", "--params", &params])
@@ -110,10 +101,7 @@ fn main() {
         }
         Ok(o) => println!(
             "numpy comparison skipped: {}",
-            String::from_utf8_lossy(&o.stderr)
-                .lines()
-                .last()
-                .unwrap_or("")
+            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("")
         ),
         Err(e) => println!("numpy comparison skipped: python3 not runnable: {e}"),
     }

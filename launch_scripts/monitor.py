@@ -20,6 +20,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE are honoured.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import os
@@ -37,6 +38,11 @@ TOPICS = [
     ("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
 ]
 LEVELS = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+RATE_WINDOW_S = 2.0
+
+
+def _round(v, nd=2):
+    return None if v is None else round(v, nd)
 
 
 def _level(v) -> int:
@@ -56,6 +62,7 @@ class State:
         self.count = {k: 0 for k, _, _ in TOPICS}
         self.first = {k: None for k, _, _ in TOPICS}
         self.last = {k: None for k, _, _ in TOPICS}
+        self.arrivals = {k: collections.deque(maxlen=20000) for k, _, _ in TOPICS}
         self.joints: list = []
         self.js: dict = {}
         self.cs: dict = {}
@@ -68,6 +75,10 @@ class State:
         if self.first[key] is None:
             self.first[key] = now
         self.last[key] = now
+        arr = self.arrivals[key]
+        arr.append(now)
+        while arr and now - arr[0] > RATE_WINDOW_S:
+            arr.popleft()
 
     def _add_joints(self, names):
         for n in names:
@@ -106,11 +117,15 @@ class State:
                                       "hardware_id": str(s.hardware_id),
                                       "values": {str(kv.key): str(kv.value) for kv in s.values}}
 
-    def rate(self, key) -> float:
-        n, f, l = self.count[key], self.first[key], self.last[key]
-        if n < 2 or f is None or l <= f:
-            return 0.0
-        return (n - 1) / (l - f)
+    def rate(self, key):
+        """Arrival rate over the last RATE_WINDOW_S seconds (None until it can be told)."""
+        arr, now = self.arrivals[key], time.monotonic()
+        if self.last[key] is None or now - self.last[key] > RATE_WINDOW_S:
+            return 0.0 if self.count[key] else None
+        span = max(now, arr[-1]) - self.first[key] if self.first[key] > now - RATE_WINDOW_S else RATE_WINDOW_S
+        if span < 0.5:
+            return None
+        return len(arr) / span
 
     def snapshot(self) -> dict:
         joints = {}
@@ -128,7 +143,7 @@ class State:
             joints[j] = row
         return {"t": round(time.monotonic() - self.t0, 3), "joints": joints,
                 "stamp": self.js.get("stamp"), "mode": self.fz.get("mode"),
-                "topics": {k: {"count": self.count[k], "rate_hz": round(self.rate(k), 2)} for k, _, _ in TOPICS},
+                "topics": {k: {"count": self.count[k], "rate_hz": _round(self.rate(k))} for k, _, _ in TOPICS},
                 "diagnostics": self.diag}
 
 
@@ -151,7 +166,9 @@ def render(snap: dict, header: str) -> str:
         lines.append(j[:10].ljust(10) + "".join(_f(row.get(k)) for k, _ in cols))
     if not snap["joints"]:
         lines.append("(no joint data yet)")
-    lines.append("topics: " + " | ".join(f"{k} {v['rate_hz']:.1f} Hz ({v['count']})" for k, v in snap["topics"].items()))
+    lines.append("topics: " + " | ".join(
+        f"{k} {'-' if v['rate_hz'] is None else format(v['rate_hz'], '.1f')} Hz ({v['count']})"
+        for k, v in snap["topics"].items()))
     for name, d in sorted(snap["diagnostics"].items()):
         kv = " ".join(f"{k}={v}" for k, v in d["values"].items())
         lines.append(f"  [{LEVELS.get(d['level'], d['level'])}] {name}: {d['message']}  {kv}".rstrip())

@@ -44,6 +44,7 @@ TRAJ_TOPIC = "rpp_controller/joint_trajectory"
 STATE_TOPIC = "joint_states"
 CSTATE_TOPIC = "rpp_controller/controller_state"
 DEFAULT_TOL = 0.002
+POST_MATCH_DELAY_S = 0.25
 
 _NUM_RE = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(deg|rad|mm|m)?\s*$")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -267,13 +268,13 @@ class Watch:
 
 def main(argv=None) -> int:
     a = parse_args(argv)
-    from rpp_bus import Bus, BusError, time_to_float
+    from rpp_bus import Bus, time_to_float
 
     result = {"settled": False, "final_error": {j: None for j in a.target}, "settling_time_s": None,
               "iae": {j: 0.0 for j in a.target}, "samples": 0}
     try:
         bus = Bus(f"send_setpoint_{os.getpid()}", namespace=a.ns, domain_id=a.domain_id, backend=a.backend)
-    except BusError as e:
+    except Exception as e:       # BusError, or a DDS error creating the participant
         result["error"] = str(e)
         print(json.dumps(result), flush=True)
         return 1
@@ -306,7 +307,9 @@ def main(argv=None) -> int:
             return 1
         if not a.no_watch:
             bus.wait_for_matched(states, max(0.0, a.match_timeout - (time.monotonic() - t_start)))
-        bus.spin_once(0.0)
+        # our side sees the match first; give the controller's reader a moment to match our
+        # writer too, so a volatile sample cannot fall between the two discoveries
+        bus.spin_for(POST_MATCH_DELAY_S)
         if state_q:
             watch.pre_send(time_to_float(state_q[-1].header.stamp))
         state_q.clear()

@@ -84,11 +84,7 @@ fn param_err(file: &str, param: &str, problem: impl Into<String>) -> GainFileErr
     }
 }
 
-fn yaml_to_param(
-    file: &str,
-    name: &str,
-    v: &serde_yaml::Value,
-) -> Result<ParamValue, GainFileError> {
+fn yaml_to_param(file: &str, name: &str, v: &serde_yaml::Value) -> Result<ParamValue, GainFileError> {
     use serde_yaml::Value as Y;
     Ok(match v {
         Y::Bool(b) => ParamValue::Bool(*b),
@@ -96,10 +92,7 @@ fn yaml_to_param(
             if let Some(i) = n.as_i64() {
                 ParamValue::Integer(i)
             } else {
-                ParamValue::Double(
-                    n.as_f64()
-                        .ok_or_else(|| param_err(file, name, "number out of range"))?,
-                )
+                ParamValue::Double(n.as_f64().ok_or_else(|| param_err(file, name, "number out of range"))?)
             }
         }
         Y::String(s) => ParamValue::String(s.clone()),
@@ -113,25 +106,13 @@ fn yaml_to_param(
             }
             let all = |f: fn(&Y) -> bool| seq.iter().all(f);
             if all(|x| x.is_bool()) {
-                ParamValue::BoolArray(
-                    seq.iter()
-                        .map(|x| x.as_bool().unwrap_or_default())
-                        .collect(),
-                )
+                ParamValue::BoolArray(seq.iter().map(|x| x.as_bool().unwrap_or_default()).collect())
             } else if all(|x| x.is_i64()) {
-                ParamValue::IntegerArray(
-                    seq.iter().map(|x| x.as_i64().unwrap_or_default()).collect(),
-                )
+                ParamValue::IntegerArray(seq.iter().map(|x| x.as_i64().unwrap_or_default()).collect())
             } else if all(|x| x.is_number()) {
-                ParamValue::DoubleArray(
-                    seq.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect(),
-                )
+                ParamValue::DoubleArray(seq.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
             } else if all(|x| x.is_string()) {
-                ParamValue::StringArray(
-                    seq.iter()
-                        .map(|x| x.as_str().unwrap_or_default().to_string())
-                        .collect(),
-                )
+                ParamValue::StringArray(seq.iter().map(|x| x.as_str().unwrap_or_default().to_string()).collect())
             } else {
                 return Err(param_err(
                     file,
@@ -141,18 +122,11 @@ fn yaml_to_param(
             }
         }
         Y::Null => return Err(param_err(file, name, "has no value")),
-        Y::Mapping(_) | Y::Tagged(_) => {
-            return Err(param_err(file, name, "unexpected nested value"))
-        }
+        Y::Mapping(_) | Y::Tagged(_) => return Err(param_err(file, name, "unexpected nested value")),
     })
 }
 
-fn flatten(
-    file: &str,
-    prefix: &str,
-    map: &serde_yaml::Mapping,
-    out: &mut ParamMap,
-) -> Result<(), GainFileError> {
+fn flatten(file: &str, prefix: &str, map: &serde_yaml::Mapping, out: &mut ParamMap) -> Result<(), GainFileError> {
     for (k, v) in map {
         let key = match k {
             serde_yaml::Value::String(s) => s.clone(),
@@ -206,17 +180,14 @@ pub fn node_key_matches(key: &str, fqn: &str) -> bool {
 
 /// Parse ROS 2 parameter YAML text and return the parameters for the node `fqn`.
 pub fn parse_params_for_node(text: &str, file: &str, fqn: &str) -> Result<ParamMap, GainFileError> {
-    let doc: serde_yaml::Value =
-        serde_yaml::from_str(text).map_err(|e| fmt_err(file, e.to_string()))?;
+    let doc: serde_yaml::Value = serde_yaml::from_str(text).map_err(|e| fmt_err(file, e.to_string()))?;
     let top = doc
         .as_mapping()
         .ok_or_else(|| fmt_err(file, "top level must be a map of node names"))?;
     let mut out = ParamMap::new();
     let mut matched = false;
     for (k, v) in top {
-        let key = k
-            .as_str()
-            .ok_or_else(|| fmt_err(file, "node names must be strings"))?;
+        let key = k.as_str().ok_or_else(|| fmt_err(file, "node names must be strings"))?;
         let section = v
             .as_mapping()
             .ok_or_else(|| fmt_err(file, format!("node `{key}` must map to `ros__parameters:`")))?;
@@ -232,10 +203,7 @@ pub fn parse_params_for_node(text: &str, file: &str, fqn: &str) -> Result<ParamM
         }
     }
     if !matched {
-        return Err(fmt_err(
-            file,
-            format!("no entry for node `{fqn}` (nor `/**`)"),
-        ));
+        return Err(fmt_err(file, format!("no entry for node `{fqn}` (nor `/**`)")));
     }
     Ok(out)
 }
@@ -262,11 +230,7 @@ fn vec3(file: &str, params: &ParamMap, name: &str) -> Result<Option<Vector3<f64>
             }
             for (i, x) in v.iter().enumerate() {
                 if !x.is_finite() {
-                    return Err(param_err(
-                        file,
-                        name,
-                        format!("element {i} = {x} is not finite"),
-                    ));
+                    return Err(param_err(file, name, format!("element {i} = {x} is not finite")));
                 }
             }
             Ok(Some(Vector3::new(v[0], v[1], v[2])))
@@ -289,14 +253,8 @@ fn vec3(file: &str, params: &ParamMap, name: &str) -> Result<Option<Vector3<f64>
     }
 }
 
-fn req3(
-    file: &str,
-    params: &ParamMap,
-    name: &str,
-    mode: &str,
-) -> Result<Vector3<f64>, GainFileError> {
-    vec3(file, params, name)?
-        .ok_or_else(|| param_err(file, name, format!("missing (required by mode `{mode}`)")))
+fn req3(file: &str, params: &ParamMap, name: &str, mode: &str) -> Result<Vector3<f64>, GainFileError> {
+    vec3(file, params, name)?.ok_or_else(|| param_err(file, name, format!("missing (required by mode `{mode}`)")))
 }
 
 fn scalar(file: &str, params: &ParamMap, name: &str) -> Result<Option<f64>, GainFileError> {
@@ -374,9 +332,7 @@ impl GainSet {
         match params.get("fuzzy.dw2_input") {
             None => {}
             Some(ParamValue::String(s)) if s == "error" => scheduler.dw2_input = Dw2Input::Error,
-            Some(ParamValue::String(s)) if s == "error_rate" => {
-                scheduler.dw2_input = Dw2Input::ErrorRate
-            }
+            Some(ParamValue::String(s)) if s == "error_rate" => scheduler.dw2_input = Dw2Input::ErrorRate,
             Some(other) => {
                 return Err(param_err(
                     file,

@@ -145,11 +145,7 @@ pub fn write_panels(
             count: panels.len(),
         });
     }
-    let title_h = if title.trim().is_empty() {
-        0
-    } else {
-        TITLE_HEIGHT_PX
-    };
+    let title_h = if title.trim().is_empty() { 0 } else { TITLE_HEIGHT_PX };
     let total_h = u64::from(height_per_panel_px) * panels.len() as u64 + u64::from(title_h);
     if !(MIN_WIDTH_PX..=MAX_SIDE_PX).contains(&width_px)
         || !(MIN_PANEL_HEIGHT_PX..=MAX_SIDE_PX).contains(&height_per_panel_px)
@@ -261,20 +257,13 @@ fn render(
         let x = panel.x_range.clone();
         if panel.log_y {
             let fmt = |v: &f64| fmt_log_tick(*v);
-            draw_panel(
-                area,
-                panel,
-                x,
-                panel.y_range.clone().log_scale(),
-                Some(&fmt),
-            )?;
+            draw_panel(area, panel, x, panel.y_range.clone().log_scale(), Some(&fmt))?;
         } else {
             draw_panel(area, panel, x, panel.y_range.clone(), None)?;
         }
     }
 
-    root.present()
-        .map_err(|e| RenderError::Write(e.to_string()))?;
+    root.present().map_err(|e| RenderError::Write(e.to_string()))?;
     Ok(())
 }
 
@@ -413,8 +402,7 @@ fn draw_y_desc<DB: DrawingBackend>(
     let (bw, bh) = (tw.min(MAX_SIDE_PX) + 2 * pad, 3 * font_px);
     let mut buf = vec![255u8; bw as usize * bh as usize * 3];
     {
-        let backend: BitMapBackend =
-            BitMapBackend::with_buffer_and_format(&mut buf, (bw, bh)).map_err(draw_err)?;
+        let backend: BitMapBackend = BitMapBackend::with_buffer_and_format(&mut buf, (bw, bh)).map_err(draw_err)?;
         let tmp = backend.into_drawing_area();
         let style = style.pos(Pos::new(HPos::Left, VPos::Center));
         tmp.draw_text(text, &style, (pad as i32, (bh / 2) as i32))
@@ -530,22 +518,12 @@ fn legend_position<DB: DrawingBackend, CT: plotters::coord::CoordTranslate>(
             }
         }
     }
-    let best = (0..candidates.len())
-        .min_by_key(|&k| (hits[k], k))
-        .unwrap_or(0);
-    Ok(candidates
-        .into_iter()
-        .nth(best)
-        .map_or(P::UpperRight, |c| c.0))
+    let best = (0..candidates.len()).min_by_key(|&k| (hits[k], k)).unwrap_or(0);
+    Ok(candidates.into_iter().nth(best).map_or(P::UpperRight, |c| c.0))
 }
 
 /// Label a drawn series and give it a legend marker matching its line style.
-fn set_legend<DB: DrawingBackend>(
-    anno: &mut SeriesAnno<'_, DB>,
-    label: String,
-    line: ShapeStyle,
-    dashed: bool,
-) {
+fn set_legend<DB: DrawingBackend>(anno: &mut SeriesAnno<'_, DB>, label: String, line: ShapeStyle, dashed: bool) {
     anno.label(label);
     if dashed {
         anno.legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 24, y)], 6, 4, line));
@@ -774,12 +752,7 @@ mod tests {
         let segs = prepare_segments(&x, &y, true);
         assert_eq!(
             segs,
-            vec![
-                vec![(0.0, 1.0)],
-                vec![(2.0, 2.0)],
-                vec![(4.0, 3.0)],
-                vec![(6.0, 5.0)]
-            ]
+            vec![vec![(0.0, 1.0)], vec![(2.0, 2.0)], vec![(4.0, 3.0)], vec![(6.0, 5.0)]]
         );
     }
 

@@ -71,12 +71,7 @@ pub fn convergence_csv(stages: &[(&str, &[IterationRecord])]) -> String {
     s
 }
 
-fn series(
-    label: &str,
-    trace: &Trace,
-    f: impl Fn(&crate::sim::Sample) -> f64,
-    dashed: bool,
-) -> Series {
+fn series(label: &str, trace: &Trace, f: impl Fn(&crate::sim::Sample) -> f64, dashed: bool) -> Series {
     Series {
         label: label.to_string(),
         x: trace.samples.iter().map(|s| s.t).collect(),
@@ -123,13 +118,7 @@ pub fn write_figures(
         })
         .collect();
     let p = dir.join("convergence.png");
-    write_panels(
-        &p,
-        "Convergence of the PSO (cf. paper Fig. 3)",
-        &panels,
-        1000,
-        320,
-    )?;
+    write_panels(&p, "Convergence of the PSO (cf. paper Fig. 3)", &panels, 1000, 320)?;
     out.push(p);
     // Figs. 4-6
     type Getter = fn(&crate::sim::Sample, usize) -> f64;

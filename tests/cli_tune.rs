@@ -14,23 +14,11 @@ fn tmpdir(tag: &str) -> std::path::PathBuf {
 fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
     let out = tmpdir("tune");
     let st = Command::new(env!("CARGO_BIN_EXE_rpp_tune"))
-        .args([
-            "--preset",
-            "paper",
-            "--iterations",
-            "3",
-            "--seed",
-            "5",
-            "--out",
-        ])
+        .args(["--preset", "paper", "--iterations", "3", "--seed", "5", "--out"])
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     for f in [
         "pd_gains.yaml",
         "fuzzy_pd_gains.yaml",
@@ -45,17 +33,10 @@ fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
         "trace_fuzzy_pd.csv",
     ] {
         let p = out.join(f);
-        assert!(
-            p.exists() && std::fs::metadata(&p).unwrap().len() > 0,
-            "{f} missing"
-        );
+        assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 0, "{f} missing");
     }
     let csv = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
-    assert_eq!(
-        csv.lines().count(),
-        1 + 2 * 4,
-        "header + 2 stages x (iteration 0..=3)"
-    );
+    assert_eq!(csv.lines().count(), 1 + 2 * 4, "header + 2 stages x (iteration 0..=3)");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     let fz_iae: Vec<f64> = report["nominal_metrics"]["fuzzy_pd"]["joints"]
@@ -71,11 +52,7 @@ fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
         .arg(out.join("eval.csv"))
         .output()
         .unwrap();
-    assert!(
-        ev.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ev.stderr)
-    );
+    assert!(ev.status.success(), "{}", String::from_utf8_lossy(&ev.stderr));
     let v: serde_json::Value = serde_json::from_slice(&ev.stdout).unwrap();
     let iae: Vec<f64> = v["iae_si"]
         .as_array()
@@ -83,17 +60,11 @@ fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect();
-    assert_eq!(
-        iae, fz_iae,
-        "the gain file reproduces the tuned run exactly"
-    );
+    assert_eq!(iae, fz_iae, "the gain file reproduces the tuned run exactly");
     let objective = report["stages"]["fuzzy_pd"]["cost"].as_f64().unwrap();
     assert_eq!(v["objective"].as_f64().unwrap(), objective);
     // the trace has one row per sample plus a header
-    let rows = std::fs::read_to_string(out.join("eval.csv"))
-        .unwrap()
-        .lines()
-        .count();
+    let rows = std::fs::read_to_string(out.join("eval.csv")).unwrap().lines().count();
     assert_eq!(rows, 1 + 5000);
     let _ = std::fs::remove_dir_all(&out);
 }

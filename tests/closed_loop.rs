@@ -1,9 +1,7 @@
 //! Closed-loop episodes against the analytic solution of ë + K_D ė + K_P e = 0.
 
 use nalgebra::Vector3;
-use rpp_control::control::{
-    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, SchedulerConfig,
-};
+use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, SchedulerConfig};
 use rpp_control::model::ModelParams;
 use rpp_control::sim::{run_episode, Plant, Scenario, Trace};
 
@@ -23,12 +21,7 @@ fn analytic(e0: f64, kp: f64, kd: f64, t: f64) -> f64 {
     }
 }
 
-fn setup(
-    preset: &str,
-    gains: Gains,
-    dt: f64,
-    duration: f64,
-) -> (Controller, Plant, Scenario, [String; 3]) {
+fn setup(preset: &str, gains: Gains, dt: f64, duration: f64) -> (Controller, Plant, Scenario, [String; 3]) {
     let p = ModelParams::preset(preset).unwrap();
     let cfg = ControllerConfig {
         model: p.dynamics(),
@@ -165,22 +158,10 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
     let kd = Vector3::new(14.0, 10.0, 12.0);
     let (mut c, _, mut s, names) = setup("physical", Gains::Pd(PdGains { kp, kd }), 1e-3, 5.0);
     let p = ModelParams::preset("physical").unwrap();
-    let nominal = run_episode(
-        &mut c,
-        &Plant::new(p.dynamics(), p.limits(), 1),
-        &s,
-        &names,
-        &mut (),
-    );
+    let nominal = run_episode(&mut c, &Plant::new(p.dynamics(), p.limits(), 1), &s, &names, &mut ());
     // a 5 N constant disturbance on d2 leaves a steady error f / (m_lift kp) (PD, no integral)
     s.disturbance = [0.0, 5.0, 0.0];
-    let dist = run_episode(
-        &mut c,
-        &Plant::new(p.dynamics(), p.limits(), 1),
-        &s,
-        &names,
-        &mut (),
-    );
+    let dist = run_episode(&mut c, &Plant::new(p.dynamics(), p.limits(), 1), &s, &names, &mut ());
     let expect = 5.0 / (p.dynamics().m_lift * kp[1]);
     assert!(
         (dist.joints[1].final_error - expect).abs() < 1e-4 * expect.max(1.0),
@@ -222,10 +203,7 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
 fn end_stops_hold_the_arm_inside_its_limits() {
     let p = ModelParams::preset("physical").unwrap();
     let plant = Plant::new(p.dynamics(), p.limits(), 1);
-    let mut x = rpp_control::model::JointState::new(
-        Vector3::new(0.0, 0.9, 1.1),
-        Vector3::new(0.0, 1.0, 1.0),
-    );
+    let mut x = rpp_control::model::JointState::new(Vector3::new(0.0, 0.9, 1.1), Vector3::new(0.0, 1.0, 1.0));
     for _ in 0..1000 {
         x = plant.step(&x, &Vector3::new(0.0, 200.0, 50.0), 1e-3);
         assert!(p.limits().contains_position(&x.position));

@@ -2,9 +2,7 @@
 
 use nalgebra::Vector3;
 use rpp_control::control::fuzzy::{FuzzySet, FuzzySystem, MembershipFn, Rule};
-use rpp_control::control::{
-    Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig,
-};
+use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig};
 use rpp_control::model::{JointState, ModelParams};
 
 fn mu_z(x: f64) -> f64 {
@@ -249,11 +247,7 @@ fn trajectories_step_move_and_path_hit_their_knots() {
     assert!(mid.acceleration.norm() < 1e-12);
     assert_eq!(m.sample(0.0).position, q0);
     assert!(m.sample(0.0).velocity.norm() < 1e-15);
-    assert_eq!(
-        m.sample(5.0).position,
-        Vector3::new(0.2, 0.5, 0.5),
-        "unnamed d3 holds"
-    );
+    assert_eq!(m.sample(5.0).position, Vector3::new(0.2, 0.5, 0.5), "unnamed d3 holds");
     // velocity is the derivative of position (central difference)
     let h = 1e-6;
     let fd = (m.sample(0.7 + h).position - m.sample(0.7 - h).position) / (2.0 * h);
@@ -274,9 +268,7 @@ fn trajectories_step_move_and_path_hit_their_knots() {
     let mut p = Trajectory::from_points(&[via, end]).unwrap();
     p.activate(&q0);
     let at = p.sample(1.0);
-    assert!(
-        (at.position - via.position).norm() < 1e-12 && (at.velocity - via.velocity).norm() < 1e-12
-    );
+    assert!((at.position - via.position).norm() < 1e-12 && (at.velocity - via.velocity).norm() < 1e-12);
     assert_eq!(p.sample(3.0).position, end.position);
     // refused: decreasing times, too many points, empty
     assert!(Trajectory::from_points(&[via, Knot { time_s: 0.5, ..end }]).is_err());

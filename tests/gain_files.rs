@@ -7,11 +7,7 @@ use rpp_control::gains::{node_key_matches, parse_params_for_node, GainSet};
 
 #[test]
 fn shipped_paper_gain_files_load() {
-    let pd = GainSet::from_file(
-        "launch_scripts/config/paper_table3_pd.yaml".as_ref(),
-        "/rpp_controller",
-    )
-    .unwrap();
+    let pd = GainSet::from_file("launch_scripts/config/paper_table3_pd.yaml".as_ref(), "/rpp_controller").unwrap();
     assert_eq!(
         pd.gains,
         Gains::Pd(PdGains {
@@ -65,15 +61,9 @@ fn node_keys_match_as_ros_does() {
     assert!(node_key_matches("/*", "/rpp_controller"));
     assert!(!node_key_matches("/*", "/arm/rpp_controller"));
     assert!(node_key_matches("rpp_controller", "/rpp_controller"));
-    assert!(node_key_matches(
-        "/arm/rpp_controller",
-        "/arm/rpp_controller"
-    ));
+    assert!(node_key_matches("/arm/rpp_controller", "/arm/rpp_controller"));
     assert!(node_key_matches("/arm/*", "/arm/rpp_controller"));
-    assert!(node_key_matches(
-        "/**/rpp_controller",
-        "/a/b/rpp_controller"
-    ));
+    assert!(node_key_matches("/**/rpp_controller", "/a/b/rpp_controller"));
     assert!(!node_key_matches("rpp_sim", "/rpp_controller"));
     // the launch-generated file: /** applies, a node-specific key later overrides it
     let text = "/**:\n  ros__parameters:\n    mode: pd\n    pd: {kp: [1.0, 2.0, 3.0], kd: [1.0, 1.0, 1.0]}\nrpp_controller:\n  ros__parameters:\n    pd:\n      kp: [5.0, 6.0, 7.0]\nrpp_sim:\n  ros__parameters:\n    pd:\n      kp: [9.0, 9.0, 9.0]\n";
@@ -117,21 +107,9 @@ fn bad_gain_files_are_refused_with_the_parameter_named() {
         "pd.kd",
         "negative",
     );
-    refuse(
-        &GOOD.replace("[14.0, 10.0, 12.0]", "fast"),
-        "pd.kd",
-        "double array",
-    );
-    refuse(
-        &GOOD.replace("      kd: [14.0, 10.0, 12.0]\n", ""),
-        "pd.kd",
-        "missing",
-    );
-    refuse(
-        &GOOD.replace("mode: pd", "mode: pid"),
-        "mode",
-        "unknown mode",
-    );
+    refuse(&GOOD.replace("[14.0, 10.0, 12.0]", "fast"), "pd.kd", "double array");
+    refuse(&GOOD.replace("      kd: [14.0, 10.0, 12.0]\n", ""), "pd.kd", "missing");
+    refuse(&GOOD.replace("mode: pd", "mode: pid"), "mode", "unknown mode");
     refuse(&GOOD.replace("    mode: pd\n", ""), "mode", "missing");
     refuse(
         &format!("{GOOD}    fuzzy:\n      error_scale: [0.0, 1.0, 1.0]\n"),

@@ -4,9 +4,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rpp_control::model::integrator::{integrate, JointState};
-use rpp_control::model::kinematics::{
-    dh_rows, dh_transform, forward, inverse, jacobian, position, rotation, IkError,
-};
+use rpp_control::model::kinematics::{dh_rows, dh_transform, forward, inverse, jacobian, position, rotation, IkError};
 use rpp_control::model::{Dynamics, ModelParams};
 
 fn random_q(rng: &mut ChaCha8Rng, p: &ModelParams) -> Vector3<f64> {
@@ -32,10 +30,7 @@ fn fk_equals_product_of_dh_matrices_and_rotation_is_proper() {
             t *= dh_transform(th, d, a, al);
         }
         let fk = forward(p.base_height_m, &q);
-        assert!(
-            (t - fk).abs().max() < 1e-12,
-            "DH product {t} != closed form {fk}"
-        );
+        assert!((t - fk).abs().max() < 1e-12, "DH product {t} != closed form {fk}");
         let r: Matrix3<f64> = fk.fixed_view::<3, 3>(0, 0).into();
         assert!((r * r.transpose() - Matrix3::identity()).abs().max() < 1e-12);
         assert!((r.determinant() - 1.0).abs() < 1e-12);
@@ -43,11 +38,7 @@ fn fk_equals_product_of_dh_matrices_and_rotation_is_proper() {
         let pos: Vector3<f64> = fk.fixed_view::<3, 1>(0, 3).into();
         assert!((pos - position(p.base_height_m, &q)).norm() < 1e-12);
         // eq. (3)'s position column, read directly
-        let expect = Vector3::new(
-            -q[2] * q[0].sin(),
-            q[2] * q[0].cos(),
-            p.base_height_m + q[1],
-        );
+        let expect = Vector3::new(-q[2] * q[0].sin(), q[2] * q[0].cos(), p.base_height_m + q[1]);
         assert!((pos - expect).norm() < 1e-12);
     }
 }
@@ -56,23 +47,8 @@ fn fk_equals_product_of_dh_matrices_and_rotation_is_proper() {
 fn paper_eq3_rotation_as_printed_is_not_orthonormal() {
     // Row 1, column 3 printed as +sin(theta1): R R^T != I, which is why the project uses -sin.
     let th: f64 = 0.7;
-    let printed = Matrix3::new(
-        th.cos(),
-        0.0,
-        th.sin(),
-        th.sin(),
-        0.0,
-        th.cos(),
-        0.0,
-        -1.0,
-        0.0,
-    );
-    assert!(
-        (printed * printed.transpose() - Matrix3::identity())
-            .abs()
-            .max()
-            > 0.5
-    );
+    let printed = Matrix3::new(th.cos(), 0.0, th.sin(), th.sin(), 0.0, th.cos(), 0.0, -1.0, 0.0);
+    assert!((printed * printed.transpose() - Matrix3::identity()).abs().max() > 0.5);
 }
 
 #[test]
@@ -139,19 +115,12 @@ fn d_dot_minus_2c_is_skew_symmetric_and_d_positive_definite() {
             let q = random_q(&mut rng, &p);
             let qd = Vector3::from_fn(|_, _| rng.random_range(-2.0..2.0));
             let n = dynm.mass_matrix_derivative(&q, &qd) - 2.0 * dynm.coriolis_matrix(&q, &qd);
-            assert!(
-                (n + n.transpose()).abs().max() < 1e-12,
-                "{}: N not skew: {n}",
-                p.name
-            );
+            assert!((n + n.transpose()).abs().max() < 1e-12, "{}: N not skew: {n}", p.name);
             // C(q, qd) qd equals the vector form
-            assert!(
-                (dynm.coriolis_matrix(&q, &qd) * qd - dynm.coriolis_vector(&q, &qd)).norm() < 1e-12
-            );
+            assert!((dynm.coriolis_matrix(&q, &qd) * qd - dynm.coriolis_vector(&q, &qd)).norm() < 1e-12);
             // Ddot equals the finite-difference time derivative of D along qd
             let h = 1e-6;
-            let fd =
-                (dynm.mass_matrix(&(q + qd * h)) - dynm.mass_matrix(&(q - qd * h))) / (2.0 * h);
+            let fd = (dynm.mass_matrix(&(q + qd * h)) - dynm.mass_matrix(&(q - qd * h))) / (2.0 * h);
             assert!((fd - dynm.mass_matrix_derivative(&q, &qd)).abs().max() < 1e-6);
             let eig = dynm.mass_matrix(&q).symmetric_eigenvalues();
             assert!(eig.iter().all(|e| *e > 0.0));
@@ -229,11 +198,7 @@ fn paper_preset_reproduces_eqs_7_to_9_term_by_term() {
         // eq. (9): m3 d3'' - d3 (m1+m2+m3) th1'^2 + G3 = f3, G3 = 0
         let f3 = m3 * qdd[2] - d3 * m * th1d * th1d;
         let tau = d.inverse(&q, &qd, &qdd);
-        assert!(
-            (tau[0] - tau1).abs() < 1e-10
-                && (tau[1] - f2).abs() < 1e-10
-                && (tau[2] - f3).abs() < 1e-10
-        );
+        assert!((tau[0] - tau1).abs() < 1e-10 && (tau[1] - f2).abs() < 1e-10 && (tau[2] - f3).abs() < 1e-10);
         // and each term separately
         assert!((d.mass_matrix(&q)[(0, 0)] - (d3 * d3 * m + iyy + 2.0 * izz)).abs() < 1e-12);
         assert!((d.coriolis_vector(&q, &qd)[0] - 2.0 * d3 * m * th1d * d3d).abs() < 1e-12);
@@ -271,11 +236,7 @@ fn energy_is_conserved_with_zero_force_and_gravity_compensated() {
             x = integrate(&d, &x, &Vector3::zeros(), 1e-3, 1);
             max_rel = max_rel.max(((energy(&d, &x) - e0) / e0).abs());
         }
-        assert!(
-            max_rel < 1e-8,
-            "{}: relative energy drift {max_rel}",
-            p.name
-        );
+        assert!(max_rel < 1e-8, "{}: relative energy drift {max_rel}", p.name);
         // the motion was not trivial
         assert!((x.position - Vector3::new(0.3, 0.5, 0.6)).norm() > 0.5);
     }

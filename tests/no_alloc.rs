@@ -5,9 +5,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::Vector3;
-use rpp_control::control::{
-    Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig,
-};
+use rpp_control::control::{Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig};
 use rpp_control::model::{JointState, ModelParams};
 use rpp_control::sim::metrics::MetricsAccumulator;
 use rpp_control::sim::{run_episode, Plant, Scenario};

@@ -25,12 +25,11 @@ use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::rcl_interfaces::*;
 use ros2_client::service::Client;
 use ros2_client::{
-    Context, Message, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile,
-    ServiceMapping, ServiceTypeName,
+    Context, Message, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName,
 };
 use rpp_control::ros::param_services::{
-    list_parameters_result, mapping_for_vendor, node_validator, ParameterCheck, ParameterServices,
-    RequestMapping, VENDOR_ECLIPSE_CYCLONE_DDS, VENDOR_EPROSIMA_FAST_DDS, VENDOR_RUSTDDS,
+    list_parameters_result, mapping_for_vendor, node_validator, ParameterCheck, ParameterServices, RequestMapping,
+    VENDOR_ECLIPSE_CYCLONE_DDS, VENDOR_EPROSIMA_FAST_DDS, VENDOR_RUSTDDS,
 };
 use serde_json::{json, Value};
 
@@ -62,8 +61,13 @@ impl Write for Capture {
 fn init_tracing() {
     static INIT: OnceLock<()> = OnceLock::new();
     INIT.get_or_init(|| {
+        // PARAM_SERVICES_LOG=debug for the per-request log (printed at the end of a test).
+        let level = match std::env::var("PARAM_SERVICES_LOG").as_deref() {
+            Ok("debug") => tracing::Level::DEBUG,
+            _ => tracing::Level::INFO,
+        };
         let subscriber = tracing_subscriber::fmt()
-            .with_max_level(tracing::Level::INFO)
+            .with_max_level(level)
             .with_ansi(false)
             .with_writer(|| Capture)
             .finish();
@@ -114,9 +118,7 @@ impl TestNode {
         let thread = std::thread::spawn(move || {
             node_thread(domain, &name2, cmd_rx, ready_tx, stop2, log2);
         });
-        ready_rx
-            .recv_timeout(WAIT)
-            .expect("the test node did not start");
+        ready_rx.recv_timeout(WAIT).expect("the test node did not start");
         TestNode {
             fqn: format!("{NS}/{name}"),
             cmd,
@@ -128,9 +130,7 @@ impl TestNode {
 
     fn get(&self, name: &str) -> Option<ParameterValue> {
         let (tx, rx) = mpsc::channel();
-        self.cmd
-            .send(Cmd::Get(name.into(), tx))
-            .expect("node thread gone");
+        self.cmd.send(Cmd::Get(name.into(), tx)).expect("node thread gone");
         rx.recv_timeout(WAIT).expect("node thread did not answer")
     }
 
@@ -151,6 +151,11 @@ impl Drop for TestNode {
         self.stop.store(true, Ordering::SeqCst);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
+        }
+        if std::env::var_os("PARAM_SERVICES_LOG").is_some() {
+            let log = captured_log();
+            let mine: Vec<&str> = log.lines().filter(|l| l.contains(&self.fqn)).collect();
+            eprintln!("--- log of {} ---\n{}", self.fqn, mine.join("\n"));
         }
     }
 }
@@ -179,10 +184,7 @@ fn node_thread(
         .start_parameter_services(false)
         .declare_parameter("kp", ParameterValue::Double(2.0))
         .declare_parameter("frame_id", ParameterValue::String("base_link".into()))
-        .declare_parameter(
-            "limits.max_position",
-            ParameterValue::DoubleArray(vec![1.0, 0.5, 0.25]),
-        )
+        .declare_parameter("limits.max_position", ParameterValue::DoubleArray(vec![1.0, 0.5, 0.25]))
         .declare_parameter("limits.soft.margin", ParameterValue::Double(0.1))
         .parameter_validator(node_validator(&check))
         .parameter_set_action(Box::new(move |n, v| {
@@ -192,7 +194,7 @@ fn node_thread(
     let mut node = ctx
         .new_node(NodeName::new(NS, name).expect("node name"), options)
         .expect("node");
-    let services = ParameterServices::new(&node)
+    let services = ParameterServices::new(&mut node)
         .expect("parameter services")
         .with_validator(check);
     let spinner = node.spinner().expect("spinner");
@@ -251,10 +253,7 @@ fn run_python(domain: u16, fqn: &str, scenario: &str) -> Value {
         .arg(format!("{root}/tests/py/param_client.py"))
         .args(["--node", fqn, scenario])
         .env("ROS_DOMAIN_ID", domain.to_string())
-        .env(
-            "CYCLONEDDS_URI",
-            format!("file://{root}/tests/py/cyclonedds_lo.xml"),
-        )
+        .env("CYCLONEDDS_URI", format!("file://{root}/tests/py/cyclonedds_lo.xml"))
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -296,9 +295,7 @@ fn run_python(domain: u16, fqn: &str, scenario: &str) -> Value {
     let line = stdout
         .lines()
         .find_map(|l| l.strip_prefix("RESULT "))
-        .unwrap_or_else(|| {
-            panic!("no RESULT from param_client.py ({status}):\n{stdout}\n{stderr}")
-        });
+        .unwrap_or_else(|| panic!("no RESULT from param_client.py ({status}):\n{stdout}\n{stderr}"));
     let value: Value = serde_json::from_str(line).expect("RESULT is JSON");
     assert!(
         status.success() && value.get("error").is_none(),
@@ -314,14 +311,8 @@ fn run_python(domain: u16, fqn: &str, scenario: &str) -> Value {
 
 #[test]
 fn vendor_ids_choose_the_mapping() {
-    assert_eq!(
-        mapping_for_vendor(VENDOR_ECLIPSE_CYCLONE_DDS),
-        RequestMapping::Cyclone
-    );
-    assert_eq!(
-        mapping_for_vendor(VENDOR_EPROSIMA_FAST_DDS),
-        RequestMapping::Enhanced
-    );
+    assert_eq!(mapping_for_vendor(VENDOR_ECLIPSE_CYCLONE_DDS), RequestMapping::Cyclone);
+    assert_eq!(mapping_for_vendor(VENDOR_EPROSIMA_FAST_DDS), RequestMapping::Enhanced);
     assert_eq!(mapping_for_vendor(VENDOR_RUSTDDS), RequestMapping::Enhanced);
     assert_eq!(mapping_for_vendor([0x01, 0x01]), RequestMapping::Enhanced);
 }
@@ -334,10 +325,7 @@ fn list_follows_rclcpp_prefix_and_depth_rules() {
         .collect();
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     let all = list_parameters_result(&names, &[], 0);
-    assert_eq!(
-        all.names,
-        s(&["a.x", "a.y.w", "a.y.z", "ab", "b", "c.d.e.f"])
-    );
+    assert_eq!(all.names, s(&["a.x", "a.y.w", "a.y.z", "ab", "b", "c.d.e.f"]));
     assert_eq!(all.prefixes, s(&["a", "a.y", "c.d.e"]));
     let top = list_parameters_result(&names, &[], 1);
     assert_eq!(top.names, s(&["ab", "b"]));
@@ -345,19 +333,13 @@ fn list_follows_rclcpp_prefix_and_depth_rules() {
     let two = list_parameters_result(&names, &[], 2);
     assert_eq!(two.names, s(&["a.x", "ab", "b"]));
     let a = list_parameters_result(&names, &s(&["a"]), 0);
-    assert_eq!(
-        a.names,
-        s(&["a.x", "a.y.w", "a.y.z"]),
-        "'ab' is not under 'a.'"
-    );
+    assert_eq!(a.names, s(&["a.x", "a.y.w", "a.y.z"]), "'ab' is not under 'a.'");
     assert_eq!(a.prefixes, s(&["a", "a.y"]));
     let a1 = list_parameters_result(&names, &s(&["a"]), 1);
     assert_eq!(a1.names, s(&["a.x"]));
     let exact = list_parameters_result(&names, &s(&["b", "a.y"]), 1);
     assert_eq!(exact.names, s(&["a.y.w", "a.y.z", "b"]));
-    assert!(list_parameters_result(&names, &s(&["zz"]), 0)
-        .names
-        .is_empty());
+    assert!(list_parameters_result(&names, &s(&["zz"]), 0).names.is_empty());
 }
 
 fn strings(v: &Value) -> Vec<String> {
@@ -391,23 +373,14 @@ fn cyclone_mapping_python_client() {
         ]
     );
     assert_eq!(strings(&all["prefixes"]), ["limits", "limits.soft"]);
-    assert_eq!(
-        strings(&r["list_depth1"]["names"]),
-        ["frame_id", "kp", "use_sim_time"]
-    );
+    assert_eq!(strings(&r["list_depth1"]["names"]), ["frame_id", "kp", "use_sim_time"]);
     assert_eq!(
         strings(&r["list_limits"]["names"]),
         ["limits.max_position", "limits.soft.margin"]
     );
-    assert_eq!(
-        strings(&r["list_limits_depth1"]["names"]),
-        ["limits.max_position"]
-    );
+    assert_eq!(strings(&r["list_limits_depth1"]["names"]), ["limits.max_position"]);
 
-    assert_eq!(
-        r["get_before"],
-        json!([2.0, "base_link", [1.0, 0.5, 0.25], null])
-    );
+    assert_eq!(r["get_before"], json!([2.0, "base_link", [1.0, 0.5, 0.25], null]));
     assert_eq!(r["set_ok"], json!([{"successful": true, "reason": ""}]));
     assert_eq!(
         r["set_negative"],
@@ -432,12 +405,7 @@ fn cyclone_mapping_python_client() {
     let d = r["describe"].as_array().unwrap();
     let names_types: Vec<(String, u64)> = d
         .iter()
-        .map(|x| {
-            (
-                x["name"].as_str().unwrap().to_string(),
-                x["type"].as_u64().unwrap(),
-            )
-        })
+        .map(|x| (x["name"].as_str().unwrap().to_string(), x["type"].as_u64().unwrap()))
         .collect();
     assert_eq!(
         names_types,
@@ -452,10 +420,7 @@ fn cyclone_mapping_python_client() {
 
     // The node's own values changed, through its validator and set action.
     assert_eq!(node.get("kp"), Some(ParameterValue::Double(12.5)));
-    assert_eq!(
-        node.get("frame_id"),
-        Some(ParameterValue::String("tool0".into()))
-    );
+    assert_eq!(node.get("frame_id"), Some(ParameterValue::String("tool0".into())));
     let actions = node.set_actions();
     assert!(actions.contains(&("kp".into(), ParameterValue::Double(12.5))));
     assert!(
@@ -530,9 +495,7 @@ fn enhanced_mapping_ros2_client() {
     let mut cnode = ctx
         .new_node(
             NodeName::new(NS, "enhanced_client").unwrap(),
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
         )
         .expect("client node");
     let list = client::<ListParametersRequest, ListParametersResponse>(
@@ -541,18 +504,10 @@ fn enhanced_mapping_ros2_client() {
         "list_parameters",
         "ListParameters",
     );
-    let get = client::<GetParametersRequest, GetParametersResponse>(
-        &mut cnode,
-        &server,
-        "get_parameters",
-        "GetParameters",
-    );
-    let set = client::<SetParametersRequest, SetParametersResponse>(
-        &mut cnode,
-        &server,
-        "set_parameters",
-        "SetParameters",
-    );
+    let get =
+        client::<GetParametersRequest, GetParametersResponse>(&mut cnode, &server, "get_parameters", "GetParameters");
+    let set =
+        client::<SetParametersRequest, SetParametersResponse>(&mut cnode, &server, "set_parameters", "SetParameters");
     let atomic = client::<SetParametersRequest, SetParametersAtomicallyResponse>(
         &mut cnode,
         &server,
@@ -613,12 +568,7 @@ fn enhanced_mapping_ros2_client() {
             .await;
             assert_eq!(soft.result.names, names(&["limits.soft.margin"]));
 
-            let values = |r: GetParametersResponse| {
-                r.values
-                    .into_iter()
-                    .map(ParameterValue::from)
-                    .collect::<Vec<_>>()
-            };
+            let values = |r: GetParametersResponse| r.values.into_iter().map(ParameterValue::from).collect::<Vec<_>>();
             let before = call(
                 cnode,
                 &get,
@@ -627,10 +577,7 @@ fn enhanced_mapping_ros2_client() {
                 },
             )
             .await;
-            assert_eq!(
-                values(before),
-                [ParameterValue::Double(2.0), ParameterValue::NotSet]
-            );
+            assert_eq!(values(before), [ParameterValue::Double(2.0), ParameterValue::NotSet]);
 
             let r = call(
                 cnode,
@@ -655,14 +602,7 @@ fn enhanced_mapping_ros2_client() {
             )
             .await;
             assert_eq!(results(&r.results), [result(false, "kp must be >= 0")]);
-            let after = call(
-                cnode,
-                &get,
-                GetParametersRequest {
-                    names: names(&["kp"]),
-                },
-            )
-            .await;
+            let after = call(cnode, &get, GetParametersRequest { names: names(&["kp"]) }).await;
             assert_eq!(values(after), [ParameterValue::Double(12.5)]);
 
             let r = call(
@@ -688,11 +628,7 @@ fn enhanced_mapping_ros2_client() {
                 },
             )
             .await;
-            assert_eq!(
-                values(r),
-                [ParameterValue::Double(0.1)],
-                "atomic set was not atomic"
-            );
+            assert_eq!(values(r), [ParameterValue::Double(0.1)], "atomic set was not atomic");
 
             let d = call(
                 cnode,
@@ -728,10 +664,7 @@ fn enhanced_mapping_ros2_client() {
     });
 
     assert_eq!(node.get("kp"), Some(ParameterValue::Double(12.5)));
-    assert_eq!(
-        node.get("limits.soft.margin"),
-        Some(ParameterValue::Double(0.1))
-    );
+    assert_eq!(node.get("limits.soft.margin"), Some(ParameterValue::Double(0.1)));
     let (answered, dropped) = node.stats();
     assert!(answered >= 9, "answered {answered}");
     assert_eq!(dropped, 0, "log:\n{}", captured_log());
@@ -765,8 +698,12 @@ fn malformed_cyclone_requests_are_dropped() {
         .filter(|l| l.contains("WARN") && l.contains("/rpp_test/garbage_node/set_parameters"))
         .collect();
     assert_eq!(warnings.len(), 4, "warnings:\n{log}");
-    assert!(
-        warnings.iter().all(|w| w.contains("dropping")),
-        "{warnings:?}"
-    );
+    assert!(warnings.iter().all(|w| w.contains("dropping")), "{warnings:?}");
+}
+
+/// The services can be created in one thread and moved into the node's loop thread.
+#[test]
+fn parameter_services_is_send() {
+    fn is_send<T: Send>() {}
+    is_send::<ParameterServices>();
 }

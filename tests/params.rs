@@ -18,15 +18,9 @@ fn presets_load_and_validate() {
     for name in ["physical", "paper"] {
         let p = ModelParams::preset(name).unwrap();
         assert_eq!(p.name, name);
-        assert_eq!(
-            p.joint_names(),
-            ["theta1".to_string(), "d2".into(), "d3".into()]
-        );
+        assert_eq!(p.joint_names(), ["theta1".to_string(), "d2".into(), "d3".into()]);
     }
-    assert!(ModelParams::preset("nope")
-        .unwrap_err()
-        .to_string()
-        .contains("nope"));
+    assert!(ModelParams::preset("nope").unwrap_err().to_string().contains("nope"));
 }
 
 #[test]
@@ -91,8 +85,6 @@ fn missing_field_and_wrong_type_are_refused() {
 
 #[test]
 fn missing_file_names_the_path() {
-    let e = ModelParams::load("/nonexistent/params.yaml")
-        .unwrap_err()
-        .to_string();
+    let e = ModelParams::load("/nonexistent/params.yaml").unwrap_err().to_string();
     assert!(e.contains("/nonexistent/params.yaml"), "{e}");
 }

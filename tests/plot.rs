@@ -20,10 +20,7 @@ impl TempDir {
             .duration_since(UNIX_EPOCH)
             .map(|d| d.as_nanos())
             .unwrap_or(0);
-        let dir = std::env::temp_dir().join(format!(
-            "rpp_plot_test_{tag}_{}_{nanos}",
-            std::process::id()
-        ));
+        let dir = std::env::temp_dir().join(format!("rpp_plot_test_{tag}_{}_{nanos}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("create temp dir");
         TempDir(dir)
     }
@@ -87,21 +84,14 @@ fn check_png(bytes: &[u8]) -> (u32, u32) {
             let d = &bytes[pos + 8..end];
             size = Some((be_u32(d), be_u32(&d[4..])));
             assert_eq!(d[8], 8, "bit depth");
-            assert!(
-                matches!(d[9], 2 | 6),
-                "RGB or RGBA colour type, got {}",
-                d[9]
-            );
+            assert!(matches!(d[9], 2 | 6), "RGB or RGBA colour type, got {}", d[9]);
         }
         chunks.push(String::from_utf8_lossy(kind).into_owned());
         pos = end + 4;
     }
     assert_eq!(chunks.first().map(String::as_str), Some("IHDR"));
     assert_eq!(chunks.last().map(String::as_str), Some("IEND"));
-    assert!(
-        chunks.iter().any(|c| c == "IDAT"),
-        "no image data: {chunks:?}"
-    );
+    assert!(chunks.iter().any(|c| c == "IDAT"), "no image data: {chunks:?}");
     size.expect("IHDR")
 }
 
@@ -122,9 +112,7 @@ fn sample_panels(n: usize) -> Vec<Panel> {
         .map(|&t| (t * 1.5).sin() * (1.0 - (-4.0 * t).exp()) + 0.02 * (40.0 * t).sin())
         .collect();
     let e: Vec<f64> = q_ref.iter().zip(&q).map(|(r, q)| r - q).collect();
-    let cost: Vec<f64> = (0..60)
-        .map(|k| 10.0 * (-0.12 * k as f64).exp() + 1e-3)
-        .collect();
+    let cost: Vec<f64> = (0..60).map(|k| 10.0 * (-0.12 * k as f64).exp() + 1e-3).collect();
     let iters: Vec<f64> = (0..60).map(f64::from).collect();
     vec![
         Panel {
@@ -158,14 +146,7 @@ fn sample_panels(n: usize) -> Vec<Panel> {
 fn three_panel_png_has_expected_size_and_structure() {
     let dir = TempDir::new("three");
     let path = dir.path().join("three.png");
-    write_panels(
-        &path,
-        "RPP arm — test figure",
-        &sample_panels(5000),
-        900,
-        300,
-    )
-    .expect("write_panels");
+    write_panels(&path, "RPP arm — test figure", &sample_panels(5000), 900, 300).expect("write_panels");
 
     let bytes = std::fs::read(&path).expect("read png");
     // A 900x(44+3*300) RGB image with text and lines: well above a blank-image size, far
@@ -228,12 +209,7 @@ fn degenerate_data_still_renders() {
             x_label: "x".into(),
             y_label: "y".into(),
             series: vec![
-                series(
-                    "mixed",
-                    vec![0.0, 1.0, 2.0, 3.0],
-                    vec![-1.0, 0.0, 5.0, nan],
-                    false,
-                ),
+                series("mixed", vec![0.0, 1.0, 2.0, 3.0], vec![-1.0, 0.0, 5.0, nan], false),
                 series("all negative", vec![0.0, 1.0], vec![-1.0, -2.0], true),
             ],
             log_y: true,
@@ -268,18 +244,12 @@ fn bad_arguments_are_errors_not_panics() {
     let path = dir.path().join("bad.png");
 
     let err = write_panels(&path, "t", &[], 500, 200).unwrap_err();
-    assert!(
-        matches!(err, PlotError::PanelCount { count: 0, .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, PlotError::PanelCount { count: 0, .. }), "{err:?}");
     assert!(err.to_string().contains(&path.display().to_string()));
 
     let five = [sample_panels(10), sample_panels(10)].concat();
     let err = write_panels(&path, "t", &five[..5], 500, 200).unwrap_err();
-    assert!(
-        matches!(err, PlotError::PanelCount { count: 5, .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, PlotError::PanelCount { count: 5, .. }), "{err:?}");
 
     let err = write_panels(&path, "t", &sample_panels(10), 0, 200).unwrap_err();
     assert!(matches!(err, PlotError::Size { .. }), "{err:?}");
@@ -331,14 +301,7 @@ fn overwrites_existing_file_and_is_thread_safe() {
 #[ignore]
 fn render_sample() {
     let path = Path::new("/tmp/plot_sample.png");
-    write_panels(
-        path,
-        "RPP arm — sample report figure",
-        &sample_panels(5000),
-        1000,
-        300,
-    )
-    .unwrap();
+    write_panels(path, "RPP arm — sample report figure", &sample_panels(5000), 1000, 300).unwrap();
     let degenerate = Path::new("/tmp/plot_sample_degenerate.png");
     let nan = f64::NAN;
     let panels = vec![
@@ -369,12 +332,7 @@ fn render_sample() {
             title: "log, one decade".into(),
             x_label: "x".into(),
             y_label: "y".into(),
-            series: vec![series(
-                "y",
-                vec![0.0, 1.0, 2.0, 3.0],
-                vec![-1.0, 2.0, 5.0, 3.0],
-                false,
-            )],
+            series: vec![series("y", vec![0.0, 1.0, 2.0, 3.0], vec![-1.0, 2.0, 5.0, 3.0], false)],
             log_y: true,
         },
     ];

@@ -48,11 +48,7 @@ fn sphere5() -> Fun {
 }
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt()
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
 }
 
 #[test]
@@ -60,11 +56,7 @@ fn spso_default_solves_shifted_sphere() {
     for seed in [1, 2, 3] {
         let r = minimize(&sphere5(), &PsoConfig::spso2011(seed), &mut ()).unwrap();
         assert!(r.best_cost < 1e-6, "seed {seed}: cost {}", r.best_cost);
-        assert!(
-            dist(&r.best_x, &X_STAR) < 1e-3,
-            "seed {seed}: {:?}",
-            r.best_x
-        );
+        assert!(dist(&r.best_x, &X_STAR) < 1e-3, "seed {seed}: {:?}", r.best_x);
         assert_eq!(r.stop, StopReason::MaxIterations);
         assert_eq!(r.history.len(), 101);
         assert_eq!(r.evaluations, 20 * 101);
@@ -144,14 +136,7 @@ fn bits(r: &PsoResult) -> (Vec<u64>, Vec<RecordBits>) {
         r.best_x.iter().map(|v| v.to_bits()).collect(),
         r.history
             .iter()
-            .map(|h| {
-                (
-                    h.iteration,
-                    h.best_cost.to_bits(),
-                    h.mean_cost.to_bits(),
-                    h.evaluations,
-                )
-            })
+            .map(|h| (h.iteration, h.best_cost.to_bits(), h.mean_cost.to_bits(), h.evaluations))
             .collect(),
     )
 }
@@ -161,10 +146,7 @@ fn same_seed_is_bit_identical_across_thread_counts() {
     let cfg = PsoConfig {
         particles: 40,
         max_iterations: 60,
-        inertia: Inertia::LinearDecreasing {
-            start: 0.9,
-            end: 0.4,
-        },
+        inertia: Inertia::LinearDecreasing { start: 0.9, end: 0.4 },
         ..PsoConfig::spso2011(12345)
     };
     let one = run_in_pool(1, &cfg);
@@ -288,29 +270,17 @@ fn bad_config_and_bounds_are_errors_naming_the_field() {
         },
         ..PsoConfig::paper(0)
     };
-    assert!(cfg
-        .validate()
-        .unwrap_err()
-        .to_string()
-        .contains("inertia.end"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("inertia.end"));
     let cfg = PsoConfig {
         velocity_clamp_frac: Some(0.0),
         ..PsoConfig::paper(0)
     };
-    assert!(cfg
-        .validate()
-        .unwrap_err()
-        .to_string()
-        .contains("velocity_clamp_frac"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("velocity_clamp_frac"));
     let cfg = PsoConfig {
         stall_iterations: Some(0),
         ..PsoConfig::paper(0)
     };
-    assert!(cfg
-        .validate()
-        .unwrap_err()
-        .to_string()
-        .contains("stall_iterations"));
+    assert!(cfg.validate().unwrap_err().to_string().contains("stall_iterations"));
     assert_eq!(PsoConfig::paper(0).validate(), Ok(()));
     assert_eq!(PsoConfig::spso2011(0).validate(), Ok(()));
 
@@ -322,19 +292,14 @@ fn bad_config_and_bounds_are_errors_naming_the_field() {
     let msg = minimize(&inverted, &PsoConfig::paper(0), &mut ())
         .unwrap_err()
         .to_string();
-    assert!(
-        msg.contains("lower[1]") && msg.contains("upper[1]"),
-        "{msg}"
-    );
+    assert!(msg.contains("lower[1]") && msg.contains("upper[1]"), "{msg}");
 
     let nan = Fun {
         lower: vec![-1.0, -1.0],
         upper: vec![1.0, f64::NAN],
         f: rosenbrock,
     };
-    let msg = minimize(&nan, &PsoConfig::paper(0), &mut ())
-        .unwrap_err()
-        .to_string();
+    let msg = minimize(&nan, &PsoConfig::paper(0), &mut ()).unwrap_err().to_string();
     assert!(msg.contains("upper[1]"), "{msg}");
 
     let mismatch = Fun {
@@ -351,10 +316,7 @@ fn bad_config_and_bounds_are_errors_naming_the_field() {
 #[test]
 fn config_round_trips_through_serde() {
     let cfg = PsoConfig {
-        inertia: Inertia::LinearDecreasing {
-            start: 0.9,
-            end: 0.4,
-        },
+        inertia: Inertia::LinearDecreasing { start: 0.9, end: 0.4 },
         target_cost: Some(0.5),
         ..PsoConfig::spso2011(77)
     };
@@ -363,8 +325,5 @@ fn config_round_trips_through_serde() {
     assert_eq!(back, cfg);
     let ln2 = std::f64::consts::LN_2;
     assert!((PsoConfig::spso2011(0).c1 - 1.193).abs() < 1e-3);
-    assert_eq!(
-        PsoConfig::spso2011(0).inertia,
-        Inertia::Constant(1.0 / (2.0 * ln2))
-    );
+    assert_eq!(PsoConfig::spso2011(0).inertia, Inertia::Constant(1.0 / (2.0 * ln2)));
 }

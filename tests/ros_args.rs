@@ -38,10 +38,7 @@ fn exact_ros2_launch_form() {
     assert!(a.has_ros_args);
     assert_eq!(a.node_name.as_deref(), Some("x"));
     assert_eq!(a.namespace, None);
-    assert_eq!(
-        a.params_files,
-        vec![PathBuf::from("/tmp/launch_params_abcd")]
-    );
+    assert_eq!(a.params_files, vec![PathBuf::from("/tmp/launch_params_abcd")]);
     assert!(a.params.is_empty() && a.remaps.is_empty());
     assert_eq!(a.node_name_or("rpp_controller"), "x");
     assert_eq!(a.namespace_or_root(), "/");
@@ -74,15 +71,9 @@ fn launch_with_namespace_and_several_params_files() {
     );
     assert_eq!(
         a.remaps,
-        vec![(
-            "joint_states".to_string(),
-            "/plant/joint_states".to_string()
-        )]
+        vec![("joint_states".to_string(), "/plant/joint_states".to_string())]
     );
-    assert_eq!(
-        a.fully_qualified_node_name("ignored"),
-        "/arm1/rpp_controller"
-    );
+    assert_eq!(a.fully_qualified_node_name("ignored"), "/arm1/rpp_controller");
 }
 
 #[test]
@@ -117,10 +108,7 @@ fn user_args_sections_and_end_token() {
     ]);
     // The first `--` after a ROS section ends it; a `--` outside a section is the
     // program's.
-    assert_eq!(
-        a.user_args,
-        ["--config", "c.yaml", "positional", "--", "tail"]
-    );
+    assert_eq!(a.user_args, ["--config", "c.yaml", "positional", "--", "tail"]);
     assert_eq!(
         a.params,
         vec![
@@ -136,10 +124,7 @@ fn user_args_sections_and_end_token() {
     let b = RosArgs::parse_args(["--ros-args", "-p", "a:=1"]).unwrap();
     assert_eq!(b.program, None);
     assert_eq!(b.param("a"), Some(&ParamArg::Integer(1)));
-    assert_eq!(
-        RosArgs::parse(Vec::<String>::new()).unwrap(),
-        RosArgs::default()
-    );
+    assert_eq!(RosArgs::parse(Vec::<String>::new()).unwrap(), RosArgs::default());
 }
 
 // ---------------------------------------------------------------------------------------
@@ -161,10 +146,7 @@ fn scalar_typing_follows_rcl() {
     assert_eq!(value("010"), ParamArg::Integer(8)); // strtol base 0: octal
     assert_eq!(value("09"), ParamArg::Double(9.0)); // not octal, but strtod takes it
     assert_eq!(value("-9223372036854775808"), ParamArg::Integer(i64::MIN));
-    assert_eq!(
-        value("9223372036854775808"),
-        ParamArg::Double(9.223372036854776e18)
-    );
+    assert_eq!(value("9223372036854775808"), ParamArg::Double(9.223372036854776e18));
     assert_eq!(value("3.0"), ParamArg::Double(3.0));
     assert_eq!(value("12.5"), ParamArg::Double(12.5));
     assert_eq!(value("1e-3"), ParamArg::Double(1e-3));
@@ -223,15 +205,7 @@ fn array_typing() {
 
 #[test]
 fn bad_scalar_values() {
-    for bad in [
-        "",
-        "   ",
-        "'unterminated",
-        "\"x",
-        "a: b",
-        "'a'b'",
-        "\"\\q\"",
-    ] {
+    for bad in ["", "   ", "'unterminated", "\"x", "a: b", "'a'b'", "\"\\q\""] {
         assert!(ParamArg::parse(bad).is_err(), "`{bad}` should be refused");
     }
 }
@@ -247,14 +221,8 @@ fn param_helpers() {
         value("[a, b]").as_string_array(),
         Some(&["a".to_string(), "b".to_string()][..])
     );
-    assert_eq!(
-        ParamArg::Double(1.5).to_yaml(),
-        serde_yaml::Value::from(1.5)
-    );
-    assert_eq!(
-        value("[1, 2]").to_yaml(),
-        serde_yaml::to_value(vec![1i64, 2]).unwrap()
-    );
+    assert_eq!(ParamArg::Double(1.5).to_yaml(), serde_yaml::Value::from(1.5));
+    assert_eq!(value("[1, 2]").to_yaml(), serde_yaml::to_value(vec![1i64, 2]).unwrap());
     assert_eq!(ParamArg::Double(3.0).to_string(), "3.0");
     assert_eq!(ParamArg::String("a b".into()).to_string(), "\"a b\"");
     let types: Vec<&str> = ["true", "1", "1.0", "s", "[true]", "[1]", "[1.0]", "[s]"]
@@ -293,10 +261,7 @@ fn params_in_order_last_wins_dotted_names_and_values_with_separators() {
         "mode:='pd'",
     ]);
     assert_eq!(a.params.len(), 5);
-    assert_eq!(
-        a.param("gains.kp"),
-        Some(&ParamArg::DoubleArray(vec![4.0, 5.0, 6.0]))
-    );
+    assert_eq!(a.param("gains.kp"), Some(&ParamArg::DoubleArray(vec![4.0, 5.0, 6.0])));
     assert_eq!(a.param("use_sim_time"), Some(&ParamArg::Bool(true)));
     assert_eq!(a.param("note"), Some(&ParamArg::String("a:=b".into())));
     assert_eq!(a.param("mode").and_then(ParamArg::as_str), Some("pd"));
@@ -317,10 +282,7 @@ fn namespace_normalisation() {
     assert_eq!(normalize_namespace("left_arm").unwrap(), "/left_arm");
     for bad in ["/a//b", "/a-b", "/a b", "/ä", "/1arm", "/arm/2", ""] {
         let e = parse_err(&["e", "--ros-args", "-r", &format!("__ns:={bad}")]);
-        assert!(
-            matches!(e, RosArgsError::InvalidNamespace { .. }),
-            "{bad}: {e:?}"
-        );
+        assert!(matches!(e, RosArgsError::InvalidNamespace { .. }), "{bad}: {e:?}");
         assert!(
             e.to_string().contains(&format!("__ns:={bad}")),
             "message names the argument: {e}"
@@ -331,9 +293,7 @@ fn namespace_normalisation() {
 #[test]
 fn node_name_rules() {
     assert_eq!(
-        parse(&["e", "--ros-args", "-r", "__name:=alias"])
-            .node_name
-            .as_deref(),
+        parse(&["e", "--ros-args", "-r", "__name:=alias"]).node_name.as_deref(),
         Some("alias")
     );
     assert_eq!(
@@ -344,10 +304,7 @@ fn node_name_rules() {
     );
     for bad in ["2fast", "a-b", "a/b", "", "ä"] {
         let e = parse_err(&["e", "--ros-args", "-r", &format!("__node:={bad}")]);
-        assert!(
-            matches!(e, RosArgsError::InvalidNodeName { .. }),
-            "{bad}: {e:?}"
-        );
+        assert!(matches!(e, RosArgsError::InvalidNodeName { .. }), "{bad}: {e:?}");
     }
     assert!(validate_node_name("rpp_controller").is_ok());
     assert!(validate_node_name(&"a".repeat(256)).is_err());
@@ -413,10 +370,7 @@ fn node_targeted_rules() {
     let c = RosArgs::parse_for_node(argv, "rpp_controller").unwrap();
     assert_eq!(c.node_name.as_deref(), Some("ctrl"));
     assert_eq!(c.namespace.as_deref(), Some("/arm"));
-    assert_eq!(
-        c.remaps,
-        vec![("joint_states".to_string(), "/plant/js".to_string())]
-    );
+    assert_eq!(c.remaps, vec![("joint_states".to_string(), "/plant/js".to_string())]);
     assert_eq!(c.param("kp"), Some(&ParamArg::Double(2.0)));
     assert_eq!(c.param("kd"), Some(&ParamArg::Integer(1)));
     assert_eq!(c.resolve_topic("joint_states", "/arm"), "/plant/js");
@@ -432,20 +386,10 @@ fn node_targeted_rules() {
 
     // A node prefix is a node-name token, never a path.
     let f = RosArgs::parse_for_node(
-        [
-            "e",
-            "--ros-args",
-            "-r",
-            "__ns:=/arm",
-            "-p",
-            "arm/rpp_controller:x:=1",
-        ],
+        ["e", "--ros-args", "-r", "__ns:=/arm", "-p", "arm/rpp_controller:x:=1"],
         "rpp_controller",
     );
-    assert!(
-        matches!(f, Err(RosArgsError::InvalidNodeName { .. })),
-        "{f:?}"
-    );
+    assert!(matches!(f, Err(RosArgsError::InvalidNodeName { .. })), "{f:?}");
     assert!(RosArgs::parse_for_node(["e"], "bad-name").is_err());
 }
 
@@ -468,15 +412,9 @@ fn topic_resolution() {
         "rostopic://only_topic:=t2",
     ]);
     // No remap.
-    assert_eq!(
-        a.resolve_topic("joint_commands", "/arm"),
-        "/arm/joint_commands"
-    );
+    assert_eq!(a.resolve_topic("joint_commands", "/arm"), "/arm/joint_commands");
     assert_eq!(a.resolve_topic("joint_commands", "/"), "/joint_commands");
-    assert_eq!(
-        a.resolve_topic("joint_commands", "arm"),
-        "/arm/joint_commands"
-    );
+    assert_eq!(a.resolve_topic("joint_commands", "arm"), "/arm/joint_commands");
     assert_eq!(a.resolve_topic("/diagnostics", "/arm"), "/diagnostics");
     assert_eq!(
         a.resolve_topic("rpp_controller/fuzzy_state", "/arm"),
@@ -488,16 +426,10 @@ fn topic_resolution() {
     assert_eq!(a.resolve_topic("{node}/y", "/arm"), "/arm/rpp_controller/y");
     // Remaps match after expansion, in the node's namespace.
     assert_eq!(a.resolve_topic("joint_states", "/arm"), "/arm/measured");
-    assert_eq!(
-        a.resolve_topic("/arm/joint_states", "/arm"),
-        "/arm/measured"
-    );
+    assert_eq!(a.resolve_topic("/arm/joint_states", "/arm"), "/arm/measured");
     assert_eq!(a.resolve_topic("/joint_states", "/arm"), "/joint_states");
     assert_eq!(a.resolve_topic("/abs/in", "/arm"), "/abs/out");
-    assert_eq!(
-        a.resolve_topic("~/priv", "/arm"),
-        "/arm/rpp_controller/renamed"
-    );
+    assert_eq!(a.resolve_topic("~/priv", "/arm"), "/arm/rpp_controller/renamed");
     // Typed rules.
     assert_eq!(a.resolve_topic("srv", "/"), "/srv");
     assert_eq!(
@@ -506,8 +438,7 @@ fn topic_resolution() {
     );
     assert_eq!(a.resolve_topic("only_topic", "/"), "/t2");
     assert_eq!(
-        a.try_resolve_service("only_topic", "rpp_controller", "/")
-            .unwrap(),
+        a.try_resolve_service("only_topic", "rpp_controller", "/").unwrap(),
         "/only_topic"
     );
     // Validation in the fallible form.
@@ -701,15 +632,7 @@ fn domain_id() {
     assert_eq!(domain_id_from_env(Some("42")).unwrap(), 42);
     assert_eq!(domain_id_from_env(Some(" 7 ")).unwrap(), 7);
     assert_eq!(domain_id_from_env(Some("232")).unwrap(), MAX_DOMAIN_ID);
-    for bad in [
-        "233",
-        "-1",
-        "abc",
-        "1.5",
-        "0x10",
-        "99999999999999999999999",
-        "+3",
-    ] {
+    for bad in ["233", "-1", "abc", "1.5", "0x10", "99999999999999999999999", "+3"] {
         let e = domain_id_from_env(Some(bad)).unwrap_err();
         assert!(matches!(e, RosArgsError::InvalidDomainId { .. }));
         let msg = e.to_string();

@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 // ---------------------------------------------------------------------------------------
 
 const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string", "wstring",
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string", "wstring",
 ];
 
 #[derive(Debug, Default, PartialEq)]
@@ -102,10 +102,7 @@ fn parse_msg(text: &str, package: &str) -> ParsedMsg {
             // A constant `TYPE NAME=VALUE` (spaces around `=` allowed, as rosidl does).
             let name = rest[..eq].trim_end().to_string();
             let value = rest[eq + 1..].trim().to_string();
-            assert!(
-                !name.is_empty() && !value.is_empty(),
-                "bad constant `{raw}`"
-            );
+            assert!(!name.is_empty() && !value.is_empty(), "bad constant `{raw}`");
             assert!(
                 name.chars()
                     .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'),
@@ -149,11 +146,7 @@ fn parser_handles_bounded_arrays_defaults_constants_and_comments() {
         geometry_msgs/Twist[] twists\n\
         geometry_msgs/msg/Vector3 v\n";
     let p = parse_msg(text, "my_pkg");
-    let fields: Vec<(&str, &str)> = p
-        .fields
-        .iter()
-        .map(|(n, t)| (n.as_str(), t.as_str()))
-        .collect();
+    let fields: Vec<(&str, &str)> = p.fields.iter().map(|(n, t)| (n.as_str(), t.as_str())).collect();
     assert_eq!(
         fields,
         vec![
@@ -193,10 +186,7 @@ fn parser_handles_bounded_arrays_defaults_constants_and_comments() {
 /// `Mapping` keeps insertion order, so this is the order `Serialize` emits.
 fn serde_field_names<T: Serialize>(value: &T) -> Vec<String> {
     match serde_yaml::to_value(value).expect("serializes") {
-        serde_yaml::Value::Mapping(m) => m
-            .keys()
-            .map(|k| k.as_str().expect("string key").to_string())
-            .collect(),
+        serde_yaml::Value::Mapping(m) => m.keys().map(|k| k.as_str().expect("string key").to_string()).collect(),
         other => panic!("not a struct: {other:?}"),
     }
 }
@@ -230,8 +220,8 @@ fn msgs_dir() -> PathBuf {
 fn check<T: RosMessage + PartialEq>() {
     let ty = T::ros_type();
     let path = msgs_dir().join(T::definition_path());
-    let on_disk = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{ty}: cannot read {}: {e}", path.display()));
+    let on_disk =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{ty}: cannot read {}: {e}", path.display()));
     assert_eq!(
         on_disk,
         T::DEFINITION,
@@ -250,11 +240,7 @@ fn check<T: RosMessage + PartialEq>() {
 
     // Fields and constants of the file = FIELDS and CONSTANTS.
     let parsed = parse_msg(&on_disk, T::PACKAGE);
-    let fields: Vec<(&str, &str)> = parsed
-        .fields
-        .iter()
-        .map(|(n, t)| (n.as_str(), t.as_str()))
-        .collect();
+    let fields: Vec<(&str, &str)> = parsed.fields.iter().map(|(n, t)| (n.as_str(), t.as_str())).collect();
     assert_eq!(
         fields,
         T::FIELDS.to_vec(),
@@ -296,10 +282,7 @@ fn check<T: RosMessage + PartialEq>() {
     let info = find_message(&ty).unwrap_or_else(|| panic!("{ty} not in ALL_MESSAGES"));
     assert_eq!(*info, T::TYPE_INFO);
     assert_eq!(ty, format!("{}/msg/{}", T::PACKAGE, T::NAME));
-    assert_eq!(
-        T::dds_type_name(),
-        format!("{}::msg::dds_::{}_", T::PACKAGE, T::NAME)
-    );
+    assert_eq!(T::dds_type_name(), format!("{}::msg::dds_::{}_", T::PACKAGE, T::NAME));
 
     // Serde round trips.
     let v = T::default();
@@ -350,10 +333,7 @@ fn registry_and_files_agree() {
     let mut files = Vec::new();
     walk(&msgs_dir(), &mut files);
     files.sort();
-    let mut registered: Vec<String> = ALL_MESSAGES
-        .iter()
-        .map(|m| m.definition_path.to_string())
-        .collect();
+    let mut registered: Vec<String> = ALL_MESSAGES.iter().map(|m| m.definition_path.to_string()).collect();
     registered.sort();
     assert_eq!(files, registered);
     let unique: BTreeSet<_> = ALL_MESSAGES.iter().map(|m| m.short_type()).collect();
@@ -370,28 +350,16 @@ fn registry_and_files_agree() {
 #[test]
 fn type_names() {
     assert_eq!(JointState::ros_type(), "sensor_msgs/msg/JointState");
-    assert_eq!(
-        JointState::dds_type_name(),
-        "sensor_msgs::msg::dds_::JointState_"
-    );
+    assert_eq!(JointState::dds_type_name(), "sensor_msgs::msg::dds_::JointState_");
     assert_eq!(
         JointTrajectoryControllerState::dds_type_name(),
         "control_msgs::msg::dds_::JointTrajectoryControllerState_"
     );
     assert_eq!(FuzzyPdState::ros_type(), "rpp_msgs/msg/FuzzyPdState");
-    assert_eq!(
-        FuzzyPdState::dds_type_name(),
-        "rpp_msgs::msg::dds_::FuzzyPdState_"
-    );
+    assert_eq!(FuzzyPdState::dds_type_name(), "rpp_msgs::msg::dds_::FuzzyPdState_");
     assert_eq!(Clock::ros_type(), "rosgraph_msgs/msg/Clock");
-    assert_eq!(
-        Time::dds_type_name(),
-        "builtin_interfaces::msg::dds_::Time_"
-    );
-    assert_eq!(
-        JointState::definition_path(),
-        "ros2_std/sensor_msgs/msg/JointState.msg"
-    );
+    assert_eq!(Time::dds_type_name(), "builtin_interfaces::msg::dds_::Time_");
+    assert_eq!(JointState::definition_path(), "ros2_std/sensor_msgs/msg/JointState.msg");
     assert_eq!(FuzzyPdState::definition_path(), "msg/FuzzyPdState.msg");
     assert_eq!(
         find_message("diagnostic_msgs/DiagnosticArray").map(|m| m.name),
@@ -404,10 +372,7 @@ fn type_names() {
 #[test]
 fn jazzy_controller_state_layout() {
     // Jazzy's control_msgs (5.x): no deprecated desired/actual, trailing speed scaling.
-    let names: Vec<&str> = JointTrajectoryControllerState::FIELDS
-        .iter()
-        .map(|(n, _)| *n)
-        .collect();
+    let names: Vec<&str> = JointTrajectoryControllerState::FIELDS.iter().map(|(n, _)| *n).collect();
     assert!(!names.contains(&"desired") && !names.contains(&"actual"));
     assert_eq!(names.last(), Some(&"speed_scaling_factor"));
     assert_eq!(names.len(), 12);
@@ -510,10 +475,7 @@ fn rpp_msgs_package_is_a_colcon_interface_package() {
     for (_, t) in FuzzyPdState::FIELDS {
         let (base, _) = split_array(t);
         if let Some((pkg, _)) = base.split_once('/') {
-            assert_eq!(
-                pkg, "std_msgs",
-                "FuzzyPdState uses {base}: add the dependency"
-            );
+            assert_eq!(pkg, "std_msgs", "FuzzyPdState uses {base}: add the dependency");
         }
     }
     // rosidl reads .msg files as UTF-8 but keep the custom one ASCII to be safe.
@@ -543,10 +505,7 @@ fn ros2msg_full_text_matches_rosbag2_layout() {
 
     // Depth first, each level sorted, each dependency once.
     let jtcs = ros2msg_full_text("control_msgs/msg/JointTrajectoryControllerState").unwrap();
-    let order: Vec<&str> = jtcs
-        .lines()
-        .filter_map(|l| l.strip_prefix("MSG: "))
-        .collect();
+    let order: Vec<&str> = jtcs.lines().filter_map(|l| l.strip_prefix("MSG: ")).collect();
     assert_eq!(
         order,
         [
@@ -580,9 +539,7 @@ fn dependency_scan_ignores_comments_and_primitives() {
         Vector3  linear\n\
           other_pkg/Thing[<=3] things # trailing\n\
         byte OK=0\n";
-    let deps: Vec<String> = msg_dependencies(text, "geometry_msgs")
-        .into_iter()
-        .collect();
+    let deps: Vec<String> = msg_dependencies(text, "geometry_msgs").into_iter().collect();
     assert_eq!(deps, ["geometry_msgs/Vector3", "other_pkg/Thing"]);
 }
 
@@ -616,10 +573,7 @@ fn time_from_and_to_seconds() {
     assert_eq!(Time::from_secs_f64(0.0), Time::ZERO);
     assert_eq!(Time::from_secs_f64(-0.0), Time::ZERO);
     // Rounding to the next second carries.
-    assert_eq!(
-        Time::from_secs_f64(2.999_999_999_9),
-        Time { sec: 3, nanosec: 0 }
-    );
+    assert_eq!(Time::from_secs_f64(2.999_999_999_9), Time { sec: 3, nanosec: 0 });
     assert_eq!(Time::from_secs_f64(-1e-10), Time::ZERO);
     // Non-finite and out of range never panic.
     assert_eq!(Time::from_secs_f64(f64::NAN), Time::ZERO);
@@ -645,10 +599,7 @@ fn time_from_and_to_seconds() {
             nanosec: 0
         }
     );
-    assert_eq!(
-        Time::from_secs_f64(2_147_483_647.999_999_999_9).sec,
-        i32::MAX
-    );
+    assert_eq!(Time::from_secs_f64(2_147_483_647.999_999_999_9).sec, i32::MAX);
 
     for s in [0.0, 0.5, 1.25, -0.25, -3.5, 12_345.678_901, 1.7e9] {
         let t = Time::from_secs_f64(s);
@@ -756,8 +707,7 @@ fn populated_messages_round_trip() {
             values: vec![KeyValue::new("overruns", "3")],
         }],
     };
-    let back: DiagnosticArray =
-        serde_yaml::from_str(&serde_yaml::to_string(&diag).unwrap()).unwrap();
+    let back: DiagnosticArray = serde_yaml::from_str(&serde_yaml::to_string(&diag).unwrap()).unwrap();
     assert_eq!(back, diag);
 
     let traj = JointTrajectory {
@@ -769,7 +719,6 @@ fn populated_messages_round_trip() {
             ..Default::default()
         }],
     };
-    let back: JointTrajectory =
-        serde_json::from_str(&serde_json::to_string(&traj).unwrap()).unwrap();
+    let back: JointTrajectory = serde_json::from_str(&serde_json::to_string(&traj).unwrap()).unwrap();
     assert_eq!(back, traj);
 }

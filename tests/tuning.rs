@@ -17,10 +17,7 @@ fn same_seed_gives_the_same_gains_bit_for_bit_with_1_and_2_threads() {
     let p = ModelParams::preset("paper").unwrap();
     let s = small_paper(11, 6);
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| run_stage(&s, &p, Stage::FuzzyPd, &mut ()).unwrap())
     };
     let (a, b) = (run(1), run(2));
@@ -45,12 +42,7 @@ fn fuzzy_pd_beats_pd_on_the_paper_objective_at_equal_bounds() {
     assert_eq!(s.pd_bounds.upper[3], s.fuzzy_bounds.upper[6]);
     let pd = run_stage(&s, &p, Stage::Pd, &mut ()).unwrap();
     let fz = run_stage(&s, &p, Stage::FuzzyPd, &mut ()).unwrap();
-    assert!(
-        fz.cost < 0.9 * pd.cost,
-        "fuzzy {} vs PD {}",
-        fz.cost,
-        pd.cost
-    );
+    assert!(fz.cost < 0.9 * pd.cost, "fuzzy {} vs PD {}", fz.cost, pd.cost);
     // the winners stay inside their bounds
     for (x, (lo, hi)) in fz
         .pso

@@ -85,8 +85,7 @@ fn urdf_read_back_gives_the_same_fk_and_dynamics() {
             t *= tf(j.xyz, j.rpy);
             match j.kind.as_str() {
                 "revolute" => {
-                    t *= Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(j.axis), q[qi])
-                        .to_homogeneous();
+                    t *= Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(j.axis), q[qi]).to_homogeneous();
                     qi += 1;
                 }
                 "prismatic" => {
@@ -97,10 +96,7 @@ fn urdf_read_back_gives_the_same_fk_and_dynamics() {
             }
         }
         let fk = forward(p.base_height_m, &q);
-        assert!(
-            (t - fk).abs().max() < 1e-12,
-            "URDF chain {t} != DH {fk} at {q}"
-        );
+        assert!((t - fk).abs().max() < 1e-12, "URDF chain {t} != DH {fk} at {q}");
     }
     // masses and inertias read back give the physical lumped coefficients
     let links: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = doc

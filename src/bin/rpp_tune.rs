@@ -179,33 +179,21 @@ struct Progress {
 impl Observer for Progress {
     fn observe(&mut self, record: &IterationRecord, _best_x: &[f64]) {
         self.bar.set_position(record.iteration as u64);
-        self.bar
-            .set_message(format!("best {:.6}", record.best_cost));
+        self.bar.set_message(format!("best {:.6}", record.best_cost));
         self.csv_rows.push(record.clone());
     }
 }
 
-fn nominal_trace(
-    settings: &TuneSettings,
-    params: &ModelParams,
-    gains: Gains,
-) -> Result<(Trace, EpisodeMetrics)> {
+fn nominal_trace(settings: &TuneSettings, params: &ModelParams, gains: Gains) -> Result<(Trace, EpisodeMetrics)> {
     let s = &settings.objective.scenarios[0];
     let cfg = ControllerConfig {
         model: params.dynamics(),
         gains,
         scheduler: settings.scheduler,
-        effort_limit: settings
-            .objective
-            .saturate
-            .then(|| params.limits().effort_max),
+        effort_limit: settings.objective.saturate.then(|| params.limits().effort_max),
     };
     let mut c = Controller::new(cfg)?;
-    let plant = Plant::new(
-        s.plant_dynamics(&params.dynamics()),
-        params.limits(),
-        s.substeps,
-    );
+    let plant = Plant::new(s.plant_dynamics(&params.dynamics()), params.limits(), s.substeps);
     let mut trace = Trace::default();
     let m = run_episode(&mut c, &plant, s, &params.joint_names(), &mut trace);
     Ok((trace, m))
@@ -215,34 +203,18 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-fn provenance(
-    settings: &TuneSettings,
-    r: &StageResult,
-    elapsed_s: f64,
-) -> BTreeMap<String, String> {
+fn provenance(settings: &TuneSettings, r: &StageResult, elapsed_s: f64) -> BTreeMap<String, String> {
     let mut p = BTreeMap::new();
-    p.insert(
-        "tool".into(),
-        format!("rpp_tune {}", env!("CARGO_PKG_VERSION")),
-    );
+    p.insert("tool".into(), format!("rpp_tune {}", env!("CARGO_PKG_VERSION")));
     p.insert("preset".into(), settings.preset.clone());
     p.insert("model".into(), settings.model.clone());
     p.insert("stage".into(), format!("{:?}", r.stage).to_lowercase());
     p.insert("seed".into(), settings.pso.seed.to_string());
     p.insert("objective".into(), format!("{:?}", r.cost));
-    p.insert(
-        "objective_kind".into(),
-        describe_objective(&settings.objective),
-    );
-    p.insert(
-        "pso".into(),
-        serde_json::to_string(&settings.pso).unwrap_or_default(),
-    );
+    p.insert("objective_kind".into(), describe_objective(&settings.objective));
+    p.insert("pso".into(), serde_json::to_string(&settings.pso).unwrap_or_default());
     p.insert("evaluations".into(), r.pso.evaluations.to_string());
-    p.insert(
-        "iterations".into(),
-        (r.pso.history.len().saturating_sub(1)).to_string(),
-    );
+    p.insert("iterations".into(), (r.pso.history.len().saturating_sub(1)).to_string());
     p.insert("stop".into(), format!("{:?}", r.pso.stop));
     p.insert("tuning_wall_s".into(), format!("{elapsed_s:.3}"));
     p
@@ -251,11 +223,19 @@ fn provenance(
 fn describe_objective(o: &ObjectiveConfig) -> String {
     format!(
         "sum_i w_i IAE_i{} + {} * sum_i RMS(u_i)/u_max_i; {} over {} scenario(s) [{}]; saturation {}",
-        if o.theta1_in_degrees { " (theta1 in deg*s)" } else { " (SI)" },
+        if o.theta1_in_degrees {
+            " (theta1 in deg*s)"
+        } else {
+            " (SI)"
+        },
         o.effort_weight,
         format!("{:?}", o.aggregate).to_lowercase(),
         o.scenarios.len(),
-        o.scenarios.iter().map(|s| s.name.as_str()).collect::<Vec<_>>().join(", "),
+        o.scenarios
+            .iter()
+            .map(|s| s.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
         if o.saturate { "on" } else { "off" }
     )
 }
@@ -273,8 +253,7 @@ fn tune(a: TuneArgs) -> Result<()> {
     }
     if a.robust {
         let base = settings.objective.scenarios[0].clone();
-        settings.objective.scenarios =
-            ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
+        settings.objective.scenarios = ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
     }
     if a.nominal_only {
         settings.objective.scenarios.truncate(1);
@@ -297,10 +276,9 @@ fn tune(a: TuneArgs) -> Result<()> {
             .context("--threads")?;
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let style =
-        ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> ");
+    let style = ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
     let mut results = Vec::new();
     let mut timings = Vec::new();
     for stage in [Stage::Pd, Stage::FuzzyPd] {
@@ -354,18 +332,11 @@ fn tune(a: TuneArgs) -> Result<()> {
     let (pd_trace, pd_m) = nominal_trace(&settings, &params, pd.gains)?;
     let (fz_trace, fz_m) = nominal_trace(&settings, &params, fz.gains)?;
     let names = params.joint_names();
-    write(
-        &a.out.join("trace_pd.csv"),
-        &report::trace_csv(&pd_trace, &names),
-    )?;
-    write(
-        &a.out.join("trace_fuzzy_pd.csv"),
-        &report::trace_csv(&fz_trace, &names),
-    )?;
+    write(&a.out.join("trace_pd.csv"), &report::trace_csv(&pd_trace, &names))?;
+    write(&a.out.join("trace_fuzzy_pd.csv"), &report::trace_csv(&fz_trace, &names))?;
     // the paper's own gains on the same set-up
     let paper_pd = GainSet::from_yaml_str(PAPER_T3, "paper_table3_pd.yaml", "/rpp_controller")?;
-    let paper_fz =
-        GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
+    let paper_fz = GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
     let (_, t3_m) = nominal_trace(&settings, &params, paper_pd.gains)?;
     let (_, t5_m) = nominal_trace(&settings, &params, paper_fz.gains)?;
     let mut plot_s = 0.0;
@@ -375,10 +346,7 @@ fn tune(a: TuneArgs) -> Result<()> {
         figures = report::write_figures(
             &a.out,
             &names,
-            &[
-                ("optimal PD", &pd.pso.history),
-                ("optimal fuzzy PD", &fz.pso.history),
-            ],
+            &[("optimal PD", &pd.pso.history), ("optimal fuzzy PD", &fz.pso.history)],
             &[("optimal PD", &pd_trace), ("optimal fuzzy PD", &fz_trace)],
         )?;
         plot_s = t0.elapsed().as_secs_f64();
@@ -398,10 +366,7 @@ fn tune(a: TuneArgs) -> Result<()> {
         "paper_table5": { "iae_theta1": 43.89, "iae_d2": 0.11, "iae_d3": 1.25 },
         "timing_s": { "pd_stage": timings[0], "fuzzy_pd_stage": timings[1], "tuning_total": timings[0] + timings[1], "plots": plot_s },
     });
-    write(
-        &a.out.join("report.json"),
-        &serde_json::to_string_pretty(&js)?,
-    )?;
+    write(&a.out.join("report.json"), &serde_json::to_string_pretty(&js)?)?;
     eprintln!(
         "tuning {:.3} s (PD {:.3} s + fuzzy PD {:.3} s), plots {:.3} s; wrote {}",
         timings[0] + timings[1],
@@ -464,8 +429,8 @@ fn markdown(
         12.00,
     ];
     let names = [
-        "K_P1^b", "K_P2^b", "K_P3^b", "K_P1^r", "K_P2^r", "K_P3^r", "K_D1^b", "K_D2^b", "K_D3^b",
-        "K_D1^r", "K_D2^r", "K_D3^r",
+        "K_P1^b", "K_P2^b", "K_P3^b", "K_P1^r", "K_P2^r", "K_P3^r", "K_D1^b", "K_D2^b", "K_D3^b", "K_D1^r", "K_D2^r",
+        "K_D3^r",
     ];
     for i in 0..12 {
         let pv = if paper[i].is_nan() {
@@ -565,10 +530,7 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         model: params.dynamics(),
         gains: set.gains,
         scheduler: set.scheduler,
-        effort_limit: settings
-            .objective
-            .saturate
-            .then(|| params.limits().effort_max),
+        effort_limit: settings.objective.saturate.then(|| params.limits().effort_max),
     };
     let mut c = Controller::new(cfg).with_context(|| format!("{}", a.gains.display()))?;
     let plant = Plant::new(

@@ -226,10 +226,7 @@ impl Controller {
     /// Validate and build.
     pub fn new(config: ControllerConfig) -> Result<Self, ControllerError> {
         config.gains.validate().map_err(ControllerError::Gains)?;
-        config
-            .scheduler
-            .validate()
-            .map_err(ControllerError::Scheduler)?;
+        config.scheduler.validate().map_err(ControllerError::Scheduler)?;
         if let Some(l) = config.effort_limit {
             for i in 0..3 {
                 if !(l[i].is_finite() && l[i] > 0.0) {
@@ -282,10 +279,7 @@ impl Controller {
     /// on error nothing changes. Custom fuzzy systems keep their sets (only the scales change).
     pub fn update_config(&mut self, config: ControllerConfig) -> Result<(), ControllerError> {
         config.gains.validate().map_err(ControllerError::Gains)?;
-        config
-            .scheduler
-            .validate()
-            .map_err(ControllerError::Scheduler)?;
+        config.scheduler.validate().map_err(ControllerError::Scheduler)?;
         if let Some(l) = config.effort_limit {
             for i in 0..3 {
                 if !(l[i].is_finite() && l[i] > 0.0) {
@@ -298,12 +292,8 @@ impl Controller {
         }
         let s = config.scheduler;
         if self.dw2_is_dw1 || self.config.scheduler != s {
-            self.dw1
-                .reshape_paper_scheduler(s.width, s.outer, s.centre)
-                .ok();
-            self.dw2
-                .reshape_paper_scheduler(s.width, s.outer, s.centre)
-                .ok();
+            self.dw1.reshape_paper_scheduler(s.width, s.outer, s.centre).ok();
+            self.dw2.reshape_paper_scheduler(s.width, s.outer, s.centre).ok();
         }
         self.dw2_is_dw1 = s.dw2_input == Dw2Input::Error && self.dw1 == self.dw2;
         self.inv_error_scale = s.error_scale.map(|v| 1.0 / v);

@@ -72,15 +72,10 @@ impl MembershipFn {
                     return Err("trapezoid corners must not be NaN".into());
                 }
                 if !(a <= b && b <= c && c <= d) {
-                    return Err(format!(
-                        "trapezoid needs a <= b <= c <= d, got {a}, {b}, {c}, {d}"
-                    ));
+                    return Err(format!("trapezoid needs a <= b <= c <= d, got {a}, {b}, {c}, {d}"));
                 }
                 if (a.is_infinite() && b != a) || (d.is_infinite() && c != d) {
-                    return Err(
-                        "an infinite corner makes a shoulder: use a = b = -inf or c = d = +inf"
-                            .into(),
-                    );
+                    return Err("an infinite corner makes a shoulder: use a = b = -inf or c = d = +inf".into());
                 }
                 if (b.is_infinite() && b > 0.0) || (c.is_infinite() && c < 0.0) {
                     return Err("trapezoid core [b, c] is empty".into());
@@ -113,11 +108,7 @@ pub enum FuzzyError {
     #[error("fuzzy system needs 1..={MAX_INPUTS} inputs, got {0}")]
     InputCount(usize),
     #[error("input {input} set `{set}`: {problem}")]
-    BadSet {
-        input: usize,
-        set: String,
-        problem: String,
-    },
+    BadSet { input: usize, set: String, problem: String },
     #[error("input {0} has no sets")]
     NoSets(usize),
     #[error("rule {rule}: {problem}")]
@@ -137,11 +128,7 @@ pub struct FuzzySystem {
 
 impl FuzzySystem {
     /// Build and validate a system from its input sets and rule table.
-    pub fn new(
-        inputs: Vec<Vec<FuzzySet>>,
-        rules: Vec<Rule>,
-        default_output: f64,
-    ) -> Result<Self, FuzzyError> {
+    pub fn new(inputs: Vec<Vec<FuzzySet>>, rules: Vec<Rule>, default_output: f64) -> Result<Self, FuzzyError> {
         if inputs.is_empty() || inputs.len() > MAX_INPUTS {
             return Err(FuzzyError::InputCount(inputs.len()));
         }
@@ -150,13 +137,11 @@ impl FuzzySystem {
                 return Err(FuzzyError::NoSets(i));
             }
             for s in sets {
-                s.membership
-                    .validate()
-                    .map_err(|problem| FuzzyError::BadSet {
-                        input: i,
-                        set: s.name.clone(),
-                        problem,
-                    })?;
+                s.membership.validate().map_err(|problem| FuzzyError::BadSet {
+                    input: i,
+                    set: s.name.clone(),
+                    problem,
+                })?;
             }
         }
         if rules.is_empty() {
@@ -174,10 +159,7 @@ impl FuzzySystem {
                     if i >= inputs.len() {
                         return Err(FuzzyError::BadRule {
                             rule: k,
-                            problem: format!(
-                                "names input {i}, but the system has {} inputs",
-                                inputs.len()
-                            ),
+                            problem: format!("names input {i}, but the system has {} inputs", inputs.len()),
                         });
                     }
                     if *set as usize >= inputs[i].len() {
@@ -289,12 +271,7 @@ impl FuzzySystem {
     /// Re-shape a system built by [`FuzzySystem::paper_scheduler`] in place (no
     /// allocation): new breakpoint `width` and rule outputs. Refused (nothing changes) if
     /// the values are invalid or the system does not have the paper's shape.
-    pub fn reshape_paper_scheduler(
-        &mut self,
-        width: f64,
-        outer: f64,
-        centre: f64,
-    ) -> Result<(), FuzzyError> {
+    pub fn reshape_paper_scheduler(&mut self, width: f64, outer: f64, centre: f64) -> Result<(), FuzzyError> {
         if self.inputs.len() != 1 || self.inputs[0].len() != 3 || self.rules.len() != 3 {
             return Err(FuzzyError::BadRule {
                 rule: 0,

@@ -23,12 +23,7 @@ pub fn outer_loop(
 
 /// u = D(q) a_q + C(q, q̇) q̇ + G(q) with the controller's own model.
 #[inline]
-pub fn computed_torque(
-    model: &Dynamics,
-    q: &Vector3<f64>,
-    qd: &Vector3<f64>,
-    a_q: &Vector3<f64>,
-) -> Vector3<f64> {
+pub fn computed_torque(model: &Dynamics, q: &Vector3<f64>, qd: &Vector3<f64>, a_q: &Vector3<f64>) -> Vector3<f64> {
     model.inverse(q, qd, a_q)
 }
 

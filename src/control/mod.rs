@@ -7,6 +7,6 @@ pub mod law;
 pub mod trajectory;
 
 pub use controller::{
-    Command, Controller, ControllerConfig, ControllerError, Dw2Input, FuzzyPdGains, Gains, PdGains,
-    Reference, SchedulerConfig,
+    Command, Controller, ControllerConfig, ControllerError, Dw2Input, FuzzyPdGains, Gains, PdGains, Reference,
+    SchedulerConfig,
 };

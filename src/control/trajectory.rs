@@ -73,9 +73,7 @@ impl Trajectory {
         }
         let mut prev = -1.0;
         for (i, p) in points.iter().enumerate() {
-            let ok = p.time_s.is_finite()
-                && p.time_s >= 0.0
-                && (p.time_s > prev || (i == 0 && p.time_s == 0.0));
+            let ok = p.time_s.is_finite() && p.time_s >= 0.0 && (p.time_s > prev || (i == 0 && p.time_s == 0.0));
             if !ok {
                 return Err(TrajectoryError::BadTime {
                     point: i,

@@ -19,20 +19,13 @@ impl JointState {
 
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.position
-            .iter()
-            .chain(self.velocity.iter())
-            .all(|v| v.is_finite())
+        self.position.iter().chain(self.velocity.iter()).all(|v| v.is_finite())
     }
 }
 
 /// One RK4 step of length `h` (s) of q̈ = f(q, q̇) (force held constant inside `f`).
 #[inline(always)]
-pub fn rk4_step_with<F: Fn(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>>(
-    f: F,
-    x: &JointState,
-    h: f64,
-) -> JointState {
+pub fn rk4_step_with<F: Fn(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>>(f: F, x: &JointState, h: f64) -> JointState {
     let (q, v) = (x.position, x.velocity);
     let a1 = f(&q, &v);
     let (q2, v2) = (q + v * (0.5 * h), v + a1 * (0.5 * h));
@@ -56,13 +49,7 @@ pub fn rk4_step(dynamics: &Dynamics, x: &JointState, tau: &Vector3<f64>, h: f64)
 
 /// Advance `dt` (s) in `substeps` equal RK4 steps (substeps ≥ 1).
 #[inline]
-pub fn integrate(
-    dynamics: &Dynamics,
-    x: &JointState,
-    tau: &Vector3<f64>,
-    dt: f64,
-    substeps: u32,
-) -> JointState {
+pub fn integrate(dynamics: &Dynamics, x: &JointState, tau: &Vector3<f64>, dt: f64, substeps: u32) -> JointState {
     let n = substeps.max(1);
     let h = dt / n as f64;
     let mut s = *x;

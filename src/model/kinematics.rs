@@ -114,11 +114,7 @@ pub enum IkError {
 /// Closed-form inverse kinematics of the tool position: θ1 = atan2(−x, y),
 /// d3 = √(x² + y²), d2 = z − d1; refused when a joint would leave its limits. On the
 /// axis (x = y = 0) θ1 is free and 0 is returned, so d3 = 0 (normally below its limit).
-pub fn inverse(
-    base_height_m: f64,
-    p: &Vector3<f64>,
-    limits: &Limits,
-) -> Result<Vector3<f64>, IkError> {
+pub fn inverse(base_height_m: f64, p: &Vector3<f64>, limits: &Limits) -> Result<Vector3<f64>, IkError> {
     if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
         return Err(IkError::NotFinite(p[0], p[1], p[2]));
     }

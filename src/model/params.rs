@@ -18,8 +18,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The shipped `physical` preset (file `launch_scripts/config/model_physical.yaml`).
-pub const PHYSICAL_PRESET_YAML: &str =
-    include_str!("../../launch_scripts/config/model_physical.yaml");
+pub const PHYSICAL_PRESET_YAML: &str = include_str!("../../launch_scripts/config/model_physical.yaml");
 /// The shipped `paper` preset (file `launch_scripts/config/model_paper.yaml`).
 pub const PAPER_PRESET_YAML: &str = include_str!("../../launch_scripts/config/model_paper.yaml");
 
@@ -27,15 +26,9 @@ pub const PAPER_PRESET_YAML: &str = include_str!("../../launch_scripts/config/mo
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
     #[error("{source_name}: cannot read file: {message}")]
-    Io {
-        source_name: String,
-        message: String,
-    },
+    Io { source_name: String, message: String },
     #[error("{source_name}: invalid YAML or wrong field/type: {message}")]
-    Parse {
-        source_name: String,
-        message: String,
-    },
+    Parse { source_name: String, message: String },
     #[error("{source_name}: field `{field}`: {problem}")]
     Invalid {
         source_name: String,
@@ -199,11 +192,7 @@ impl ModelParams {
             return Err(bad("gravity_m_s2".into(), "must be >= 0"));
         }
         finite(self.base_height_m, "base_height_m".into())?;
-        let kinds = [
-            JointKind::Revolute,
-            JointKind::Prismatic,
-            JointKind::Prismatic,
-        ];
+        let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Prismatic];
         for (i, j) in self.joints.iter().enumerate() {
             let f = |s: &str| format!("joints[{i}].{s}");
             if j.name.trim().is_empty() {
@@ -253,10 +242,7 @@ impl ModelParams {
             let f = |s: &str| format!("links[{i}].{s}");
             finite(l.mass_kg, f("mass_kg"))?;
             if l.mass_kg <= 0.0 {
-                return Err(bad(
-                    f("mass_kg"),
-                    &format!("mass must be > 0 kg, got {}", l.mass_kg),
-                ));
+                return Err(bad(f("mass_kg"), &format!("mass must be > 0 kg, got {}", l.mass_kg)));
             }
             for (k, v) in l.com_m.iter().enumerate() {
                 finite(*v, format!("links[{i}].com_m[{k}]"))?;
@@ -323,11 +309,7 @@ impl ModelParams {
 
     /// The lumped coefficients of this parameter set's formulation.
     pub fn dynamics(&self) -> Dynamics {
-        let m = [
-            self.links[0].mass_kg,
-            self.links[1].mass_kg,
-            self.links[2].mass_kg,
-        ];
+        let m = [self.links[0].mass_kg, self.links[1].mass_kg, self.links[2].mass_kg];
         match self.formulation {
             Formulation::Physical => Dynamics {
                 j0: self.links.iter().map(|l| l.inertia_kg_m2[2]).sum(),
@@ -353,9 +335,7 @@ impl ModelParams {
 
     /// Joint limits as vectors.
     pub fn limits(&self) -> Limits {
-        let v = |f: fn(&JointSpec) -> f64| {
-            Vector3::new(f(&self.joints[0]), f(&self.joints[1]), f(&self.joints[2]))
-        };
+        let v = |f: fn(&JointSpec) -> f64| Vector3::new(f(&self.joints[0]), f(&self.joints[1]), f(&self.joints[2]));
         Limits {
             position_min: v(|j| j.position_min),
             position_max: v(|j| j.position_max),

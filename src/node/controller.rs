@@ -18,9 +18,7 @@ use super::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use crate::control::{Command, Controller, ControllerConfig, Reference};
 use crate::gains::ParamMap;
 use crate::ros::args::RosArgs;
-use crate::ros::bus::{
-    make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic,
-};
+use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
     self as m, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
     JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue,
@@ -181,10 +179,7 @@ fn run_loop(
                 }
             }
         }
-        shared
-            .stats
-            .compute
-            .record((now_ns() - t_start).max(0) as u64);
+        shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
     }
 }
 
@@ -219,10 +214,7 @@ fn run_publisher(
         } else {
             shared.commands_sent.fetch_add(1, Relaxed);
         }
-        shared
-            .stats
-            .latency
-            .record((now_ns() - o.state.recv_ns).max(0) as u64);
+        shared.stats.latency.record((now_ns() - o.state.recv_ns).max(0) as u64);
         if !o.with_state_topics {
             continue;
         }
@@ -273,13 +265,7 @@ fn kv(k: &str, v: impl ToString) -> KeyValue {
     }
 }
 
-fn diagnostics(
-    shared: &Shared,
-    fqn: &str,
-    p: &ControllerParams,
-    rej: &Rejections,
-    mode: &str,
-) -> DiagnosticArray {
+fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejections, mode: &str) -> DiagnosticArray {
     let s = shared.stats.snapshot();
     let stale = shared.stale.load(Relaxed);
     let (level, message) = if stale {
@@ -288,10 +274,7 @@ fn diagnostics(
             "no fresh joint state: not commanding".to_string(),
         )
     } else if s.missed_cycles > 0 && s.missed_cycles * 1000 > s.cycles {
-        (
-            DiagnosticStatus::WARN,
-            "missing more than 0.1 % of cycles".to_string(),
-        )
+        (DiagnosticStatus::WARN, "missing more than 0.1 % of cycles".to_string())
     } else {
         (DiagnosticStatus::OK, "running".to_string())
     };
@@ -377,8 +360,7 @@ fn candidate(
     if name == "gains_file" {
         if let crate::gains::ParamValue::String(path) = &v {
             if !path.is_empty() {
-                np::apply_gains_file(&mut map, std::path::Path::new(path), fqn)
-                    .map_err(|e| e.to_string())?;
+                np::apply_gains_file(&mut map, std::path::Path::new(path), fqn).map_err(|e| e.to_string())?;
             }
         }
     }
@@ -393,8 +375,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let ns = args.namespace_or_root().to_string();
     let fqn = args.fully_qualified_node_name("rpp_controller");
     let map = np::collect(np::controller_defaults(), &args, &fqn)?;
-    let params =
-        ControllerParams::from_map(&map).with_context(|| format!("{fqn}: invalid parameters"))?;
+    let params = ControllerParams::from_map(&map).with_context(|| format!("{fqn}: invalid parameters"))?;
     let (ctx, domain) = make_context()?;
     info!(
         "{fqn}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}",
@@ -408,15 +389,12 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     // whole set and then forwarded to the loop.
     let current = Arc::new(Mutex::new(map.clone()));
     let (param_tx, param_rx) = std::sync::mpsc::channel::<(ParamMap, ControllerParams)>();
-    let mut opts = NodeOptions::new()
-        .enable_rosout(true)
-        .start_parameter_services(false);
+    let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
     for (k, v) in &map {
         opts = opts.declare_parameter(k, np::to_ros(v));
     }
     let (cur_v, fqn_v) = (current.clone(), fqn.clone());
-    let pending_change: Arc<Mutex<Option<(ParamMap, ControllerParams)>>> =
-        Arc::new(Mutex::new(None));
+    let pending_change: Arc<Mutex<Option<(ParamMap, ControllerParams)>>> = Arc::new(Mutex::new(None));
     let pend_v = pending_change.clone();
     let rejected_params: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     let rej_v = rejected_params.clone();
@@ -426,10 +404,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         if !started_v.load(Relaxed) {
             return Ok(()); // declaration at start-up: the whole set was validated already
         }
-        let cur = cur_v
-            .lock()
-            .map_err(|_| "internal lock error".to_string())?
-            .clone();
+        let cur = cur_v.lock().map_err(|_| "internal lock error".to_string())?.clone();
         match candidate(&cur, pname, value, &fqn_v) {
             Ok(c) => {
                 if let Ok(mut g) = pend_v.lock() {
@@ -465,12 +440,18 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let services = crate::ros::param_services::ParameterServices::new(&mut node)?;
 
     let resolve = |t: &str| args.resolve_topic(t, &ns);
+    // in simulated time every state must be answered (lockstep), so the stream is reliable
+    let state_qos = if params.use_sim_time {
+        qos_reliable_subscription(10)
+    } else {
+        qos_stream_subscription(10)
+    };
     let t_states = topic(
         &mut node,
         &resolve("joint_states"),
         "sensor_msgs",
         "JointState",
-        &qos_stream_subscription(10),
+        &state_qos,
     )?;
     let t_cmd = topic(
         &mut node,
@@ -547,11 +528,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
             params.state_publish_every,
             rt_warnings.clone(),
         );
-        let (prio, cpu, lock) = (
-            params.realtime_priority,
-            params.realtime_cpu,
-            params.realtime_mlockall,
-        );
+        let (prio, cpu, lock) = (params.realtime_priority, params.realtime_cpu, params.realtime_mlockall);
         std::thread::Builder::new()
             .name("rpp_control_loop".into())
             .spawn(move || {
@@ -570,9 +547,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
             .spawn(move || run_publisher(shared, pubs, names, mode, out_rx))?
     };
 
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let local = tokio::task::LocalSet::new();
     let mut params_now = params.clone();
     let result: Result<()> = local.block_on(&rt, async {
@@ -609,7 +584,9 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                 Some(r) = states.next() => match r {
                     Ok((msg, _info)) => match state_from_msg(&msg, &params_now.joint_names, now_ns()) {
                         Ok(s) => {
-                            if last_stamp.is_some_and(|l| s.stamp_ns <= l) {
+                            // in lockstep the sim repeats a state it got no answer for: answer it again
+                            let repeat_ok = params_now.use_sim_time && last_stamp == Some(s.stamp_ns);
+                            if !repeat_ok && last_stamp.is_some_and(|l| s.stamp_ns <= l) {
                                 shared.older_states.fetch_add(1, Relaxed);
                                 rejections.push(format!("joint_states: stamp {} ns is not newer than the last accepted {} ns (late, duplicated or out of order)", s.stamp_ns, last_stamp.unwrap_or_default()));
                             } else {

@@ -120,11 +120,7 @@ impl LoopCore {
             self.hold_pending = true;
             return CycleOutput::Stale;
         };
-        let now = if self.sim_time {
-            state.stamp_ns
-        } else {
-            now_ns
-        };
+        let now = if self.sim_time { state.stamp_ns } else { now_ns };
         if self.stale {
             self.stale = false;
             events.resumed = true;
@@ -148,9 +144,7 @@ impl LoopCore {
             };
             self.trajectory_t0_ns = now;
         }
-        let reference = self
-            .trajectory
-            .sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
+        let reference = self.trajectory.sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
         let js = JointState::new(state.position, state.velocity);
         let command = self.controller.update(&js, &reference, dt_s);
         CycleOutput::Command {

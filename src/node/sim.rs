@@ -17,7 +17,7 @@ use tracing::{info, warn};
 
 use crate::model::JointState as PlantState;
 use crate::ros::args::RosArgs;
-use crate::ros::bus::{make_context, qos_publisher, qos_stream_subscription, topic};
+use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{self as m, Clock, DiagnosticArray, DiagnosticStatus, JointState, KeyValue};
 use crate::ros::node_params::{self as np, SimParams, TimeoutAction};
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
@@ -34,11 +34,7 @@ pub struct CommandSample {
 }
 
 /// Validate a `joint_commands` message: efforts for our three joints, matched by name.
-pub fn command_from_msg(
-    msg: &JointState,
-    joints: &[String; 3],
-    recv_ns: i64,
-) -> Result<CommandSample, String> {
+pub fn command_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) -> Result<CommandSample, String> {
     if msg.effort.len() != msg.name.len() {
         return Err(format!(
             "joint_commands: effort has {} values for {} names",
@@ -59,9 +55,7 @@ pub fn command_from_msg(
         }
         let e = msg.effort[k];
         if !e.is_finite() {
-            return Err(format!(
-                "joint_commands: effort of `{j}` = {e} is not finite"
-            ));
+            return Err(format!("joint_commands: effort of `{j}` = {e} is not finite"));
         }
         effort[i] = e;
     }
@@ -74,19 +68,13 @@ pub fn command_from_msg(
 }
 
 /// The force the plant feels when commands have timed out.
-pub fn timeout_force(
-    plant: &Plant,
-    action: TimeoutAction,
-    brake_rate: f64,
-    x: &PlantState,
-) -> Vector3<f64> {
+pub fn timeout_force(plant: &Plant, action: TimeoutAction, brake_rate: f64, x: &PlantState) -> Vector3<f64> {
     match action {
         TimeoutAction::ZeroEffort => Vector3::zeros(),
         // viscous brake holding against gravity: τ = G(q) − D(q) b q̇
         TimeoutAction::Brake => {
             let d = &plant.dynamics;
-            d.gravity(&x.position)
-                - d.mass_diagonal(&x.position).component_mul(&x.velocity) * brake_rate
+            d.gravity(&x.position) - d.mass_diagonal(&x.position).component_mul(&x.velocity) * brake_rate
         }
     }
 }
@@ -115,13 +103,7 @@ struct SimPubs {
     clock: Option<ros2_client::Publisher<Clock>>,
 }
 
-fn publish_state(
-    p: &SimPubs,
-    names: &[String],
-    x: &PlantState,
-    effort: &Vector3<f64>,
-    stamp: m::Time,
-) {
+fn publish_state(p: &SimPubs, names: &[String], x: &PlantState, effort: &Vector3<f64>, stamp: m::Time) {
     let msg = JointState {
         header: m::Header {
             stamp,
@@ -138,13 +120,7 @@ fn publish_state(
     }
 }
 
-fn run_loop(
-    shared: Arc<Shared>,
-    p: SimParams,
-    plant: Plant,
-    pubs: SimPubs,
-    notify: Option<Receiver<()>>,
-) {
+fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, notify: Option<Receiver<()>>) {
     let names: Vec<String> = p.joint_names.to_vec();
     let period_ns = (1e9 / p.rate_hz).round() as i64;
     let dt = 1.0 / p.rate_hz;
@@ -169,13 +145,7 @@ fn run_loop(
     if let Some(rx) = notify {
         // simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step
         let mut k: i64 = 0;
-        publish_state(
-            &pubs,
-            &names,
-            &measure(&x),
-            &applied,
-            m::Time::from_nanos(0),
-        );
+        publish_state(&pubs, &names, &measure(&x), &applied, m::Time::from_nanos(0));
         while !shared.shutdown.load(Relaxed) {
             let stamp_k = k * period_ns;
             let cmd = match shared.command.try_read_newer(seen) {
@@ -237,10 +207,7 @@ fn run_loop(
         } else {
             if last.is_some() && !shared.timed_out.swap(true, Relaxed) {
                 shared.timeouts.fetch_add(1, Relaxed);
-                warn!(
-                    "no command for {:.3} s: {:?}",
-                    p.command_timeout_s, p.timeout_action
-                );
+                warn!("no command for {:.3} s: {:?}", p.command_timeout_s, p.timeout_action);
             }
             if last.is_none() {
                 shared.timed_out.store(true, Relaxed);
@@ -283,9 +250,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
             "wall clock"
         }
     );
-    let mut opts = NodeOptions::new()
-        .enable_rosout(true)
-        .start_parameter_services(false);
+    let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
     for (k, v) in &map {
         opts = opts.declare_parameter(k, np::to_ros(v));
     }
@@ -312,12 +277,17 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         "JointState",
         &qos_publisher(10),
     )?;
+    let cmd_qos = if lockstep {
+        qos_reliable_subscription(10)
+    } else {
+        qos_stream_subscription(10)
+    };
     let t_cmd = topic(
         &mut node,
         &resolve("joint_commands"),
         "sensor_msgs",
         "JointState",
-        &qos_stream_subscription(10),
+        &cmd_qos,
     )?;
     let t_diag = topic(
         &mut node,
@@ -327,13 +297,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         &qos_publisher(10),
     )?;
     let clock = if p.use_sim_time {
-        let t = topic(
-            &mut node,
-            "/clock",
-            "rosgraph_msgs",
-            "Clock",
-            &qos_publisher(1),
-        )?;
+        let t = topic(&mut node, "/clock", "rosgraph_msgs", "Clock", &qos_publisher(1))?;
         Some(node.create_publisher::<Clock>(&t, None)?)
     } else {
         None
@@ -372,16 +336,12 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     };
     let loop_thread = {
         let (shared, p) = (shared.clone(), p.clone());
-        std::thread::Builder::new()
-            .name("rpp_sim_loop".into())
-            .spawn(move || {
-                set_min_timer_slack();
-                run_loop(shared, p, plant, pubs, notify_rx)
-            })?
+        std::thread::Builder::new().name("rpp_sim_loop".into()).spawn(move || {
+            set_min_timer_slack();
+            run_loop(shared, p, plant, pubs, notify_rx)
+        })?
     };
-    let rt = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()?;
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let local = tokio::task::LocalSet::new();
     let t0 = now_ns();
     let result: Result<()> = local.block_on(&rt, async {

@@ -34,10 +34,7 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RosArgsError {
     #[error("ROS argument `{flag}` is the last argument but needs {expected} after it")]
-    MissingValue {
-        flag: String,
-        expected: &'static str,
-    },
+    MissingValue { flag: String, expected: &'static str },
     #[error("ROS argument `{flag} {rule}`: expected {expected} (no `:=` in `{rule}`)")]
     MissingSeparator {
         flag: String,
@@ -58,11 +55,7 @@ pub enum RosArgsError {
         reason: String,
     },
     #[error("ROS argument `{flag} {rule}`: invalid value: {reason}")]
-    InvalidParamValue {
-        flag: String,
-        rule: String,
-        reason: String,
-    },
+    InvalidParamValue { flag: String, rule: String, reason: String },
     #[error("ROS argument `{flag} {rule}`: invalid namespace `{namespace}`: {reason}")]
     InvalidNamespace {
         flag: String,
@@ -78,11 +71,7 @@ pub enum RosArgsError {
         reason: String,
     },
     #[error("ROS argument `{flag} {rule}`: invalid remap rule: {reason}")]
-    InvalidRemap {
-        flag: String,
-        rule: String,
-        reason: String,
-    },
+    InvalidRemap { flag: String, rule: String, reason: String },
     #[error("ROS argument `{flag} {value}`: {reason}")]
     InvalidLogLevel {
         flag: String,
@@ -136,9 +125,7 @@ impl Scalar {
     }
 }
 
-const TRUE_WORDS: &[&str] = &[
-    "Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON",
-];
+const TRUE_WORDS: &[&str] = &["Y", "y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"];
 const FALSE_WORDS: &[&str] = &[
     "N", "n", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF",
 ];
@@ -176,11 +163,7 @@ fn c_strtol_full(s: &str) -> Option<i64> {
         return None;
     }
     let magnitude = u128::from_str_radix(digits, radix).ok()?;
-    let value = if neg {
-        -(magnitude as i128)
-    } else {
-        magnitude as i128
-    };
+    let value = if neg { -(magnitude as i128) } else { magnitude as i128 };
     i64::try_from(value).ok()
 }
 
@@ -262,9 +245,7 @@ fn parse_scalar(raw: &str) -> Result<Scalar, String> {
         return Err("empty value (write \"\" or '' for an empty string)".into());
     }
     if s.contains(": ") || s.ends_with(':') {
-        return Err(format!(
-            "`{s}` reads as a YAML mapping; quote it to make it a string"
-        ));
+        return Err(format!("`{s}` reads as a YAML mapping; quote it to make it a string"));
     }
     if TRUE_WORDS.contains(&s) {
         return Ok(Scalar::Bool(true));
@@ -354,12 +335,9 @@ impl ParamArg {
                 ));
             }
             let out = match scalars[0] {
-                Scalar::Bool(_) => ParamArg::BoolArray(
-                    scalars
-                        .iter()
-                        .map(|s| matches!(s, Scalar::Bool(true)))
-                        .collect(),
-                ),
+                Scalar::Bool(_) => {
+                    ParamArg::BoolArray(scalars.iter().map(|s| matches!(s, Scalar::Bool(true))).collect())
+                }
                 Scalar::Integer(_) => ParamArg::IntegerArray(
                     scalars
                         .iter()
@@ -468,13 +446,9 @@ impl ParamArg {
             ParamArg::Double(d) => f(*d),
             ParamArg::String(s) => Value::String(s.clone()),
             ParamArg::BoolArray(v) => Value::Sequence(v.iter().map(|b| Value::Bool(*b)).collect()),
-            ParamArg::IntegerArray(v) => {
-                Value::Sequence(v.iter().map(|i| Value::Number((*i).into())).collect())
-            }
+            ParamArg::IntegerArray(v) => Value::Sequence(v.iter().map(|i| Value::Number((*i).into())).collect()),
             ParamArg::DoubleArray(v) => Value::Sequence(v.iter().map(|d| f(*d)).collect()),
-            ParamArg::StringArray(v) => {
-                Value::Sequence(v.iter().map(|s| Value::String(s.clone())).collect())
-            }
+            ParamArg::StringArray(v) => Value::Sequence(v.iter().map(|s| Value::String(s.clone())).collect()),
         }
     }
 }
@@ -509,13 +483,8 @@ pub fn validate_node_name(name: &str) -> Result<(), String> {
     if name.len() > 255 {
         return Err("node name is longer than 255 characters".into());
     }
-    if let Some(c) = name
-        .chars()
-        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_'))
-    {
-        return Err(format!(
-            "character `{c}` is not allowed (only A-Z, a-z, 0-9 and _)"
-        ));
+    if let Some(c) = name.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_')) {
+        return Err(format!("character `{c}` is not allowed (only A-Z, a-z, 0-9 and _)"));
     }
     if name.starts_with(|c: char| c.is_ascii_digit()) {
         return Err("node name must not start with a digit".into());
@@ -531,9 +500,7 @@ pub fn normalize_namespace(ns: &str) -> Result<String, String> {
         .chars()
         .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '/'))
     {
-        return Err(format!(
-            "character `{c}` is not allowed (only A-Z, a-z, 0-9, _ and /)"
-        ));
+        return Err(format!("character `{c}` is not allowed (only A-Z, a-z, 0-9, _ and /)"));
     }
     if ns.contains("//") {
         return Err("repeated `/`".into());
@@ -542,10 +509,7 @@ pub fn normalize_namespace(ns: &str) -> Result<String, String> {
     if trimmed.is_empty() {
         return Ok("/".into());
     }
-    if trimmed
-        .split('/')
-        .any(|t| t.starts_with(|c: char| c.is_ascii_digit()))
-    {
+    if trimmed.split('/').any(|t| t.starts_with(|c: char| c.is_ascii_digit())) {
         return Err("a namespace token must not start with a digit".into());
     }
     let out = format!("/{trimmed}");
@@ -576,9 +540,7 @@ fn expand_unchecked(name: &str, node_name: &str, namespace: &str) -> Result<Stri
     let mut rest = name;
     while let Some(open) = rest.find('{') {
         s.push_str(&rest[..open]);
-        let close = rest[open..]
-            .find('}')
-            .ok_or_else(|| "unmatched `{`".to_string())?;
+        let close = rest[open..].find('}').ok_or_else(|| "unmatched `{`".to_string())?;
         match &rest[open + 1..open + close] {
             "node" => s.push_str(node_name),
             "ns" | "namespace" => s.push_str(&ns),
@@ -661,12 +623,8 @@ fn check_name_text(name: &str) -> Result<(), String> {
     if name.len() > 1 && name.ends_with('/') {
         return Err(format!("`{name}` ends with `/`"));
     }
-    if name.find('~').is_some_and(|i| i > 0)
-        || (name.starts_with('~') && name != "~" && !name.starts_with("~/"))
-    {
-        return Err(format!(
-            "`~` is only allowed as `~` or a leading `~/` in `{name}`"
-        ));
+    if name.find('~').is_some_and(|i| i > 0) || (name.starts_with('~') && name != "~" && !name.starts_with("~/")) {
+        return Err(format!("`~` is only allowed as `~` or a leading `~/` in `{name}`"));
     }
     Ok(())
 }
@@ -900,11 +858,7 @@ impl RosArgs {
                 "--disable-stdout-logs" => out.stdout_logs = Some(false),
                 "--enable-external-lib-logs" => out.external_lib_logs = Some(true),
                 "--disable-external-lib-logs" => out.external_lib_logs = Some(false),
-                other => {
-                    return Err(RosArgsError::UnknownRosArg {
-                        arg: other.to_string(),
-                    })
-                }
+                other => return Err(RosArgsError::UnknownRosArg { arg: other.to_string() }),
             }
             i += 1;
         }
@@ -943,17 +897,12 @@ impl RosArgs {
     fn recompute(&mut self, default_node_name: Option<&str>) -> Result<(), RosArgsError> {
         // Node name: the first rule that is untargeted or targets the code's name.
         self.node_name = self.rules.iter().find_map(|r| match r {
-            Rule::NodeName { target, name }
-                if target.is_none() || target.as_deref() == default_node_name =>
-            {
+            Rule::NodeName { target, name } if target.is_none() || target.as_deref() == default_node_name => {
                 Some(name.clone())
             }
             _ => None,
         });
-        let final_name: Option<String> = self
-            .node_name
-            .clone()
-            .or(default_node_name.map(str::to_string));
+        let final_name: Option<String> = self.node_name.clone().or(default_node_name.map(str::to_string));
         let applies = |target: &Option<String>| match target {
             None => true,
             Some(t) => default_node_name.is_some() && final_name.as_deref() == Some(t.as_str()),
@@ -967,18 +916,11 @@ impl RosArgs {
         self.targeted.clear();
         for r in &self.rules {
             match r {
-                Rule::Remap { target, from, to } if applies(target) => {
-                    self.remaps.push((from.clone(), to.clone()))
+                Rule::Remap { target, from, to } if applies(target) => self.remaps.push((from.clone(), to.clone())),
+                Rule::Param { target, name, value } if applies(target) => {
+                    self.params.push((name.clone(), value.clone()))
                 }
-                Rule::Param {
-                    target,
-                    name,
-                    value,
-                } if applies(target) => self.params.push((name.clone(), value.clone())),
-                Rule::NodeName {
-                    target: Some(t),
-                    name,
-                } if default_node_name != Some(t.as_str()) => {
+                Rule::NodeName { target: Some(t), name } if default_node_name != Some(t.as_str()) => {
                     self.targeted.push(TargetedRule::NodeName {
                         target: t.clone(),
                         name: name.clone(),
@@ -1015,11 +957,7 @@ impl RosArgs {
         Ok(())
     }
 
-    fn value_of<'a>(
-        args: &'a [String],
-        i: usize,
-        expected: &'static str,
-    ) -> Result<&'a str, RosArgsError> {
+    fn value_of<'a>(args: &'a [String], i: usize, expected: &'static str) -> Result<&'a str, RosArgsError> {
         args.get(i + 1)
             .map(String::as_str)
             .ok_or_else(|| RosArgsError::MissingValue {
@@ -1029,13 +967,11 @@ impl RosArgs {
     }
 
     fn parse_param_rule(flag: &str, rule: &str) -> Result<Rule, RosArgsError> {
-        let (lhs, value) = rule
-            .split_once(":=")
-            .ok_or_else(|| RosArgsError::MissingSeparator {
-                flag: flag.into(),
-                rule: rule.into(),
-                expected: "NAME:=VALUE",
-            })?;
+        let (lhs, value) = rule.split_once(":=").ok_or_else(|| RosArgsError::MissingSeparator {
+            flag: flag.into(),
+            rule: rule.into(),
+            expected: "NAME:=VALUE",
+        })?;
         let (target, name) = split_node_prefix(lhs);
         if let Some(t) = target {
             if t.is_empty() {
@@ -1078,13 +1014,11 @@ impl RosArgs {
     }
 
     fn parse_remap_rule(flag: &str, rule: &str) -> Result<Rule, RosArgsError> {
-        let (lhs, rhs) = rule
-            .split_once(":=")
-            .ok_or_else(|| RosArgsError::MissingSeparator {
-                flag: flag.into(),
-                rule: rule.into(),
-                expected: "FROM:=TO",
-            })?;
+        let (lhs, rhs) = rule.split_once(":=").ok_or_else(|| RosArgsError::MissingSeparator {
+            flag: flag.into(),
+            rule: rule.into(),
+            expected: "FROM:=TO",
+        })?;
         let (target, from) = split_node_prefix(lhs);
         if let Some(t) = target {
             if t.is_empty() {
@@ -1124,13 +1058,12 @@ impl RosArgs {
                         reason: "namespace is empty (use `/` for the root)".into(),
                     });
                 }
-                let namespace =
-                    normalize_namespace(rhs).map_err(|reason| RosArgsError::InvalidNamespace {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        namespace: rhs.into(),
-                        reason,
-                    })?;
+                let namespace = normalize_namespace(rhs).map_err(|reason| RosArgsError::InvalidNamespace {
+                    flag: flag.into(),
+                    rule: rule.into(),
+                    namespace: rhs.into(),
+                    reason,
+                })?;
                 Ok(Rule::Namespace { target, namespace })
             }
             _ => {
@@ -1156,9 +1089,7 @@ impl RosArgs {
                     return Err(RosArgsError::InvalidRemap {
                         flag: flag.into(),
                         rule: rule.into(),
-                        reason: format!(
-                            "unknown special name `{bare_from}` (only __node, __name, __ns)"
-                        ),
+                        reason: format!("unknown special name `{bare_from}` (only __node, __name, __ns)"),
                     });
                 }
                 for n in [bare_from, rhs] {
@@ -1180,20 +1111,14 @@ impl RosArgs {
     fn parse_log_level(&mut self, flag: &str, value: &str) -> Result<(), RosArgsError> {
         let level_of = |s: &str| -> Result<String, RosArgsError> {
             let lower = s.to_ascii_lowercase();
-            let lower = if lower == "warning" {
-                "warn".to_string()
-            } else {
-                lower
-            };
+            let lower = if lower == "warning" { "warn".to_string() } else { lower };
             if LOG_LEVELS.contains(&lower.as_str()) {
                 Ok(lower)
             } else {
                 Err(RosArgsError::InvalidLogLevel {
                     flag: flag.into(),
                     value: value.into(),
-                    reason: format!(
-                        "`{s}` is not a log level (debug, info, warn, error, fatal, unset)"
-                    ),
+                    reason: format!("`{s}` is not a log level (debug, info, warn, error, fatal, unset)"),
                 })
             }
         };
@@ -1226,19 +1151,12 @@ impl RosArgs {
 
     /// `/ns/name` for a node whose name in code is `default_node_name`.
     pub fn fully_qualified_node_name(&self, default_node_name: &str) -> String {
-        fully_qualified(
-            self.node_name_or(default_node_name),
-            self.namespace_or_root(),
-        )
+        fully_qualified(self.node_name_or(default_node_name), self.namespace_or_root())
     }
 
     /// The `-p` value of `name` (the last one given), if any.
     pub fn param(&self, name: &str) -> Option<&ParamArg> {
-        self.params
-            .iter()
-            .rev()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| v)
+        self.params.iter().rev().find(|(n, _)| n == name).map(|(_, v)| v)
     }
 
     /// The effective per-logger levels (the last per logger), in first-seen order.
@@ -1276,32 +1194,16 @@ impl RosArgs {
 
     /// [`RosArgs::resolve_topic`] with an explicit node name, validating the input and
     /// the result.
-    pub fn try_resolve_topic(
-        &self,
-        name: &str,
-        node_name: &str,
-        namespace: &str,
-    ) -> Result<String, RosArgsError> {
+    pub fn try_resolve_topic(&self, name: &str, node_name: &str, namespace: &str) -> Result<String, RosArgsError> {
         self.resolve(name, node_name, namespace, RemapKind::Topic)
     }
 
     /// As [`RosArgs::try_resolve_topic`], for service names (`rosservice://` rules).
-    pub fn try_resolve_service(
-        &self,
-        name: &str,
-        node_name: &str,
-        namespace: &str,
-    ) -> Result<String, RosArgsError> {
+    pub fn try_resolve_service(&self, name: &str, node_name: &str, namespace: &str) -> Result<String, RosArgsError> {
         self.resolve(name, node_name, namespace, RemapKind::Service)
     }
 
-    fn resolve(
-        &self,
-        name: &str,
-        node_name: &str,
-        namespace: &str,
-        kind: RemapKind,
-    ) -> Result<String, RosArgsError> {
+    fn resolve(&self, name: &str, node_name: &str, namespace: &str, kind: RemapKind) -> Result<String, RosArgsError> {
         let invalid = |n: &str, reason: String| RosArgsError::InvalidName {
             name: n.to_string(),
             reason,

@@ -22,9 +22,7 @@ pub fn localhost_only() -> bool {
     std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .map(|v| v.eq_ignore_ascii_case("LOCALHOST"))
         .unwrap_or(false)
-        || std::env::var("ROS_LOCALHOST_ONLY")
-            .map(|v| v == "1")
-            .unwrap_or(false)
+        || std::env::var("ROS_LOCALHOST_ONLY").map(|v| v == "1").unwrap_or(false)
 }
 
 /// A DDS context on `ROS_DOMAIN_ID` (validated), loopback-only when asked.

@@ -170,9 +170,7 @@ fn join_nanos(sec: i32, nanosec: u32) -> i64 {
 
 /// `builtin_interfaces/Time`: ROS time as seconds + nanoseconds. The time −1.7 s is
 /// `{sec: -2, nanosec: 300_000_000}`.
-#[derive(
-    Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default,
-)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
@@ -226,9 +224,7 @@ ros_message! {
 
 /// `builtin_interfaces/Duration`: a signed span as seconds + nanoseconds. −1.7 s is
 /// `{sec: -2, nanosec: 300_000_000}`.
-#[derive(
-    Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default,
-)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 pub struct Duration {
     pub sec: i32,
     pub nanosec: u32,
@@ -273,9 +269,7 @@ impl Duration {
 
     /// As a `std::time::Duration`; `None` if negative.
     pub fn to_std(&self) -> Option<std::time::Duration> {
-        u64::try_from(self.to_nanos())
-            .ok()
-            .map(std::time::Duration::from_nanos)
+        u64::try_from(self.to_nanos()).ok().map(std::time::Duration::from_nanos)
     }
 }
 
@@ -712,9 +706,7 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
 /// Look a type up by `pkg/msg/Name` or `pkg/Name`.
 pub fn find_message(ros_type: &str) -> Option<&'static MessageInfo> {
     let (package, name) = split_type_name(ros_type)?;
-    ALL_MESSAGES
-        .iter()
-        .find(|m| m.package == package && m.name == name)
+    ALL_MESSAGES.iter().find(|m| m.package == package && m.name == name)
 }
 
 fn split_type_name(ros_type: &str) -> Option<(&str, &str)> {
@@ -743,11 +735,7 @@ pub fn ros2msg_full_text(ros_type: &str) -> Result<String, UnknownMessageType> {
     append_recursive(root, &mut seen, 32)
 }
 
-fn append_recursive(
-    info: &MessageInfo,
-    seen: &mut HashSet<String>,
-    depth: u32,
-) -> Result<String, UnknownMessageType> {
+fn append_recursive(info: &MessageInfo, seen: &mut HashSet<String>, depth: u32) -> Result<String, UnknownMessageType> {
     if depth == 0 {
         return Err(UnknownMessageType(format!(
             "{} (recursion too deep)",
@@ -770,8 +758,8 @@ fn append_recursive(
 }
 
 const PRIMITIVE_TYPES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string",
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64",
+    "uint64", "string",
 ];
 
 /// Non-primitive types a `.msg` text refers to, exactly as rosbag2 finds them: matches of

@@ -13,8 +13,7 @@ use crate::model::ModelParams;
 use crate::ros::args::{ParamArg, RosArgs};
 
 /// The gain file the controller loads when none is given (tuned by `rpp_tune`, default preset).
-pub const DEFAULT_GAINS_YAML: &str =
-    include_str!("../../launch_scripts/config/tuned_fuzzy_pd.yaml");
+pub const DEFAULT_GAINS_YAML: &str = include_str!("../../launch_scripts/config/tuned_fuzzy_pd.yaml");
 /// Its name in messages.
 pub const DEFAULT_GAINS_NAME: &str = "launch_scripts/config/tuned_fuzzy_pd.yaml (built in)";
 
@@ -109,11 +108,7 @@ pub fn collect(defaults: ParamMap, args: &RosArgs, fqn: &str) -> Result<ParamMap
     for f in &args.params_files {
         merge_file(&mut map, f, fqn)?;
     }
-    let overrides: ParamMap = args
-        .params
-        .iter()
-        .map(|(k, v)| (k.clone(), from_arg(v)))
-        .collect();
+    let overrides: ParamMap = args.params.iter().map(|(k, v)| (k.clone(), from_arg(v))).collect();
     merge(&mut map, overrides.clone());
     if let Some(ParamValue::String(g)) = map.get("gains_file").cloned() {
         if !g.is_empty() {
@@ -148,10 +143,7 @@ fn get_f64(map: &ParamMap, name: &str) -> Result<f64, NodeParamError> {
     match map.get(name) {
         Some(ParamValue::Double(d)) => Ok(*d),
         Some(ParamValue::Integer(i)) => Ok(*i as f64),
-        Some(o) => Err(invalid(
-            name,
-            format!("must be a double, got {}", o.type_name()),
-        )),
+        Some(o) => Err(invalid(name, format!("must be a double, got {}", o.type_name()))),
         None => Err(invalid(name, "missing")),
     }
 }
@@ -159,10 +151,7 @@ fn get_f64(map: &ParamMap, name: &str) -> Result<f64, NodeParamError> {
 fn get_bool(map: &ParamMap, name: &str) -> Result<bool, NodeParamError> {
     match map.get(name) {
         Some(ParamValue::Bool(b)) => Ok(*b),
-        Some(o) => Err(invalid(
-            name,
-            format!("must be a bool, got {}", o.type_name()),
-        )),
+        Some(o) => Err(invalid(name, format!("must be a bool, got {}", o.type_name()))),
         None => Err(invalid(name, "missing")),
     }
 }
@@ -170,10 +159,7 @@ fn get_bool(map: &ParamMap, name: &str) -> Result<bool, NodeParamError> {
 fn get_i64(map: &ParamMap, name: &str) -> Result<i64, NodeParamError> {
     match map.get(name) {
         Some(ParamValue::Integer(i)) => Ok(*i),
-        Some(o) => Err(invalid(
-            name,
-            format!("must be an integer, got {}", o.type_name()),
-        )),
+        Some(o) => Err(invalid(name, format!("must be an integer, got {}", o.type_name()))),
         None => Err(invalid(name, "missing")),
     }
 }
@@ -181,10 +167,7 @@ fn get_i64(map: &ParamMap, name: &str) -> Result<i64, NodeParamError> {
 fn get_str(map: &ParamMap, name: &str) -> Result<String, NodeParamError> {
     match map.get(name) {
         Some(ParamValue::String(s)) => Ok(s.clone()),
-        Some(o) => Err(invalid(
-            name,
-            format!("must be a string, got {}", o.type_name()),
-        )),
+        Some(o) => Err(invalid(name, format!("must be a string, got {}", o.type_name()))),
         None => Err(invalid(name, "missing")),
     }
 }
@@ -193,12 +176,7 @@ fn get_vec3(map: &ParamMap, name: &str) -> Result<Vector3<f64>, NodeParamError> 
     let v: Vec<f64> = match map.get(name) {
         Some(ParamValue::DoubleArray(v)) => v.clone(),
         Some(ParamValue::IntegerArray(v)) => v.iter().map(|x| *x as f64).collect(),
-        Some(o) => {
-            return Err(invalid(
-                name,
-                format!("must be a double array, got {}", o.type_name()),
-            ))
-        }
+        Some(o) => return Err(invalid(name, format!("must be a double array, got {}", o.type_name()))),
         None => return Err(invalid(name, "missing")),
     };
     if v.len() != 3 {
@@ -226,10 +204,7 @@ fn joint_names(map: &ParamMap, model: &ModelParams) -> Result<[String; 3], NodeP
         None => Ok(model.joint_names()),
         Some(ParamValue::StringArray(v)) => {
             if v.len() != 3 {
-                return Err(invalid(
-                    "joint_names",
-                    format!("needs 3 names, got {}", v.len()),
-                ));
+                return Err(invalid("joint_names", format!("needs 3 names, got {}", v.len())));
             }
             if v.iter().any(|s| s.trim().is_empty()) {
                 return Err(invalid("joint_names", "names must not be empty"));
@@ -288,9 +263,7 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("realtime.mlockall".into(), ParamValue::Bool(false));
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
     m.insert("state_publish_every".into(), ParamValue::Integer(1));
-    if let Ok(set) =
-        GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller")
-    {
+    if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
             include_str!("../../launch_scripts/config/tuned_pd.yaml"),
@@ -331,8 +304,7 @@ impl ControllerParams {
         if !(0..=99).contains(&realtime_priority) {
             return Err(invalid("realtime.priority", "must be 0 (off) or 1..=99"));
         }
-        let diagnostics_period_s =
-            positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?;
+        let diagnostics_period_s = positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?;
         let every = get_i64(map, "state_publish_every")?;
         if !(1..=10_000).contains(&every) {
             return Err(invalid("state_publish_every", "must be in 1..=10000"));
@@ -407,14 +379,8 @@ pub fn sim_defaults() -> ParamMap {
     m.insert("timeout_action".into(), ParamValue::String("brake".into()));
     m.insert("brake_rate".into(), ParamValue::Double(30.0));
     m.insert("end_stops".into(), ParamValue::Bool(true));
-    m.insert(
-        "noise.position_std".into(),
-        ParamValue::DoubleArray(vec![0.0; 3]),
-    );
-    m.insert(
-        "noise.velocity_std".into(),
-        ParamValue::DoubleArray(vec![0.0; 3]),
-    );
+    m.insert("noise.position_std".into(), ParamValue::DoubleArray(vec![0.0; 3]));
+    m.insert("noise.velocity_std".into(), ParamValue::DoubleArray(vec![0.0; 3]));
     m.insert("noise.seed".into(), ParamValue::Integer(0));
     m.insert("payload_kg".into(), ParamValue::Double(0.0));
     m.insert("use_sim_time".into(), ParamValue::Bool(false));
@@ -481,10 +447,7 @@ impl SimParams {
             payload_kg,
             use_sim_time: get_bool(map, "use_sim_time")?,
             lockstep: get_bool(map, "lockstep")?,
-            diagnostics_period_s: positive(
-                "diagnostics_period",
-                get_f64(map, "diagnostics_period")?,
-            )?,
+            diagnostics_period_s: positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?,
         })
     }
 }

@@ -22,7 +22,7 @@
 //! RustDDS `01.12`, Connext, ...) → Enhanced mapping. The vendor id is read from the
 //! request writer's GUID as RustDDS hands it over with every sample
 //! (`DeserializedCacheChange::writer_guid`, taken from the RTPS message header, not from
-//! the payload or an inline QoS the client chose): DDSI-RTPS 2.3+ (§8.2.4.2 / §9.3.1.5)
+//! the payload or an inline QoS the client chose): DDSI-RTPS 2.3+ (§8.2.4.2)
 //! requires the first two bytes of a participant's GUID prefix to be its vendor id, and
 //! Cyclone, Fast DDS and RustDDS all do so (checked with the Python `cyclonedds` 11 peer:
 //! prefix `01 10 ...`). The SPDP `vendorId` itself is not reachable through the public
@@ -33,7 +33,9 @@
 //! Decoding is strict: the body must decode as the service's request type and consume
 //! the whole payload (up to 3 bytes of CDR end padding). A request that does not decode
 //! in its mapping is dropped with a `tracing::warn!` and never acted on, so a misread
-//! `set_parameters` cannot change a parameter.
+//! `set_parameters` cannot change a parameter. (So a non-Cyclone client speaking the
+//! Cyclone mapping, e.g. `ros2-client` with `ServiceMapping::Cyclone`, is not served: its
+//! header makes the request fail the strict Enhanced decode.)
 //!
 //! # Design
 //!
@@ -45,7 +47,7 @@
 //! receiving, and trying to decode, every request. With one raw reader each request is
 //! read once, classified by the transport-level writer GUID, decoded once in the right
 //! mapping, and answered through a writer that serves both mappings (a Cyclone client
-//! ignores replies whose header guid is not its own, a Fast DDS client replies whose
+//! ignores replies whose header guid is not its own, a Fast DDS client those whose
 //! `related_sample_identity` is not its own; Cyclone replies also carry
 //! `related_sample_identity`, as `ros2-client` does, so its Enhanced clients skip them).
 //!
@@ -73,16 +75,14 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::{
-    self, no_key, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity,
-    RepresentationIdentifier, SampleIdentity, SequenceNumber, Timestamp, TopicDescription,
-    TopicKind, WriteOptionsBuilder, GUID,
+    self, no_key, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity, RepresentationIdentifier,
+    SampleIdentity, SequenceNumber, Timestamp, TopicDescription, TopicKind, WriteOptionsBuilder, GUID,
 };
 use ros2_client::parameters::{raw, ParameterDescriptor};
 use ros2_client::rcl_interfaces::{
-    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
-    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
-    ListParametersResponse, ListParametersResult, SetParametersAtomicallyResponse,
-    SetParametersRequest, SetParametersResponse,
+    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
+    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
+    SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
 };
 use ros2_client::{MessageTypeName, Name, Node, ParameterValue, QosProfile};
 use serde::de::DeserializeOwned;
@@ -145,14 +145,15 @@ fn create_err(what: impl Into<String>, reason: impl std::fmt::Display) -> ParamS
 ///     .start_parameter_services(false)
 ///     .parameter_validator(node_validator(&check));
 /// // ... create the node ...
-/// let services = ParameterServices::new(&node)?.with_validator(check);
+/// let services = ParameterServices::new(&mut node)?.with_validator(check);
 /// ```
 pub type ParameterCheck = Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
+/// What `NodeOptions::parameter_validator` takes.
+pub type NodeValidator = Box<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
+
 /// A boxed validator for `NodeOptions::parameter_validator` that runs `check`.
-pub fn node_validator(
-    check: &ParameterCheck,
-) -> Box<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync> {
+pub fn node_validator(check: &ParameterCheck) -> NodeValidator {
     let check = Arc::clone(check);
     Box::new(move |name, value| check(name, value))
 }
@@ -189,11 +190,7 @@ pub fn mapping_for_vendor(vendor: [u8; 2]) -> RequestMapping {
 /// with fewer than `depth` further separators. `depth` 0 (`DEPTH_RECURSIVE`) means
 /// unlimited. The returned `prefixes` are the distinct namespaces (up to the last `.`)
 /// of the listed names, in order of first appearance; names are listed sorted.
-pub fn list_parameters_result(
-    names: &[String],
-    prefixes: &[String],
-    depth: u64,
-) -> ListParametersResult {
+pub fn list_parameters_result(names: &[String], prefixes: &[String], depth: u64) -> ListParametersResult {
     let within_depth = |s: &str| depth == 0 || (s.matches('.').count() as u64) < depth;
     let sorted: BTreeSet<&String> = names.iter().collect();
     let mut result = ListParametersResult {
@@ -244,10 +241,7 @@ impl no_key::DeserializerAdapter<RawSample> for RawDeserializer {
     type Decoded = RawSample;
 
     fn supported_encodings() -> &'static [RepresentationIdentifier] {
-        &[
-            RepresentationIdentifier::CDR_LE,
-            RepresentationIdentifier::CDR_BE,
-        ]
+        &[RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE]
     }
 
     fn transform_decoded(decoded: RawSample) -> RawSample {
@@ -263,11 +257,7 @@ impl no_key::DefaultDecoder<RawSample> for RawDeserializer {
 impl<'de> no_key::Decode<'de, RawSample> for RawDecoder {
     type Error = Infallible;
 
-    fn decode_bytes(
-        self,
-        input_bytes: &'de [u8],
-        encoding: RepresentationIdentifier,
-    ) -> Result<RawSample, Infallible> {
+    fn decode_bytes(self, input_bytes: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawSample, Infallible> {
         Ok(RawSample {
             bytes: input_bytes.to_vec(),
             encoding,
@@ -388,7 +378,11 @@ impl ParameterServices {
     /// `rcl_interfaces::srv::dds_::<Type>_Request_` / `_Response_`), each serving both the
     /// Cyclone and the Enhanced mapping. Create the node with
     /// `NodeOptions::start_parameter_services(false)`.
-    pub fn new(node: &Node) -> Result<Self, ParamServiceError> {
+    ///
+    /// `&mut` is not needed today (the endpoints are not registered in the node's
+    /// `ros_discovery_info` bookkeeping, which `ros2-client` does not expose) but keeps
+    /// the signature stable should they be.
+    pub fn new(node: &mut Node) -> Result<Self, ParamServiceError> {
         let participant = node_participant(node)?;
         let fqn = node.fully_qualified_name();
         let qos = service_qos();
@@ -406,10 +400,7 @@ impl ParameterServices {
             let rq = participant
                 .create_topic(
                     request_topic.clone(),
-                    format!(
-                        "rcl_interfaces::srv::dds_::{}_Request_",
-                        service.type_name()
-                    ),
+                    format!("rcl_interfaces::srv::dds_::{}_Request_", service.type_name()),
                     &qos,
                     TopicKind::NoKey,
                 )
@@ -417,19 +408,13 @@ impl ParameterServices {
             let rr = participant
                 .create_topic(
                     reply_topic.clone(),
-                    format!(
-                        "rcl_interfaces::srv::dds_::{}_Response_",
-                        service.type_name()
-                    ),
+                    format!("rcl_interfaces::srv::dds_::{}_Response_", service.type_name()),
                     &qos,
                     TopicKind::NoKey,
                 )
                 .map_err(|e| create_err(format!("topic {reply_topic}"), e))?;
             let reader = subscriber
-                .create_simple_datareader_no_key::<RawSample, RawDeserializer>(
-                    &rq,
-                    Some(qos.clone()),
-                )
+                .create_simple_datareader_no_key::<RawSample, RawDeserializer>(&rq, Some(qos.clone()))
                 .map_err(|e| create_err(format!("reader on {request_topic}"), e))?;
             let writer = publisher
                 .create_datawriter_no_key::<RawReply, RawSerializer>(&rr, Some(qos.clone()))
@@ -474,11 +459,7 @@ impl ParameterServices {
                     Ok(None) => break,
                     Ok(Some(dcc)) => {
                         if pending.len() >= MAX_PENDING {
-                            self.drop_request(
-                                endpoint,
-                                dcc.writer_guid,
-                                "too many pending requests",
-                            );
+                            self.drop_request(endpoint, dcc.writer_guid, "too many pending requests");
                             continue;
                         }
                         let related = dcc.related_sample_identity();
@@ -536,7 +517,8 @@ impl ParameterServices {
                     "no reply reader of the requester discovered yet; answering anyway"
                 );
             }
-            if self.handle(node, endpoint, request) {
+            let waited = now.duration_since(request.received);
+            if self.handle(node, endpoint, request, waited) {
                 answered += 1;
             }
         }
@@ -566,7 +548,7 @@ impl ParameterServices {
     }
 
     /// Decode, act on and answer one request. Returns whether a reply was written.
-    fn handle(&self, node: &Node, endpoint: &Endpoint, request: Pending) -> bool {
+    fn handle(&self, node: &Node, endpoint: &Endpoint, request: Pending, waited: Duration) -> bool {
         let vendor = vendor_of(request.writer_guid);
         let mapping = mapping_for_vendor(vendor);
         let RawSample { bytes, encoding } = &request.sample;
@@ -589,14 +571,7 @@ impl ParameterServices {
                     writer_guid: request.writer_guid,
                     sequence_number: SequenceNumber::from(seq),
                 };
-                (
-                    ReplyTo::Cyclone {
-                        guid,
-                        seq,
-                        identity,
-                    },
-                    &bytes[CYCLONE_HEADER_LEN..],
-                )
+                (ReplyTo::Cyclone { guid, seq, identity }, &bytes[CYCLONE_HEADER_LEN..])
             }
             RequestMapping::Enhanced => (
                 ReplyTo::Enhanced {
@@ -610,6 +585,7 @@ impl ParameterServices {
             writer = ?request.writer_guid,
             vendor = %format_vendor(vendor),
             ?mapping,
+            waited_ms = waited.as_millis() as u64,
             "parameter service request"
         );
         let decoded = match endpoint.service {
@@ -619,16 +595,12 @@ impl ParameterServices {
                 .and_then(|r| encode(&self.get_parameter_types(node, r))),
             Service::SetParameters => decode_exact::<SetParametersRequest>(body, *encoding)
                 .and_then(|r| encode(&self.set_parameters(node, r))),
-            Service::SetParametersAtomically => {
-                decode_exact::<SetParametersRequest>(body, *encoding)
-                    .and_then(|r| encode(&self.set_parameters_atomically(node, r)))
-            }
+            Service::SetParametersAtomically => decode_exact::<SetParametersRequest>(body, *encoding)
+                .and_then(|r| encode(&self.set_parameters_atomically(node, r))),
             Service::ListParameters => decode_exact::<ListParametersRequest>(body, *encoding)
                 .and_then(|r| encode(&self.list_parameters(node, r))),
-            Service::DescribeParameters => {
-                decode_exact::<DescribeParametersRequest>(body, *encoding)
-                    .and_then(|r| encode(&self.describe_parameters(node, r)))
-            }
+            Service::DescribeParameters => decode_exact::<DescribeParametersRequest>(body, *encoding)
+                .and_then(|r| encode(&self.describe_parameters(node, r))),
         };
         let reply_body = match decoded {
             Ok(b) => b,
@@ -642,11 +614,7 @@ impl ParameterServices {
             }
         };
         let (payload, identity) = match reply_to {
-            ReplyTo::Cyclone {
-                guid,
-                seq,
-                identity,
-            } => {
+            ReplyTo::Cyclone { guid, seq, identity } => {
                 let mut payload = Vec::with_capacity(CYCLONE_HEADER_LEN + reply_body.len());
                 payload.extend_from_slice(&guid.to_le_bytes());
                 payload.extend_from_slice(&seq.to_le_bytes());
@@ -659,10 +627,7 @@ impl ParameterServices {
             .source_timestamp(Timestamp::now())
             .related_sample_identity(identity)
             .build();
-        match endpoint
-            .writer
-            .write_with_options(RawReply(payload.into()), options)
-        {
+        match endpoint.writer.write_with_options(RawReply(payload.into()), options) {
             Ok(_) => true,
             Err(e) => {
                 tracing::warn!(
@@ -679,20 +644,12 @@ impl ParameterServices {
             values: request
                 .names
                 .iter()
-                .map(|name| {
-                    node.get_parameter(name)
-                        .unwrap_or(ParameterValue::NotSet)
-                        .into()
-                })
+                .map(|name| node.get_parameter(name).unwrap_or(ParameterValue::NotSet).into())
                 .collect(),
         }
     }
 
-    fn get_parameter_types(
-        &self,
-        node: &Node,
-        request: GetParameterTypesRequest,
-    ) -> GetParameterTypesResponse {
+    fn get_parameter_types(&self, node: &Node, request: GetParameterTypesRequest) -> GetParameterTypesResponse {
         GetParameterTypesResponse {
             values: request
                 .names
@@ -705,25 +662,13 @@ impl ParameterServices {
         }
     }
 
-    fn list_parameters(
-        &self,
-        node: &Node,
-        request: ListParametersRequest,
-    ) -> ListParametersResponse {
+    fn list_parameters(&self, node: &Node, request: ListParametersRequest) -> ListParametersResponse {
         ListParametersResponse {
-            result: list_parameters_result(
-                &node.list_parameters(),
-                &request.prefixes,
-                request.depth,
-            ),
+            result: list_parameters_result(&node.list_parameters(), &request.prefixes, request.depth),
         }
     }
 
-    fn describe_parameters(
-        &self,
-        node: &Node,
-        request: DescribeParametersRequest,
-    ) -> DescribeParametersResponse {
+    fn describe_parameters(&self, node: &Node, request: DescribeParametersRequest) -> DescribeParametersResponse {
         DescribeParametersResponse {
             values: request
                 .names
@@ -760,18 +705,12 @@ impl ParameterServices {
         }
     }
 
-    fn set_parameters_atomically(
-        &self,
-        node: &Node,
-        request: SetParametersRequest,
-    ) -> SetParametersAtomicallyResponse {
+    fn set_parameters_atomically(&self, node: &Node, request: SetParametersRequest) -> SetParametersAtomicallyResponse {
         let result = self.set_all_or_nothing(node, request.parameter);
         if let Err(reason) = &result {
             tracing::info!("set_parameters_atomically refused: {reason}");
         }
-        SetParametersAtomicallyResponse {
-            result: result.into(),
-        }
+        SetParametersAtomicallyResponse { result: result.into() }
     }
 
     /// Validate every parameter, then set them all; on a refusal while setting, restore
@@ -805,9 +744,7 @@ impl ParameterServices {
         let existing = node.get_parameter(name);
         let strict = !node.allow_undeclared_parameters();
         if existing.is_none() && strict {
-            return Err(format!(
-                "Setting undeclared parameter '{name}' is not allowed."
-            ));
+            return Err(format!("Setting undeclared parameter '{name}' is not allowed."));
         }
         if let Some(existing) = &existing {
             if strict
@@ -838,15 +775,11 @@ impl ParameterServices {
 /// The node's DDS participant, found through a topic the node already has
 /// (`rt/parameter_events`, same type and QoS), as `Node` does not expose its `Context`.
 fn node_participant(node: &Node) -> Result<DomainParticipant, ParamServiceError> {
-    let name = Name::new("/", "parameter_events")
-        .map_err(|e| create_err("topic name /parameter_events", format!("{e:?}")))?;
+    let name =
+        Name::new("/", "parameter_events").map_err(|e| create_err("topic name /parameter_events", format!("{e:?}")))?;
     let qos = QosProfile::from(&*ros2_client::builtin_topics::parameter_events::QOS);
     let topic = node
-        .create_topic(
-            &name,
-            MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
-            &qos,
-        )
+        .create_topic(&name, MessageTypeName::new("rcl_interfaces", "ParameterEvent"), &qos)
         .map_err(|e| create_err("topic rt/parameter_events", e))?;
     topic
         .participant()
@@ -911,18 +844,12 @@ fn read_cyclone_header(header: &[u8], encoding: RepresentationIdentifier) -> (u6
 }
 
 /// Decode `T` from the whole of `bytes` (up to [`MAX_END_PADDING`] bytes may follow).
-fn decode_exact<T: DeserializeOwned>(
-    bytes: &[u8],
-    encoding: RepresentationIdentifier,
-) -> Result<T, String> {
+fn decode_exact<T: DeserializeOwned>(bytes: &[u8], encoding: RepresentationIdentifier) -> Result<T, String> {
     let (value, used) =
-        rustdds::serialization::deserialize_from_cdr_with_rep_id::<T>(bytes, encoding)
-            .map_err(|e| e.to_string())?;
+        rustdds::serialization::deserialize_from_cdr_with_rep_id::<T>(bytes, encoding).map_err(|e| e.to_string())?;
     let rest = bytes.len().saturating_sub(used);
     if rest > MAX_END_PADDING {
-        return Err(format!(
-            "{rest} bytes left over after the {used}-byte message"
-        ));
+        return Err(format!("{rest} bytes left over after the {used}-byte message"));
     }
     Ok(value)
 }
@@ -930,12 +857,8 @@ fn decode_exact<T: DeserializeOwned>(
 /// CDR little-endian bytes of a reply body.
 fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, String> {
     let mut buffer = Vec::new();
-    rustdds::serialization::to_writer_with_rep_id(
-        &mut buffer,
-        value,
-        RepresentationIdentifier::CDR_LE,
-    )
-    .map_err(|e| format!("cannot encode the reply: {e}"))?;
+    rustdds::serialization::to_writer_with_rep_id(&mut buffer, value, RepresentationIdentifier::CDR_LE)
+        .map_err(|e| format!("cannot encode the reply: {e}"))?;
     Ok(buffer)
 }
 
@@ -955,13 +878,8 @@ fn wire_value(name: &str, value: raw::ParameterValue) -> Result<ParameterValue, 
 /// undeclared parameters: the descriptors say `dynamic_typing: false`, and rclcpp
 /// refuses to undeclare statically typed parameters too.
 fn refuse_undeclare(node: &Node, name: &str, value: &ParameterValue) -> Result<(), String> {
-    if matches!(value, ParameterValue::NotSet)
-        && node.has_parameter(name)
-        && !node.allow_undeclared_parameters()
-    {
-        return Err(format!(
-            "Cannot undeclare statically typed parameter '{name}'."
-        ));
+    if matches!(value, ParameterValue::NotSet) && node.has_parameter(name) && !node.allow_undeclared_parameters() {
+        return Err(format!("Cannot undeclare statically typed parameter '{name}'."));
     }
     Ok(())
 }

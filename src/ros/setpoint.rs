@@ -13,10 +13,7 @@ fn index_map(names: &[String], joints: &[String; 3], what: &str) -> Result<Vec<u
     let mut out = Vec::with_capacity(names.len());
     for (k, n) in names.iter().enumerate() {
         let Some(i) = joints.iter().position(|j| j == n) else {
-            return Err(format!(
-                "{what}: unknown joint `{n}` (known: {})",
-                joints.join(", ")
-            ));
+            return Err(format!("{what}: unknown joint `{n}` (known: {})", joints.join(", ")));
         };
         if names[..k].contains(n) {
             return Err(format!("{what}: joint `{n}` named twice"));
@@ -55,7 +52,10 @@ pub fn trajectory_from_msg(
             ));
         }
         if !pt.velocities.is_empty() && pt.velocities.len() != n {
-            return Err(format!("setpoint point {p}: velocities has {} values for {n} joint_names (give none or one per joint)", pt.velocities.len()));
+            return Err(format!(
+                "setpoint point {p}: velocities has {} values for {n} joint_names (give none or one per joint)",
+                pt.velocities.len()
+            ));
         }
         if !pt.accelerations.is_empty() && pt.accelerations.len() != n {
             return Err(format!(
@@ -141,11 +141,7 @@ pub struct StateSample {
 
 /// Validate a `sensor_msgs/JointState` carrying at least our three joints (extra joints
 /// are ignored); velocities are required.
-pub fn state_from_msg(
-    msg: &JointState,
-    joints: &[String; 3],
-    recv_ns: i64,
-) -> Result<StateSample, String> {
+pub fn state_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) -> Result<StateSample, String> {
     let n = msg.name.len();
     if msg.position.len() != n {
         return Err(format!(

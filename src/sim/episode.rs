@@ -139,11 +139,7 @@ pub fn run_episode_with_reference<R: Recorder, S: ReferenceSource>(
             reference: r,
             command: cmd,
         });
-        metrics.add(
-            t,
-            &(x.position - r.position),
-            Some((&cmd.effort, &cmd.saturated)),
-        );
+        metrics.add(t, &(x.position - r.position), Some((&cmd.effort, &cmd.saturated)));
         let force = if t >= scenario.disturbance_start_s {
             cmd.effort + disturbance
         } else {

@@ -128,11 +128,7 @@ impl MetricsAccumulator {
         let joints = (0..3)
             .map(|i| JointMetrics {
                 name: names[i].clone(),
-                iae: if self.diverged {
-                    f64::INFINITY
-                } else {
-                    self.iae[i]
-                },
+                iae: if self.diverged { f64::INFINITY } else { self.iae[i] },
                 settling_time_s: if self.diverged {
                     None
                 } else {

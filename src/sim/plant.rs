@@ -71,8 +71,7 @@ impl Plant {
     pub fn at_end_stop(&self, x: &JointState) -> [bool; 3] {
         let mut s = [false; 3];
         for (i, flag) in s.iter_mut().enumerate() {
-            *flag = x.position[i] <= self.limits.position_min[i]
-                || x.position[i] >= self.limits.position_max[i];
+            *flag = x.position[i] <= self.limits.position_min[i] || x.position[i] >= self.limits.position_max[i];
         }
         s
     }

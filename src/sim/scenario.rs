@@ -107,20 +107,14 @@ impl Scenario {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!(
-                    "scenario `{}`: {n} = {v} must be finite and > 0",
-                    self.name
-                ))
+                Err(format!("scenario `{}`: {n} = {v} must be finite and > 0", self.name))
             }
         };
         pos(self.duration_s, "duration_s")?;
         pos(self.dt_s, "dt_s")?;
         pos(self.plant_mass_scale, "plant_mass_scale")?;
         if self.dt_s > self.duration_s {
-            return Err(format!(
-                "scenario `{}`: dt_s is longer than duration_s",
-                self.name
-            ));
+            return Err(format!("scenario `{}`: dt_s is longer than duration_s", self.name));
         }
         if self.substeps == 0 {
             return Err(format!("scenario `{}`: substeps must be >= 1", self.name));
@@ -136,10 +130,7 @@ impl Scenario {
         for (a, n) in arrays {
             for (i, v) in a.iter().enumerate() {
                 if !v.is_finite() {
-                    return Err(format!(
-                        "scenario `{}`: {n}[{i}] = {v} is not finite",
-                        self.name
-                    ));
+                    return Err(format!("scenario `{}`: {n}[{i}] = {v} is not finite", self.name));
                 }
             }
         }
@@ -150,10 +141,7 @@ impl Scenario {
             .enumerate()
         {
             if *v < 0.0 {
-                return Err(format!(
-                    "scenario `{}`: noise std #{i} = {v} is negative",
-                    self.name
-                ));
+                return Err(format!("scenario `{}`: noise std #{i} = {v} is negative", self.name));
             }
         }
         if !(self.plant_payload_kg.is_finite() && self.plant_payload_kg >= 0.0) {
@@ -163,10 +151,7 @@ impl Scenario {
             ));
         }
         if !self.disturbance_start_s.is_finite() {
-            return Err(format!(
-                "scenario `{}`: disturbance_start_s is not finite",
-                self.name
-            ));
+            return Err(format!("scenario `{}`: disturbance_start_s is not finite", self.name));
         }
         Ok(())
     }

@@ -197,14 +197,7 @@ impl TuneProblem {
             Aggregate::Mean => costs.iter().sum::<f64>() / costs.len().max(1) as f64,
             Aggregate::Worst => costs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         };
-        (
-            if cost.is_finite() {
-                cost
-            } else {
-                f64::INFINITY
-            },
-            all,
-        )
+        (if cost.is_finite() { cost } else { f64::INFINITY }, all)
     }
 
     fn run(&self, ctrl: &mut Controller, s: &Scenario) -> EpisodeMetrics {

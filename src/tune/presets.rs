@@ -88,10 +88,7 @@ impl TuneSettings {
 
     /// A decreasing-inertia alternative (w from 0.9 to 0.4, C1 = C2 = 2) on the same problem.
     pub fn with_decreasing_inertia(mut self) -> Self {
-        self.pso.inertia = Inertia::LinearDecreasing {
-            start: 0.9,
-            end: 0.4,
-        };
+        self.pso.inertia = Inertia::LinearDecreasing { start: 0.9, end: 0.4 };
         self.pso.c1 = 2.0;
         self.pso.c2 = 2.0;
         self

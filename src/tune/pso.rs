@@ -258,11 +258,7 @@ pub enum PsoError {
     },
     /// `lower[index] > upper[index]`.
     #[error("invalid problem: `lower[{index}]` = {lower} > `upper[{index}]` = {upper}")]
-    InvertedBounds {
-        index: usize,
-        lower: f64,
-        upper: f64,
-    },
+    InvertedBounds { index: usize, lower: f64, upper: f64 },
     /// `upper[index] − lower[index]` overflows to infinity.
     #[error("invalid problem: range `upper[{index}] - lower[{index}]` overflows")]
     RangeOverflow { index: usize },
@@ -349,11 +345,7 @@ pub fn validate_problem<P: Problem + ?Sized>(problem: &P) -> Result<(), PsoError
             });
         }
         if let Some((index, &value)) = b.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(PsoError::NonFiniteBound {
-                bound,
-                index,
-                value,
-            });
+            return Err(PsoError::NonFiniteBound { bound, index, value });
         }
     }
     for (index, (&l, &u)) in lower.iter().zip(upper).enumerate() {
@@ -493,9 +485,7 @@ pub fn minimize<P: Problem + ?Sized, O: Observer + ?Sized>(
                     let r1: f64 = rng.random();
                     let r2: f64 = rng.random();
                     let xk = x[k];
-                    let mut vk = w * v[k]
-                        + config.c1 * r1 * (pbest_x[k] - xk)
-                        + config.c2 * r2 * (gbest_x[d] - xk);
+                    let mut vk = w * v[k] + config.c1 * r1 * (pbest_x[k] - xk) + config.c2 * r2 * (gbest_x[d] - xk);
                     if let Some(vmax) = &vmax {
                         vk = vk.clamp(-vmax[d], vmax[d]);
                     }

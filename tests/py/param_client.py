@@ -352,7 +352,9 @@ class ParamClient:
         req_t, resp_t = SERVICES[srv]
         self._seq += 1
         seq = self._seq
-        guid = writer.instance_handle  # what rmw_cyclonedds_cpp puts in the header
+        # What rmw_cyclonedds_cpp puts in the header: the request writer's instance handle
+        # (the Python binding returns it as a signed integer).
+        guid = writer.instance_handle & 0xFFFFFFFFFFFFFFFF
         writer.write(req_t(client_guid=guid, seq=seq, **fields))
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

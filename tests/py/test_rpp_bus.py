@@ -18,8 +18,12 @@ import pytest
 
 pytest.importorskip("cyclonedds")
 
-from conftest import LAUNCH_SCRIPTS, REPO_ROOT  # noqa: E402
-from rpp_bus import (Bus, BusError, dds_topic_name, float_to_time, loopback_config_xml, make,  # noqa: E402
+REPO_ROOT = Path(__file__).resolve().parents[2]
+LAUNCH_SCRIPTS = REPO_ROOT / "launch_scripts"
+if str(LAUNCH_SCRIPTS) not in sys.path:
+    sys.path.insert(0, str(LAUNCH_SCRIPTS))
+
+from rpp_bus import (BusError, dds_topic_name, float_to_time, loopback_config_xml, make,  # noqa: E402
                      msgdefs, resolve_name, time_to_float, to_dict)
 
 SEND = LAUNCH_SCRIPTS / "send_setpoint.py"
@@ -422,8 +426,8 @@ class FakeArm:
         nxt = time.monotonic()
         while proc.returncode is None and time.monotonic() < deadline:
             self.step()
-            nxt += self.dt
-            time.sleep(max(0.0, nxt - time.monotonic()))
+            nxt = max(nxt + self.dt, time.monotonic())     # late steps are not caught up in a burst:
+            time.sleep(max(0.0, nxt - time.monotonic()))   # wall time per step is never < dt
         return proc.returncode
 
 

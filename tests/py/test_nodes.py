@@ -1,0 +1,252 @@
+"""rpp_controller + rpp_sim over real DDS (loopback), with a cyclonedds peer as the ROS user.
+
+(a) interop: wall-clock closed loop, Table 4 step as a JointTrajectory, joint_states and
+    controller_state seen settling; parameters set through the parameter services in the
+    Cyclone request mapping (accepted changes take effect, refused ones carry a reason and
+    change nothing).
+(b) lockstep simulated time: every joint_states sample over >= 2 s of plant time equals
+    the offline episode (rpp_tune evaluate) bit for bit; real-time factor printed.
+(c) wall clock: per-joint IAE of the bus closed loop within 5 % of the offline episode.
+
+Run: python3 -m pytest -q tests/py/test_nodes.py   (cargo build --workspace first)
+"""
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import pytest
+
+pytest.importorskip("cyclonedds")
+
+from node_util import (INFO_LOG, INITIAL, JOINTS, JS, JT, TARGET, TOL, Peer, assert_alive,  # noqa: E402
+                       iae, offline_episode, ordered, param_client, ros_cmd, signal_proc,
+                       stamp_ns, stamp_s, trajectory, wait_log, with_env)
+
+CTRL = "/rpp_controller"
+
+
+def _start_pair(spawn, rust_bin, ctrl_params=None, sim_params=None):
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params=ctrl_params or {}), name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params=sim_params or {}), name="rpp_sim")
+    return ctrl, sim
+
+
+def _send(peer, pub, names, positions, **kw):
+    pub.publish(peer.bus.make(JT, **trajectory(names, positions, **kw)))
+
+
+def _traj_pub(peer, node="rpp_controller", timeout=10.0):
+    pub = peer.bus.publisher(f"{node}/joint_trajectory", JT, reliable=True, depth=10)
+    assert peer.bus.wait_for_matched(pub, timeout), f"no subscriber on {pub.topic} within {timeout} s"
+    # our writer sees the match first; let the controller's reader match ours too
+    peer.spin(0.3)
+    return pub
+
+
+# ----------------------------------------------------------------------------------------
+# (a) interop
+
+def test_interop_settle_and_parameters(spawn, rust_bin, local_bus, domain_id):
+    # state_timeout 0.5 s: on this shared 2-core machine a >50 ms scheduling gap would make
+    # the controller go stale and re-hold (by design), losing the step; the watchdog itself
+    # is tested in test_safety.py with the default.
+    ctrl, sim = _start_pair(spawn, rust_bin, {"state_timeout": 0.5, "diagnostics_period": 0.2})
+    peer = Peer(local_bus("interop"))
+    peer.listen_standard()
+    pub = _traj_pub(peer)
+    peer.wait(lambda: peer.count("js") > 50 and peer.count("cs") > 50 and peer.count("fz") > 10, 10.0,
+              "joint_states, controller_state and fuzzy_state to flow")
+    # before any setpoint the controller holds the first state it saw (Table 4's start)
+    q0 = peer.positions()
+    assert all(abs(a - b) < 5e-3 for a, b in zip(q0, INITIAL)), f"not holding the initial position: {q0}"
+
+    _send(peer, pub, JOINTS, TARGET)
+    t_send = time.monotonic()
+    t_in = peer.wait_settled(TARGET, timeout=10.0)
+    print(f"\n[interop] settled within {TOL} after {t_in - t_send:.3f} s (wall)")
+    peer.spin(0.2)
+    cs = peer.last("cs")
+    err = ordered(cs.joint_names, cs.error.positions)
+    ref = ordered(cs.joint_names, cs.reference.positions)
+    assert all(abs(e) < TOL for e in err), f"controller_state.error not ~0: {err}"
+    assert all(abs(r - t) < 1e-12 for r, t in zip(ref, TARGET)), f"reference {ref} != target {TARGET}"
+    fz = peer.last("fz")
+    assert fz.mode == "fuzzy_pd", fz.mode
+    kp_before = ordered(fz.joint_names, fz.kp)
+
+    with param_client(CTRL, domain_id) as pc:
+        # fuzzy_pd.kp_base: accepted, scheduled K_P moves by the change of the base
+        base = pc.get_parameters(["fuzzy_pd.kp_base"])[0]
+        assert isinstance(base, list) and len(base) == 3, base
+        new_base = [b - 50.0 for b in base]
+        res = pc.set_parameters({"fuzzy_pd.kp_base": new_base})
+        assert res == [{"successful": True, "reason": ""}] or res[0]["successful"], res
+        assert pc.get_parameters(["fuzzy_pd.kp_base"])[0] == new_base
+
+        def kp_moved():
+            m = peer.last("fz")
+            kp = ordered(m.joint_names, m.kp)
+            return all(abs((k1 - k0) - (-50.0)) < 1.0 for k0, k1 in zip(kp_before, kp)) and kp
+        kp_after = peer.wait(kp_moved, 3.0, f"fuzzy_state.kp to drop by 50 from {kp_before}")
+        print(f"[interop] fuzzy_pd.kp_base -50: fuzzy_state kp {kp_before} -> {kp_after}")
+
+        # mode -> pd: fuzzy_state.mode and kp follow (kp = pd.kp, dw1 = 0)
+        pd_kp = pc.get_parameters(["pd.kp"])[0]
+        res = pc.set_parameters({"mode": "pd"})
+        assert res[0]["successful"], res
+        peer.wait(lambda: peer.last("fz").mode == "pd", 3.0, "fuzzy_state.mode == pd")
+        peer.spin(0.1)
+        fz = peer.last("fz")
+        kp_pd = ordered(fz.joint_names, fz.kp)
+        assert kp_pd == [float(x) for x in pd_kp], (kp_pd, pd_kp)
+        assert all(w == 0.0 for w in fz.dw1), list(fz.dw1)
+        assert pc.get_parameters(["mode"]) == ["pd"]
+
+        # refused: pd.kp with a negative entry -> reason, nothing changes
+        res = pc.set_parameters({"pd.kp": [-1.0, pd_kp[1], pd_kp[2]]})
+        assert len(res) == 1 and not res[0]["successful"], res
+        reason = res[0]["reason"]
+        assert "pd.kp" in reason and ("negative" in reason or "-1" in reason), reason
+        print(f"[interop] refused pd.kp=[-1,..]: {reason!r}")
+        assert pc.get_parameters(["pd.kp"])[0] == pd_kp
+        # a read-only parameter is refused too
+        res = pc.set_parameters({"rate_hz": 500.0})
+        assert not res[0]["successful"] and "read-only" in res[0]["reason"], res
+        assert pc.get_parameters(["rate_hz"])[0] == 1000.0
+    peer.spin(0.3)
+    fz = peer.last("fz")
+    assert fz.mode == "pd" and ordered(fz.joint_names, fz.kp) == kp_pd, (fz.mode, list(fz.kp))
+    q = peer.positions()
+    assert all(abs(a - b) < TOL for a, b in zip(q, TARGET)), f"arm left the setpoint: {q}"
+    assert_alive(ctrl, sim)
+
+
+# ----------------------------------------------------------------------------------------
+# (b) lockstep: bit-exact against the offline episode
+
+PLANT_SECONDS = 2.5          # recorded plant time (>= 2 s required)
+
+
+def test_lockstep_bit_exact_vs_offline(spawn, rust_bin, local_bus, ros_env, tmp_path):
+    metrics, trace = offline_episode(rust_bin("rpp_tune"), tmp_path)
+    dt_ns = 1_000_000
+    n_need = int(round(PLANT_SECONDS * 1e9 / dt_ns))
+    assert len(trace["t_s"]) > n_need
+
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"use_sim_time": True}),
+                 name="rpp_controller", env=with_env(ros_env, RUST_LOG=INFO_LOG))
+    peer = Peer(local_bus("lockstep"))
+    # every sample: reliable, deep history (the sim's writer is reliable)
+    peer.listen("js", "joint_states", JS, reliable=True, depth=100000)
+    pub = _traj_pub(peer)
+    _send(peer, pub, JOINTS, TARGET)
+    wait_log(ctrl, "setpoint accepted", 5.0)
+    # Gate: the sim publishes state 0 at once and then only when answered, so the recorder
+    # must match the sim before the controller does. Stop the controller, start the sim,
+    # wait for state 0 here (the sim repeats an unanswered state every 50 ms), continue.
+    signal_proc(ctrl, signal.SIGSTOP)
+    try:
+        sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"use_sim_time": True}), name="rpp_sim")
+        peer.wait(lambda: any(stamp_ns(m.header.stamp) == 0 for _, m in peer.rec["js"]), 10.0,
+                  "the sim's state 0")
+    finally:
+        signal_proc(ctrl, signal.SIGCONT)
+    t_go = time.monotonic()
+
+    def done():
+        return peer.rec["js"] and stamp_ns(peer.rec["js"][-1][1].header.stamp) >= n_need * dt_ns
+    peer.wait(done, 40.0, f"{PLANT_SECONDS} s of plant time",
+              on_fail=lambda: f"last stamp {stamp_s(peer.rec['js'][-1][1].header.stamp) if peer.rec['js'] else None}")
+    assert_alive(ctrl, sim)
+
+    by_k = {}
+    repeats = conflicting = 0
+    first_step_arrival = last_arrival = None
+    for a, m in peer.rec["js"]:
+        ns = stamp_ns(m.header.stamp)
+        assert ns % dt_ns == 0, f"stamp {ns} ns is not a multiple of 1 ms"
+        k = ns // dt_ns
+        q = ordered(m.name, m.position)
+        qd = ordered(m.name, m.velocity)
+        if k in by_k:
+            repeats += 1
+            if by_k[k] != (q, qd):
+                conflicting += 1
+            continue
+        by_k[k] = (q, qd)
+        if k == 1:
+            first_step_arrival = a
+        if k == n_need:
+            last_arrival = a
+    missing = [k for k in range(n_need + 1) if k not in by_k]
+    assert not missing, f"{len(missing)} of {n_need + 1} stamps never seen, e.g. {missing[:10]}"
+    assert conflicting == 0, f"{conflicting} repeated stamps with different values"
+
+    max_dq = max_dqd = 0.0
+    n_diff = 0
+    first_diff = None
+    for k in range(n_need + 1):
+        q, qd = by_k[k]
+        q_ref = [trace[f"q_{j}"][k] for j in JOINTS]
+        qd_ref = [trace[f"qd_{j}"][k] for j in JOINTS]
+        assert abs(trace["t_s"][k] - k * 1e-3) < 1e-9
+        if q != q_ref or qd != qd_ref:
+            n_diff += 1
+            if first_diff is None:
+                first_diff = (k, q, q_ref, qd, qd_ref)
+            max_dq = max(max_dq, *(abs(a - b) for a, b in zip(q, q_ref)))
+            max_dqd = max(max_dqd, *(abs(a - b) for a, b in zip(qd, qd_ref)))
+    rtf = (n_need - 1) * 1e-3 / (last_arrival - first_step_arrival)
+    print(f"\n[lockstep] {n_need + 1} states (0..{PLANT_SECONDS} s plant time), {repeats} repeats; "
+          f"real-time factor {rtf:.2f} (plant s / wall s, step 1..{n_need}); "
+          f"wall {time.monotonic() - t_go:.2f} s after the gate; "
+          f"differing stamps {n_diff}, max |dq| {max_dq:.3g}, max |dqd| {max_dqd:.3g}")
+    assert n_diff == 0, (f"{n_diff} of {n_need + 1} states differ from the offline trace; max |dq| "
+                         f"{max_dq:.3g}, max |dqd| {max_dqd:.3g}; first at k={first_diff[0]}: q {first_diff[1]} "
+                         f"vs {first_diff[2]}, qd {first_diff[3]} vs {first_diff[4]}")
+
+
+# ----------------------------------------------------------------------------------------
+# (c) wall clock: IAE vs the offline episode
+
+def test_wall_clock_iae_vs_offline(spawn, rust_bin, local_bus, tmp_path):
+    metrics, _ = offline_episode(rust_bin("rpp_tune"), tmp_path)
+    iae_off = metrics["iae_si"]
+    horizon = metrics["metrics"]["duration_s"]
+    ctrl, sim = _start_pair(spawn, rust_bin, {"state_timeout": 0.5})
+    peer = Peer(local_bus("iae"))
+    peer.listen("js", "joint_states", JS, depth=1000)
+    peer.listen("cs", "rpp_controller/controller_state", "control_msgs/msg/JointTrajectoryControllerState",
+                depth=1000)
+    pub = _traj_pub(peer)
+    peer.wait(lambda: peer.count("js") > 100 and peer.count("cs") > 100, 10.0, "joint_states and controller_state")
+    peer.spin(0.3)
+    last_before = stamp_s(peer.rec["js"][-1][1].header.stamp)
+    _send(peer, pub, JOINTS, TARGET)
+
+    # t0 = stamp of the state answered by the first command towards the target (offline t = 0)
+    def first_answer():
+        for _, m in peer.rec["cs"]:
+            ref = ordered(m.joint_names, m.reference.positions)
+            if all(abs(r - t) < 1e-12 for r, t in zip(ref, TARGET)):
+                return stamp_s(m.header.stamp)
+        return None
+    t0 = peer.wait(first_answer, 5.0, "controller_state with the new reference")
+    peer.wait(lambda: peer.rec["js"] and stamp_s(peer.rec["js"][-1][1].header.stamp) >= t0 + horizon + 0.05,
+              horizon + 10.0, f"{horizon} s of joint_states after the step")
+    assert_alive(ctrl, sim)
+    samples = [(stamp_s(m.header.stamp), ordered(m.name, m.position)) for _, m in peer.rec["js"]]
+    samples.sort(key=lambda s: s[0])
+    got = iae(samples, TARGET, t0, t0 + horizon)
+    # send_setpoint.py's origin: the last state seen before the send
+    got_send = iae(samples, TARGET, last_before, t0 + horizon)
+    n = sum(1 for t, _ in samples if t0 <= t <= t0 + horizon)
+    rel = [abs(g - o) / o for g, o in zip(got, iae_off)]
+    print(f"\n[iae] wall-clock bus loop vs offline ({n} states in {horizon} s):")
+    for j, g, o, r, gs in zip(JOINTS, got, iae_off, rel, got_send):
+        print(f"    {j}: bus {g:.6f}  offline {o:.6f}  diff {100 * r:.2f} %   "
+              f"(from the last state before the send: {gs:.6f})")
+    assert n > 0.9 * horizon * 1000, f"only {n} joint states in {horizon} s"
+    assert max(rel) <= 0.05, f"IAE differs from offline by more than 5 %: {got} vs {iae_off}"
