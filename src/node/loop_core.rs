@@ -7,8 +7,10 @@ use crate::control::{Command, Controller, ControllerConfig, Reference};
 use crate::model::JointState;
 use crate::ros::setpoint::StateSample;
 
-/// A setpoint handed to the loop.
+/// A setpoint handed to the loop. Large on purpose: it is `Copy` and moves through a
+/// hand-off slot by value, so the loop never allocates or frees it.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum SetpointCmd {
     /// Stop and hold the current reference position.
     Hold,
@@ -18,6 +20,7 @@ pub enum SetpointCmd {
 
 /// What one cycle produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant)]
 pub enum CycleOutput {
     /// A command to send, with what it was computed from.
     Command {

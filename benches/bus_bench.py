@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""Bus benchmark of the nodes (release build): the closed loop sim + controller over DDS
+on loopback, for `--seconds` at each rate in `--rates`, then a lockstep run.
+
+Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute time,
+state->command latency p50/p99, controller peak RSS (VmHWM), and for lockstep the
+real-time factor (plant time / wall time).
+
+Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
+       [--lockstep-seconds 20] [--bin-dir target/release] [--json out.json]
+"""
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "launch_scripts"))
+
+SUMMARY = re.compile(
+    r"loop summary: (\d+) cycles at ([\d.]+) Hz, missed (\d+) \(([\d.]+) %\), stale (\d+), saturated (\d+), dropped (\d+); "
+    r"jitter p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs; compute p50 ([\d.]+) µs p99 ([\d.]+) µs; "
+    r"latency p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs")
+
+
+def vm_hwm_kb(pid):
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=()):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               RUST_LOG="warn,rustdds=off,ros2_client=off")
+    common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
+    ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+    time.sleep(1.0)
+    if sim_time:
+        # the setpoint first, then the plant (lockstep starts with the first state)
+        subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
+                        "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+    sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                           env=env, start_new_session=True)
+    t0 = time.monotonic()
+    if not sim_time:
+        time.sleep(1.0)
+        subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
+                        "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+    time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
+    rss = vm_hwm_kb(ctl.pid)
+    wall = time.monotonic() - t0
+    for p in (ctl, sim):
+        os.killpg(p.pid, signal.SIGINT)
+    out_ctl = ctl.communicate(timeout=10)[0]
+    out_sim = sim.communicate(timeout=10)[0]
+    m = SUMMARY.search(out_ctl)
+    res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None}
+    if m:
+        g = [float(x) for x in m.groups()]
+        res.update(cycles=int(g[0]), missed=int(g[2]), missed_pct=g[3], stale=int(g[4]), jitter_p50_us=g[7], jitter_p99_us=g[8],
+                   jitter_max_us=g[9], compute_p50_us=g[10], compute_p99_us=g[11], latency_p50_us=g[12], latency_p99_us=g[13],
+                   latency_max_us=g[14])
+    sm = re.search(r"stopped after (\d+) steps \(([\d.]+) s of plant time\)", out_sim)
+    if sm:
+        res["plant_time_s"] = float(sm.group(2))
+        res["real_time_factor"] = float(sm.group(2)) / wall
+    return res
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=60)
+    ap.add_argument("--rates", default="1000,2000,5000")
+    ap.add_argument("--priority", type=int, default=0, help="realtime.priority of the controller loop (0 = off)")
+    ap.add_argument("--lockstep-seconds", type=float, default=20)
+    ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
+    ap.add_argument("--json")
+    a = ap.parse_args()
+    bin_dir = Path(a.bin_dir)
+    results = []
+    for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
+        results.append(run(bin_dir, r, a.seconds, a.priority, False, 150 + i))
+        print(json.dumps(results[-1]), flush=True)
+    if a.lockstep_seconds > 0:
+        results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159))
+        print(json.dumps(results[-1]), flush=True)
+    print()
+    print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'jit p99 µs':>11} {'jit max µs':>11} {'lat p50 µs':>11} "
+          f"{'lat p99 µs':>11} {'RSS MB':>7} {'RT factor':>9}")
+    for r in results:
+        print(f"{'lockstep' if r['sim_time'] else 'wall':>9} {r['rate_hz']:>6} {r.get('cycles', 0):>8} {r.get('missed_pct', 0):>9.3f} "
+              f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('jitter_max_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
+              f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
