@@ -1,14 +1,29 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, and every test. CI runs exactly this (.ci/run).
+# The whole test suite: formatting, lints, every Rust test, and the Python bus tests
+# (real DDS on loopback against the built nodes). CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+log=$(mktemp -d)
+echo "== python packages (requirements.txt)"
+python3 -m pip install -q --disable-pip-version-check -r requirements.txt
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy --all-targets -- -D warnings"
-cargo clippy --all-targets -- -D warnings
+cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
-cargo test --all-targets 2>&1 | tee /tmp/rpp_cargo_test.log
-# one summary line in the plain form CI reads
-passed=$(grep -Eo '[0-9]+ passed' /tmp/rpp_cargo_test.log | awk '{s+=$1} END {print s+0}')
-failed=$(grep -Eo '[0-9]+ failed' /tmp/rpp_cargo_test.log | awk '{s+=$1} END {print s+0}')
-echo "cargo: ${passed} passed, ${failed} failed"
+cargo test --workspace --all-targets 2>&1 | tee "$log/cargo.txt"
+echo "== pytest tests/py (bus tests against target/debug nodes)"
+cargo build --workspace --bins
+set +e
+python3 -m pytest -q -p no:cacheprovider tests/py 2>&1 | tee "$log/pytest.txt"
+py=${PIPESTATUS[0]}
+set -e
+rp=$(grep -Eo '[0-9]+ passed' "$log/cargo.txt" | awk '{s+=$1} END {print s+0}')
+rf=$(grep -Eo '[0-9]+ failed' "$log/cargo.txt" | awk '{s+=$1} END {print s+0}')
+pp=$(grep -Eo '[0-9]+ passed' "$log/pytest.txt" | tail -1 | awk '{print $1+0}')
+pf=$(grep -Eo '[0-9]+ failed' "$log/pytest.txt" | tail -1 | awk '{print $1+0}')
+pp=${pp:-0}; pf=${pf:-0}
+echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed"
+echo "total: $((rp + pp)) passed, $((rf + pf)) failed"
+[ "$py" -eq 0 ] && [ "$rf" -eq 0 ]

@@ -293,6 +293,14 @@ impl ControllerParams {
         let joint_names = joint_names(map, &model)?;
         let saturate = get_bool(map, "saturate")?;
         let set = GainSet::from_params(map, "parameters")?;
+        // the gains of the inactive mode must be valid too (a later `mode` switch uses them)
+        for (mode, key) in [("pd", "pd.kp"), ("fuzzy_pd", "fuzzy_pd.kp_base")] {
+            if map.contains_key(key) {
+                let mut other = map.clone();
+                other.insert("mode".into(), ParamValue::String(mode.into()));
+                GainSet::from_params(&other, "parameters")?;
+            }
+        }
         let controller = ControllerConfig {
             model: model.dynamics(),
             gains: set.gains,
