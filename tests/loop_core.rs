@@ -18,7 +18,10 @@ fn core() -> LoopCore {
     let p = ModelParams::preset("physical").unwrap();
     let cfg = ControllerConfig {
         model: p.dynamics(),
-        gains: Gains::Pd(PdGains { kp: Vector3::repeat(50.0), kd: Vector3::repeat(14.0) }),
+        gains: Gains::Pd(PdGains {
+            kp: Vector3::repeat(50.0),
+            kd: Vector3::repeat(14.0),
+        }),
         scheduler: SchedulerConfig::default(),
         effort_limit: Some(p.limits().effort_max),
     };
@@ -26,24 +29,43 @@ fn core() -> LoopCore {
 }
 
 fn state(q: [f64; 3], stamp_ms: i64, recv_ms: i64) -> StateSample {
-    StateSample { position: Vector3::from(q), velocity: Vector3::zeros(), stamp_ns: stamp_ms * MS, recv_ns: recv_ms * MS }
+    StateSample {
+        position: Vector3::from(q),
+        velocity: Vector3::zeros(),
+        stamp_ns: stamp_ms * MS,
+        recv_ns: recv_ms * MS,
+    }
 }
 
 #[test]
 fn holds_the_first_state_then_follows_a_setpoint() {
     let mut c = core();
     let mut ev = CycleEvents::default();
-    assert!(matches!(c.cycle(0, 1e-3, None, None, &mut ev), CycleOutput::Stale), "no state yet: no command");
+    assert!(
+        matches!(c.cycle(0, 1e-3, None, None, &mut ev), CycleOutput::Stale),
+        "no state yet: no command"
+    );
     let s0 = state([0.5, 0.1, 0.5], 1, 1);
-    let CycleOutput::Command { reference, command, .. } = c.cycle(MS, 1e-3, Some(s0), None, &mut ev) else { panic!() };
+    let CycleOutput::Command { reference, command, .. } = c.cycle(MS, 1e-3, Some(s0), None, &mut ev) else {
+        panic!()
+    };
     assert!(ev.resumed);
     assert_eq!(reference.position, s0.position, "holds the first state's position");
     // holding at rest: only gravity compensation on d2
-    let g = ModelParams::preset("physical").unwrap().dynamics().gravity(&s0.position);
+    let g = ModelParams::preset("physical")
+        .unwrap()
+        .dynamics()
+        .gravity(&s0.position);
     assert!((command.effort - g).norm() < 1e-9);
-    let target = Knot { time_s: 0.0, position: Vector3::new(0.2, 0.5, 1.0), velocity: Vector3::repeat(f64::NAN) };
+    let target = Knot {
+        time_s: 0.0,
+        position: Vector3::new(0.2, 0.5, 1.0),
+        velocity: Vector3::repeat(f64::NAN),
+    };
     let sp = SetpointCmd::Run(Trajectory::from_points(&[target]).unwrap());
-    let CycleOutput::Command { reference, .. } = c.cycle(2 * MS, 1e-3, None, Some(sp), &mut ev) else { panic!() };
+    let CycleOutput::Command { reference, .. } = c.cycle(2 * MS, 1e-3, None, Some(sp), &mut ev) else {
+        panic!()
+    };
     assert_eq!(reference.position, target.position);
 }
 
@@ -51,17 +73,38 @@ fn holds_the_first_state_then_follows_a_setpoint() {
 fn stale_states_stop_commands_and_resume_holds_the_current_position() {
     let mut c = core();
     let mut ev = CycleEvents::default();
-    let target = Knot { time_s: 0.0, position: Vector3::new(0.2, 0.5, 1.0), velocity: Vector3::repeat(f64::NAN) };
-    c.cycle(0, 1e-3, Some(state([0.5, 0.1, 0.5], 0, 0)), Some(SetpointCmd::Run(Trajectory::from_points(&[target]).unwrap())), &mut ev);
-    // 50 ms after the last state it is still fresh, 51 ms after it is stale
-    assert!(matches!(c.cycle(50 * MS, 1e-3, None, None, &mut ev), CycleOutput::Command { .. }));
-    assert!(matches!(c.cycle(51 * MS, 1e-3, None, None, &mut ev), CycleOutput::Stale));
+    let target = Knot {
+        time_s: 0.0,
+        position: Vector3::new(0.2, 0.5, 1.0),
+        velocity: Vector3::repeat(f64::NAN),
+    };
+    c.cycle(
+        0,
+        1e-3,
+        Some(state([0.5, 0.1, 0.5], 0, 0)),
+        Some(SetpointCmd::Run(Trajectory::from_points(&[target]).unwrap())),
+        &mut ev,
+    );
+    // 50 ms after the last state it is still fresh (timeout 0.05 s here), 51 ms after it is stale
+    assert!(matches!(
+        c.cycle(50 * MS, 1e-3, None, None, &mut ev),
+        CycleOutput::Command { .. }
+    ));
+    assert!(matches!(
+        c.cycle(51 * MS, 1e-3, None, None, &mut ev),
+        CycleOutput::Stale
+    ));
     assert!(ev.became_stale && c.is_stale());
-    assert!(matches!(c.cycle(52 * MS, 1e-3, None, None, &mut ev), CycleOutput::Stale));
+    assert!(matches!(
+        c.cycle(52 * MS, 1e-3, None, None, &mut ev),
+        CycleOutput::Stale
+    ));
     assert!(!ev.became_stale, "reported once");
     // fresh states return: hold where the arm is now, not the old target
     let back = state([0.3, 0.2, 0.7], 100, 100);
-    let CycleOutput::Command { reference, .. } = c.cycle(100 * MS, 1e-3, Some(back), None, &mut ev) else { panic!() };
+    let CycleOutput::Command { reference, .. } = c.cycle(100 * MS, 1e-3, Some(back), None, &mut ev) else {
+        panic!()
+    };
     assert!(ev.resumed);
     assert_eq!(reference.position, back.position);
 }
@@ -73,24 +116,44 @@ fn an_older_state_is_never_used() {
     let newer = state([0.5, 0.1, 0.5], 10, 10);
     c.cycle(10 * MS, 1e-3, Some(newer), None, &mut ev);
     let older = state([0.9, 0.9, 0.9], 5, 11);
-    let CycleOutput::Command { state: used, .. } = c.cycle(11 * MS, 1e-3, Some(older), None, &mut ev) else { panic!() };
+    let CycleOutput::Command { state: used, .. } = c.cycle(11 * MS, 1e-3, Some(older), None, &mut ev) else {
+        panic!()
+    };
     assert!(ev.older_state);
     assert_eq!(used, newer);
     // and an older state cannot refresh the watchdog either
-    assert!(matches!(c.cycle(61 * MS, 1e-3, Some(state([0.9, 0.9, 0.9], 6, 61)), None, &mut ev), CycleOutput::Stale));
+    assert!(matches!(
+        c.cycle(61 * MS, 1e-3, Some(state([0.9, 0.9, 0.9], 6, 61)), None, &mut ev),
+        CycleOutput::Stale
+    ));
 }
 
 #[test]
 fn sim_commands_are_matched_by_name_and_checked() {
     let joints = ["theta1".to_string(), "d2".into(), "d3".into()];
-    let msg = m::JointState { name: vec!["d3".into(), "theta1".into(), "d2".into()], effort: vec![3.0, 1.0, 2.0], ..Default::default() };
+    let msg = m::JointState {
+        name: vec!["d3".into(), "theta1".into(), "d2".into()],
+        effort: vec![3.0, 1.0, 2.0],
+        ..Default::default()
+    };
     let c = command_from_msg(&msg, &joints, 0).unwrap();
     assert_eq!(c.effort, Vector3::new(1.0, 2.0, 3.0));
-    let bad = m::JointState { effort: vec![f64::NAN, 1.0, 2.0], ..msg.clone() };
+    let bad = m::JointState {
+        effort: vec![f64::NAN, 1.0, 2.0],
+        ..msg.clone()
+    };
     assert!(command_from_msg(&bad, &joints, 0).unwrap_err().contains("`d3`"));
-    let short = m::JointState { effort: vec![1.0], ..msg.clone() };
-    assert!(command_from_msg(&short, &joints, 0).unwrap_err().contains("effort has 1 values"));
-    let missing = m::JointState { name: vec!["a".into(), "b".into(), "c".into()], ..msg };
+    let short = m::JointState {
+        effort: vec![1.0],
+        ..msg.clone()
+    };
+    assert!(command_from_msg(&short, &joints, 0)
+        .unwrap_err()
+        .contains("effort has 1 values"));
+    let missing = m::JointState {
+        name: vec!["a".into(), "b".into(), "c".into()],
+        ..msg
+    };
     assert!(command_from_msg(&missing, &joints, 0).unwrap_err().contains("missing"));
 }
 

@@ -14,7 +14,11 @@ fn joints() -> [String; 3] {
 fn traj(names: &[&str], pos: Vec<f64>, t: i32) -> m::JointTrajectory {
     m::JointTrajectory {
         joint_names: names.iter().map(|s| s.to_string()).collect(),
-        points: vec![m::JointTrajectoryPoint { positions: pos, time_from_start: m::Duration { sec: t, nanosec: 0 }, ..Default::default() }],
+        points: vec![m::JointTrajectoryPoint {
+            positions: pos,
+            time_from_start: m::Duration { sec: t, nanosec: 0 },
+            ..Default::default()
+        }],
         ..Default::default()
     }
 }
@@ -23,7 +27,9 @@ fn traj(names: &[&str], pos: Vec<f64>, t: i32) -> m::JointTrajectory {
 fn setpoints_are_matched_by_name_and_refused_with_a_reason() {
     let lim = ModelParams::preset("physical").unwrap().limits();
     let j = joints();
-    let ok = trajectory_from_msg(&traj(&["d3", "theta1"], vec![1.0, 0.2], 2), &j, &lim).unwrap().unwrap();
+    let ok = trajectory_from_msg(&traj(&["d3", "theta1"], vec![1.0, 0.2], 2), &j, &lim)
+        .unwrap()
+        .unwrap();
     assert_eq!(ok.final_position()[0], 0.2);
     assert!(ok.final_position()[1].is_nan(), "d2 not named: filled at activation");
     assert_eq!(ok.final_position()[2], 1.0);
@@ -32,17 +38,33 @@ fn setpoints_are_matched_by_name_and_refused_with_a_reason() {
         assert!(e.contains(needle), "`{needle}` not in `{e}`");
     };
     refuse(traj(&["theta1", "d2", "d3"], vec![f64::NAN, 0.5, 1.0], 0), "not finite");
-    refuse(traj(&["theta1", "d2", "d3"], vec![f64::INFINITY, 0.5, 1.0], 0), "not finite");
+    refuse(
+        traj(&["theta1", "d2", "d3"], vec![f64::INFINITY, 0.5, 1.0], 0),
+        "not finite",
+    );
     refuse(traj(&["theta1", "elbow"], vec![0.1, 0.5], 0), "unknown joint `elbow`");
-    refuse(traj(&["theta1", "d2", "d3"], vec![0.1, 0.5], 0), "positions has 2 values for 3 joint_names");
-    refuse(traj(&["theta1", "d2", "d3"], vec![0.1, 0.5, 2.0], 0), "`d3` = 2 is outside its limits");
+    refuse(
+        traj(&["theta1", "d2", "d3"], vec![0.1, 0.5], 0),
+        "positions has 2 values for 3 joint_names",
+    );
+    refuse(
+        traj(&["theta1", "d2", "d3"], vec![0.1, 0.5, 2.0], 0),
+        "`d3` = 2 is outside its limits",
+    );
     refuse(traj(&["d2", "d2"], vec![0.1, 0.5], 0), "named twice");
     refuse(traj(&[], vec![], 0), "joint_names is empty");
     let mut two = traj(&["d2"], vec![0.5], 2);
-    two.points.push(m::JointTrajectoryPoint { positions: vec![0.6], time_from_start: m::Duration { sec: 1, nanosec: 0 }, ..Default::default() });
+    two.points.push(m::JointTrajectoryPoint {
+        positions: vec![0.6],
+        time_from_start: m::Duration { sec: 1, nanosec: 0 },
+        ..Default::default()
+    });
     refuse(two, "increasing");
     // an empty point list means: stop and hold
-    let empty = m::JointTrajectory { joint_names: vec!["d2".into()], ..Default::default() };
+    let empty = m::JointTrajectory {
+        joint_names: vec!["d2".into()],
+        ..Default::default()
+    };
     assert!(trajectory_from_msg(&empty, &j, &lim).unwrap().is_none());
 }
 
@@ -66,7 +88,9 @@ fn joint_states_need_our_joints_with_finite_values() {
     assert!(state_from_msg(&short, &j, 5).unwrap_err().contains("needs velocities"));
     let mut missing = msg;
     missing.name[3] = "x".into();
-    assert!(state_from_msg(&missing, &j, 5).unwrap_err().contains("joint `theta1` missing"));
+    assert!(state_from_msg(&missing, &j, 5)
+        .unwrap_err()
+        .contains("joint `theta1` missing"));
 }
 
 #[test]
@@ -84,15 +108,31 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
     bad("rate_hz", ParamValue::Double(-5.0), "> 0");
     bad("state_timeout", ParamValue::String("x".into()), "must be a double");
     bad("pd.kp", ParamValue::DoubleArray(vec![1.0, 2.0]), "needs 3 values");
-    bad("fuzzy_pd.kp_base", ParamValue::DoubleArray(vec![1.0, f64::NAN, 2.0]), "not finite");
+    bad(
+        "fuzzy_pd.kp_base",
+        ParamValue::DoubleArray(vec![1.0, f64::NAN, 2.0]),
+        "not finite",
+    );
     bad("mode", ParamValue::String("pid".into()), "unknown mode");
-    bad("model", ParamValue::String("/no/such/file.yaml".into()), "/no/such/file.yaml");
+    bad(
+        "model",
+        ParamValue::String("/no/such/file.yaml".into()),
+        "/no/such/file.yaml",
+    );
     // -p overrides a params file, which overrides the defaults
     let dir = std::env::temp_dir().join(format!("rpp_np_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("p.yaml");
     std::fs::write(&f, "/**:\n  ros__parameters:\n    mode: pd\n    state_timeout: 0.2\n").unwrap();
-    let args = RosArgs::parse(["rpp_controller", "--ros-args", "--params-file", f.to_str().unwrap(), "-p", "state_timeout:=0.3"]).unwrap();
+    let args = RosArgs::parse([
+        "rpp_controller",
+        "--ros-args",
+        "--params-file",
+        f.to_str().unwrap(),
+        "-p",
+        "state_timeout:=0.3",
+    ])
+    .unwrap();
     let map = collect(controller_defaults(), &args, "/rpp_controller").unwrap();
     let p = ControllerParams::from_map(&map).unwrap();
     assert_eq!(p.mode(), "pd");

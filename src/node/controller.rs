@@ -62,6 +62,8 @@ struct Shared {
     resume_events: AtomicU64,
     older_states: AtomicU64,
     commands_sent: AtomicU64,
+    /// The loop's ∫|e| dt per joint since the last setpoint (f64 bits).
+    iae_bits: [AtomicU64; 3],
 }
 
 /// Refusals kept for diagnostics.
@@ -154,6 +156,10 @@ fn run_loop(
             shared.stale.store(false, Relaxed);
         }
         shared.stats.cycles.fetch_add(1, Relaxed);
+        let iae = core.iae();
+        for (i, a) in shared.iae_bits.iter().enumerate() {
+            a.store(iae[i].to_bits(), Relaxed);
+        }
         match out_cycle {
             CycleOutput::Stale => {
                 shared.stats.stale_cycles.fetch_add(1, Relaxed);
@@ -302,6 +308,12 @@ fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejection
         kv("latency_max_us", format!("{:.2}", s.latency.max_us)),
         kv("rejected_inputs", rej.count),
     ];
+    for (i, n) in p.joint_names.iter().enumerate() {
+        values.push(kv(
+            &format!("iae_{n}"),
+            format!("{:?}", f64::from_bits(shared.iae_bits[i].load(Relaxed))),
+        ));
+    }
     if let Some(last) = rej.recent.back() {
         values.push(kv("last_rejection", last));
     }
@@ -508,6 +520,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         resume_events: AtomicU64::new(0),
         older_states: AtomicU64::new(0),
         commands_sent: AtomicU64::new(0),
+        iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
     });
     let controller = Controller::new(params.controller)?;
     let core = LoopCore::new(controller, params.state_timeout_s, params.use_sim_time);

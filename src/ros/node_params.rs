@@ -253,7 +253,7 @@ pub struct ControllerParams {
 pub fn controller_defaults() -> ParamMap {
     let mut m = ParamMap::new();
     m.insert("rate_hz".into(), ParamValue::Double(1000.0));
-    m.insert("state_timeout".into(), ParamValue::Double(0.05));
+    m.insert("state_timeout".into(), ParamValue::Double(0.2));
     m.insert("use_sim_time".into(), ParamValue::Bool(false));
     m.insert("model".into(), ParamValue::String("physical".into()));
     m.insert("saturate".into(), ParamValue::Bool(true));
@@ -383,7 +383,7 @@ pub fn sim_defaults() -> ParamMap {
         "initial_position".into(),
         ParamValue::DoubleArray(vec![30f64.to_radians(), 0.1, 0.5]),
     );
-    m.insert("command_timeout".into(), ParamValue::Double(0.1));
+    m.insert("command_timeout".into(), ParamValue::Double(0.25));
     m.insert("timeout_action".into(), ParamValue::String("brake".into()));
     m.insert("brake_rate".into(), ParamValue::Double(30.0));
     m.insert("end_stops".into(), ParamValue::Bool(true));

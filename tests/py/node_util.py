@@ -107,6 +107,8 @@ class Diag:
     level: int
     message: str
     values: Dict[str, str]
+    stamp: float = 0.0          # header.stamp: the node's wall clock when it published
+    wall: float = 0.0           # arrival (time.time())
 
     def num(self, key: str) -> float:
         return float(self.values[key])
@@ -141,10 +143,11 @@ class Peer:
 
     def listen_diagnostics(self):
         def cb(m):
-            now = time.monotonic()
+            now, wall = time.monotonic(), time.time()
+            st = stamp_s(m.header.stamp)
             for s in m.status:
                 self.diags.append(Diag(now, str(s.name), _level(s.level), str(s.message),
-                                       {str(kv.key): str(kv.value) for kv in s.values}))
+                                       {str(kv.key): str(kv.value) for kv in s.values}, st, wall))
         self.subs["diagnostics"] = self.bus.subscription("/diagnostics", DA, cb, reliable=False, depth=50)
         return self.subs["diagnostics"]
 

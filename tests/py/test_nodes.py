@@ -126,42 +126,55 @@ def test_interop_settle_and_parameters(spawn, rust_bin, local_bus, domain_id):
 # ----------------------------------------------------------------------------------------
 # (b) lockstep: bit-exact against the offline episode
 
-PLANT_SECONDS = 2.5          # recorded plant time (>= 2 s required)
+PLANT_SECONDS = 5.0          # recorded plant time: the whole offline episode (>= 2 s required)
 
 
-def test_lockstep_bit_exact_vs_offline(spawn, rust_bin, local_bus, ros_env, tmp_path):
-    metrics, trace = offline_episode(rust_bin("rpp_tune"), tmp_path)
-    dt_ns = 1_000_000
-    n_need = int(round(PLANT_SECONDS * 1e9 / dt_ns))
-    assert len(trace["t_s"]) > n_need
-
+def _lockstep_run(spawn, rust_bin, local_bus, ros_env, n_need, dt_ns, attempt):
+    # n_need: the last stamp index to wait for
+    """The recipe: controller (sim time) up, setpoint accepted, then the sim. Returns
+    (peer, ctrl, sim, t_sim_start)."""
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"use_sim_time": True}),
-                 name="rpp_controller", env=with_env(ros_env, RUST_LOG=INFO_LOG))
-    peer = Peer(local_bus("lockstep"))
+                 name=f"rpp_controller_{attempt}", env=with_env(ros_env, RUST_LOG=INFO_LOG))
+    peer = Peer(local_bus(f"lockstep{attempt}"))
     # every sample: reliable, deep history (the sim's writer is reliable)
     peer.listen("js", "joint_states", JS, reliable=True, depth=100000)
     pub = _traj_pub(peer)
     _send(peer, pub, JOINTS, TARGET)
     wait_log(ctrl, "setpoint accepted", 5.0)
-    # Gate: the sim publishes state 0 at once and then only when answered, so the recorder
-    # must match the sim before the controller does. Stop the controller, start the sim,
-    # wait for state 0 here (the sim repeats an unanswered state every 50 ms), continue.
-    signal_proc(ctrl, signal.SIGSTOP)
-    try:
-        sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"use_sim_time": True}), name="rpp_sim")
-        peer.wait(lambda: any(stamp_ns(m.header.stamp) == 0 for _, m in peer.rec["js"]), 10.0,
-                  "the sim's state 0")
-    finally:
-        signal_proc(ctrl, signal.SIGCONT)
-    t_go = time.monotonic()
+    # (a SIGSTOP/SIGCONT gate around the sim's start would be cleaner, but the nodes do
+    # not survive SIGCONT -- see test_safety.py)
+    t_start = time.monotonic()
+    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"use_sim_time": True}), name=f"rpp_sim_{attempt}")
 
     def done():
         return peer.rec["js"] and stamp_ns(peer.rec["js"][-1][1].header.stamp) >= n_need * dt_ns
-    peer.wait(done, 40.0, f"{PLANT_SECONDS} s of plant time",
+    peer.wait(done, 40.0, f"{n_need * dt_ns * 1e-9} s of plant time",
               on_fail=lambda: f"last stamp {stamp_s(peer.rec['js'][-1][1].header.stamp) if peer.rec['js'] else None}")
     assert_alive(ctrl, sim)
+    return peer, ctrl, sim, t_start
+
+
+def test_lockstep_bit_exact_vs_offline(spawn, rust_bin, local_bus, ros_env, tmp_path):
+    metrics, trace = offline_episode(rust_bin("rpp_tune"), tmp_path)
+    dt_ns = 1_000_000
+    n_need = min(int(round(PLANT_SECONDS * 1e9 / dt_ns)), len(trace["t_s"]) - 1)
+    assert n_need >= 2000, f"offline trace too short: {len(trace['t_s'])} rows"
+    # The sim publishes state 0 before anyone has matched and repeats an unanswered state
+    # every 50 ms; if the recorder matches the sim's writer after the controller does, it
+    # misses the first states (a race of the recorder, not of the nodes): try again.
+    for attempt in range(3):
+        peer, ctrl, sim, t_start = _lockstep_run(spawn, rust_bin, local_bus, ros_env, n_need, dt_ns, attempt)
+        first = min(stamp_ns(m.header.stamp) for _, m in peer.rec["js"])
+        if first == 0:
+            break
+        print(f"\n[lockstep] attempt {attempt}: recorder matched late (first stamp {first} ns), again")
+        ctrl.stop()
+        sim.stop()
+    else:
+        pytest.fail("the recorder never saw state 0 in 3 attempts")
 
     by_k = {}
+    applied = {}
     repeats = conflicting = 0
     first_step_arrival = last_arrival = None
     for a, m in peer.rec["js"]:
@@ -170,6 +183,7 @@ def test_lockstep_bit_exact_vs_offline(spawn, rust_bin, local_bus, ros_env, tmp_
         k = ns // dt_ns
         q = ordered(m.name, m.position)
         qd = ordered(m.name, m.velocity)
+        applied[k] = ordered(m.name, m.effort)
         if k in by_k:
             repeats += 1
             if by_k[k] != (q, qd):
@@ -198,14 +212,20 @@ def test_lockstep_bit_exact_vs_offline(spawn, rust_bin, local_bus, ros_env, tmp_
                 first_diff = (k, q, q_ref, qd, qd_ref)
             max_dq = max(max_dq, *(abs(a - b) for a, b in zip(q, q_ref)))
             max_dqd = max(max_dqd, *(abs(a - b) for a, b in zip(qd, qd_ref)))
+    # the effort a state carries is the one applied in the step that led to it: offline
+    # command k-1 (clamped); a cross-check, reported
+    eff_diff = sum(1 for k in range(1, n_need + 1)
+                   if applied[k] != [trace[f"effort_{j}"][k - 1] for j in JOINTS])
     rtf = (n_need - 1) * 1e-3 / (last_arrival - first_step_arrival)
-    print(f"\n[lockstep] {n_need + 1} states (0..{PLANT_SECONDS} s plant time), {repeats} repeats; "
+    print(f"\n[lockstep] {n_need + 1} states (0..{n_need * 1e-3:.3f} s plant time), {repeats} repeats; "
           f"real-time factor {rtf:.2f} (plant s / wall s, step 1..{n_need}); "
-          f"wall {time.monotonic() - t_go:.2f} s after the gate; "
-          f"differing stamps {n_diff}, max |dq| {max_dq:.3g}, max |dqd| {max_dqd:.3g}")
+          f"wall {last_arrival - t_start:.2f} s from the sim's start; "
+          f"differing stamps {n_diff}, max |dq| {max_dq:.3g}, max |dqd| {max_dqd:.3g}; "
+          f"applied efforts differing from offline commands: {eff_diff}")
     assert n_diff == 0, (f"{n_diff} of {n_need + 1} states differ from the offline trace; max |dq| "
                          f"{max_dq:.3g}, max |dqd| {max_dqd:.3g}; first at k={first_diff[0]}: q {first_diff[1]} "
                          f"vs {first_diff[2]}, qd {first_diff[3]} vs {first_diff[4]}")
+    assert eff_diff == 0, f"{eff_diff} applied efforts differ from the offline commands"
 
 
 # ----------------------------------------------------------------------------------------
