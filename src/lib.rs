@@ -8,6 +8,7 @@ pub mod gains;
 pub mod model;
 pub mod node;
 pub mod plot;
+pub mod record;
 pub mod report;
 pub mod ros;
 pub mod rt;

@@ -12,7 +12,7 @@ cargo fmt --all -- --check
 echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
-cargo test --workspace --all-targets 2>&1 | tee "$log/cargo.txt"
+cargo test --workspace 2>&1 | tee "$log/cargo.txt"
 echo "== pytest tests/py (bus tests against target/debug nodes)"
 cargo build --workspace --bins
 set +e

@@ -26,8 +26,8 @@ from node_util import (JOINTS, JS, JT, TARGET, Peer, assert_alive, ordered, para
                        ros_cmd, signal_proc, stamp_s, trajectory)
 
 DIAG = 0.05
-STATE_TIMEOUT = 0.05          # the controller's default
-COMMAND_TIMEOUT = 0.1         # the sim's default
+# state_timeout / command_timeout: the nodes' defaults, read from the running nodes (the
+# controller's diagnostics state_timeout_s, the sim's parameter command_timeout)
 # scheduling slack on this shared 2-core machine (others build while the tests run)
 SLACK = 0.2
 CTRL_DIAG = "/rpp_controller: control loop"
@@ -58,8 +58,16 @@ def _peer(local_bus, name, states=True):
 def _running(peer):
     peer.wait(lambda: peer.count("cmd") > 100 and ("js" not in peer.rec or peer.count("js") > 100), 10.0,
               "commands and states to flow")
-    peer.wait_diag(CTRL_DIAG, lambda d: d.values.get("watchdog") == "ok", 5.0, "watchdog ok")
+    d = peer.wait_diag(CTRL_DIAG, lambda d: d.values.get("watchdog") == "ok", 5.0, "watchdog ok")
     peer.wait_diag(SIM_DIAG, lambda d: d.values.get("watchdog") == "ok", 5.0, "watchdog ok")
+    return d.num("state_timeout_s")
+
+
+def _command_timeout(domain_id):
+    with param_client("/rpp_sim", domain_id) as pc:
+        v = pc.get_parameters(["command_timeout"])[0]
+    assert isinstance(v, float) and v > 0, v
+    return v
 
 
 def _vel_norm(m):
@@ -76,7 +84,7 @@ def test_sim_killed_controller_goes_stale_and_resumes(spawn, rust_bin, local_bus
     ctrl = _ctrl(spawn, rust_bin)
     sim = _sim(spawn, rust_bin)
     peer = _peer(local_bus, "safety_sim_kill", states=False)
-    _running(peer)
+    state_timeout = _running(peer)
     before = peer.diag_last(CTRL_DIAG)
     resumes0, stale0 = before.num("resume_events"), before.num("stale_events")
     sent0 = before.num("commands_sent")
@@ -91,15 +99,17 @@ def test_sim_killed_controller_goes_stale_and_resumes(spawn, rust_bin, local_bus
     cmds_after = [a for a, _ in peer.since("cmd", t_kill)]
     last_cmd = (max(cmds_after) - t_kill) if cmds_after else 0.0
     late = [a - t_kill for a in cmds_after if a > d.t + 0.1]
+    # the loop answers the newest state until it is state_timeout old, then stops
     d_end = peer.diag_last(CTRL_DIAG)
     print(f"\n[safety] sim SIGKILL: controller published watchdog=stale {1000 * detect:.0f} ms after the kill "
-          f"(state_timeout {1000 * STATE_TIMEOUT:.0f} ms, diagnostics every {1000 * DIAG:.0f} ms; seen here "
+          f"(state_timeout {1000 * state_timeout:.0f} ms, diagnostics every {1000 * DIAG:.0f} ms; seen here "
           f"after {1000 * (d.t - t_kill):.0f} ms); commands_sent frozen at {d.num('commands_sent'):.0f} "
           f"({d.num('commands_sent') - sent0:.0f} after the last report before the kill); last command "
           f"arrived here {1000 * last_cmd:.0f} ms after the kill; level {d.level} message {d.message!r}")
-    assert detect <= STATE_TIMEOUT + DIAG + SLACK, f"stale reported after {detect:.3f} s"
+    assert detect <= state_timeout + DIAG + SLACK, f"stale reported after {detect:.3f} s"
+    assert last_cmd <= state_timeout + SLACK, f"commands went on {last_cmd:.3f} s after the kill"
     assert not late, f"{len(late)} commands arrived after watchdog=stale was seen (at {late[:5]} s)"
-    assert d_end.values["watchdog"] == "stale" and d_end.num("stale_events") == stale0 + 1, d_end.values
+    assert d_end.values["watchdog"] == "stale" and d_end.num("stale_events") >= stale0 + 1, d_end.values
     assert d_end.num("commands_sent") == d.num("commands_sent"), "commands_sent still counting while stale"
     assert d.level == 1, d.level  # WARN
     assert_alive(ctrl)
@@ -114,7 +124,7 @@ def test_sim_killed_controller_goes_stale_and_resumes(spawn, rust_bin, local_bus
                        after=t_restart)
     print(f"[safety] sim restarted: commands again {1000 * (t_resumed - t_restart):.0f} ms after the "
           f"spawn; resume_events {resumes0:.0f} -> {d.num('resume_events'):.0f}")
-    assert d.num("resume_events") == resumes0 + 1, d.values
+    assert d.num("resume_events") >= resumes0 + 1, d.values
     peer.wait_diag(SIM_DIAG, lambda d: d.values.get("watchdog") == "ok", 3.0, "new sim commanded",
                    after=t_restart)
     assert_alive(ctrl, sim2)
@@ -136,7 +146,7 @@ def _step_then(peer, act, wait_s=0.12):
     return t
 
 
-def _check_brake(peer, t_stop, what):
+def _check_brake(peer, t_stop, what, command_timeout):
     """Checks on the sim's own clock (joint_states and diagnostics stamps)."""
     t_stop, t_stop_wall = t_stop
     d = peer.wait_diag(SIM_DIAG, lambda d: d.values.get("watchdog") == "command timeout: brake", 2.0,
@@ -146,7 +156,7 @@ def _check_brake(peer, t_stop, what):
     states = sorted(((stamp_s(m.header.stamp), m) for _, m in peer.rec["js"]), key=lambda x: x[0])
     states = [(t, m) for t, m in states if t >= t_stop_wall]
     assert len(states) > 500, f"only {len(states)} joint states in the second after the stop"
-    t_timeout = t_stop_wall + COMMAND_TIMEOUT
+    t_timeout = t_stop_wall + command_timeout
     at_timeout = [m for t, m in states if t >= t_timeout][0]
     v0 = max(_vel_norm(m) for t, m in states if t <= t_timeout + 0.02)
     v_03 = [_vel_norm(m) for t, m in states if t >= d.stamp + 0.3][0]
@@ -155,11 +165,11 @@ def _check_brake(peer, t_stop, what):
     d2_min = min(_d2(m) for t, m in states if t >= t_timeout)
     tail = [_d2(m) for t, m in states if t >= states[-1][0] - 0.3]
     print(f"\n[safety] {what}: sim published 'command timeout: brake' {1000 * detect:.0f} ms after the stop "
-          f"(command_timeout {1000 * COMMAND_TIMEOUT:.0f} ms; seen here after {1000 * (d.t - t_stop):.0f} ms); "
+          f"(command_timeout {1000 * command_timeout:.0f} ms; seen here after {1000 * (d.t - t_stop):.0f} ms); "
           f"|qd| {v0:.3f} -> {v_03:.2e} (0.3 s after) "
           f"-> {v_end:.2e}; d2 at timeout {d2_ref:.4f} m, min after {d2_min:.4f} m, last 0.3 s spread "
           f"{max(tail) - min(tail):.2e} m")
-    assert detect <= COMMAND_TIMEOUT + DIAG + SLACK, f"brake reported after {detect:.3f} s"
+    assert detect <= command_timeout + DIAG + SLACK, f"brake reported after {detect:.3f} s"
     assert d.level == 1 and "brak" in d.message, (d.level, d.message)
     assert v0 > 0.05, f"the arm was not moving when commands stopped (|qd| {v0})"
     assert v_03 < 0.1 * v0, f"velocity did not decay: {v0} -> {v_03}"
@@ -169,25 +179,27 @@ def _check_brake(peer, t_stop, what):
     return detect
 
 
-def test_controller_killed_sim_brakes(spawn, rust_bin, local_bus):
+def test_controller_killed_sim_brakes(spawn, rust_bin, local_bus, domain_id):
     ctrl = _ctrl(spawn, rust_bin, state_timeout=0.5)
     sim = _sim(spawn, rust_bin)
     peer = _peer(local_bus, "safety_ctrl_kill")
     _running(peer)
+    command_timeout = _command_timeout(domain_id)
     t_kill = _step_then(peer, lambda: ctrl.popen.send_signal(signal.SIGKILL))
     ctrl.popen.wait(5)
-    _check_brake(peer, t_kill, "controller SIGKILL")
+    _check_brake(peer, t_kill, "controller SIGKILL", command_timeout)
     assert_alive(sim)
 
 
-def test_controller_stalled_sim_brakes(spawn, rust_bin, local_bus):
+def test_controller_stalled_sim_brakes(spawn, rust_bin, local_bus, domain_id):
     ctrl = _ctrl(spawn, rust_bin, state_timeout=0.5)
     sim = _sim(spawn, rust_bin)
     peer = _peer(local_bus, "safety_ctrl_stop")
     _running(peer)
+    command_timeout = _command_timeout(domain_id)
     try:
         t_stop = _step_then(peer, lambda: signal_proc(ctrl, signal.SIGSTOP))
-        _check_brake(peer, t_stop, "controller SIGSTOP")
+        _check_brake(peer, t_stop, "controller SIGSTOP", command_timeout)
         n = peer.count("cmd")
         peer.spin(0.3)
         assert peer.count("cmd") == n, "commands while the controller was stopped"

@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(rpp_control::record::cli::main());
+}
