@@ -346,10 +346,17 @@ impl Controller {
         };
         let a_q = law::outer_loop(&reference.acceleration, &kp, &kd, &e, &ed);
         let u = law::computed_torque(&self.config.model, q, qd, &a_q);
-        let (effort, saturated) = match &self.config.effort_limit {
+        let (mut effort, mut saturated) = match &self.config.effort_limit {
             Some(l) => law::saturate(&u, l),
             None => (u, [false; 3]),
         };
+        // an overflow (absurd but finite state) must never reach an actuator as NaN/inf
+        for i in 0..3 {
+            if !effort[i].is_finite() {
+                effort[i] = 0.0;
+                saturated[i] = true;
+            }
+        }
         Command {
             effort,
             effort_unsaturated: u,

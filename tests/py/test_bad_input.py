@@ -180,7 +180,10 @@ def test_bad_gain_files_and_parameters_refused(spawn, rust_bin, local_bus, domai
             refusals.append((what, reason))
         after = pc.get_parameters(["gains_file", "fuzzy_pd.kp_base", "mode", "state_timeout", "pd.kd"])
         assert after == before, f"parameters changed by refused sets: {before} -> {after}"
-        d = _refused(peer, count, r"gains_file|parameter")
+        n_validated = sum(1 for _, r in refusals if not r.startswith(("Cannot change type", "Setting undeclared")))
+        d = peer.wait_diag(CTRL_DIAG, lambda d: d.num("rejected_inputs") >= count + n_validated, 3.0,
+                           f"rejected_inputs >= {count + n_validated:.0f}")
+        assert "parameter" in d.values.get("last_rejection", ""), d.values
         print("\n[bad params] refused with:")
         for what, r in refusals:
             print(f"    {what:>22}: {r}")
@@ -188,14 +191,16 @@ def test_bad_gain_files_and_parameters_refused(spawn, rust_bin, local_bus, domai
               f"(last_rejection {d.values.get('last_rejection')!r})")
         peer.spin(0.3)
         kp1 = _kp(peer)
-        assert kp1 == kp0, f"fuzzy_state kp changed after refused changes: {kp0} -> {kp1}"
+        # (the scheduled K_P still moves by ~0.1 with the residual error; a gain change moves it by tens)
+        assert all(abs(a - b) < 1.0 for a, b in zip(kp0, kp1)), \
+            f"fuzzy_state kp changed after refused changes: {kp0} -> {kp1}"
 
         # positive control: a valid gain file is taken and changes the scheduled K_P
         res = pc.set_parameters({"gains_file": str(good_file)})
         assert res[0]["successful"], res
-        assert pc.get_parameters(["fuzzy_pd.kp_base"])[0] == [100.0, 100.0, 100.0]
         peer.wait(lambda: all(abs((b - a) + 50.0) < 1.0 for a, b in zip(kp0, _kp(peer))), 3.0,
                   f"kp to drop by 50 from {kp0} after the good gain file")
+        assert pc.get_parameters(["gains_file"])[0] == str(good_file)
     q = peer.positions()
     assert all(abs(a - b) < TOL for a, b in zip(q, TARGET)), q
     assert_alive(ctrl, sim)
@@ -268,3 +273,20 @@ def test_bad_params_file_sim(rust_bin, ros_env, tmp_path):
                        capture_output=True, text=True, timeout=20)
     print(f"\n[params-file sim] rc {r.returncode}: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else ''}")
     assert r.returncode == 2 and "initial_position" in r.stderr, r.stderr[-1000:]
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "node bug: a gains_file loaded at run time reaches the loop (fuzzy_state kp changes) but the "
+    "node's parameters keep the old values: get_parameters('fuzzy_pd.kp_base') still answers the "
+    "old gains (src/node/controller.rs parameter_set_action updates only the private `current` "
+    "map, never the node's declared parameters)"))
+def test_gains_file_updates_parameter_values(spawn, rust_bin, local_bus, domain_id, tmp_path):
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller")), name="rpp_controller")
+    good_file = _write_gains(tmp_path, "good_gains.yaml", "[100.0, 100.0, 100.0]")
+    with param_client(CTRL, domain_id) as pc:
+        assert pc.get_parameters(["fuzzy_pd.kp_base"])[0] == [150.0, 150.0, 150.0]
+        res = pc.set_parameters({"gains_file": str(good_file)})
+        assert res[0]["successful"], res
+        assert pc.get_parameters(["gains_file"])[0] == str(good_file)
+        assert pc.get_parameters(["fuzzy_pd.kp_base"])[0] == [100.0, 100.0, 100.0]
+    assert_alive(ctrl)

@@ -63,11 +63,11 @@ def _running(peer):
     return d.num("state_timeout_s")
 
 
-def _command_timeout(domain_id):
+def _sim_params(domain_id):
     with param_client("/rpp_sim", domain_id) as pc:
-        v = pc.get_parameters(["command_timeout"])[0]
-    assert isinstance(v, float) and v > 0, v
-    return v
+        ct, br = pc.get_parameters(["command_timeout", "brake_rate"])
+    assert isinstance(ct, float) and ct > 0 and isinstance(br, float) and br > 0, (ct, br)
+    return {"command_timeout": ct, "brake_rate": br}
 
 
 def _vel_norm(m):
@@ -146,9 +146,14 @@ def _step_then(peer, act, wait_s=0.12):
     return t
 
 
-def _check_brake(peer, t_stop, what, command_timeout):
+def _effort(m):
+    return ordered(m.name, m.effort)
+
+
+def _check_brake(peer, t_stop, what, sim_params):
     """Checks on the sim's own clock (joint_states and diagnostics stamps)."""
     t_stop, t_stop_wall = t_stop
+    command_timeout, brake_rate = sim_params["command_timeout"], sim_params["brake_rate"]
     d = peer.wait_diag(SIM_DIAG, lambda d: d.values.get("watchdog") == "command timeout: brake", 2.0,
                        "command timeout: brake", after=t_stop)
     detect = d.stamp - t_stop_wall
@@ -156,26 +161,45 @@ def _check_brake(peer, t_stop, what, command_timeout):
     states = sorted(((stamp_s(m.header.stamp), m) for _, m in peer.rec["js"]), key=lambda x: x[0])
     states = [(t, m) for t, m in states if t >= t_stop_wall]
     assert len(states) > 500, f"only {len(states)} joint states in the second after the stop"
-    t_timeout = t_stop_wall + command_timeout
-    at_timeout = [m for t, m in states if t >= t_timeout][0]
-    v0 = max(_vel_norm(m) for t, m in states if t <= t_timeout + 0.02)
-    v_03 = [_vel_norm(m) for t, m in states if t >= d.stamp + 0.3][0]
-    v_end = _vel_norm(states[-1][1])
-    d2_ref = _d2(at_timeout)
-    d2_min = min(_d2(m) for t, m in states if t >= t_timeout)
-    tail = [_d2(m) for t, m in states if t >= states[-1][0] - 0.3]
-    print(f"\n[safety] {what}: sim published 'command timeout: brake' {1000 * detect:.0f} ms after the stop "
-          f"(command_timeout {1000 * command_timeout:.0f} ms; seen here after {1000 * (d.t - t_stop):.0f} ms); "
-          f"|qd| {v0:.3f} -> {v_03:.2e} (0.3 s after) "
-          f"-> {v_end:.2e}; d2 at timeout {d2_ref:.4f} m, min after {d2_min:.4f} m, last 0.3 s spread "
-          f"{max(tail) - min(tail):.2e} m")
+    # brake onset: after the stop the sim applies the last command unchanged (the effort a
+    # state carries is the one applied) until command_timeout, then the brake G(q) - D b qd,
+    # which changes every step
+    onset, run = None, 0
+    for i in range(1, len(states)):
+        if _effort(states[i][1]) == _effort(states[i - 1][1]):
+            run += 1
+        else:
+            if run >= 50:
+                onset = i
+                break
+            run = 0
+    assert onset is not None, "no brake onset found (a long run of one applied effort, then a change)"
+    t_on, m_on = states[onset]
+    v_on = ordered(m_on.name, m_on.velocity)
+    v0 = math.sqrt(sum(v * v for v in v_on))
+    d2_on = _d2(m_on)
+    after = states[onset:]
+    v_03 = [_vel_norm(m) for t, m in after if t >= t_on + 0.3][0]
+    v_end = _vel_norm(after[-1][1])
+    d2s = [_d2(m) for _, m in after]
+    coast = abs(v_on[1]) / brake_rate          # viscous decay: at most |v0| / b further
+    tail = [_d2(m) for t, m in after if t >= after[-1][0] - 0.3]
+    effort_d2_end = _effort(after[-1][1])[1]
+    print(f"\n[safety] {what}: brake from {1000 * (t_on - t_stop_wall):.0f} ms after the stop (plant stamps), "
+          f"sim published 'command timeout: brake' after {1000 * detect:.0f} ms (command_timeout "
+          f"{1000 * command_timeout:.0f} ms; seen here after {1000 * (d.t - t_stop):.0f} ms); |qd| {v0:.3f} -> "
+          f"{v_03:.2e} (0.3 s after) -> {v_end:.2e}; d2 {d2_on:.4f} m at the onset (qd2 {v_on[1]:+.3f} m/s), "
+          f"{min(d2s):.4f}..{max(d2s):.4f} after, last 0.3 s spread {max(tail) - min(tail):.2e} m, "
+          f"holding force {effort_d2_end:.2f} N")
+    assert t_on - t_stop_wall <= command_timeout + SLACK, f"brake began {t_on - t_stop_wall:.3f} s after the stop"
     assert detect <= command_timeout + DIAG + SLACK, f"brake reported after {detect:.3f} s"
     assert d.level == 1 and "brak" in d.message, (d.level, d.message)
-    assert v0 > 0.05, f"the arm was not moving when commands stopped (|qd| {v0})"
+    assert v0 > 0.05, f"the arm was not moving when the brake began (|qd| {v0})"
     assert v_03 < 0.1 * v0, f"velocity did not decay: {v0} -> {v_03}"
     assert v_end < 1e-3, f"still moving 1 s after: |qd| {v_end}"
-    assert d2_min >= d2_ref - 1e-3, f"d2 fell: {d2_ref} -> {d2_min}"
+    assert min(d2s) >= d2_on - coast - 1e-3, f"d2 fell: {d2_on} -> {min(d2s)} (coast {coast})"
     assert max(tail) - min(tail) < 1e-4, f"d2 not held: spread {max(tail) - min(tail)}"
+    assert effort_d2_end > 10.0, f"no force holding d2 against gravity: {effort_d2_end} N"
     return detect
 
 
@@ -184,10 +208,10 @@ def test_controller_killed_sim_brakes(spawn, rust_bin, local_bus, domain_id):
     sim = _sim(spawn, rust_bin)
     peer = _peer(local_bus, "safety_ctrl_kill")
     _running(peer)
-    command_timeout = _command_timeout(domain_id)
+    sim_params = _sim_params(domain_id)
     t_kill = _step_then(peer, lambda: ctrl.popen.send_signal(signal.SIGKILL))
     ctrl.popen.wait(5)
-    _check_brake(peer, t_kill, "controller SIGKILL", command_timeout)
+    _check_brake(peer, t_kill, "controller SIGKILL", sim_params)
     assert_alive(sim)
 
 
@@ -196,10 +220,10 @@ def test_controller_stalled_sim_brakes(spawn, rust_bin, local_bus, domain_id):
     sim = _sim(spawn, rust_bin)
     peer = _peer(local_bus, "safety_ctrl_stop")
     _running(peer)
-    command_timeout = _command_timeout(domain_id)
+    sim_params = _sim_params(domain_id)
     try:
         t_stop = _step_then(peer, lambda: signal_proc(ctrl, signal.SIGSTOP))
-        _check_brake(peer, t_stop, "controller SIGSTOP", command_timeout)
+        _check_brake(peer, t_stop, "controller SIGSTOP", sim_params)
         n = peer.count("cmd")
         peer.spin(0.3)
         assert peer.count("cmd") == n, "commands while the controller was stopped"
