@@ -67,6 +67,8 @@ pub enum GainFileError {
         param: String,
         problem: String,
     },
+    #[error("{file}: not a ROS 2 parameter file for this node: no entry for node `{node}` (nor `/**`)")]
+    NoEntry { file: String, node: String },
 }
 
 fn fmt_err(file: &str, message: impl Into<String>) -> GainFileError {
@@ -203,7 +205,10 @@ pub fn parse_params_for_node(text: &str, file: &str, fqn: &str) -> Result<ParamM
         }
     }
     if !matched {
-        return Err(fmt_err(file, format!("no entry for node `{fqn}` (nor `/**`)")));
+        return Err(GainFileError::NoEntry {
+            file: file.to_string(),
+            node: fqn.to_string(),
+        });
     }
     Ok(out)
 }

@@ -9,7 +9,7 @@ use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TryS
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use futures::StreamExt;
 use ros2_client::{NodeName, NodeOptions, ParameterValue};
 use tracing::{info, warn};
@@ -386,8 +386,9 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let name = args.node_name_or("rpp_controller").to_string();
     let ns = args.namespace_or_root().to_string();
     let fqn = args.fully_qualified_node_name("rpp_controller");
-    let map = np::collect(np::controller_defaults(), &args, &fqn)?;
-    let params = ControllerParams::from_map(&map).with_context(|| format!("{fqn}: invalid parameters"))?;
+    let (map, sources) = np::collect_with_sources(np::controller_defaults(), &args, &fqn)?;
+    let params = ControllerParams::from_map(&map)
+        .map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
     let (ctx, domain) = make_context()?;
     info!(
         "{fqn}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}",
@@ -400,7 +401,11 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     // Parameters: declared with their current values; changes are validated against the
     // whole set and then forwarded to the loop.
     let current = Arc::new(Mutex::new(map.clone()));
-    let (param_tx, param_rx) = std::sync::mpsc::channel::<(ParamMap, ControllerParams)>();
+    // (previous map, new map, new view): the I/O loop mirrors values a gain file changed
+    // back into the node's declared parameters
+    let (param_tx, param_rx) = std::sync::mpsc::channel::<(ParamMap, ParamMap, ControllerParams)>();
+    // true while the node writes back values it already validated (a gain file's)
+    let syncing = Arc::new(AtomicBool::new(false));
     let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
     for (k, v) in &map {
         opts = opts.declare_parameter(k, np::to_ros(v));
@@ -412,9 +417,10 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let rej_v = rejected_params.clone();
     let startup_done = Arc::new(AtomicBool::new(false));
     let started_v = startup_done.clone();
+    let sync_v = syncing.clone();
     opts = opts.parameter_validator(Box::new(move |pname, value| {
-        if !started_v.load(Relaxed) {
-            return Ok(()); // declaration at start-up: the whole set was validated already
+        if !started_v.load(Relaxed) || sync_v.load(Relaxed) {
+            return Ok(()); // start-up declaration or write-back: validated as a whole already
         }
         let cur = cur_v.lock().map_err(|_| "internal lock error".to_string())?.clone();
         match candidate(&cur, pname, value, &fqn_v) {
@@ -434,16 +440,18 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     }));
     let (cur_a, pend_a) = (current.clone(), pending_change.clone());
     let started = startup_done.clone();
+    let sync_a = syncing.clone();
     opts = opts.parameter_set_action(Box::new(move |_pname, _value| {
-        if !started.load(Relaxed) {
+        if !started.load(Relaxed) || sync_a.load(Relaxed) {
             return Ok(());
         }
         let change = pend_a.lock().ok().and_then(|mut g| g.take());
         if let Some((map, p)) = change {
-            if let Ok(mut g) = cur_a.lock() {
-                *g = map.clone();
-            }
-            let _ = param_tx.send((map, p));
+            let old = match cur_a.lock() {
+                Ok(mut g) => std::mem::replace(&mut *g, map.clone()),
+                Err(_) => ParamMap::new(),
+            };
+            let _ = param_tx.send((old, map, p));
         }
         Ok(())
     }));
@@ -629,8 +637,18 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                             rejections.push(r);
                         }
                     }
-                    while let Ok((_map, p)) = param_rx.try_recv() {
+                    while let Ok((old, new, p)) = param_rx.try_recv() {
                         info!("parameters changed: mode {}, saturate {}", p.mode(), p.saturate);
+                        // values that came with a gain file: make `ros2 param get` show them
+                        syncing.store(true, Relaxed);
+                        for (k, v) in &new {
+                            if old.get(k) != Some(v) && node.get_parameter(k).and_then(|x| np::from_ros(&x)).as_ref() != Some(v) {
+                                if let Err(e) = node.set_parameter(k, np::to_ros(v)) {
+                                    warn!("could not mirror parameter {k}: {e}");
+                                }
+                            }
+                        }
+                        syncing.store(false, Relaxed);
                         if let Ok(mut g) = mode.lock() {
                             *g = p.mode().to_string();
                         }

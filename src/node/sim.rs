@@ -9,7 +9,7 @@ use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use futures::StreamExt;
 use nalgebra::Vector3;
 use ros2_client::{NodeName, NodeOptions};
@@ -145,7 +145,9 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
     if let Some(rx) = notify {
         // simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step
         let mut k: i64 = 0;
-        publish_state(&pubs, &names, &measure(&x), &applied, m::Time::from_nanos(0));
+        // the measurement of state k, kept so a repeat sends exactly the same sample
+        let mut measured = measure(&x);
+        publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(0));
         while !shared.shutdown.load(Relaxed) {
             let stamp_k = k * period_ns;
             let cmd = match shared.command.try_read_newer(seen) {
@@ -161,13 +163,8 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
                     x = plant.step(&x, &applied, dt);
                     k += 1;
                     shared.steps.fetch_add(1, Relaxed);
-                    publish_state(
-                        &pubs,
-                        &names,
-                        &measure(&x),
-                        &applied,
-                        m::Time::from_nanos(k * period_ns),
-                    );
+                    measured = measure(&x);
+                    publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(k * period_ns));
                 }
                 Some(_) => {} // a command for another state: ignore
                 None => match rx.recv_timeout(Duration::from_millis(50)) {
@@ -175,8 +172,7 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
                     Err(RecvTimeoutError::Timeout) => {
                         // nobody answered (discovery not done, or controller down): say it again
                         shared.lockstep_retries.fetch_add(1, Relaxed);
-                        let xm = x;
-                        publish_state(&pubs, &names, &xm, &applied, m::Time::from_nanos(stamp_k));
+                        publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(stamp_k));
                     }
                     Err(RecvTimeoutError::Disconnected) => break,
                 },
@@ -234,8 +230,9 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let name = args.node_name_or("rpp_sim").to_string();
     let ns = args.namespace_or_root().to_string();
     let fqn = args.fully_qualified_node_name("rpp_sim");
-    let map = np::collect(np::sim_defaults(), &args, &fqn)?;
-    let p = SimParams::from_map(&map).with_context(|| format!("{fqn}: invalid parameters"))?;
+    let (map, sources) = np::collect_with_sources(np::sim_defaults(), &args, &fqn)?;
+    let p = SimParams::from_map(&map)
+        .map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
     let (ctx, domain) = make_context()?;
     let lockstep = p.use_sim_time && p.lockstep;
     info!(
@@ -387,7 +384,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                         kv("steps", steps),
                         kv("sim_time_s", format!("{:.3}", steps as f64 / p.rate_hz)),
                         kv("real_time_factor", format!("{:.3}", steps as f64 / p.rate_hz / elapsed.max(1e-9))),
-                        kv("watchdog", if timed_out { format!("command timeout: {:?}", p.timeout_action).to_lowercase() } else { "ok".into() }),
+                        kv("watchdog", if timed_out { format!("command timeout: {}", p.timeout_action.name()) } else { "ok".into() }),
                         kv("command_timeouts", shared.timeouts.load(Relaxed)),
                         kv("effort_clamped", shared.clamped.load(Relaxed)),
                         kv("lockstep_retries", shared.lockstep_retries.load(Relaxed)),

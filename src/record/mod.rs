@@ -1,8 +1,25 @@
-//! rosbag2 (MCAP) recording; see `rpp_record`.
-pub mod typehash;
+//! Recording topics to a rosbag2 directory (MCAP storage) as ROS 2 Jazzy writes it, for
+//! the `rpp_record` node (`src/bin/rpp_record.rs`).
+//!
+//! * [`typehash`]: RIHS01 type description hashes (REP-2011, rosidl's algorithm).
+//! * [`schema`]: the `ros2msg` schema text per type (full definition with dependencies).
+//! * [`qos`], [`yaml`], [`metadata`]: `metadata.yaml` / the `rosbag2` metadata record in
+//!   rosbag2's YAML form.
+//! * [`writer`]: the bag writer (MCAP files via the `mcap` crate, splitting, flushing).
+//! * [`mcap_scan`], [`reindex`]: reading cut-off MCAP files and repairing them.
+//! * [`recorder`]: the DDS side (raw readers, discovery, the queue to the writer thread).
+//! * [`cli`]: the command line.
+//!
+//! Checked against a bag written by the real ROS 2 Jazzy rosbag2 0.26.5
+//! (`shared/fixtures/rosbag2-jazzy-mcap`, `tests/record_fixture.rs`).
 
-pub mod cli {
-    pub fn main() -> i32 {
-        0
-    }
-}
+pub mod cli;
+pub mod mcap_scan;
+pub mod metadata;
+pub mod qos;
+pub mod recorder;
+pub mod reindex;
+pub mod schema;
+pub mod typehash;
+pub mod writer;
+pub mod yaml;

@@ -89,34 +89,92 @@ pub fn merge(base: &mut ParamMap, over: ParamMap) {
     }
 }
 
-/// Read a parameters file for node `fqn` into `map`.
+/// Where each parameter's value came from (`defaults`, a file path, `-p`).
+pub type ParamSources = std::collections::BTreeMap<String, String>;
+
+/// Read a parameters file for node `fqn` into `map`. A file without a section for this
+/// node (another node's parameters, as launch files pass one file to several nodes) is
+/// ignored, as rcl does.
 pub fn merge_file(map: &mut ParamMap, path: &Path, fqn: &str) -> Result<(), NodeParamError> {
+    merge_file_tracked(map, &mut ParamSources::new(), path, fqn)
+}
+
+fn merge_file_tracked(
+    map: &mut ParamMap,
+    sources: &mut ParamSources,
+    path: &Path,
+    fqn: &str,
+) -> Result<(), NodeParamError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| GainFileError::Io {
         file: file.clone(),
         message: e.to_string(),
     })?;
-    merge(map, parse_params_for_node(&text, &file, fqn)?);
-    Ok(())
+    match parse_params_for_node(&text, &file, fqn) {
+        Ok(m) => {
+            for k in m.keys() {
+                sources.insert(k.clone(), file.clone());
+            }
+            merge(map, m);
+            Ok(())
+        }
+        Err(GainFileError::NoEntry { .. }) => {
+            tracing::warn!("{file}: no parameters for node `{fqn}` in this file; ignored");
+            Ok(())
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// A parameter error with the source of the offending value named (file or `-p`).
+pub fn explain(err: &NodeParamError, sources: &ParamSources) -> String {
+    let param = match err {
+        NodeParamError::Invalid { param, .. } | NodeParamError::Model { param, .. } => Some(param),
+        NodeParamError::File(GainFileError::Param { param, .. }) => Some(param),
+        _ => None,
+    };
+    match param.and_then(|p| sources.get(p)) {
+        Some(src) => format!("{src}: {err}"),
+        None => err.to_string(),
+    }
 }
 
 /// Build the parameter map: `defaults`, then the files of `args` in order, then the
 /// `-p` overrides. `gains_file` (if present after that) is loaded and its gain
 /// parameters applied *under* explicit `-p` overrides.
 pub fn collect(defaults: ParamMap, args: &RosArgs, fqn: &str) -> Result<ParamMap, NodeParamError> {
+    collect_with_sources(defaults, args, fqn).map(|(m, _)| m)
+}
+
+/// [`collect`], also returning where each value came from.
+pub fn collect_with_sources(
+    defaults: ParamMap,
+    args: &RosArgs,
+    fqn: &str,
+) -> Result<(ParamMap, ParamSources), NodeParamError> {
+    let mut sources: ParamSources = defaults.keys().map(|k| (k.clone(), "defaults".to_string())).collect();
     let mut map = defaults;
     for f in &args.params_files {
-        merge_file(&mut map, f, fqn)?;
+        merge_file_tracked(&mut map, &mut sources, f, fqn)?;
     }
     let overrides: ParamMap = args.params.iter().map(|(k, v)| (k.clone(), from_arg(v))).collect();
+    for k in overrides.keys() {
+        sources.insert(k.clone(), format!("-p {k}:=…"));
+    }
     merge(&mut map, overrides.clone());
     if let Some(ParamValue::String(g)) = map.get("gains_file").cloned() {
         if !g.is_empty() {
+            let before = map.clone();
             apply_gains_file(&mut map, Path::new(&g), fqn)?;
+            for (k, v) in &map {
+                if before.get(k) != Some(v) {
+                    sources.insert(k.clone(), g.clone());
+                }
+            }
             merge(&mut map, overrides);
         }
     }
-    Ok(map)
+    Ok((map, sources))
 }
 
 /// Load a gain file and write its gain and scheduler parameters into `map` (validated
@@ -292,13 +350,13 @@ impl ControllerParams {
         let (model_spec, model) = load_model(map)?;
         let joint_names = joint_names(map, &model)?;
         let saturate = get_bool(map, "saturate")?;
-        let set = GainSet::from_params(map, "parameters")?;
+        let set = GainSet::from_params(map, "gains")?;
         // the gains of the inactive mode must be valid too (a later `mode` switch uses them)
         for (mode, key) in [("pd", "pd.kp"), ("fuzzy_pd", "fuzzy_pd.kp_base")] {
             if map.contains_key(key) {
                 let mut other = map.clone();
                 other.insert("mode".into(), ParamValue::String(mode.into()));
-                GainSet::from_params(&other, "parameters")?;
+                GainSet::from_params(&other, "gains")?;
             }
         }
         let controller = ControllerConfig {
@@ -349,6 +407,16 @@ pub enum TimeoutAction {
     Brake,
     /// No force at all.
     ZeroEffort,
+}
+
+impl TimeoutAction {
+    /// The parameter value naming it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            TimeoutAction::Brake => "brake",
+            TimeoutAction::ZeroEffort => "zero_effort",
+        }
+    }
 }
 
 /// What the sim node runs with.

@@ -244,10 +244,6 @@ FILE_NAMED_OK = {"yaml_syntax", "empty_array"}
 
 
 @pytest.mark.parametrize("case", sorted(set(BAD_FILES) - FILE_NAMED_OK))
-@pytest.mark.xfail(strict=True, reason=(
-    "node bug: a value refused after the files are merged (ControllerParams::from_map) is "
-    "reported without the file it came from (src/ros/node_params.rs collect/from_map, "
-    "src/node/controller.rs main: 'invalid parameters: parameter `x`: ...')"))
 def test_bad_params_file_error_names_the_file(rust_bin, ros_env, tmp_path, case):
     f, param, r = _run_bad(rust_bin, ros_env, tmp_path, case)
     assert r.returncode == 2
@@ -275,11 +271,6 @@ def test_bad_params_file_sim(rust_bin, ros_env, tmp_path):
     assert r.returncode == 2 and "initial_position" in r.stderr, r.stderr[-1000:]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "node bug: a gains_file loaded at run time reaches the loop (fuzzy_state kp changes) but the "
-    "node's parameters keep the old values: get_parameters('fuzzy_pd.kp_base') still answers the "
-    "old gains (src/node/controller.rs parameter_set_action updates only the private `current` "
-    "map, never the node's declared parameters)"))
 def test_gains_file_updates_parameter_values(spawn, rust_bin, local_bus, domain_id, tmp_path):
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller")), name="rpp_controller")
     good_file = _write_gains(tmp_path, "good_gains.yaml", "[100.0, 100.0, 100.0]")

@@ -53,15 +53,11 @@ def _params_file(tmp_path, key, body):
     return f
 
 
-OTHER_NODE_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "node bug: a params file without an entry for this node is refused at start-up ('not a ROS 2 "
-    "parameter file: no entry for node `/rpp_controller` (nor `/**`)', exit 2); rcl ignores it "
-    "(ros2 launch hands one multi-node file to several nodes) -- src/gains.rs parse_params_for_node"))
 
 
 @pytest.mark.parametrize("key,applies", [("/**", True), ("rpp_controller", True), ("/rpp_controller", True),
                                          ("/*", True),
-                                         pytest.param("other_node", False, marks=OTHER_NODE_XFAIL)])
+                                         ("other_node", False)])
 def test_params_file_keys(spawn, rust_bin, local_bus, domain_id, tmp_path, key, applies):
     f = _params_file(tmp_path, key, {"mode": "pd", "state_timeout": 0.3})
     ctrl = _ctrl(spawn, rust_bin, "--params-file", f)

@@ -232,10 +232,6 @@ def test_controller_stalled_sim_brakes(spawn, rust_bin, local_bus, domain_id):
     assert_alive(sim, ctrl)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "node bug: after SIGSTOP/SIGCONT epoll_wait returns EINTR and rustdds 0.15.1 ends its "
-    "event loop (rtps/dp_event_loop.rs:309 'dp_event_loop poll failed: Interrupted') and its "
-    "discovery thread (discovery/discovery.rs:737); the process lives on, deaf and mute on DDS"))
 def test_controller_resumes_after_sigcont(spawn, rust_bin, local_bus, domain_id):
     ctrl = _ctrl(spawn, rust_bin, state_timeout=0.5)
     sim = _sim(spawn, rust_bin)

@@ -1,0 +1,592 @@
+//! The recording node: DDS readers that hand raw samples to a writer thread.
+//!
+//! * Discovery: every [`DISCOVERY_PERIOD`] the participant's discovered writers are
+//!   looked at. A wanted topic is subscribed when its first publisher is seen (as
+//!   rosbag2 does), with the QoS adapted to the offers: reliable unless a publisher is
+//!   best-effort, transient-local only if every publisher is; KeepLast([`READER_DEPTH`]).
+//!   Its `offered_qos_profiles` are those publishers' QoS. With `-a` every discovered
+//!   ROS topic (`rt/…`) whose type is known here is wanted.
+//! * Receive side (tokio current-thread + LocalSet, with the ros2-client spinner): one
+//!   task per reader takes samples as raw bytes (RustDDS hands over the payload after the
+//!   4-byte encapsulation header and its representation id; the header is rebuilt as
+//!   `id, 0x00 0x00`), stamps them (log time = RustDDS's receive time, publish time =
+//!   the writer's source timestamp) and `try_send`s them into a bounded queue of
+//!   [`RecordOptions::queue_capacity`] samples; a full queue counts the sample as
+//!   dropped, never blocks.
+//! * Writer thread: takes samples off the queue and writes them with [`BagWriter`], which
+//!   closes a chunk and flushes at least every [`RecordOptions::flush_interval`].
+//!
+//! Limitation: RustDDS does not hand over the two encapsulation *options* bytes, so they
+//! are written as `00 00`; Fast DDS and the Python cyclonedds binding send `00 00`, C
+//! Cyclone DDS may put the CDR padding length there. The readers are created on the
+//! node's participant directly, so `ros2 node info /rpp_record` does not list them.
+
+use std::cell::RefCell;
+use std::collections::{BTreeMap, HashSet};
+use std::convert::Infallible;
+use std::path::PathBuf;
+use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context as _, Result};
+use futures::StreamExt;
+use ros2_client::dds::rustdds::{
+    self, no_key, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier, Timestamp,
+    TopicKind,
+};
+use ros2_client::{NodeName, NodeOptions};
+use tracing::{info, warn};
+
+use super::metadata::BagMetadata;
+use super::qos::QosProfileYaml;
+use super::writer::{BagOptions, BagWriter, TopicDef};
+use crate::ros::args::RosArgs;
+use crate::ros::bus::make_context;
+use crate::ros::msgs::{find_message, MessageInfo, ALL_MESSAGES};
+
+/// The project's topics (bus.md), relative to the namespace, with their types.
+pub const PROJECT_TOPICS: &[(&str, &str)] = &[
+    ("joint_states", "sensor_msgs/msg/JointState"),
+    ("joint_commands", "sensor_msgs/msg/JointState"),
+    ("rpp_controller/joint_trajectory", "trajectory_msgs/msg/JointTrajectory"),
+    (
+        "rpp_controller/controller_state",
+        "control_msgs/msg/JointTrajectoryControllerState",
+    ),
+    ("rpp_controller/fuzzy_state", "rpp_msgs/msg/FuzzyPdState"),
+    ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+    ("/clock", "rosgraph_msgs/msg/Clock"),
+];
+
+/// How often discovery is looked at.
+pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(50);
+/// History depth of the readers (samples waiting to be taken, per topic).
+pub const READER_DEPTH: i32 = 4096;
+/// Default queue between the receive side and the writer: 10 s of 3 topics at 1 kHz.
+pub const DEFAULT_QUEUE_CAPACITY: usize = 30_000;
+
+/// What to record and where.
+#[derive(Clone, Debug)]
+pub struct RecordOptions {
+    /// Topics as given (relative names resolve in the node's namespace); empty = the
+    /// project's topics (unless `all`).
+    pub topics: Vec<String>,
+    /// Record every discovered topic of a known type.
+    pub all: bool,
+    pub output: PathBuf,
+    pub max_bag_size: u64,
+    pub max_bag_duration_s: f64,
+    /// Stop after this long (else at SIGINT/SIGTERM).
+    pub duration_s: Option<f64>,
+    pub queue_capacity: usize,
+    pub flush_interval: Duration,
+    pub chunk_size: u64,
+}
+
+/// Counts at the end of a recording.
+#[derive(Clone, Debug)]
+pub struct RecordSummary {
+    pub dir: PathBuf,
+    /// `(topic, received, written)` in recording order.
+    pub topics: Vec<(String, u64, u64)>,
+    pub received: u64,
+    pub written: u64,
+    /// Received but not written (queue overflow or write error).
+    pub dropped: u64,
+    pub metadata: Option<BagMetadata>,
+    pub error: Option<String>,
+}
+
+impl RecordSummary {
+    /// The line printed at exit.
+    pub fn line(&self) -> String {
+        let per: Vec<String> = self.topics.iter().map(|(t, _, w)| format!("{t} {w}")).collect();
+        format!(
+            "rpp_record: {}: {} topic(s): {}; received: {}, written: {}, dropped: {}",
+            self.dir.display(),
+            self.topics.len(),
+            if per.is_empty() {
+                "none".to_string()
+            } else {
+                per.join(", ")
+            },
+            self.received,
+            self.written,
+            self.dropped
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// raw samples
+
+/// A sample as it came off the wire: encapsulation header + CDR body.
+pub struct RawSample(pub Vec<u8>);
+
+pub struct RawAdapter;
+
+#[derive(Clone)]
+pub struct RawDecoder;
+
+impl no_key::DeserializerAdapter<RawSample> for RawAdapter {
+    type Error = Infallible;
+    type Decoded = RawSample;
+
+    fn supported_encodings() -> &'static [RepresentationIdentifier] {
+        &[
+            RepresentationIdentifier::CDR_LE,
+            RepresentationIdentifier::CDR_BE,
+            RepresentationIdentifier::CDR2_LE,
+            RepresentationIdentifier::CDR2_BE,
+            RepresentationIdentifier::D_CDR_LE,
+            RepresentationIdentifier::D_CDR_BE,
+        ]
+    }
+
+    fn transform_decoded(decoded: RawSample) -> RawSample {
+        decoded
+    }
+}
+
+impl no_key::DefaultDecoder<RawSample> for RawAdapter {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+impl<'de> no_key::Decode<'de, RawSample> for RawDecoder {
+    type Error = Infallible;
+
+    fn decode_bytes(self, input: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawSample, Infallible> {
+        let mut v = Vec::with_capacity(input.len() + 4);
+        v.extend_from_slice(&encoding.to_bytes());
+        v.extend_from_slice(&[0, 0]);
+        v.extend_from_slice(input);
+        Ok(RawSample(v))
+    }
+}
+
+/// Nanoseconds since the epoch of an RTPS timestamp (rounded).
+pub fn timestamp_ns(t: Timestamp) -> i64 {
+    let ticks = t.to_ticks() as u128;
+    (((ticks * 1_000_000_000) + (1 << 31)) >> 32) as i64
+}
+
+// ---------------------------------------------------------------------------------------
+
+enum WriterMsg {
+    Topic(TopicDef),
+    Data {
+        topic: usize,
+        log_ns: i64,
+        pub_ns: i64,
+        seq: u32,
+        data: Vec<u8>,
+    },
+    Stop,
+}
+
+fn writer_thread(rx: Receiver<WriterMsg>, mut bag: BagWriter, failed: Arc<AtomicBool>) -> (BagWriter, Option<String>) {
+    let mut error: Option<String> = None;
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(WriterMsg::Topic(def)) => {
+                bag.add_topic(def);
+            }
+            Ok(WriterMsg::Data {
+                topic,
+                log_ns,
+                pub_ns,
+                seq,
+                data,
+            }) => {
+                if error.is_none() {
+                    if let Err(e) = bag.write(topic, log_ns, pub_ns, seq, &data) {
+                        warn!("writing the bag failed: {e:#}");
+                        error = Some(format!("{e:#}"));
+                        failed.store(true, Relaxed);
+                    }
+                }
+            }
+            Ok(WriterMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
+            Err(RecvTimeoutError::Timeout) => {}
+        }
+        if error.is_none() {
+            if let Err(e) = bag.tick() {
+                warn!("flushing the bag failed: {e:#}");
+                error = Some(format!("{e:#}"));
+                failed.store(true, Relaxed);
+            }
+        }
+    }
+    (bag, error)
+}
+
+/// A topic the recorder wants.
+struct Wanted {
+    /// Resolved ROS name.
+    name: String,
+    /// The type it must have, if known beforehand.
+    expected: Option<&'static MessageInfo>,
+    subscribed: bool,
+    warned: bool,
+}
+
+struct Shared {
+    participant: DomainParticipant,
+    subscriber: rustdds::Subscriber,
+    wanted: Vec<Wanted>,
+    all: bool,
+    tx: SyncSender<WriterMsg>,
+    /// Per recorded topic: (name, received).
+    received: Vec<(String, Rc<AtomicU64>)>,
+    dropped: Arc<AtomicU64>,
+    stopping: Rc<std::cell::Cell<bool>>,
+}
+
+fn message_for_dds_type(dds_type: &str) -> Option<&'static MessageInfo> {
+    ALL_MESSAGES.iter().find(|m| m.dds_type_name() == dds_type)
+}
+
+fn reader_qos(offers: &[QosPolicies]) -> QosPolicies {
+    let reliable = offers
+        .iter()
+        .all(|q| !matches!(q.reliability(), Some(policy::Reliability::BestEffort)));
+    let transient = !offers.is_empty()
+        && offers.iter().all(|q| {
+            matches!(
+                q.durability(),
+                Some(
+                    policy::Durability::TransientLocal | policy::Durability::Transient | policy::Durability::Persistent
+                )
+            )
+        });
+    let b = QosPolicyBuilder::new()
+        .reliability(if reliable {
+            policy::Reliability::Reliable {
+                max_blocking_time: rustdds::Duration::from_millis(100),
+            }
+        } else {
+            policy::Reliability::BestEffort
+        })
+        .durability(if transient {
+            policy::Durability::TransientLocal
+        } else {
+            policy::Durability::Volatile
+        })
+        .history(policy::History::KeepLast { depth: READER_DEPTH });
+    b.build()
+}
+
+impl Shared {
+    /// Look at discovery: add `-a` topics, subscribe wanted topics that have publishers.
+    fn poll_discovery(&mut self) {
+        let writers = self.participant.discovered_writers();
+        let mut by_topic: BTreeMap<String, Vec<(String, QosPolicies)>> = BTreeMap::new();
+        for w in &writers {
+            let d = &w.publication_topic_data;
+            if let Some(ros) = d.topic_name.strip_prefix("rt") {
+                if ros.starts_with('/') {
+                    by_topic
+                        .entry(ros.to_string())
+                        .or_default()
+                        .push((d.type_name.clone(), d.qos()));
+                }
+            }
+        }
+        if self.all {
+            let known: HashSet<String> = self.wanted.iter().map(|w| w.name.clone()).collect();
+            for (name, offers) in &by_topic {
+                if known.contains(name) {
+                    continue;
+                }
+                if let Some(info) = offers.iter().find_map(|(t, _)| message_for_dds_type(t)) {
+                    self.wanted.push(Wanted {
+                        name: name.clone(),
+                        expected: Some(info),
+                        subscribed: false,
+                        warned: false,
+                    });
+                }
+            }
+        }
+        for i in 0..self.wanted.len() {
+            if self.wanted[i].subscribed {
+                continue;
+            }
+            let Some(offers) = by_topic.get(&self.wanted[i].name) else {
+                continue;
+            };
+            let w = &mut self.wanted[i];
+            let discovered = offers.iter().find_map(|(t, _)| message_for_dds_type(t));
+            let info = match (w.expected, discovered) {
+                (Some(e), Some(d)) if e.ros_type() != d.ros_type() => {
+                    if !w.warned {
+                        warn!(
+                            "{}: published as {} but expected {}: not recorded",
+                            w.name,
+                            d.ros_type(),
+                            e.ros_type()
+                        );
+                        w.warned = true;
+                    }
+                    continue;
+                }
+                (Some(e), _) => e,
+                (None, Some(d)) => d,
+                (None, None) => {
+                    if !w.warned {
+                        warn!(
+                            "{}: type {} is not known to rpp_record: not recorded",
+                            w.name,
+                            offers.first().map(|o| o.0.as_str()).unwrap_or("?")
+                        );
+                        w.warned = true;
+                    }
+                    continue;
+                }
+            };
+            let matching: Vec<QosPolicies> = offers
+                .iter()
+                .filter(|(t, _)| *t == info.dds_type_name())
+                .map(|(_, q)| q.clone())
+                .collect();
+            let name = w.name.clone();
+            match self.subscribe(&name, info, &matching) {
+                Ok(()) => self.wanted[i].subscribed = true,
+                Err(e) => {
+                    warn!("{name}: cannot subscribe: {e:#}");
+                    self.wanted[i].warned = true;
+                }
+            }
+        }
+    }
+
+    fn subscribe(&mut self, name: &str, info: &'static MessageInfo, offers: &[QosPolicies]) -> Result<()> {
+        let qos = reader_qos(offers);
+        let dds_name = format!("rt{name}");
+        let topic = self
+            .participant
+            .create_topic(dds_name.clone(), info.dds_type_name(), &qos, TopicKind::NoKey)
+            .with_context(|| format!("topic {dds_name}"))?;
+        let reader = self
+            .subscriber
+            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(qos.clone()))
+            .with_context(|| format!("reader on {dds_name}"))?;
+        let offered: Vec<QosProfileYaml> = offers.iter().map(QosProfileYaml::from_discovered).collect();
+        let def = TopicDef::known(name, &info.ros_type(), offered)?;
+        let idx = self.received.len();
+        // the Topic message must reach the writer before any of its samples
+        self.tx
+            .send(WriterMsg::Topic(def))
+            .map_err(|_| anyhow::anyhow!("the writer thread has stopped"))?;
+        let counter = Rc::new(AtomicU64::new(0));
+        self.received.push((name.to_string(), counter.clone()));
+        info!(
+            "recording {name} ({}, {})",
+            info.ros_type(),
+            if qos.is_reliable() { "reliable" } else { "best effort" }
+        );
+        let (tx, dropped, stopping) = (self.tx.clone(), self.dropped.clone(), self.stopping.clone());
+        tokio::task::spawn_local(async move {
+            let reader = reader;
+            let mut stream = Box::pin(reader.as_async_stream());
+            while let Some(r) = stream.next().await {
+                if stopping.get() {
+                    break;
+                }
+                let dcc = match r {
+                    Ok(d) => d,
+                    Err(e) => {
+                        warn!("reader error: {e:?}");
+                        continue;
+                    }
+                };
+                counter.fetch_add(1, Relaxed);
+                let log_ns = timestamp_ns(dcc.receive_instant);
+                let pub_ns = dcc.write_options.source_timestamp().map(timestamp_ns).unwrap_or(log_ns);
+                let msg = WriterMsg::Data {
+                    topic: idx,
+                    log_ns,
+                    pub_ns,
+                    seq: i64::from(dcc.sequence_number) as u32,
+                    data: dcc.sample.0,
+                };
+                match tx.try_send(msg) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                        dropped.fetch_add(1, Relaxed);
+                    }
+                }
+            }
+        });
+        Ok(())
+    }
+}
+
+/// The topics to want: `(resolved name, expected type)`.
+pub fn wanted_topics(opts: &RecordOptions, args: &RosArgs, ns: &str) -> Vec<(String, Option<&'static MessageInfo>)> {
+    let project: Vec<(String, &'static MessageInfo)> = PROJECT_TOPICS
+        .iter()
+        .filter_map(|(t, ty)| Some((args.resolve_topic(t, ns), find_message(ty)?)))
+        .collect();
+    let mut out: Vec<(String, Option<&'static MessageInfo>)> = Vec::new();
+    if opts.topics.is_empty() {
+        if !opts.all {
+            out.extend(project.iter().map(|(n, i)| (n.clone(), Some(*i))));
+        }
+    } else {
+        for t in &opts.topics {
+            let name = args.resolve_topic(t, ns);
+            let expected = project.iter().find(|(n, _)| *n == name).map(|(_, i)| *i);
+            if !out.iter().any(|(n, _)| *n == name) {
+                out.push((name, expected));
+            }
+        }
+    }
+    out
+}
+
+/// Record until SIGINT/SIGTERM or `opts.duration_s`.
+pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
+    let name = args.node_name_or("rpp_record").to_string();
+    let ns = args.namespace_or_root().to_string();
+    let fqn = args.fully_qualified_node_name("rpp_record");
+    let wanted = wanted_topics(&opts, args, &ns);
+    let (ctx, domain) = make_context()?;
+    let mut bag_opts = BagOptions::new(&opts.output);
+    bag_opts.max_bag_size = opts.max_bag_size;
+    bag_opts.max_bag_duration_ns = (opts.max_bag_duration_s.max(0.0) * 1e9) as u64;
+    bag_opts.flush_interval = opts.flush_interval;
+    bag_opts.chunk_size = opts.chunk_size;
+    let bag = BagWriter::create(bag_opts)?;
+    let dir = bag.dir().to_path_buf();
+    info!(
+        "{fqn}: domain {domain}, recording to {}: {}",
+        dir.display(),
+        if opts.all && opts.topics.is_empty() {
+            "all topics of known types".to_string()
+        } else {
+            wanted.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+        }
+    );
+    let node = ctx.new_node(
+        NodeName::new(&ns, &name)?,
+        NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+    )?;
+    let participant = ctx.domain_participant();
+    let sub_qos = QosPolicyBuilder::new().build();
+    let subscriber = participant.create_subscriber(&sub_qos)?;
+
+    let (tx, rx) = sync_channel::<WriterMsg>(opts.queue_capacity.max(16));
+    let failed = Arc::new(AtomicBool::new(false));
+    let writer = {
+        let failed = failed.clone();
+        std::thread::Builder::new()
+            .name("rpp_record_writer".into())
+            .spawn(move || writer_thread(rx, bag, failed))?
+    };
+    let dropped = Arc::new(AtomicU64::new(0));
+    let stopping = Rc::new(std::cell::Cell::new(false));
+    let shared = Rc::new(RefCell::new(Shared {
+        participant,
+        subscriber,
+        wanted: wanted
+            .into_iter()
+            .map(|(name, expected)| Wanted {
+                name,
+                expected,
+                subscribed: false,
+                warned: false,
+            })
+            .collect(),
+        all: opts.all,
+        tx: tx.clone(),
+        received: Vec::new(),
+        dropped: dropped.clone(),
+        stopping: stopping.clone(),
+    }));
+
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let local = tokio::task::LocalSet::new();
+    let mut node = node;
+    let loop_result: Result<()> = local.block_on(&rt, async {
+        let spinner = node.spinner()?;
+        tokio::task::spawn_local(async move {
+            let _ = spinner.spin().await;
+        });
+        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
+        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        let mut tick = tokio::time::interval(DISCOVERY_PERIOD);
+        let stop_at = opts
+            .duration_s
+            .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+        let until = async move {
+            match stop_at {
+                Some(t) => tokio::time::sleep_until(t).await,
+                None => std::future::pending::<()>().await,
+            }
+        };
+        tokio::pin!(until);
+        loop {
+            tokio::select! {
+                _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
+                _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
+                _ = &mut until => { info!("duration reached: stopping"); break; }
+                _ = tick.tick() => {
+                    shared.borrow_mut().poll_discovery();
+                    if failed.load(Relaxed) {
+                        anyhow::bail!("the bag could not be written");
+                    }
+                }
+            }
+        }
+        Ok(())
+    });
+    stopping.set(true);
+    let _ = tx.send(WriterMsg::Stop);
+    drop(tx);
+    let received: Vec<(String, u64)> = shared
+        .borrow()
+        .received
+        .iter()
+        .map(|(n, c)| (n.clone(), c.load(Relaxed)))
+        .collect();
+    // drop the node while its spinner task still exists, so it can be told to stop
+    drop(node);
+    drop(local);
+    drop(shared);
+    let (bag, write_error) = writer
+        .join()
+        .map_err(|_| anyhow::anyhow!("the writer thread panicked"))?;
+    let counts = bag.counts();
+    let (metadata, finish_error) = match bag.finish() {
+        Ok(m) => (Some(m), None),
+        Err(e) => (None, Some(format!("{e:#}"))),
+    };
+    let topics: Vec<(String, u64, u64)> = received
+        .iter()
+        .map(|(n, r)| {
+            let w = counts.iter().find(|(t, _)| t == n).map(|(_, c)| *c).unwrap_or(0);
+            (n.clone(), *r, w)
+        })
+        .collect();
+    let total_received: u64 = topics.iter().map(|t| t.1).sum();
+    let written: u64 = topics.iter().map(|t| t.2).sum();
+    let error = loop_result
+        .err()
+        .map(|e| format!("{e:#}"))
+        .or(write_error)
+        .or(finish_error);
+    Ok(RecordSummary {
+        dir,
+        topics,
+        received: total_received,
+        written,
+        dropped: total_received.saturating_sub(written).max(dropped.load(Relaxed)),
+        metadata,
+        error,
+    })
+}
