@@ -180,3 +180,41 @@ fn the_brake_stops_the_arm_and_holds_it_against_gravity() {
     }
     assert_eq!(x.position[1], p.limits().position_min[1]);
 }
+
+#[test]
+fn iae_monitor_integrates_every_state_from_the_applied_setpoint_on() {
+    use rpp_control::node::iae::IaeMonitor;
+    use rpp_control::node::loop_core::Activation;
+    let mut m = IaeMonitor::new();
+    let target = Vector3::new(1.0, 0.0, 0.0);
+    // e(t) = 1 - t on joint 0, states every 1 ms; the setpoint is applied on the state at t = 0.1 s
+    let q = |t: f64| Vector3::new(t, 0.0, 0.0);
+    for k in 0..=300 {
+        let t = k as f64 * 1e-3;
+        if k == 150 {
+            // the I/O side learns of the activation late: the history fills the gap
+            m.on_activation(Activation {
+                seq: 1,
+                stamp_ns: 100 * MS,
+                target,
+            });
+        }
+        m.on_state(k * MS, &q(t));
+    }
+    // ∫_{0.1}^{0.3} (1 - t) dt = 0.2 - (0.09 - 0.01)/2 = 0.16 (exact for the trapezoid rule)
+    assert!((m.iae()[0] - 0.16).abs() < 1e-12, "{}", m.iae()[0]);
+    assert_eq!(m.iae()[1], 0.0);
+    // the same activation again changes nothing; a new one restarts
+    m.on_activation(Activation {
+        seq: 1,
+        stamp_ns: 100 * MS,
+        target,
+    });
+    assert!((m.iae()[0] - 0.16).abs() < 1e-12);
+    m.on_activation(Activation {
+        seq: 2,
+        stamp_ns: 300 * MS,
+        target,
+    });
+    assert_eq!(m.iae()[0], 0.0);
+}

@@ -40,7 +40,9 @@ fn fixture_metadata() -> Value {
 }
 
 fn summary() -> mcap::Summary {
-    mcap::Summary::read(&fixture_mcap()).expect("read").expect("fixture has a summary")
+    mcap::Summary::read(&fixture_mcap())
+        .expect("read")
+        .expect("fixture has a summary")
 }
 
 /// The five topics of the fixture, in its metadata.yaml order: (name, type, hash, count).
@@ -238,11 +240,7 @@ fn header_profile_and_layout_are_rosbag2s() {
     assert_eq!(stats.metadata_count, 2);
     assert_eq!(s.chunk_indexes.iter().filter(|c| !c.compression.is_empty()).count(), 0);
     let bytes = fixture_mcap();
-    let header = mcap::read::LinearReader::new(&bytes)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap();
+    let header = mcap::read::LinearReader::new(&bytes).unwrap().next().unwrap().unwrap();
     match header {
         mcap::records::Record::Header(h) => assert_eq!(h.profile, "ros2"),
         other => panic!("first record is {other:?}"),
@@ -255,7 +253,10 @@ fn yaml_emitter_rules() {
         ("a", Yaml::Seq(vec![])),
         ("b", Yaml::str("")),
         ("c", Yaml::null()),
-        ("d", Yaml::Seq(vec![Yaml::map([("x", Yaml::int(1)), ("w", Yaml::str("two words"))])])),
+        (
+            "d",
+            Yaml::Seq(vec![Yaml::map([("x", Yaml::int(1)), ("w", Yaml::str("two words"))])]),
+        ),
         ("e", Yaml::str("true")),
     ]);
     assert_eq!(

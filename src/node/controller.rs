@@ -14,7 +14,8 @@ use futures::StreamExt;
 use ros2_client::{NodeName, NodeOptions, ParameterValue};
 use tracing::{info, warn};
 
-use super::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
+use super::iae::IaeMonitor;
+use super::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use crate::control::{Command, Controller, ControllerConfig, Reference};
 use crate::gains::ParamMap;
 use crate::ros::args::RosArgs;
@@ -62,7 +63,9 @@ struct Shared {
     resume_events: AtomicU64,
     older_states: AtomicU64,
     commands_sent: AtomicU64,
-    /// The loop's ∫|e| dt per joint since the last setpoint (f64 bits).
+    /// The setpoint the loop applied last (read by the IAE monitor).
+    activation: Slot<Activation>,
+    /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
     iae_bits: [AtomicU64; 3],
 }
 
@@ -104,6 +107,7 @@ fn run_loop(
     let mut events = CycleEvents::default();
     let mut k: u64 = 0;
     let mut last_stamp: Option<i64> = None;
+    let mut activation_sent = 0u64;
     while !shared.shutdown.load(Relaxed) {
         let t_start;
         if let Some(rx) = notify.as_ref() {
@@ -156,9 +160,10 @@ fn run_loop(
             shared.stale.store(false, Relaxed);
         }
         shared.stats.cycles.fetch_add(1, Relaxed);
-        let iae = core.iae();
-        for (i, a) in shared.iae_bits.iter().enumerate() {
-            a.store(iae[i].to_bits(), Relaxed);
+        if let Some(a) = core.activation() {
+            if a.seq > activation_sent && shared.activation.try_write(a) {
+                activation_sent = a.seq;
+            }
         }
         match out_cycle {
             CycleOutput::Stale => {
@@ -528,6 +533,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         resume_events: AtomicU64::new(0),
         older_states: AtomicU64::new(0),
         commands_sent: AtomicU64::new(0),
+        activation: Slot::new(),
         iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
     });
     let controller = Controller::new(params.controller)?;
@@ -585,6 +591,8 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         let mut sighup = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::hangup())?;
         let mut last_stamp: Option<i64> = None;
+        let mut iae = IaeMonitor::new();
+        let mut seen_activation = 0u64;
         for w in rt_warnings.lock().map(|g| g.clone()).unwrap_or_default() {
             warn!("{w}");
         }
@@ -611,10 +619,18 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                                 shared.older_states.fetch_add(1, Relaxed);
                                 rejections.push(format!("joint_states: stamp {} ns is not newer than the last accepted {} ns (late, duplicated or out of order)", s.stamp_ns, last_stamp.unwrap_or_default()));
                             } else {
+                                let fresh = last_stamp != Some(s.stamp_ns);
                                 last_stamp = Some(s.stamp_ns);
                                 shared.state.write(s);
                                 if let Some(t) = notify_tx.as_ref() {
                                     let _ = t.try_send(());
+                                }
+                                if fresh {
+                                    iae.on_state(s.stamp_ns, &s.position);
+                                    let v = iae.iae();
+                                    for (i, a) in shared.iae_bits.iter().enumerate() {
+                                        a.store(v[i].to_bits(), Relaxed);
+                                    }
                                 }
                             }
                         }
@@ -631,6 +647,10 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                     Err(e) => rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
                 },
                 _ = svc_tick.tick() => {
+                    if let Some((s, a)) = shared.activation.read().filter(|(s, _)| *s > seen_activation) {
+                        seen_activation = s;
+                        iae.on_activation(a);
+                    }
                     services.poll(&node);
                     if let Ok(mut g) = rejected_params.lock() {
                         for r in g.drain(..) {

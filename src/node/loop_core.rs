@@ -56,9 +56,16 @@ pub struct LoopCore {
     state_timeout_ns: i64,
     /// In simulated-time mode the cycle is driven by states: no staleness by wall time.
     sim_time: bool,
-    /// ∫|e| dt per joint since the last setpoint (trapezoid over commanded cycles).
-    iae: nalgebra::Vector3<f64>,
-    last_abs_e: Option<(i64, nalgebra::Vector3<f64>)>,
+    /// The last setpoint the loop applied (for the IAE monitor on the I/O side).
+    activation: Option<Activation>,
+}
+
+/// A setpoint the loop applied: on the state stamped `stamp_ns`, towards `target`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Activation {
+    pub seq: u64,
+    pub stamp_ns: i64,
+    pub target: nalgebra::Vector3<f64>,
 }
 
 impl LoopCore {
@@ -73,14 +80,13 @@ impl LoopCore {
             stale: true,
             state_timeout_ns: (state_timeout_s * 1e9) as i64,
             sim_time,
-            iae: nalgebra::Vector3::zeros(),
-            last_abs_e: None,
+            activation: None,
         }
     }
 
-    /// The controller's own ∫|e| dt per joint (rad·s, m·s) since the last setpoint.
-    pub fn iae(&self) -> nalgebra::Vector3<f64> {
-        self.iae
+    /// The last setpoint applied (not the automatic holds on resume).
+    pub fn activation(&self) -> Option<Activation> {
+        self.activation
     }
 
     pub fn controller(&self) -> &Controller {
@@ -156,23 +162,15 @@ impl LoopCore {
                 }
             };
             self.trajectory_t0_ns = now;
-            self.iae = nalgebra::Vector3::zeros();
-            self.last_abs_e = None;
+            self.activation = Some(Activation {
+                seq: self.activation.map(|a| a.seq + 1).unwrap_or(1),
+                stamp_ns: state.stamp_ns,
+                target: self.trajectory.final_position(),
+            });
         }
         let reference = self.trajectory.sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
         let js = JointState::new(state.position, state.velocity);
         let command = self.controller.update(&js, &reference, dt_s);
-        // the state's own time base (plant stamps), so the integral matches one computed
-        // from the recorded joint_states
-        let abs_e = command.error.abs();
-        match self.last_abs_e {
-            Some((t, prev)) if state.stamp_ns > t => {
-                self.iae += (abs_e + prev) * (0.5 * (state.stamp_ns - t) as f64 * 1e-9);
-                self.last_abs_e = Some((state.stamp_ns, abs_e));
-            }
-            Some(_) => {}
-            None => self.last_abs_e = Some((state.stamp_ns, abs_e)),
-        }
         CycleOutput::Command {
             state,
             reference,

@@ -1,6 +1,7 @@
 //! The nodes' imperative shells: threads, the bus and signals around the pure core.
 
 pub mod controller;
+pub mod iae;
 pub mod loop_core;
 pub mod sim;
 

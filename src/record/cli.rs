@@ -167,10 +167,22 @@ fn run(argv: Vec<String>) -> Result<i32> {
 
 /// Entry point of the `rpp_record` binary; returns the exit code.
 pub fn main() -> i32 {
-    // the DDS stack's chatter (e.g. leaving multicast groups on a loopback-only
-    // participant) is off unless RUST_LOG asks for it
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=warn"));
+    // The DDS stack's chatter is off unless RUST_LOG names it: RustDDS logs from its
+    // event-loop thread, and a flood of warnings into a slow stderr would stall reception.
+    let env = std::env::var("RUST_LOG").unwrap_or_default();
+    let mut spec = if env.trim().is_empty() {
+        "info".to_string()
+    } else {
+        env.clone()
+    };
+    if !env.contains("rustdds") {
+        spec.push_str(",rustdds=off");
+    }
+    if !env.contains("ros2_client") {
+        spec.push_str(",ros2_client=error");
+    }
+    let filter = tracing_subscriber::EnvFilter::try_new(&spec)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error"));
     let _ = tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         .with_env_filter(filter)

@@ -6,11 +6,13 @@
 //!   best-effort, transient-local only if every publisher is; KeepLast([`READER_DEPTH`]).
 //!   Its `offered_qos_profiles` are those publishers' QoS. With `-a` every discovered
 //!   ROS topic (`rt/…`) whose type is known here is wanted.
-//! * Receive side (tokio current-thread + LocalSet, with the ros2-client spinner): one
-//!   task per reader takes samples as raw bytes (RustDDS hands over the payload after the
+//! * Receive side (tokio current-thread + LocalSet, with the ros2-client spinner): every
+//!   [`TAKE_PERIOD`] the readers are emptied (samples wait in the readers' reliable
+//!   KeepLast([`READER_DEPTH`]) history meanwhile, so wake-ups do not grow with the
+//!   message rate), each sample as raw bytes (RustDDS hands over the payload after the
 //!   4-byte encapsulation header and its representation id; the header is rebuilt as
-//!   `id, 0x00 0x00`), stamps them (log time = RustDDS's receive time, publish time =
-//!   the writer's source timestamp) and `try_send`s them into a bounded queue of
+//!   `id, 0x00 0x00`), stamped (log time = RustDDS's receive time, publish time = the
+//!   writer's source timestamp) and `try_send` into a bounded queue of
 //!   [`RecordOptions::queue_capacity`] samples; a full queue counts the sample as
 //!   dropped, never blocks.
 //! * Writer thread: takes samples off the queue and writes them with [`BagWriter`], which
@@ -27,12 +29,11 @@ use std::convert::Infallible;
 use std::path::PathBuf;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context as _, Result};
-use futures::StreamExt;
 use ros2_client::dds::rustdds::{
     self, no_key, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RepresentationIdentifier, Timestamp,
     TopicKind,
@@ -61,6 +62,14 @@ pub const PROJECT_TOPICS: &[(&str, &str)] = &[
     ("/clock", "rosgraph_msgs/msg/Clock"),
 ];
 
+/// How often the readers are emptied into the writer's queue (samples wait in the
+/// readers' history meanwhile; taking in batches keeps wake-ups at 1/period, not one per
+/// sample).
+pub const TAKE_PERIOD: Duration = Duration::from_millis(5);
+/// The writer thread's pause between passes over the queue.
+const WRITER_NAP: Duration = Duration::from_millis(10);
+/// Samples taken from one reader per tick, at most.
+const MAX_TAKE_PER_TICK: usize = 20_000;
 /// How often discovery is looked at.
 pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(50);
 /// History depth of the readers (samples waiting to be taken, per topic).
@@ -190,34 +199,40 @@ enum WriterMsg {
 
 fn writer_thread(rx: Receiver<WriterMsg>, mut bag: BagWriter, failed: Arc<AtomicBool>) -> (BagWriter, Option<String>) {
     let mut error: Option<String> = None;
-    loop {
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(WriterMsg::Topic(def)) => {
-                bag.add_topic(def);
-            }
-            Ok(WriterMsg::Data {
-                topic,
-                log_ns,
-                pub_ns,
-                seq,
-                data,
-            }) => {
-                if error.is_none() {
-                    if let Err(e) = bag.write(topic, log_ns, pub_ns, seq, &data) {
-                        warn!("writing the bag failed: {e:#}");
-                        error = Some(format!("{e:#}"));
-                        failed.store(true, Relaxed);
+    let mut fail = |e: anyhow::Error, error: &mut Option<String>| {
+        warn!("writing the bag failed: {e:#}");
+        *error = Some(format!("{e:#}"));
+        failed.store(true, Relaxed);
+    };
+    'outer: loop {
+        // Poll instead of blocking in recv: a blocked receiver is woken by every send
+        // (a futex wake-up per message); a nap lets each pass take a batch.
+        std::thread::sleep(WRITER_NAP);
+        loop {
+            match rx.try_recv() {
+                Ok(WriterMsg::Topic(def)) => {
+                    bag.add_topic(def);
+                }
+                Ok(WriterMsg::Data {
+                    topic,
+                    log_ns,
+                    pub_ns,
+                    seq,
+                    data,
+                }) => {
+                    if error.is_none() {
+                        if let Err(e) = bag.write(topic, log_ns, pub_ns, seq, &data) {
+                            fail(e, &mut error);
+                        }
                     }
                 }
+                Ok(WriterMsg::Stop) | Err(TryRecvError::Disconnected) => break 'outer,
+                Err(TryRecvError::Empty) => break,
             }
-            Ok(WriterMsg::Stop) | Err(RecvTimeoutError::Disconnected) => break,
-            Err(RecvTimeoutError::Timeout) => {}
         }
         if error.is_none() {
             if let Err(e) = bag.tick() {
-                warn!("flushing the bag failed: {e:#}");
-                error = Some(format!("{e:#}"));
-                failed.store(true, Relaxed);
+                fail(e, &mut error);
             }
         }
     }
@@ -240,10 +255,16 @@ struct Shared {
     wanted: Vec<Wanted>,
     all: bool,
     tx: SyncSender<WriterMsg>,
-    /// Per recorded topic: (name, received).
-    received: Vec<(String, Rc<AtomicU64>)>,
+    /// Names of the recorded topics, by writer topic index.
+    names: Vec<String>,
+    readers: Vec<ReaderSlot>,
     dropped: Arc<AtomicU64>,
-    stopping: Rc<std::cell::Cell<bool>>,
+}
+
+struct ReaderSlot {
+    topic: usize,
+    reader: no_key::SimpleDataReader<RawSample, RawAdapter>,
+    received: u64,
 }
 
 fn message_for_dds_type(dds_type: &str) -> Option<&'static MessageInfo> {
@@ -281,6 +302,39 @@ fn reader_qos(offers: &[QosPolicies]) -> QosPolicies {
 }
 
 impl Shared {
+    /// Take every sample the readers hold and queue it for the writer; returns how many.
+    fn take_all(&mut self) -> usize {
+        let mut n = 0;
+        for slot in &mut self.readers {
+            slot.reader.drain_read_notifications();
+            for _ in 0..MAX_TAKE_PER_TICK {
+                let dcc = match slot.reader.try_take_one() {
+                    Ok(Some(d)) => d,
+                    Ok(None) => break,
+                    Err(e) => {
+                        warn!("reader error: {e:?}");
+                        continue;
+                    }
+                };
+                slot.received += 1;
+                n += 1;
+                let log_ns = timestamp_ns(dcc.receive_instant);
+                let pub_ns = dcc.write_options.source_timestamp().map(timestamp_ns).unwrap_or(log_ns);
+                let msg = WriterMsg::Data {
+                    topic: slot.topic,
+                    log_ns,
+                    pub_ns,
+                    seq: i64::from(dcc.sequence_number) as u32,
+                    data: dcc.sample.0,
+                };
+                if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = self.tx.try_send(msg) {
+                    self.dropped.fetch_add(1, Relaxed);
+                }
+            }
+        }
+        n
+    }
+
     /// Look at discovery: add `-a` topics, subscribe wanted topics that have publishers.
     fn poll_discovery(&mut self) {
         let writers = self.participant.discovered_writers();
@@ -377,50 +431,21 @@ impl Shared {
             .with_context(|| format!("reader on {dds_name}"))?;
         let offered: Vec<QosProfileYaml> = offers.iter().map(QosProfileYaml::from_discovered).collect();
         let def = TopicDef::known(name, &info.ros_type(), offered)?;
-        let idx = self.received.len();
+        let idx = self.names.len();
         // the Topic message must reach the writer before any of its samples
         self.tx
             .send(WriterMsg::Topic(def))
             .map_err(|_| anyhow::anyhow!("the writer thread has stopped"))?;
-        let counter = Rc::new(AtomicU64::new(0));
-        self.received.push((name.to_string(), counter.clone()));
+        self.names.push(name.to_string());
         info!(
             "recording {name} ({}, {})",
             info.ros_type(),
             if qos.is_reliable() { "reliable" } else { "best effort" }
         );
-        let (tx, dropped, stopping) = (self.tx.clone(), self.dropped.clone(), self.stopping.clone());
-        tokio::task::spawn_local(async move {
-            let reader = reader;
-            let mut stream = Box::pin(reader.as_async_stream());
-            while let Some(r) = stream.next().await {
-                if stopping.get() {
-                    break;
-                }
-                let dcc = match r {
-                    Ok(d) => d,
-                    Err(e) => {
-                        warn!("reader error: {e:?}");
-                        continue;
-                    }
-                };
-                counter.fetch_add(1, Relaxed);
-                let log_ns = timestamp_ns(dcc.receive_instant);
-                let pub_ns = dcc.write_options.source_timestamp().map(timestamp_ns).unwrap_or(log_ns);
-                let msg = WriterMsg::Data {
-                    topic: idx,
-                    log_ns,
-                    pub_ns,
-                    seq: i64::from(dcc.sequence_number) as u32,
-                    data: dcc.sample.0,
-                };
-                match tx.try_send(msg) {
-                    Ok(()) => {}
-                    Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
-                        dropped.fetch_add(1, Relaxed);
-                    }
-                }
-            }
+        self.readers.push(ReaderSlot {
+            topic: idx,
+            reader,
+            received: 0,
         });
         Ok(())
     }
@@ -489,7 +514,6 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
             .spawn(move || writer_thread(rx, bag, failed))?
     };
     let dropped = Arc::new(AtomicU64::new(0));
-    let stopping = Rc::new(std::cell::Cell::new(false));
     let shared = Rc::new(RefCell::new(Shared {
         participant,
         subscriber,
@@ -504,9 +528,9 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
             .collect(),
         all: opts.all,
         tx: tx.clone(),
-        received: Vec::new(),
+        names: Vec::new(),
+        readers: Vec::new(),
         dropped: dropped.clone(),
-        stopping: stopping.clone(),
     }));
 
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
@@ -520,6 +544,8 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
         let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         let mut tick = tokio::time::interval(DISCOVERY_PERIOD);
+        let mut take_tick = tokio::time::interval(TAKE_PERIOD);
+        take_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let stop_at = opts
             .duration_s
             .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
@@ -535,6 +561,9 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
                 _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
                 _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
                 _ = &mut until => { info!("duration reached: stopping"); break; }
+                _ = take_tick.tick() => {
+                    shared.borrow_mut().take_all();
+                }
                 _ = tick.tick() => {
                     shared.borrow_mut().poll_discovery();
                     if failed.load(Relaxed) {
@@ -543,17 +572,25 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
                 }
             }
         }
+        // what the readers hold already was received: record it too
+        shared.borrow_mut().take_all();
         Ok(())
     });
-    stopping.set(true);
     let _ = tx.send(WriterMsg::Stop);
     drop(tx);
-    let received: Vec<(String, u64)> = shared
-        .borrow()
-        .received
-        .iter()
-        .map(|(n, c)| (n.clone(), c.load(Relaxed)))
-        .collect();
+    let received: Vec<(String, u64)> = {
+        let sh = shared.borrow();
+        sh.names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                (
+                    n.clone(),
+                    sh.readers.iter().filter(|r| r.topic == i).map(|r| r.received).sum(),
+                )
+            })
+            .collect()
+    };
     // drop the node while its spinner task still exists, so it can be told to stop
     drop(node);
     drop(local);

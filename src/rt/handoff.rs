@@ -29,6 +29,19 @@ impl<T: Copy> Slot<T> {
         g.0
     }
 
+    /// Store `v` if the slot is free right now (real-time side: never blocks).
+    #[inline]
+    pub fn try_write(&self, v: T) -> bool {
+        match self.inner.try_lock() {
+            Ok(mut g) => {
+                g.0 += 1;
+                g.1 = Some(v);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
     /// The value if it is newer than `seen` (real-time side: never blocks; `None` on
     /// contention or when nothing new).
     #[inline]
