@@ -27,7 +27,7 @@ pub struct Cli {
     #[arg(long = "topics", num_args = 1.., value_name = "TOPIC")]
     pub topics_opt: Vec<String>,
     /// Record every discovered topic whose type rpp_record knows.
-    #[arg(short = 'a', long)]
+    #[arg(short = 'a', long, alias = "all-topics")]
     pub all: bool,
     /// Bag directory (default rosbag2_YYYY_MM_DD-HH_MM_SS).
     #[arg(short = 'o', long)]

@@ -15,8 +15,13 @@
 //!   writer's source timestamp) and `try_send` into a bounded queue of
 //!   [`RecordOptions::queue_capacity`] samples; a full queue counts the sample as
 //!   dropped, never blocks.
-//! * Writer thread: takes samples off the queue and writes them with [`BagWriter`], which
-//!   closes a chunk and flushes at least every [`RecordOptions::flush_interval`].
+//! * Writer thread: every 10 ms takes what the queue holds (polling, so a send never has
+//!   to wake it) and writes it with [`BagWriter`], which closes a chunk and flushes the
+//!   file at least every [`RecordOptions::flush_interval`].
+//!
+//! At 3 topics x 1 kHz the recorder uses ~10 % of one core here (`benches/record_bench.py`),
+//! ~8 points of which are RustDDS's receive thread (one wake-up per UDP packet); the
+//! take, queue and write side ~2 points.
 //!
 //! Limitation: RustDDS does not hand over the two encapsulation *options* bytes, so they
 //! are written as `00 00`; Fast DDS and the Python cyclonedds binding send `00 00`, C
@@ -199,7 +204,7 @@ enum WriterMsg {
 
 fn writer_thread(rx: Receiver<WriterMsg>, mut bag: BagWriter, failed: Arc<AtomicBool>) -> (BagWriter, Option<String>) {
     let mut error: Option<String> = None;
-    let mut fail = |e: anyhow::Error, error: &mut Option<String>| {
+    let fail = |e: anyhow::Error, error: &mut Option<String>| {
         warn!("writing the bag failed: {e:#}");
         *error = Some(format!("{e:#}"));
         failed.store(true, Relaxed);

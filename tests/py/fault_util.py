@@ -22,6 +22,7 @@
 """
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -31,11 +32,22 @@ import struct
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from node_util import DA, JOINTS, JS, REPO_ROOT, Diag, Peer, _level, ordered, stamp_ns, stamp_s
+from node_util import DA, JOINTS, JS, JT, REPO_ROOT, TOL, Diag, Peer, _level, ordered, stamp_ns, stamp_s
 
 SOAK = os.environ.get("RPP_SOAK", "").strip() not in ("", "0", "false", "no")
 ROGUE = "rogue"          # frame_id of everything a test injects on joint_commands
 MODEL_FILE = REPO_ROOT / "launch_scripts" / "config" / "model_physical.yaml"
+
+
+_domains = itertools.count()
+
+
+def next_domain_id() -> int:
+    """A DDS domain for one fault/load test: 200..229, apart from conftest's 100..199 that
+    the other bus tests (maybe running at the same time on this machine) take, so that
+    two tests never share a domain (a second sim on joint_states would be a fault of its
+    own). Override of the ``domain_id`` fixture in test_faults.py and test_load.py."""
+    return 200 + (os.getpid() * 7 + next(_domains)) % 30
 
 
 def dur(ci: float, soak: float) -> float:
@@ -368,3 +380,45 @@ def settle_time(samples: Sequence[Tuple[float, Sequence[float]]], target: Sequen
         else:
             t_in = None
     return None if t_in is None else t_in - t0
+
+
+# ----------------------------------------------------------------------------------------
+# waits and end-of-test checks
+
+def traj_pub(peer):
+    pub = peer.bus.publisher("rpp_controller/joint_trajectory", JT, reliable=True)
+    assert peer.bus.wait_for_matched(pub, 10.0), "controller's trajectory subscription not matched"
+    peer.spin(0.3)
+    return pub
+
+
+def cs_settled(peer, target, t_after, tol=TOL, hold=0.3):
+    """controller_state feedback within tol of target for ``hold`` s of plant stamps."""
+    samples = sorted((stamp_s(m.header.stamp), feedback(m)) for a, m in peer.rec["cs"] if a >= t_after)
+    if not samples:
+        return None
+    st = settle_time(samples, target, samples[0][0], tol)
+    if st is None or samples[-1][0] - (samples[0][0] + st) < hold:
+        return None
+    return samples[0][0] + st
+
+
+def wait_cs_settled(peer, target, timeout, t_after=None, tol=TOL):
+    t_after = time.monotonic() if t_after is None else t_after
+
+    def fail():
+        m = peer.last("cs")
+        return f"last feedback {None if m is None else feedback(m)}, target {list(target)}; {peer.summary()}"
+    return peer.wait(lambda: cs_settled(peer, target, t_after, tol), timeout,
+                     f"controller_state feedback to settle within {tol} of {list(target)}", on_fail=fail)
+
+
+def final_checks(peer, guard, ns="/", sim=True):
+    d = peer.wait_next_diag(ctrl_diag(ns))
+    msg = guard.check(commands_sent=d.num("commands_sent"))
+    if sim:
+        s = peer.wait_next_diag(sim_diag(ns))
+        assert s.num("effort_clamped") == 0, f"the sim had to clamp {s.values['effort_clamped']} commands"
+        msg += f"; sim effort_clamped {s.values['effort_clamped']}"
+    print(f"[limits] {msg}")
+    return d

@@ -8,7 +8,7 @@ read a bag with the ``rosbags`` / ``mcap`` PyPI packages.
 As a script (run through the ``spawn`` fixture, so it is cleaned up)::
 
     python3 record_util.py publish --count 500 --rate 1000 [--topics js,jc,traj,diag]
-                                   [--namespace /] [--wait-matched 15] [--min-matched 1]
+                                   [--namespace /] [--wait-matched 15] [--min-matched 1] [--best-effort]
 
 publishes with cyclonedds (``launch_scripts/rpp_bus``), after waiting until every
 publisher has a matched reader, and prints ``matched`` then ``published N`` (per topic).
@@ -158,7 +158,8 @@ def publish(args) -> int:
     from rpp_bus import Bus
     shorts = [s for s in args.topics.split(",") if s]
     with Bus("record_test_pub", namespace=args.namespace, backend="cyclonedds") as bus:
-        pubs = {s: bus.publisher(TOPICS[s][0], TOPICS[s][1], reliable=True, depth=args.depth) for s in shorts}
+        pubs = {s: bus.publisher(TOPICS[s][0], TOPICS[s][1], reliable=not args.best_effort, depth=args.depth)
+                for s in shorts}
         deadline = time.monotonic() + args.wait_matched
         for s, p in pubs.items():
             if not bus.wait_for_matched(p, max(0.0, deadline - time.monotonic()), count=args.min_matched):
@@ -198,6 +199,7 @@ def main(argv=None) -> int:
     p.add_argument("--topics", default="js,jc,traj,diag")
     p.add_argument("--namespace", default="/")
     p.add_argument("--depth", type=int, default=1000)
+    p.add_argument("--best-effort", action="store_true", help="best-effort publishers (default reliable)")
     p.add_argument("--wait-matched", type=float, default=15.0)
     p.add_argument("--min-matched", type=int, default=1, help="readers each publisher waits for")
     p.add_argument("--settle", type=float, default=0.3)

@@ -24,7 +24,6 @@ Durations: CI by default, longer with RPP_SOAK=1 (tests/soak.sh).
 """
 from __future__ import annotations
 
-import math
 import random
 import re
 import signal
@@ -34,11 +33,16 @@ import pytest
 
 pytest.importorskip("cyclonedds")
 
-from fault_util import (LIMITS, ROGUE, EffortGuard, FaultPeer, RawWriter, ctrl_diag, dur,  # noqa: E402
-                        feedback, figures, hostile_payloads, joint_state, missed_pct, reference,
-                        settle_time, sim_diag, wait_running)
+from fault_util import (next_domain_id, ROGUE, EffortGuard, FaultPeer, RawWriter, ctrl_diag, dur,  # noqa: E402
+                        feedback, figures, final_checks, hostile_payloads, joint_state, missed_pct,
+                        reference, settle_time, sim_diag, traj_pub, wait_cs_settled, wait_running)
 from node_util import (CS, INITIAL, JOINTS, JS, JT, TARGET, TOL, assert_alive, ordered,  # noqa: E402
                        param_client, ros_cmd, signal_proc, stamp_s, trajectory)
+
+@pytest.fixture
+def domain_id():
+    return next_domain_id()
+
 
 DIAG = 0.05           # diagnostics period of both nodes here (detection times to ~50 ms)
 SLACK = 0.2           # scheduling slack on this shared 2-core machine
@@ -70,45 +74,6 @@ def _peer(local_bus, name, states=False, cs=True):
     return peer, guard
 
 
-def _traj_pub(peer):
-    pub = peer.bus.publisher("rpp_controller/joint_trajectory", JT, reliable=True)
-    assert peer.bus.wait_for_matched(pub, 10.0), "controller's trajectory subscription not matched"
-    peer.spin(0.3)
-    return pub
-
-
-def _cs_settled(peer, target, t_after, tol=TOL, hold=0.3):
-    """controller_state feedback within tol of target for ``hold`` s of plant stamps."""
-    samples = sorted((stamp_s(m.header.stamp), feedback(m)) for a, m in peer.rec["cs"] if a >= t_after)
-    if not samples:
-        return None
-    st = settle_time(samples, target, samples[0][0], tol)
-    if st is None or samples[-1][0] - (samples[0][0] + st) < hold:
-        return None
-    return samples[0][0] + st
-
-
-def _wait_cs_settled(peer, target, timeout, t_after=None, tol=TOL):
-    t_after = time.monotonic() if t_after is None else t_after
-
-    def fail():
-        m = peer.last("cs")
-        return f"last feedback {None if m is None else feedback(m)}, target {list(target)}; {peer.summary()}"
-    return peer.wait(lambda: _cs_settled(peer, target, t_after, tol), timeout,
-                     f"controller_state feedback to settle within {tol} of {list(target)}", on_fail=fail)
-
-
-def _final_checks(peer, guard, ns="/", sim=True):
-    d = peer.wait_next_diag(ctrl_diag(ns))
-    msg = guard.check(commands_sent=d.num("commands_sent"))
-    if sim:
-        s = peer.wait_next_diag(sim_diag(ns))
-        assert s.num("effort_clamped") == 0, f"the sim had to clamp {s.values['effort_clamped']} commands"
-        msg += f"; sim effort_clamped {s.values['effort_clamped']}"
-    print(f"[limits] {msg}")
-    return d
-
-
 # ----------------------------------------------------------------------------------------
 # the sim hangs
 
@@ -134,7 +99,7 @@ def _start_moving(spawn, rust_bin, local_bus, name):
     sim = _sim(spawn, rust_bin)
     peer, guard = _peer(local_bus, name, states=True)
     wait_running(peer)
-    pub = _traj_pub(peer)
+    pub = traj_pub(peer)
     d_before = peer.wait_next_diag(ctrl_diag())
     pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
     peer.spin(0.15)                       # mid-move
@@ -163,7 +128,7 @@ def test_sim_sigstop_goes_stale_and_recovers(spawn, rust_bin, local_bus):
     t_hold = time.monotonic()
     peer.spin(0.3)
     ref = reference(peer.last("cs"))
-    _wait_cs_settled(peer, ref, 10.0, t_after=t_hold)
+    wait_cs_settled(peer, ref, 10.0, t_after=t_hold)
     ref2 = reference(peer.last("cs"))
     burst = sum(1 for _, m in peer.rec["js"] if t_cont_wall <= stamp_s(m.header.stamp) < t_cont_wall + 0.05)
     jump = [abs(a - b) for a, b in zip(ref, q_stop)]
@@ -185,8 +150,8 @@ def test_sim_sigstop_goes_stale_and_recovers(spawn, rust_bin, local_bus):
     assert all(abs(a - b) < 1e-9 for a, b in zip(ref, ref2)), f"the held reference moved: {ref} -> {ref2}"
     # and a new setpoint is followed again
     pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
-    _wait_cs_settled(peer, TARGET, 10.0)
-    _final_checks(peer, guard)
+    wait_cs_settled(peer, TARGET, 10.0)
+    final_checks(peer, guard)
     assert_alive(ctrl, sim)
 
 
@@ -223,7 +188,7 @@ def test_sim_after_sigcont_applies_no_stale_command(spawn, rust_bin, local_bus, 
         ctrl.popen.wait(5)
         peer.spin(0.4)
     finally:
-        t_cont, t_cont_wall = time.monotonic(), time.time()
+        t_cont_wall = time.time()
         signal_proc(sim, signal.SIGCONT)
     peer.spin(1.0)
     sent = {e: st for st, e in guard.efforts}
@@ -251,12 +216,12 @@ def test_sim_wrong_rate_keeps_control(spawn, rust_bin, local_bus, rate):
     sim = _sim(spawn, rust_bin, rate_hz=rate, diagnostics_period=0.1)
     peer, guard = _peer(local_bus, f"faults_rate_{int(rate)}")
     wait_running(peer)
-    pub = _traj_pub(peer)
+    pub = traj_pub(peer)
     d0 = peer.wait_next_diag(ctrl_diag())
     s0 = peer.wait_next_diag(sim_diag())
     t0, t0_wall = time.monotonic(), time.time()
     pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
-    _wait_cs_settled(peer, TARGET, 15.0, t_after=t0)
+    wait_cs_settled(peer, TARGET, 15.0, t_after=t0)
     peer.spin(1.0)
     samples = sorted((stamp_s(m.header.stamp), feedback(m)) for a, m in peer.rec["cs"] if a >= t0)
     st = settle_time(samples, TARGET, t0_wall, TOL)
@@ -276,7 +241,7 @@ def test_sim_wrong_rate_keeps_control(spawn, rust_bin, local_bus, rate):
             sim_steps_per_s=(s1.num("steps") - s0.num("steps")) / max(1e-9, s1.stamp - s0.stamp))
     assert st is not None, "did not settle"
     assert d1.values["watchdog"] == "ok" and d1.num("stale_events") == d0.num("stale_events"), d1.values
-    _final_checks(peer, guard)
+    final_checks(peer, guard)
     assert_alive(ctrl, sim)
 
 
@@ -389,7 +354,7 @@ def test_rogue_plant_stamps_duplicated_older_late_jumps(spawn, rust_bin, local_b
     for _ in range(60):
         rogue.send(fwd())
         rogue.tick()
-    t_end, t_end_wall = time.monotonic(), time.time()
+    t_end_wall = time.time()
     last = rogue.sent[-1][0]
     try:
         peer.wait(lambda: guard.stamps and guard.stamps[-1][1] >= last, 3.0, "the command answering the last state")
@@ -433,7 +398,7 @@ def test_rogue_plant_stamps_duplicated_older_late_jumps(spawn, rust_bin, local_b
     post = [s for a, s in guard.stamps if s > jump]
     assert post, "states after the jump were not accepted"
     assert max(seq) >= rogue.sent[-3][0], f"did not follow the last states: {max(seq)} vs {rogue.sent[-1][0]}"
-    _final_checks(peer, guard, sim=False)
+    final_checks(peer, guard, sim=False)
     assert_alive(ctrl)
 
 
@@ -472,7 +437,7 @@ def test_future_stamp_glitch_blocks_until_passed(spawn, rust_bin, local_bus):
     assert stale, "not reported stale while the good states were refused"
     assert after, "did not resume after the plant clock passed the glitch"
     assert glitch_s - 0.1 <= blocked <= glitch_s + 0.5, f"commands again {blocked:.3f} s after the glitch"
-    _final_checks(peer, guard, sim=False)
+    final_checks(peer, guard, sim=False)
     assert_alive(ctrl)
 
 
@@ -519,9 +484,9 @@ def _settled_pair(spawn, rust_bin, local_bus, name):
     sim = _sim(spawn, rust_bin, diagnostics_period=0.1)
     peer, guard = _peer(local_bus, name)
     wait_running(peer)
-    pub = _traj_pub(peer)
+    pub = traj_pub(peer)
     pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
-    _wait_cs_settled(peer, TARGET, 15.0)
+    wait_cs_settled(peer, TARGET, 15.0)
     return ctrl, sim, peer, guard, pub
 
 
@@ -598,7 +563,7 @@ def test_malformed_cdr_bytes_refused(spawn, rust_bin, local_bus, domain_id):
     assert rej == n_ctrl, f"controller refused {rej} of {n_ctrl} malformed messages"
     assert undecodable() + sim_rej == n_sim, f"sim refused {undecodable()} + {sim_rej} of {n_sim}"
     assert "undecodable message" in err
-    _final_checks(peer, guard)
+    final_checks(peer, guard)
     assert_alive(ctrl, sim)
 
 
@@ -703,7 +668,7 @@ def test_huge_empty_mismatched_arrays_refused(spawn, rust_bin, local_bus):
     figures("huge/empty/mismatched arrays", refused=len(rows), slowest_refusal_ms=1000 * max(r[1] for r in rows),
             longest_last_rejection_chars=longest[2], longest_case=longest[0], missed_pct=pct,
             ctrl_rss_kb=open(f"/proc/{ctrl.pid}/status").read().split("VmRSS:")[1].split()[0])
-    _final_checks(peer, guard)
+    final_checks(peer, guard)
     assert_alive(ctrl, sim)
 
 

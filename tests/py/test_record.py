@@ -260,7 +260,7 @@ def test_namespace_and_all(spawn, rust_bin, tmp_path):
     p_arm = spawn([sys.executable, HERE / "record_util.py", "publish", "--count", "300", "--topics", "js,diag",
                    "--namespace", "/arm", "--min-matched", "2", "--wait-matched", "20"], name="pub_arm")
     p_root = spawn([sys.executable, HERE / "record_util.py", "publish", "--count", "200", "--topics", "jc",
-                    "--wait-matched", "20"], name="pub_root")
+                    "--wait-matched", "20", "--best-effort", "--rate", "500"], name="pub_root")
     assert p_arm.wait(60) == 0, p_arm.log()
     assert p_root.wait(60) == 0, p_root.log()
     for r in (rec_ns, rec_all):
@@ -270,9 +270,24 @@ def test_namespace_and_all(spawn, rust_bin, tmp_path):
     assert {t: c for t, (_, c) in facts["connections"].items()} == {"/arm/joint_states": 300, "/diagnostics": 6}
     check_all_messages(msgs, {"js": 300, "diag": 6})
     facts, msgs = ru.read_rosbags(all_bag)
+    seen = {}
+    for topic, _ty, _t, m, _raw in msgs:
+        if topic != "/joint_commands":      # best effort: checked by value below, not by index
+            s = ru.short_of(topic)
+            ru.check_message(s, seen.get((topic, s), 0), m)
+            seen[(topic, s)] = seen.get((topic, s), 0) + 1
+        else:
+            assert m.effort[1] == 49.05 and m.effort[0] == -m.effort[2]
     conns = {t: c for t, (_, c) in facts["connections"].items()}
-    assert conns["/arm/joint_states"] == 300 and conns["/joint_commands"] == 200 and conns["/diagnostics"] == 6, conns
+    # /joint_commands has a best-effort publisher: recorded with a best-effort reader
+    assert conns["/arm/joint_states"] == 300 and conns["/diagnostics"] == 6, conns
+    assert 190 <= conns["/joint_commands"] <= 200, conns
     assert "dropped: 0" in summary_line(rec_all)
+    meta = ru.load_yaml((all_bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    qos = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]
+           for t in meta["topics_with_message_count"]}
+    assert [q["reliability"] for q in qos["/joint_commands"]] == ["best_effort"]
+    assert [q["reliability"] for q in qos["/arm/joint_states"]] == ["reliable"]
 
 
 def test_duration_and_split_by_size(spawn, rust_bin, tmp_path):
