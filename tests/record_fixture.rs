@@ -122,6 +122,13 @@ fn ros2msg_schemas_equal_the_fixtures_byte_for_byte() {
         assert_eq!(schema.encoding, "ros2msg");
         let ours = ros2msg_schema(&schema.name).unwrap();
         let theirs = String::from_utf8(schema.data.to_vec()).unwrap();
+        // the vendored .msg files themselves (msgs/ros2_std) give the same text
+        assert_eq!(
+            rpp_control::ros::msgs::ros2msg_full_text(&schema.name).unwrap(),
+            theirs,
+            "{}: msgs/ text",
+            schema.name
+        );
         if ours != theirs {
             let line = ours
                 .lines()
