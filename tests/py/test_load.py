@@ -350,7 +350,11 @@ def test_four_arms_isolated(spawn, rust_bin, local_bus):
             assert stats[3]["commands_after_kill"] <= (0.5 + 0.2 + 0.3) * 1000, stats[3]
             assert d_stale.stamp - t_kill_wall <= 0.5 + 0.2 + 0.3, "arm3 stale too late"
             assert not late3, f"arm3 answered {len(late3)} states stamped after its sim was killed"
-            assert after[3].num("commands_sent") == d_stale.num("commands_sent"), "arm3 commanded while stale"
+            # (a command computed just before the stale cycle may still be in the publisher's
+            # queue when the stale status goes out: compare from the next status on)
+            d_stale2 = diag.diag_at(ctrl_diag(ns[3]), d_stale.stamp + 0.01, before=False)
+            assert d_stale2 is not None and after[3].num("commands_sent") == d_stale2.num("commands_sent"), \
+                "arm3 commanded while stale"
         else:
             assert after[k].values["watchdog"] == "ok", (k, after[k].values)
             assert stats[k]["commands_after_kill"] > 1000, (k, stats[k])
