@@ -78,6 +78,7 @@ struct Rejections {
 
 impl Rejections {
     fn push(&mut self, what: String) {
+        let what = crate::ros::setpoint::truncate(&what, 512);
         warn!("refused: {what}");
         self.count += 1;
         if self.recent.len() == 8 {

@@ -47,7 +47,7 @@ pub fn command_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) ->
         let Some(k) = msg.name.iter().position(|n| n == j) else {
             return Err(format!(
                 "joint_commands: joint `{j}` missing (got: {})",
-                msg.name.join(", ")
+                crate::ros::setpoint::name_list(&msg.name)
             ));
         };
         if msg.name.iter().filter(|n| *n == j).count() > 1 {
@@ -188,13 +188,23 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
     let mut last: Option<CommandSample> = None;
     while !shared.shutdown.load(Relaxed) {
         sleep_until_ns(next);
-        next += period_ns;
         let now = now_ns();
+        // after a stall, do not replay the missed periods back to back with old commands
+        let late = now - next;
+        if late > period_ns {
+            next += (late / period_ns) * period_ns;
+        }
+        next += period_ns;
         if let Some((s, c)) = shared.command.try_read_newer(seen) {
             seen = s;
             last = Some(c);
         }
-        let fresh = last.is_some_and(|c| now - c.recv_ns <= timeout_ns);
+        // a command's age: since it was read, and (wall clock) since the state it answers
+        // was stamped, so commands queued during a stall of this process count as old
+        let (wsec, wnsec) = wall_time();
+        let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
+        let fresh =
+            last.is_some_and(|c| now - c.recv_ns <= timeout_ns && (sim_stamps || wall_ns - c.stamp_ns <= timeout_ns));
         let force = if fresh {
             if shared.timed_out.swap(false, Relaxed) {
                 info!("commands resumed");

@@ -8,12 +8,42 @@ use super::msgs::{JointState, JointTrajectory};
 use crate::control::trajectory::{Knot, Trajectory, MAX_POINTS};
 use crate::model::Limits;
 
+/// At most a few names for a message (a hostile message may carry 100 000).
+pub fn name_list(names: &[String]) -> String {
+    const SHOW: usize = 8;
+    let mut s: String = names
+        .iter()
+        .take(SHOW)
+        .map(|n| truncate(n, 40))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOW {
+        s.push_str(&format!(", … ({} more)", names.len() - SHOW));
+    }
+    s
+}
+
+/// `s` cut to at most `max` characters (with an ellipsis).
+pub fn truncate(s: &str, max: usize) -> String {
+    if s.chars().count() <= max {
+        s.to_string()
+    } else {
+        let mut t: String = s.chars().take(max).collect();
+        t.push('…');
+        t
+    }
+}
+
 /// Map message joint names to model indices; errors name the unknown or duplicate joint.
 fn index_map(names: &[String], joints: &[String; 3], what: &str) -> Result<Vec<usize>, String> {
     let mut out = Vec::with_capacity(names.len());
     for (k, n) in names.iter().enumerate() {
         let Some(i) = joints.iter().position(|j| j == n) else {
-            return Err(format!("{what}: unknown joint `{n}` (known: {})", joints.join(", ")));
+            return Err(format!(
+                "{what}: unknown joint `{}` (known: {})",
+                truncate(n, 40),
+                joints.join(", ")
+            ));
         };
         if names[..k].contains(n) {
             return Err(format!("{what}: joint `{n}` named twice"));
@@ -179,7 +209,7 @@ pub fn state_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) -> R
             [] => {
                 return Err(format!(
                     "joint_states: joint `{j}` missing (got: {})",
-                    msg.name.join(", ")
+                    name_list(&msg.name)
                 ))
             }
             _ => return Err(format!("joint_states: joint `{j}` named more than once")),

@@ -173,7 +173,6 @@ SIM_CATCH_UP_DEFECT = (
     "with the timeout action once command_timeout of plant time has passed since the last command")
 
 
-@pytest.mark.xfail(strict=True, reason=SIM_CATCH_UP_DEFECT)
 def test_sim_after_sigcont_applies_no_stale_command(spawn, rust_bin, local_bus, domain_id):
     """The sim is stopped mid-move; the controller (stale after state_timeout) is then killed,
     so no fresh command can exist when the sim continues: it must brake at once, not apply
@@ -694,7 +693,6 @@ REJECTION_SIZE_DEFECT = (
     "8 and '... (N more)') and cap the stored reason (e.g. 512 chars)")
 
 
-@pytest.mark.xfail(strict=True, reason=REJECTION_SIZE_DEFECT)
 def test_refusal_reason_is_bounded(spawn, rust_bin, local_bus):
     ctrl = _ctrl(spawn, rust_bin, diagnostics_period=0.1)
     peer, guard = _peer(local_bus, "faults_reason", cs=False)
