@@ -121,11 +121,45 @@ fn an_older_state_is_never_used() {
     };
     assert!(ev.older_state);
     assert_eq!(used, newer);
-    // and an older state cannot refresh the watchdog either
+    // within the timeout an older state cannot refresh the watchdog either
+    let CycleOutput::Command { state: used, .. } =
+        c.cycle(40 * MS, 1e-3, Some(state([0.9, 0.9, 0.9], 6, 40)), None, &mut ev)
+    else {
+        panic!()
+    };
+    assert_eq!(used, newer);
     assert!(matches!(
-        c.cycle(61 * MS, 1e-3, Some(state([0.9, 0.9, 0.9], 6, 61)), None, &mut ev),
+        c.cycle(61 * MS, 1e-3, None, None, &mut ev),
         CycleOutput::Stale
     ));
+    // in wall-clock time an older stamp stays refused even after a silence
+    assert!(matches!(
+        c.cycle(200 * MS, 1e-3, Some(state([0.4, 0.3, 0.6], 0, 200)), None, &mut ev),
+        CycleOutput::Stale
+    ));
+    // in simulated time, after a silence longer than the timeout, an older stamp is a
+    // restarted plant clock: the loop starts over from it, holding its position
+    let p = ModelParams::preset("physical").unwrap();
+    let cfg = ControllerConfig {
+        model: p.dynamics(),
+        gains: Gains::Pd(PdGains {
+            kp: Vector3::repeat(50.0),
+            kd: Vector3::repeat(14.0),
+        }),
+        scheduler: SchedulerConfig::default(),
+        effort_limit: Some(p.limits().effort_max),
+    };
+    let mut c = LoopCore::new(Controller::new(cfg).unwrap(), 0.05, true);
+    c.cycle(10 * MS, 1e-3, Some(newer), None, &mut ev);
+    let restart = state([0.4, 0.3, 0.6], 0, 200);
+    let CycleOutput::Command {
+        state: used, reference, ..
+    } = c.cycle(200 * MS, 1e-3, Some(restart), None, &mut ev)
+    else {
+        panic!()
+    };
+    assert_eq!(used, restart);
+    assert_eq!(reference.position, restart.position);
 }
 
 #[test]

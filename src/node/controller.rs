@@ -592,6 +592,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         let mut sighup = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::hangup())?;
         let mut last_stamp: Option<i64> = None;
+        let mut last_accept_ns: i64 = 0;
         let mut iae = IaeMonitor::new();
         let mut seen_activation = 0u64;
         for w in rt_warnings.lock().map(|g| g.clone()).unwrap_or_default() {
@@ -616,12 +617,20 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                         Ok(s) => {
                             // in lockstep the sim repeats a state it got no answer for: answer it again
                             let repeat_ok = params_now.use_sim_time && last_stamp == Some(s.stamp_ns);
-                            if !repeat_ok && last_stamp.is_some_and(|l| s.stamp_ns <= l) {
+                            // in simulated time, after a silence longer than state_timeout an older
+                            // stamp is a restarted plant clock, not a late sample: start over
+                            let silent = params_now.use_sim_time
+                                && s.recv_ns - last_accept_ns > (params_now.state_timeout_s * 1e9) as i64;
+                            if silent && last_stamp.is_some_and(|l| s.stamp_ns < l) {
+                                info!("joint_states: plant clock restarted ({} ns after {} ns) after a silence; starting over", s.stamp_ns, last_stamp.unwrap_or_default());
+                            }
+                            if !repeat_ok && !silent && last_stamp.is_some_and(|l| s.stamp_ns <= l) {
                                 shared.older_states.fetch_add(1, Relaxed);
                                 rejections.push(format!("joint_states: stamp {} ns is not newer than the last accepted {} ns (late, duplicated or out of order)", s.stamp_ns, last_stamp.unwrap_or_default()));
                             } else {
                                 let fresh = last_stamp != Some(s.stamp_ns);
                                 last_stamp = Some(s.stamp_ns);
+                                last_accept_ns = s.recv_ns;
                                 shared.state.write(s);
                                 if let Some(t) = notify_tx.as_ref() {
                                     let _ = t.try_send(());

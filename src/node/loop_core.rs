@@ -120,7 +120,19 @@ impl LoopCore {
         *events = CycleEvents::default();
         if let Some(s) = new_state {
             match &self.state {
-                Some(last) if s.stamp_ns <= last.stamp_ns => events.older_state = true,
+                // an older (or repeated) stamp is never used — unless, in simulated time, the
+                // states had stopped for longer than the timeout: then the plant was restarted
+                // (its clock starts again at 0) and the loop starts over by holding
+                Some(last)
+                    if s.stamp_ns <= last.stamp_ns
+                        && !(self.sim_time && s.recv_ns - last.recv_ns > self.state_timeout_ns) =>
+                {
+                    events.older_state = true
+                }
+                Some(last) if s.stamp_ns <= last.stamp_ns => {
+                    self.state = Some(s);
+                    self.hold_pending = true;
+                }
                 _ => self.state = Some(s),
             }
         }

@@ -457,7 +457,6 @@ SIM_TIME_RESTART_DEFECT = (
     "report stale in sim time when no state was accepted for state_timeout of wall time")
 
 
-@pytest.mark.xfail(strict=True, reason=SIM_TIME_RESTART_DEFECT)
 def test_sim_restart_in_sim_time_is_answered(spawn, rust_bin, local_bus):
     ctrl = _ctrl(spawn, rust_bin, use_sim_time=True)
     sim = _sim(spawn, rust_bin, use_sim_time=True)
