@@ -17,7 +17,7 @@ use serde_yaml::Value;
 fn fixture_dir() -> PathBuf {
     let dir = std::env::var_os("RPP_ROSBAG2_FIXTURE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/rosbag2-jazzy-mcap"));
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2-jazzy-mcap"));
     assert!(
         dir.join("metadata.yaml").is_file(),
         "rosbag2 fixture not found at {} (set RPP_ROSBAG2_FIXTURE)",

@@ -33,7 +33,8 @@ import bagtools  # noqa: E402
 
 
 def _fixture_dir() -> Path:
-    for p in (os.environ.get("RPP_BAG_FIXTURE"), REPO.parent / "shared" / "fixtures" / "rosbag2-jazzy-mcap",
+    for p in (os.environ.get("RPP_BAG_FIXTURE"), REPO / "tests" / "fixtures" / "rosbag2-jazzy-mcap",
+              REPO.parent / "shared" / "fixtures" / "rosbag2-jazzy-mcap",
               Path("/work/shared/fixtures/rosbag2-jazzy-mcap")):
         if p and (Path(p) / "metadata.yaml").is_file():
             return Path(p)
