@@ -24,7 +24,7 @@ import record_util as ru  # noqa: E402
 pytest.importorskip("rosbags")
 pytest.importorskip("mcap")
 
-FIXTURE = HERE.parents[1].parent / "shared" / "fixtures" / "rosbag2-jazzy-mcap"
+FIXTURE = HERE.parents[1] / "tests" / "fixtures" / "rosbag2-jazzy-mcap"
 
 DOMAINS = {
     "test_live_run_is_read_by_rosbags_and_mcap": 70,
