@@ -242,7 +242,7 @@ fn same_structure(a: &Value, b: &Value, path: &str, varies: &dyn Fn(&str) -> boo
 fn fixture_dir() -> PathBuf {
     std::env::var_os("RPP_ROSBAG2_FIXTURE")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/rosbag2-jazzy-mcap"))
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2-jazzy-mcap"))
 }
 
 #[test]
