@@ -355,12 +355,20 @@ class ParamClient:
         # What rmw_cyclonedds_cpp puts in the header: the request writer's instance handle
         # (the Python binding returns it as a signed integer).
         guid = writer.instance_handle & 0xFFFFFFFFFFFFFFFF
-        writer.write(req_t(client_guid=guid, seq=seq, **fields))
-        deadline = time.monotonic() + timeout
+        request = req_t(client_guid=guid, seq=seq, **fields)
+        writer.write(request)
+        start = time.monotonic()
+        deadline = start + timeout
+        resent = False
         while time.monotonic() < deadline:
             for reply in reader.take(N=16):
                 if isinstance(reply, resp_t) and reply.client_guid == guid and reply.seq == seq:
                     return reply
+            # one resend of the same request (same seq; the parameter services are
+            # idempotent) if a sample was lost on this loaded VM — seen once in CI
+            if not resent and time.monotonic() - start > timeout / 2:
+                writer.write(request)
+                resent = True
             time.sleep(0.01)
         raise ServiceTimeout(f"no reply from {self.node}/{srv} (seq {seq})")
 
