@@ -387,7 +387,16 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                 _ = diag_tick.tick() => {
                     let steps = shared.steps.load(Relaxed);
                     let elapsed = (now_ns() - t0) as f64 * 1e-9;
-                    let timed_out = shared.timed_out.load(Relaxed);
+                    // also judged here from the newest command's age (read time and the wall stamp of
+                    // the state it answers), so a status sent right after a stall is already right
+                    let (wsec, wnsec) = wall_time();
+                    let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
+                    let timeout_ns = (p.command_timeout_s * 1e9) as i64;
+                    let old_cmd = match shared.command.read() {
+                        Some((_, c)) => now_ns() - c.recv_ns > timeout_ns || (!p.use_sim_time && wall_ns - c.stamp_ns > timeout_ns),
+                        None => true,
+                    };
+                    let timed_out = shared.timed_out.load(Relaxed) || (old_cmd && !lockstep);
                     let mut values = vec![
                         kv("rate_hz", p.rate_hz),
                         kv("mode", if lockstep { "lockstep" } else if p.use_sim_time { "sim_time" } else { "wall_clock" }),
