@@ -5,7 +5,7 @@
 * ``bus`` — ``Bus(node_name, namespace, domain_id)``: publishers, subscriptions,
   ``wait_for_matched``, ``spin_once``, ``make``; rclpy when importable, else cyclonedds.
 
-Topic and type names follow /work/shared/design/bus.md (see docs of the scripts in
+Topic and type names follow the bus contract in the README (see docs of the scripts in
 ``launch_scripts/``).
 """
 from . import msgdefs

@@ -222,21 +222,27 @@ pub struct Controller {
     inv_rate_scale: Vector3<f64>,
 }
 
+/// Gains, scheduler and effort limits of a configuration; the error names the field.
+fn validate_config(config: &ControllerConfig) -> Result<(), ControllerError> {
+    config.gains.validate().map_err(ControllerError::Gains)?;
+    config.scheduler.validate().map_err(ControllerError::Scheduler)?;
+    if let Some(l) = config.effort_limit {
+        for i in 0..3 {
+            if !(l[i].is_finite() && l[i] > 0.0) {
+                return Err(ControllerError::Limits(format!(
+                    "effort_limit[{i}] = {} must be finite and > 0",
+                    l[i]
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 impl Controller {
     /// Validate and build.
     pub fn new(config: ControllerConfig) -> Result<Self, ControllerError> {
-        config.gains.validate().map_err(ControllerError::Gains)?;
-        config.scheduler.validate().map_err(ControllerError::Scheduler)?;
-        if let Some(l) = config.effort_limit {
-            for i in 0..3 {
-                if !(l[i].is_finite() && l[i] > 0.0) {
-                    return Err(ControllerError::Limits(format!(
-                        "effort_limit[{i}] = {} must be finite and > 0",
-                        l[i]
-                    )));
-                }
-            }
-        }
+        validate_config(&config)?;
         let s = config.scheduler;
         let dw1 = FuzzySystem::paper_scheduler(s.width, s.outer, s.centre)?;
         let dw2 = dw1.clone();
@@ -278,18 +284,7 @@ impl Controller {
     /// gains, model, limits and the paper scheduler's shape and scales. Validated first;
     /// on error nothing changes. Custom fuzzy systems keep their sets (only the scales change).
     pub fn update_config(&mut self, config: ControllerConfig) -> Result<(), ControllerError> {
-        config.gains.validate().map_err(ControllerError::Gains)?;
-        config.scheduler.validate().map_err(ControllerError::Scheduler)?;
-        if let Some(l) = config.effort_limit {
-            for i in 0..3 {
-                if !(l[i].is_finite() && l[i] > 0.0) {
-                    return Err(ControllerError::Limits(format!(
-                        "effort_limit[{i}] = {} must be finite and > 0",
-                        l[i]
-                    )));
-                }
-            }
-        }
+        validate_config(&config)?;
         let s = config.scheduler;
         if self.dw2_is_dw1 || self.config.scheduler != s {
             self.dw1.reshape_paper_scheduler(s.width, s.outer, s.centre).ok();

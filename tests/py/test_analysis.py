@@ -1,7 +1,7 @@
 """Tests of the bag analysis (analysis/): reading rosbag2 bags with ``rosbags``, the
 step-response metrics, the plots and the PD vs fuzzy-PD comparison.
 
-(a) the real ROS 2 Jazzy fixture bag (/work/shared/fixtures/rosbag2-jazzy-mcap, or
+(a) the real ROS 2 Jazzy fixture bag (tests/fixtures/rosbag2-jazzy-mcap, or
     ../shared/fixtures/... beside the repository) decodes to what its publisher sent;
 (b) synthetic bags written here with ``rosbags.rosbag2.Writer`` (MCAP, Jazzy typestore
     plus the custom rpp_msgs/FuzzyPdState) whose joint_states follow known analytic
@@ -34,8 +34,7 @@ import bagtools  # noqa: E402
 
 def _fixture_dir() -> Path:
     for p in (os.environ.get("RPP_BAG_FIXTURE"), REPO / "tests" / "fixtures" / "rosbag2-jazzy-mcap",
-              REPO.parent / "shared" / "fixtures" / "rosbag2-jazzy-mcap",
-              Path("/work/shared/fixtures/rosbag2-jazzy-mcap")):
+              REPO.parent / "shared" / "fixtures" / "rosbag2-jazzy-mcap"):
         if p and (Path(p) / "metadata.yaml").is_file():
             return Path(p)
     return Path("/nonexistent")
