@@ -14,15 +14,19 @@ cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
 cargo test --workspace 2>&1 | tee "$log/cargo.txt"
 echo "== pytest tests/py (bus tests against target/debug nodes)"
-cargo build --workspace --bins
+# --tests keeps the dev-dependency feature set of `cargo test`, so nothing is rebuilt.
+cargo build --workspace --bins --tests
 set +e
 python3 -m pytest -q -p no:cacheprovider tests/py 2>&1 | tee "$log/pytest.txt"
 py=${PIPESTATUS[0]}
 set -e
-rp=$(grep -Eo '[0-9]+ passed' "$log/cargo.txt" | awk '{s+=$1} END {print s+0}')
-rf=$(grep -Eo '[0-9]+ failed' "$log/cargo.txt" | awk '{s+=$1} END {print s+0}')
-pp=$(grep -Eo '[0-9]+ passed' "$log/pytest.txt" | tail -1 | awk '{print $1+0}')
-pf=$(grep -Eo '[0-9]+ failed' "$log/pytest.txt" | tail -1 | awk '{print $1+0}')
+# grep exits 1 when nothing matches (e.g. no "failed" line): never let that end the script.
+count() { { grep -Eo "[0-9]+ $1" "$2" || true; } | awk '{s+=$1} END {print s+0}'; }
+last() { { grep -Eo "[0-9]+ $1" "$2" || true; } | tail -1 | awk '{print $1+0}'; }
+rp=$(count passed "$log/cargo.txt")
+rf=$(count failed "$log/cargo.txt")
+pp=$(last passed "$log/pytest.txt")
+pf=$(last failed "$log/pytest.txt")
 pp=${pp:-0}; pf=${pf:-0}
 echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed"
 echo "total: $((rp + pp)) passed, $((rf + pf)) failed"
