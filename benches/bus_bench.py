@@ -6,16 +6,26 @@ Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute t
 state->command latency p50/p99, controller peak RSS (VmHWM), and for lockstep the
 real-time factor (plant time / wall time).
 
+With `--recorder-pairs N`: N pairs of 1 kHz wall-clock runs, each pair once without and
+once with `rpp_record` recording joint_states, joint_commands and controller_state (3
+topics x 1 kHz) from the live nodes, so the loop's statistics with and without the
+recorder come from one benchmark run; also the recorder's CPU (% of one core) and its
+received/written/dropped counts. Runs alternate (A B A B ...) so drift of a shared
+machine hits both sides; the table ends with the medians of each side.
+
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
-       [--lockstep-seconds 20] [--bin-dir target/release] [--json out.json]
+       [--lockstep-seconds 20] [--recorder-pairs 0] [--bin-dir target/release] [--json out.json]
 """
 import argparse
 import json
 import os
 import re
+import shutil
 import signal
+import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,9 +48,30 @@ def vm_hwm_kb(pid):
     return None
 
 
-def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=()):
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+RECORDED = ("joint_states", "joint_commands", "rpp_controller/controller_state")
+
+
+def cpu_ticks(pid):
+    """utime + stime of `pid` in clock ticks (fields 14 and 15 of /proc/<pid>/stat)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()
+    return int(fields[11]) + int(fields[12])
+
+
+def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn,rustdds=off,ros2_client=off")
+    rec = rec_dir = rec_log = None
+    if record:
+        rec_dir = Path(tempfile.mkdtemp(prefix="bus_bench_rec_"))
+        rec_log = open(rec_dir / "rpp_record.log", "w+")
+        # started first, so it has matched the publishers before they publish
+        rec = subprocess.Popen([str(bin_dir / "rpp_record"), *RECORDED, "-o", str(rec_dir / "bag")], stdout=rec_log,
+                               stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
     common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
     ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
@@ -56,15 +87,40 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=()):
         time.sleep(1.0)
         subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
                         "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+    # the recorder's CPU over the steady part (after start-up and the setpoint)
+    rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
     time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
     rss = vm_hwm_kb(ctl.pid)
     wall = time.monotonic() - t0
-    for p in (ctl, sim):
-        os.killpg(p.pid, signal.SIGINT)
-    out_ctl = ctl.communicate(timeout=10)[0]
-    out_sim = sim.communicate(timeout=10)[0]
+    rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+    try:
+        for p in (ctl, sim):
+            os.killpg(p.pid, signal.SIGINT)
+        out_ctl = ctl.communicate(timeout=10)[0]
+        out_sim = sim.communicate(timeout=10)[0]
+        rec_line = None
+        if rec:
+            os.killpg(rec.pid, signal.SIGINT)
+            rec.wait(timeout=30)
+            rec_log.seek(0)
+            lines = [ln for ln in rec_log.read().splitlines() if ln.startswith("rpp_record:")]
+            rec_line = lines[-1] if lines else None
+    finally:
+        for p in (ctl, sim, rec):
+            if p is not None and p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(5)
+        if rec_dir:
+            rec_log.close()
+            shutil.rmtree(rec_dir, ignore_errors=True)
     m = SUMMARY.search(out_ctl)
-    res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None}
+    res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
+           "recorder": bool(record)}
+    if rec:
+        if rc0 is not None and rc1 is not None and rt1 > rt0:
+            res["recorder_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
+        if rec_line:
+            res.update({f"recorder_{k}": int(v) for k, v in re.findall(r"(received|written|dropped): (\d+)", rec_line)})
     if m:
         g = [float(x) for x in m.groups()]
         res.update(cycles=int(g[0]), missed=int(g[2]), missed_pct=g[3], stale=int(g[4]), jitter_p50_us=g[7], jitter_p99_us=g[8],
@@ -83,6 +139,8 @@ def main():
     ap.add_argument("--rates", default="1000,2000,5000")
     ap.add_argument("--priority", type=int, default=0, help="realtime.priority of the controller loop (0 = off)")
     ap.add_argument("--lockstep-seconds", type=float, default=20)
+    ap.add_argument("--recorder-pairs", type=int, default=0,
+                    help="pairs of 1 kHz runs without/with rpp_record (0 = none)")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
     a = ap.parse_args()
@@ -94,6 +152,12 @@ def main():
     if a.lockstep_seconds > 0:
         results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159))
         print(json.dumps(results[-1]), flush=True)
+    pairs = []
+    for i in range(a.recorder_pairs):
+        for rec in (False, True):
+            pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, 160 + 2 * i + int(rec), record=rec))
+            print(json.dumps(pairs[-1]), flush=True)
+    results += pairs
     print()
     print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'jit p99 µs':>11} {'jit max µs':>11} {'lat p50 µs':>11} "
           f"{'lat p99 µs':>11} {'RSS MB':>7} {'RT factor':>9}")
@@ -101,6 +165,24 @@ def main():
         print(f"{'lockstep' if r['sim_time'] else 'wall':>9} {r['rate_hz']:>6} {r.get('cycles', 0):>8} {r.get('missed_pct', 0):>9.3f} "
               f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('jitter_max_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f}")
+    if pairs:
+        print()
+        print(f"{'recorder':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
+              f"{'rec CPU %':>9} {'received':>9} {'dropped':>8}")
+        for r in pairs:
+            print(f"{'with' if r['recorder'] else 'without':>9} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p50_us', 0):>11.1f} "
+                  f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} {r.get('latency_p99_us', 0):>11.1f} "
+                  f"{r.get('recorder_cpu_pct', float('nan')):>9.2f} {r.get('recorder_received', 0):>9} "
+                  f"{r.get('recorder_dropped', 0):>8}")
+        for side in (False, True):
+            rs = [r for r in pairs if r["recorder"] == side]
+
+            def med(k):
+                v = [r[k] for r in rs if k in r]
+                return statistics.median(v) if v else float("nan")
+            print(f"{'median ' + ('with' if side else 'w/o'):>9} {med('missed_pct'):>9.3f} {med('jitter_p50_us'):>11.1f} "
+                  f"{med('jitter_p99_us'):>11.1f} {med('latency_p50_us'):>11.1f} {med('latency_p99_us'):>11.1f} "
+                  f"{med('recorder_cpu_pct'):>9.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=2))
 

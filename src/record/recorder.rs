@@ -12,16 +12,20 @@
 //!   message rate), each sample as raw bytes (RustDDS hands over the payload after the
 //!   4-byte encapsulation header and its representation id; the header is rebuilt as
 //!   `id, 0x00 0x00`), stamped (log time = RustDDS's receive time, publish time = the
-//!   writer's source timestamp) and `try_send` into a bounded queue of
-//!   [`RecordOptions::queue_capacity`] samples; a full queue counts the sample as
-//!   dropped, never blocks.
-//! * Writer thread: every 10 ms takes what the queue holds (polling, so a send never has
-//!   to wake it) and writes it with [`BagWriter`], which closes a chunk and flushes the
-//!   file at least every [`RecordOptions::flush_interval`].
+//!   writer's source timestamp) and sent as one batch per pass to the writer thread;
+//!   at most [`RecordOptions::queue_capacity`] samples wait for it, a sample beyond
+//!   that is counted as dropped, the receive side never blocks.
+//! * Writer thread: every [`WRITER_NAP`] takes what the queue holds (polling, so a send
+//!   never has to wake it) and writes it with [`BagWriter`], which closes a chunk and
+//!   flushes the file at least every [`RecordOptions::flush_interval`].
+//! * Wake-ups are what a recorder pays for on a small machine, so there are few: the DDS
+//!   event loop takes datagrams in batches ([`RECEIVE_COALESCING`], a patch of ours in
+//!   `third_party/rustdds`), discovery is looked at on every 3rd take pass, and an idle
+//!   recorder wakes ~70 times a second in all.
 //!
-//! At 3 topics x 1 kHz the recorder uses ~10 % of one core here (`benches/record_bench.py`),
-//! ~8 points of which are RustDDS's receive thread (one wake-up per UDP packet); the
-//! take, queue and write side ~2 points.
+//! At 3 topics x 1 kHz the recorder uses ~4-6 % of one core here (`benches/record_bench.py`;
+//! the machine's noise is larger than the differences), about two thirds of it in RustDDS's
+//! receive thread (per-packet parsing and cache bookkeeping), the rest taking and writing.
 //!
 //! Limitation: RustDDS does not hand over the two encapsulation *options* bytes, so they
 //! are written as `00 00`; Fast DDS and the Python cyclonedds binding send `00 00`, C
@@ -33,7 +37,7 @@ use std::collections::{BTreeMap, HashSet};
 use std::convert::Infallible;
 use std::path::PathBuf;
 use std::rc::Rc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::time::Duration;
@@ -70,15 +74,21 @@ pub const PROJECT_TOPICS: &[(&str, &str)] = &[
 /// How often the readers are emptied into the writer's queue (samples wait in the
 /// readers' history meanwhile; taking in batches keeps wake-ups at 1/period, not one per
 /// sample).
-pub const TAKE_PERIOD: Duration = Duration::from_millis(5);
+pub const TAKE_PERIOD: Duration = Duration::from_millis(40);
 /// The writer thread's pause between passes over the queue.
-const WRITER_NAP: Duration = Duration::from_millis(10);
+pub const WRITER_NAP: Duration = Duration::from_millis(50);
+/// The DDS event loop's receive coalescing (patched RustDDS, `third_party/README.md`):
+/// after handling what the sockets held it sleeps this long, so a wake-up takes ~60
+/// datagrams at 3 topics x 1 kHz instead of one. Log times are RustDDS's receive times,
+/// so they lag the arrival by up to this much.
+pub const RECEIVE_COALESCING: Duration = Duration::from_millis(20);
 /// Samples taken from one reader per tick, at most.
 const MAX_TAKE_PER_TICK: usize = 20_000;
-/// How often discovery is looked at.
-pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(50);
+/// How often discovery is looked at (every 3rd take pass; rosbag2 polls every 100 ms).
+pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(120);
+const TAKES_PER_DISCOVERY: u32 = (DISCOVERY_PERIOD.as_millis() / TAKE_PERIOD.as_millis()) as u32;
 /// History depth of the readers (samples waiting to be taken, per topic).
-pub const READER_DEPTH: i32 = 4096;
+pub const READER_DEPTH: i32 = 1000;
 /// Default queue between the receive side and the writer: 10 s of 3 topics at 1 kHz.
 pub const DEFAULT_QUEUE_CAPACITY: usize = 30_000;
 
@@ -190,19 +200,28 @@ pub fn timestamp_ns(t: Timestamp) -> i64 {
 
 // ---------------------------------------------------------------------------------------
 
+/// One received sample on its way to the bag.
+struct Sample {
+    topic: usize,
+    log_ns: i64,
+    pub_ns: i64,
+    seq: u32,
+    data: Vec<u8>,
+}
+
 enum WriterMsg {
     Topic(TopicDef),
-    Data {
-        topic: usize,
-        log_ns: i64,
-        pub_ns: i64,
-        seq: u32,
-        data: Vec<u8>,
-    },
+    /// What one take pass got, in order; `queued` counts these samples until written.
+    Batch(Vec<Sample>),
     Stop,
 }
 
-fn writer_thread(rx: Receiver<WriterMsg>, mut bag: BagWriter, failed: Arc<AtomicBool>) -> (BagWriter, Option<String>) {
+fn writer_thread(
+    rx: Receiver<WriterMsg>,
+    mut bag: BagWriter,
+    failed: Arc<AtomicBool>,
+    queued: Arc<AtomicUsize>,
+) -> (BagWriter, Option<String>) {
     let mut error: Option<String> = None;
     let fail = |e: anyhow::Error, error: &mut Option<String>| {
         warn!("writing the bag failed: {e:#}");
@@ -210,26 +229,23 @@ fn writer_thread(rx: Receiver<WriterMsg>, mut bag: BagWriter, failed: Arc<Atomic
         failed.store(true, Relaxed);
     };
     'outer: loop {
-        // Poll instead of blocking in recv: a blocked receiver is woken by every send
-        // (a futex wake-up per message); a nap lets each pass take a batch.
+        // Poll instead of blocking in recv: a nap lets each pass take what came meanwhile.
         std::thread::sleep(WRITER_NAP);
         loop {
             match rx.try_recv() {
                 Ok(WriterMsg::Topic(def)) => {
                     bag.add_topic(def);
                 }
-                Ok(WriterMsg::Data {
-                    topic,
-                    log_ns,
-                    pub_ns,
-                    seq,
-                    data,
-                }) => {
-                    if error.is_none() {
-                        if let Err(e) = bag.write(topic, log_ns, pub_ns, seq, &data) {
-                            fail(e, &mut error);
+                Ok(WriterMsg::Batch(samples)) => {
+                    let n = samples.len();
+                    for x in samples {
+                        if error.is_none() {
+                            if let Err(e) = bag.write(x.topic, x.log_ns, x.pub_ns, x.seq, &x.data) {
+                                fail(e, &mut error);
+                            }
                         }
                     }
+                    queued.fetch_sub(n, Relaxed);
                 }
                 Ok(WriterMsg::Stop) | Err(TryRecvError::Disconnected) => break 'outer,
                 Err(TryRecvError::Empty) => break,
@@ -260,6 +276,9 @@ struct Shared {
     wanted: Vec<Wanted>,
     all: bool,
     tx: SyncSender<WriterMsg>,
+    /// Samples sent to the writer and not yet written (bounded by `capacity`).
+    queued: Arc<AtomicUsize>,
+    capacity: usize,
     /// Names of the recorded topics, by writer topic index.
     names: Vec<String>,
     readers: Vec<ReaderSlot>,
@@ -310,6 +329,8 @@ impl Shared {
     /// Take every sample the readers hold and queue it for the writer; returns how many.
     fn take_all(&mut self) -> usize {
         let mut n = 0;
+        let room = self.capacity.saturating_sub(self.queued.load(Relaxed));
+        let mut batch = Vec::new();
         for slot in &mut self.readers {
             slot.reader.drain_read_notifications();
             for _ in 0..MAX_TAKE_PER_TICK {
@@ -325,16 +346,27 @@ impl Shared {
                 n += 1;
                 let log_ns = timestamp_ns(dcc.receive_instant);
                 let pub_ns = dcc.write_options.source_timestamp().map(timestamp_ns).unwrap_or(log_ns);
-                let msg = WriterMsg::Data {
+                if batch.len() >= room {
+                    self.dropped.fetch_add(1, Relaxed);
+                    continue;
+                }
+                batch.push(Sample {
                     topic: slot.topic,
                     log_ns,
                     pub_ns,
                     seq: i64::from(dcc.sequence_number) as u32,
                     data: dcc.sample.0,
-                };
-                if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) = self.tx.try_send(msg) {
-                    self.dropped.fetch_add(1, Relaxed);
-                }
+                });
+            }
+        }
+        if !batch.is_empty() {
+            let len = batch.len();
+            self.queued.fetch_add(len, Relaxed);
+            if let Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) =
+                self.tx.try_send(WriterMsg::Batch(batch))
+            {
+                self.queued.fetch_sub(len, Relaxed);
+                self.dropped.fetch_add(len as u64, Relaxed);
             }
         }
         n
@@ -485,6 +517,8 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let ns = args.namespace_or_root().to_string();
     let fqn = args.fully_qualified_node_name("rpp_record");
     let wanted = wanted_topics(&opts, args, &ns);
+    // Process-wide, before the participant (and its event loop) exists.
+    rustdds::set_receive_coalescing(RECEIVE_COALESCING);
     let (ctx, domain) = make_context()?;
     let mut bag_opts = BagOptions::new(&opts.output);
     bag_opts.max_bag_size = opts.max_bag_size;
@@ -510,13 +544,16 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let sub_qos = QosPolicyBuilder::new().build();
     let subscriber = participant.create_subscriber(&sub_qos)?;
 
+    // Messages are batches (one per take pass); `queued` bounds the samples in them.
     let (tx, rx) = sync_channel::<WriterMsg>(opts.queue_capacity.max(16));
     let failed = Arc::new(AtomicBool::new(false));
+    let queued = Arc::new(AtomicUsize::new(0));
     let writer = {
         let failed = failed.clone();
+        let queued = queued.clone();
         std::thread::Builder::new()
             .name("rpp_record_writer".into())
-            .spawn(move || writer_thread(rx, bag, failed))?
+            .spawn(move || writer_thread(rx, bag, failed, queued))?
     };
     let dropped = Arc::new(AtomicU64::new(0));
     let shared = Rc::new(RefCell::new(Shared {
@@ -533,6 +570,8 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
             .collect(),
         all: opts.all,
         tx: tx.clone(),
+        queued,
+        capacity: opts.queue_capacity.max(16),
         names: Vec::new(),
         readers: Vec::new(),
         dropped: dropped.clone(),
@@ -548,7 +587,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
         });
         let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
         let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-        let mut tick = tokio::time::interval(DISCOVERY_PERIOD);
+        let mut passes = 0u32;
         let mut take_tick = tokio::time::interval(TAKE_PERIOD);
         take_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let stop_at = opts
@@ -566,14 +605,16 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
                 _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
                 _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
                 _ = &mut until => { info!("duration reached: stopping"); break; }
+                // one timer for both, so this thread wakes 25 times a second
                 _ = take_tick.tick() => {
-                    shared.borrow_mut().take_all();
-                }
-                _ = tick.tick() => {
-                    shared.borrow_mut().poll_discovery();
-                    if failed.load(Relaxed) {
-                        anyhow::bail!("the bag could not be written");
+                    if passes % TAKES_PER_DISCOVERY == 0 {
+                        shared.borrow_mut().poll_discovery();
+                        if failed.load(Relaxed) {
+                            anyhow::bail!("the bag could not be written");
+                        }
                     }
+                    passes = passes.wrapping_add(1);
+                    shared.borrow_mut().take_all();
                 }
             }
         }
