@@ -6,8 +6,9 @@
 //!   poll must still get a readiness event for samples written after each drain. A patch
 //!   that forgot to clear its `pending` flag on drain would leave round 2 without an event.
 //! * Receive coalescing (`set_receive_coalescing`): with it set, samples written a few ms
-//!   apart are taken by the event loop in one pass (their receive times coincide), and
-//!   none is lost.
+//!   apart are taken by the event loop in one pass (their receive times coincide), none
+//!   is lost, and the writer still gets every sample acknowledged (the positive ACKNACKs
+//!   are rate-limited then, not dropped).
 
 use std::net::Ipv4Addr;
 use std::time::{Duration, Instant};
@@ -164,7 +165,16 @@ fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
     rustdds::set_receive_coalescing(Duration::from_millis(100));
     std::thread::sleep(Duration::from_millis(250));
     let batched = receive_passes(&w, &r);
+    // positive ACKNACKs are rate-limited while coalescing, never withheld for good: the
+    // writer learns that everything arrived (from a later HEARTBEAT's answer)
+    for i in 12..40 {
+        w.write(Num { i }, None).unwrap();
+    }
+    let got = take_n(&r, 28, Duration::from_secs(5));
+    assert_eq!(got.len(), 28);
+    let acked = w.wait_for_acknowledgments(Duration::from_secs(5)).unwrap();
     rustdds::set_receive_coalescing(Duration::ZERO);
+    assert!(acked, "with coalescing, the writer never saw its samples acknowledged");
     assert!(
         batched <= 3,
         "with coalescing {batched} of 10 gaps > 2 ms (off: {apart}): not batched"

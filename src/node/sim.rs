@@ -381,7 +381,15 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                             }
                         }
                     },
-                    Err(e) => warn!("joint_commands: undecodable message: {e:?}"),
+                    Err(e) => {
+                        // counted like a refused command, so /diagnostics shows it too
+                        let e = format!("joint_commands: undecodable message: {e:?}");
+                        warn!("{e}");
+                        shared.rejected.fetch_add(1, Relaxed);
+                        if let Ok(mut g) = shared.last_rejection.lock() {
+                            *g = e;
+                        }
+                    }
                 },
                 _ = svc_tick.tick() => { services.poll(&node); }
                 _ = diag_tick.tick() => {

@@ -18,14 +18,17 @@
 //! * Writer thread: every [`WRITER_NAP`] takes what the queue holds (polling, so a send
 //!   never has to wake it) and writes it with [`BagWriter`], which closes a chunk and
 //!   flushes the file at least every [`RecordOptions::flush_interval`].
-//! * Wake-ups are what a recorder pays for on a small machine, so there are few: the DDS
-//!   event loop takes datagrams in batches ([`RECEIVE_COALESCING`], a patch of ours in
-//!   `third_party/rustdds`), discovery is looked at on every 3rd take pass, and an idle
-//!   recorder wakes ~70 times a second in all.
+//! * Wake-ups and per-sample syscalls are what a recorder pays for on a small machine, so
+//!   there are few: the DDS event loop takes datagrams in batches and answers the
+//!   writers' per-sample HEARTBEATs at most once per batch ([`RECEIVE_COALESCING`],
+//!   patches of ours in `third_party/rustdds`), discovery is looked at on every 3rd take
+//!   pass, and samples go to the writer thread in batches.
 //!
-//! At 3 topics x 1 kHz the recorder uses ~4-6 % of one core here (`benches/record_bench.py`;
-//! the machine's noise is larger than the differences), about two thirds of it in RustDDS's
-//! receive thread (per-packet parsing and cache bookkeeping), the rest taking and writing.
+//! At 3 topics x 1 kHz the recorder uses ~4-5 % of one core here: `benches/record_bench.py`
+//! (Cyclone DDS publishers) and `benches/bus_bench.py --recorder-pairs` (the live nodes);
+//! two thirds of it in RustDDS's receive thread (per-packet parsing and cache bookkeeping),
+//! the rest taking and writing. The readers keep 1 s of samples at 1 kHz
+//! ([`READER_DEPTH`]): a take thread stalled longer than that would lose the oldest.
 //!
 //! Limitation: RustDDS does not hand over the two encapsulation *options* bytes, so they
 //! are written as `00 00`; Fast DDS and the Python cyclonedds binding send `00 00`, C

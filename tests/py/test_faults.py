@@ -550,8 +550,9 @@ def test_malformed_cdr_bytes_refused(spawn, rust_bin, local_bus, domain_id, ros_
     try:
         peer.wait_diag(ctrl_diag(), lambda d: d.num("rejected_inputs") >= d0.num("rejected_inputs") + n_ctrl,
                        3.0, f"rejected_inputs + {n_ctrl}", after=t_start)
-        peer.wait(lambda: undecodable() + (peer.diag_last(sim_diag()).num("rejected_inputs")
-                                           - s0.num("rejected_inputs")) >= n_sim, 3.0,
+        # the sim counts undecodable commands in rejected_inputs too (and logs them)
+        peer.wait(lambda: (peer.diag_last(sim_diag()).num("rejected_inputs")
+                           - s0.num("rejected_inputs")) >= n_sim, 3.0,
                   f"the sim to refuse {n_sim} commands")
     except AssertionError as e:
         # the nodes' readers keep the newest 10 samples (KeepLast 10): a stall of the node on
@@ -571,7 +572,8 @@ def test_malformed_cdr_bytes_refused(spawn, rust_bin, local_bus, domain_id, ros_
     accepted = err.count("setpoint accepted") + err.count("empty setpoint: holding")
     assert accepted == 1, f"{accepted - 1} malformed setpoints were taken (1 is the test's own)"
     assert 0.9 * n_ctrl <= rej <= n_ctrl, f"controller refused {rej} of {n_ctrl} malformed messages"
-    assert 0.9 * n_sim <= undecodable() + sim_rej <= n_sim, f"sim refused {undecodable()} + {sim_rej} of {n_sim}"
+    assert 0.9 * n_sim <= sim_rej <= n_sim, f"sim counted {sim_rej} of {n_sim} malformed commands as rejected_inputs"
+    assert 1 <= undecodable() <= sim_rej, f"sim logged {undecodable()} undecodable of {sim_rej} rejected"
     assert "undecodable message" in err
     final_checks(peer, guard)
     assert_alive(ctrl, sim)
