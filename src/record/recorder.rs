@@ -21,7 +21,7 @@
 //! * Wake-ups and per-sample syscalls are what a recorder pays for on a small machine, so
 //!   there are few: the DDS event loop takes datagrams in batches and answers the
 //!   writers' per-sample HEARTBEATs at most once per batch ([`RECEIVE_COALESCING`],
-//!   patches of ours in `third_party/rustdds`), discovery is looked at on every 3rd take
+//!   patches of ours in `third_party/rustdds`), discovery is looked at on every 2nd take
 //!   pass, and samples go to the writer thread in batches.
 //!
 //! At 3 topics x 1 kHz the recorder uses ~4-5 % of one core here: `benches/record_bench.py`
@@ -77,9 +77,9 @@ pub const PROJECT_TOPICS: &[(&str, &str)] = &[
 /// How often the readers are emptied into the writer's queue (samples wait in the
 /// readers' history meanwhile; taking in batches keeps wake-ups at 1/period, not one per
 /// sample).
-pub const TAKE_PERIOD: Duration = Duration::from_millis(40);
+pub const TAKE_PERIOD: Duration = Duration::from_millis(50);
 /// The writer thread's pause between passes over the queue.
-pub const WRITER_NAP: Duration = Duration::from_millis(50);
+pub const WRITER_NAP: Duration = Duration::from_millis(100);
 /// The DDS event loop's receive coalescing (patched RustDDS, `third_party/README.md`):
 /// after handling what the sockets held it sleeps this long, so a wake-up takes ~60
 /// datagrams at 3 topics x 1 kHz instead of one. Log times are RustDDS's receive times,
@@ -87,8 +87,8 @@ pub const WRITER_NAP: Duration = Duration::from_millis(50);
 pub const RECEIVE_COALESCING: Duration = Duration::from_millis(20);
 /// Samples taken from one reader per tick, at most.
 const MAX_TAKE_PER_TICK: usize = 20_000;
-/// How often discovery is looked at (every 3rd take pass; rosbag2 polls every 100 ms).
-pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(120);
+/// How often discovery is looked at (every 2nd take pass; rosbag2 polls every 100 ms).
+pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(100);
 const TAKES_PER_DISCOVERY: u32 = (DISCOVERY_PERIOD.as_millis() / TAKE_PERIOD.as_millis()) as u32;
 /// History depth of the readers (samples waiting to be taken, per topic).
 pub const READER_DEPTH: i32 = 1000;
@@ -608,7 +608,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
                 _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
                 _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
                 _ = &mut until => { info!("duration reached: stopping"); break; }
-                // one timer for both, so this thread wakes 25 times a second
+                // one timer for both, so this thread wakes 20 times a second
                 _ = take_tick.tick() => {
                     if passes % TAKES_PER_DISCOVERY == 0 {
                         shared.borrow_mut().poll_discovery();
