@@ -26,6 +26,9 @@ struct Num {
 
 const PROBE: u32 = u32::MAX;
 
+/// Coalescing is process-wide: the two tests take turns.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 type Writer = no_key::DataWriter<Num, CDRSerializerAdapter<Num>>;
 type Reader = no_key::SimpleDataReader<Num, CDRDeserializerAdapter<Num>>;
 
@@ -65,15 +68,15 @@ fn pair(domain: u16, topic: &str) -> (Vec<DomainParticipant>, Writer, Reader) {
         .unwrap();
     // matched when a probe gets through (samples written before matching are not kept)
     let t0 = Instant::now();
-    'probe: loop {
+    loop {
         assert!(
             t0.elapsed() < Duration::from_secs(10),
             "writer and reader did not match"
         );
         w.write(Num { i: PROBE }, None).unwrap();
         std::thread::sleep(Duration::from_millis(20));
-        while let Ok(Some(_)) = r.try_take_one() {
-            break 'probe;
+        if let Ok(Some(_)) = r.try_take_one() {
+            break;
         }
     }
     // probes still in flight arrive now
@@ -99,39 +102,57 @@ fn take_n(r: &Reader, want: usize, within: Duration) -> Vec<(u32, rustdds::Times
 
 #[test]
 fn a_reader_on_a_mio_poll_is_woken_after_every_drain() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (_dp, w, mut r) = pair(201, "notify_each_drain");
     let mut poll = mio1::Poll::new().unwrap();
     poll.registry()
         .register(&mut r, mio1::Token(7), mio1::Interest::READABLE)
         .unwrap();
     let mut events = mio1::Events::with_capacity(8);
-    let mut next = 0u32;
-    for round in 0..4 {
-        // a burst: many sends, at most one notification byte
-        for _ in 0..25 {
-            w.write(Num { i: next }, None).unwrap();
-            next += 1;
-        }
-        let mut got = Vec::new();
-        let t0 = Instant::now();
-        while got.len() < 25 {
-            assert!(
-                t0.elapsed() < Duration::from_secs(5),
-                "round {round}: {} of 25 samples, no readiness event for the rest",
-                got.len()
-            );
-            poll.poll(&mut events, Some(Duration::from_millis(500))).unwrap();
-            if events.iter().any(|e| e.token() == mio1::Token(7)) {
-                // drain first, then take: what arrives after the drain wakes the poll again
-                r.drain_read_notifications();
-                while let Ok(Some(s)) = r.try_take_one() {
-                    got.push(s.sample.i);
-                }
+    // Bursts, then a stream written while the reader drains (sends racing the drain):
+    // a notification lost on the way leaves samples in the reader with no event.
+    const BURSTS: u32 = 4;
+    const PER_BURST: u32 = 25;
+    const STREAM: u32 = 2000;
+    let total = BURSTS * PER_BURST + STREAM;
+    let writer = std::thread::spawn(move || {
+        for i in 0..total {
+            w.write(Num { i }, None).unwrap();
+            if i >= BURSTS * PER_BURST {
+                std::thread::sleep(Duration::from_micros(200));
+            } else if (i + 1) % PER_BURST == 0 {
+                std::thread::sleep(Duration::from_millis(50));
             }
         }
-        let want: Vec<u32> = (next - 25..next).collect();
-        assert_eq!(got, want, "round {round}");
+        w
+    });
+    let mut got = Vec::new();
+    let t0 = Instant::now();
+    while got.len() < total as usize {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "{} of {total} samples",
+            got.len()
+        );
+        poll.poll(&mut events, Some(Duration::from_millis(500))).unwrap();
+        if events.iter().any(|e| e.token() == mio1::Token(7)) {
+            // drain first, then take: what arrives after the drain wakes the poll again
+            r.drain_read_notifications();
+            while let Ok(Some(s)) = r.try_take_one() {
+                got.push(s.sample.i);
+            }
+        } else {
+            // 500 ms without an event: nothing may be waiting in the reader
+            let mut n = 0;
+            while let Ok(Some(s)) = r.try_take_one() {
+                got.push(s.sample.i);
+                n += 1;
+            }
+            assert_eq!(n, 0, "{n} samples waited in the reader without a readiness event");
+        }
     }
+    let _w = writer.join().unwrap();
+    assert_eq!(got, (0..total).collect::<Vec<_>>());
 }
 
 /// Writes samples 1..=11, 6 ms apart, and returns how many of the 10 gaps between the
@@ -153,6 +174,7 @@ fn receive_passes(w: &Writer, r: &Reader) -> usize {
 
 #[test]
 fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let (_dp, w, r) = pair(202, "coalesced");
     // control: off (the default), every sample is taken on its own pass
     let apart = receive_passes(&w, &r);
@@ -160,8 +182,8 @@ fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
         apart >= 6,
         "without coalescing only {apart} of 10 gaps > 2 ms: the test cannot tell"
     );
-    // Process-wide: the other test in this binary only gets slower. Writer and reader
-    // loops both pause 100 ms, so ~60 ms of writes arrive in at most 2-3 passes.
+    // Process-wide (hence ONE_AT_A_TIME). Writer and reader loops both pause 100 ms, so
+    // ~60 ms of writes arrive in at most 2-3 passes.
     rustdds::set_receive_coalescing(Duration::from_millis(100));
     std::thread::sleep(Duration::from_millis(250));
     let batched = receive_passes(&w, &r);
