@@ -6,6 +6,10 @@ Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute t
 state->command latency p50/p99, controller peak RSS (VmHWM), and for lockstep the
 real-time factor (plant time / wall time).
 
+With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
+(`phase_lock.enabled`), for the state->command latency with and without it.
+`--ctl-param NAME:=VALUE` (repeatable) passes a parameter to the controller in every run.
+
 With `--recorder-pairs N`: N pairs of 1 kHz wall-clock runs, each pair once without and
 once with `rpp_record` recording joint_states, joint_commands and controller_state (3
 topics x 1 kHz) from the live nodes, so the loop's statistics with and without the
@@ -141,23 +145,35 @@ def main():
     ap.add_argument("--lockstep-seconds", type=float, default=20)
     ap.add_argument("--recorder-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs without/with rpp_record (0 = none)")
+    ap.add_argument("--phase-pairs", type=int, default=0,
+                    help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
+    ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="extra controller parameter for every run (repeatable)")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
     a = ap.parse_args()
     bin_dir = Path(a.bin_dir)
+    extra = [x for p in a.ctl_param for x in ("-p", p)]
     results = []
     for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
-        results.append(run(bin_dir, r, a.seconds, a.priority, False, 150 + i))
+        results.append(run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra))
         print(json.dumps(results[-1]), flush=True)
     if a.lockstep_seconds > 0:
-        results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159))
+        results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
         print(json.dumps(results[-1]), flush=True)
     pairs = []
     for i in range(a.recorder_pairs):
         for rec in (False, True):
-            pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, 160 + 2 * i + int(rec), record=rec))
+            pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, 160 + 2 * i + int(rec), extra, record=rec))
             print(json.dumps(pairs[-1]), flush=True)
-    results += pairs
+    phase = []
+    for i in range(a.phase_pairs):
+        for on in (False, True):
+            lock = ["-p", f"phase_lock.enabled:={'true' if on else 'false'}"]
+            phase.append(run(bin_dir, 1000, a.seconds, a.priority, False, 180 + 2 * i + int(on), extra + lock))
+            phase[-1]["phase_lock"] = on
+            print(json.dumps(phase[-1]), flush=True)
+    results += pairs + phase
     print()
     print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'jit p99 µs':>11} {'jit max µs':>11} {'lat p50 µs':>11} "
           f"{'lat p99 µs':>11} {'RSS MB':>7} {'RT factor':>9}")
@@ -183,6 +199,18 @@ def main():
             print(f"{'median ' + ('with' if side else 'w/o'):>9} {med('missed_pct'):>9.3f} {med('jitter_p50_us'):>11.1f} "
                   f"{med('jitter_p99_us'):>11.1f} {med('latency_p50_us'):>11.1f} {med('latency_p99_us'):>11.1f} "
                   f"{med('recorder_cpu_pct'):>9.2f}")
+    if phase:
+        print()
+        print(f"{'phase lock':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11}")
+        for r in phase:
+            print(f"{'on' if r['phase_lock'] else 'off':>10} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p99_us', 0):>11.1f} "
+                  f"{r.get('latency_p50_us', 0):>11.1f} {r.get('latency_p99_us', 0):>11.1f}")
+        for side in (False, True):
+            v = [r["latency_p50_us"] for r in phase if r["phase_lock"] == side and "latency_p50_us" in r]
+            w = [r["latency_p99_us"] for r in phase if r["phase_lock"] == side and "latency_p99_us" in r]
+            if v:
+                print(f"{'median ' + ('on' if side else 'off'):>10} {'':>9} {'':>11} {statistics.median(v):>11.1f} "
+                      f"{statistics.median(w):>11.1f}")
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=2))
 

@@ -114,6 +114,13 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
         "not finite",
     );
     bad("mode", ParamValue::String("pid".into()), "unknown mode");
+    // the phase lock is on by default, 100 µs after the state; its offset must stay below T/2
+    assert!(p.phase_lock);
+    assert_eq!(p.phase_lock_offset_s, 1e-4);
+    bad("phase_lock.offset", ParamValue::Double(5e-4), "half the period");
+    bad("phase_lock.offset", ParamValue::Double(-1e-6), "half the period");
+    bad("phase_lock.offset", ParamValue::Double(f64::NAN), "half the period");
+    bad("phase_lock.enabled", ParamValue::Integer(1), "must be a bool");
     bad(
         "model",
         ParamValue::String("/no/such/file.yaml".into()),

@@ -4,7 +4,7 @@
 //! bounded channel the loop only `try_send`s to.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -28,6 +28,7 @@ use crate::ros::node_params::{self as np, ControllerParams};
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
+use crate::rt::phase::PhaseLock;
 use crate::rt::realtime;
 use crate::rt::stats::LoopStats;
 
@@ -38,6 +39,8 @@ pub const READ_ONLY: &[&str] = &[
     "realtime.priority",
     "realtime.cpu",
     "realtime.mlockall",
+    "phase_lock.enabled",
+    "phase_lock.offset",
     "model",
     "joint_names",
 ];
@@ -63,6 +66,8 @@ struct Shared {
     resume_events: AtomicU64,
     older_states: AtomicU64,
     commands_sent: AtomicU64,
+    /// The phase lock's last error (ns; > 0: the cycle came later than wanted after the state).
+    phase_error_ns: AtomicI64,
     /// The setpoint the loop applied last (read by the IAE monitor).
     activation: Slot<Activation>,
     /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
@@ -92,15 +97,30 @@ fn stamp(ns: i64) -> m::Time {
     m::Time::from_nanos(ns)
 }
 
+/// How the loop is clocked.
+struct LoopTiming {
+    rate_hz: f64,
+    /// One step per new joint state instead of the timer.
+    sim_time: bool,
+    /// controller_state/fuzzy_state every N commands.
+    every: u32,
+    /// Phase lock to the states' arrival (wall-clock mode only).
+    phase: Option<PhaseLock>,
+}
+
 fn run_loop(
     shared: Arc<Shared>,
     mut core: LoopCore,
-    rate_hz: f64,
-    sim_time: bool,
-    every: u32,
+    timing: LoopTiming,
     out: SyncSender<Outgoing>,
     notify: Option<Receiver<()>>,
 ) {
+    let LoopTiming {
+        rate_hz,
+        sim_time,
+        every,
+        mut phase,
+    } = timing;
     let period_ns = (1e9 / rate_hz).round() as i64;
     let dt = period_ns as f64 * 1e-9;
     let (mut seen_state, mut seen_sp, mut seen_cfg) = (0u64, 0u64, 0u64);
@@ -144,6 +164,10 @@ fn run_loop(
             seen_sp = s;
             v
         });
+        if let (Some(pl), Some(s), false) = (phase.as_mut(), st.as_ref(), sim_time) {
+            next += pl.correction(t_start - s.recv_ns);
+            shared.phase_error_ns.store(pl.last_error_ns(), Relaxed);
+        }
         let step_dt = match (sim_time, st, last_stamp) {
             (true, Some(s), Some(l)) if s.stamp_ns > l => (s.stamp_ns - l) as f64 * 1e-9,
             _ => dt,
@@ -312,6 +336,11 @@ fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejection
         kv("latency_p50_us", format!("{:.2}", s.latency.p50_us)),
         kv("latency_p99_us", format!("{:.2}", s.latency.p99_us)),
         kv("latency_max_us", format!("{:.2}", s.latency.max_us)),
+        kv("phase_lock", if p.phase_lock && !p.use_sim_time { "on" } else { "off" }),
+        kv(
+            "phase_error_us",
+            format!("{:.1}", shared.phase_error_ns.load(Relaxed) as f64 * 1e-3),
+        ),
         kv("rejected_inputs", rej.count),
     ];
     for (i, n) in p.joint_names.iter().enumerate() {
@@ -534,6 +563,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         resume_events: AtomicU64::new(0),
         older_states: AtomicU64::new(0),
         commands_sent: AtomicU64::new(0),
+        phase_error_ns: AtomicI64::new(0),
         activation: Slot::new(),
         iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
     });
@@ -557,6 +587,12 @@ pub fn main(argv: Vec<String>) -> Result<()> {
             rt_warnings.clone(),
         );
         let (prio, cpu, lock) = (params.realtime_priority, params.realtime_cpu, params.realtime_mlockall);
+        let phase = params.phase_lock.then(|| {
+            PhaseLock::new(
+                (1e9 / params.rate_hz).round() as i64,
+                (params.phase_lock_offset_s * 1e9).round() as i64,
+            )
+        });
         std::thread::Builder::new()
             .name("rpp_control_loop".into())
             .spawn(move || {
@@ -565,7 +601,13 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                 if let Ok(mut g) = rtw.lock() {
                     *g = w;
                 }
-                run_loop(shared, core, rate, sim, every, out_tx, notify_rx)
+                let timing = LoopTiming {
+                    rate_hz: rate,
+                    sim_time: sim,
+                    every,
+                    phase,
+                };
+                run_loop(shared, core, timing, out_tx, notify_rx)
             })?
     };
     let pub_thread = {

@@ -305,6 +305,10 @@ pub struct ControllerParams {
     pub realtime_mlockall: bool,
     pub diagnostics_period_s: f64,
     pub state_publish_every: u32,
+    /// Lock the loop's phase to the joint states' arrival (wall-clock mode only).
+    pub phase_lock: bool,
+    /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2)).
+    pub phase_lock_offset_s: f64,
 }
 
 /// Defaults of the controller (gain parameters from the built-in tuned gain file).
@@ -321,6 +325,8 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("realtime.mlockall".into(), ParamValue::Bool(false));
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
     m.insert("state_publish_every".into(), ParamValue::Integer(1));
+    m.insert("phase_lock.enabled".into(), ParamValue::Bool(true));
+    m.insert("phase_lock.offset".into(), ParamValue::Double(1e-4));
     if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
@@ -375,6 +381,16 @@ impl ControllerParams {
         if !(1..=10_000).contains(&every) {
             return Err(invalid("state_publish_every", "must be in 1..=10000"));
         }
+        let phase_lock_offset_s = get_f64(map, "phase_lock.offset")?;
+        if !(phase_lock_offset_s.is_finite() && phase_lock_offset_s >= 0.0 && phase_lock_offset_s < 0.5 / rate_hz) {
+            return Err(invalid(
+                "phase_lock.offset",
+                format!(
+                    "{phase_lock_offset_s} s must be in [0, half the period = {} s)",
+                    0.5 / rate_hz
+                ),
+            ));
+        }
         Ok(Self {
             rate_hz,
             state_timeout_s,
@@ -389,6 +405,8 @@ impl ControllerParams {
             realtime_mlockall: get_bool(map, "realtime.mlockall")?,
             diagnostics_period_s,
             state_publish_every: every as u32,
+            phase_lock: get_bool(map, "phase_lock.enabled")?,
+            phase_lock_offset_s,
         })
     }
 
