@@ -114,11 +114,21 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
         "not finite",
     );
     bad("mode", ParamValue::String("pid".into()), "unknown mode");
-    // the phase lock is on by default, 100 µs after the state; its offset must stay below T/2
+    // the phase lock is on by default, 100 µs after the state (automatic: at most T/4);
+    // an explicit offset must stay below T/2
     assert!(p.phase_lock);
     assert_eq!(p.phase_lock_offset_s, 1e-4);
+    for (rate, want) in [(5000.0, 5e-5), (20_000.0, 1.25e-5)] {
+        let mut map = controller_defaults();
+        map.insert("rate_hz".into(), ParamValue::Double(rate));
+        assert_eq!(ControllerParams::from_map(&map).unwrap().phase_lock_offset_s, want);
+    }
+    let mut map = controller_defaults();
+    map.insert("phase_lock.offset".into(), ParamValue::Double(3e-4));
+    assert_eq!(ControllerParams::from_map(&map).unwrap().phase_lock_offset_s, 3e-4);
     bad("phase_lock.offset", ParamValue::Double(5e-4), "half the period");
     bad("phase_lock.offset", ParamValue::Double(-1e-6), "half the period");
+    bad("phase_lock.offset", ParamValue::Double(-2.0), "-1 (automatic)");
     bad("phase_lock.offset", ParamValue::Double(f64::NAN), "half the period");
     bad("phase_lock.enabled", ParamValue::Integer(1), "must be a bool");
     bad(

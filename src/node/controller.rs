@@ -426,11 +426,16 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
     let (ctx, domain) = make_context()?;
     info!(
-        "{fqn}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}",
+        "{fqn}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}, phase lock {}",
         params.mode(),
         params.rate_hz,
         params.model_spec,
-        params.use_sim_time
+        params.use_sim_time,
+        if params.phase_lock && !params.use_sim_time {
+            format!("{:.1} µs after each state", params.phase_lock_offset_s * 1e6)
+        } else {
+            "off".to_string()
+        }
     );
 
     // Parameters: declared with their current values; changes are validated against the

@@ -307,7 +307,8 @@ pub struct ControllerParams {
     pub state_publish_every: u32,
     /// Lock the loop's phase to the joint states' arrival (wall-clock mode only).
     pub phase_lock: bool,
-    /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2)).
+    /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2));
+    /// the parameter's -1 (automatic) gives min(100 µs, T/4).
     pub phase_lock_offset_s: f64,
 }
 
@@ -326,7 +327,7 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
     m.insert("state_publish_every".into(), ParamValue::Integer(1));
     m.insert("phase_lock.enabled".into(), ParamValue::Bool(true));
-    m.insert("phase_lock.offset".into(), ParamValue::Double(1e-4));
+    m.insert("phase_lock.offset".into(), ParamValue::Double(-1.0));
     if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
@@ -381,16 +382,21 @@ impl ControllerParams {
         if !(1..=10_000).contains(&every) {
             return Err(invalid("state_publish_every", "must be in 1..=10000"));
         }
-        let phase_lock_offset_s = get_f64(map, "phase_lock.offset")?;
-        if !(phase_lock_offset_s.is_finite() && phase_lock_offset_s >= 0.0 && phase_lock_offset_s < 0.5 / rate_hz) {
+        // -1 = automatic: 100 µs, at most a quarter period (25 µs at 10 kHz)
+        let offset = get_f64(map, "phase_lock.offset")?;
+        let phase_lock_offset_s = if offset == -1.0 {
+            1e-4_f64.min(0.25 / rate_hz)
+        } else if offset.is_finite() && offset >= 0.0 && offset < 0.5 / rate_hz {
+            offset
+        } else {
             return Err(invalid(
                 "phase_lock.offset",
                 format!(
-                    "{phase_lock_offset_s} s must be in [0, half the period = {} s)",
+                    "{offset} s must be -1 (automatic) or in [0, half the period = {} s)",
                     0.5 / rate_hz
                 ),
             ));
-        }
+        };
         Ok(Self {
             rate_hz,
             state_timeout_s,

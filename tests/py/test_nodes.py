@@ -113,8 +113,8 @@ def test_interop_settle_and_parameters(spawn, rust_bin, local_bus, domain_id):
         res = pc.set_parameters({"rate_hz": 500.0})
         assert not res[0]["successful"] and "read-only" in res[0]["reason"], res
         assert pc.get_parameters(["rate_hz"])[0] == 1000.0
-        # the phase lock (on by default, 100 µs after the state) is read-only as well
-        assert pc.get_parameters(["phase_lock.enabled", "phase_lock.offset"]) == [True, 1e-4]
+        # the phase lock (on by default, offset -1 = automatic: 100 µs) is read-only as well
+        assert pc.get_parameters(["phase_lock.enabled", "phase_lock.offset"]) == [True, -1.0]
         res = pc.set_parameters({"phase_lock.offset": 2e-4})
         assert not res[0]["successful"] and "read-only" in res[0]["reason"], res
     peer.spin(0.3)
