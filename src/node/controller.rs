@@ -617,9 +617,19 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     };
     let pub_thread = {
         let (shared, names, mode) = (shared.clone(), params.joint_names.clone(), mode.clone());
+        // with a real-time loop, the thread that hands its commands to DDS runs just below it
+        // (SCHED_FIFO priority − 1), so a command is not left waiting behind ordinary threads;
+        // it blocks between commands, so it cannot starve them. A refusal was already reported
+        // for the loop.
+        let pub_priority = params.realtime_priority - 1;
         std::thread::Builder::new()
             .name("rpp_publisher".into())
-            .spawn(move || run_publisher(shared, pubs, names, mode, out_rx))?
+            .spawn(move || {
+                if pub_priority > 0 {
+                    let _ = realtime::apply(pub_priority, -1, false);
+                }
+                run_publisher(shared, pubs, names, mode, out_rx)
+            })?
     };
 
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
