@@ -18,7 +18,7 @@ use super::iae::IaeMonitor;
 use super::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use crate::control::{Command, Controller, ControllerConfig, Reference};
 use crate::gains::ParamMap;
-use crate::ros::args::RosArgs;
+use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
     self as m, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
@@ -417,13 +417,19 @@ fn candidate(
 
 /// Run the daemon with the process arguments (`--ros-args …` as ros2 run/launch pass them).
 pub fn main(argv: Vec<String>) -> Result<()> {
-    let args = RosArgs::parse_for_node(argv, "rpp_controller")?;
-    let name = args.node_name_or("rpp_controller").to_string();
-    let ns = args.namespace_or_root().to_string();
-    let fqn = args.fully_qualified_node_name("rpp_controller");
-    let (map, sources) = np::collect_with_sources(np::controller_defaults(), &args, &fqn)?;
-    let params = ControllerParams::from_map(&map)
-        .map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
+    let NodeStart {
+        args,
+        name,
+        ns,
+        fqn,
+        map,
+        params,
+    } = NodeStart::from_argv(
+        argv,
+        "rpp_controller",
+        np::controller_defaults(),
+        ControllerParams::from_map,
+    )?;
     let (ctx, domain) = make_context()?;
     info!(
         "{fqn}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}, phase lock {}",

@@ -15,3 +15,42 @@ pub fn init_logging() {
         .with_env_filter(filter)
         .try_init();
 }
+
+/// Who a node is and what it was started with: its ROS arguments, name, namespace,
+/// fully qualified name, and its parameters (defaults < params files < `-p`), validated into
+/// the node's typed view `P` — a refusal names the parameter and where its value came from.
+pub struct NodeStart<P> {
+    pub args: crate::ros::args::RosArgs,
+    pub name: String,
+    pub ns: String,
+    pub fqn: String,
+    pub map: crate::gains::ParamMap,
+    pub params: P,
+}
+
+impl<P> NodeStart<P> {
+    /// Parse `argv` for the node `default_name` and validate its parameters with `validate`.
+    pub fn from_argv(
+        argv: Vec<String>,
+        default_name: &str,
+        defaults: crate::gains::ParamMap,
+        validate: impl Fn(&crate::gains::ParamMap) -> Result<P, crate::ros::node_params::NodeParamError>,
+    ) -> anyhow::Result<Self> {
+        use crate::ros::node_params as np;
+        let args = crate::ros::args::RosArgs::parse_for_node(argv, default_name)?;
+        let name = args.node_name_or(default_name).to_string();
+        let ns = args.namespace_or_root().to_string();
+        let fqn = args.fully_qualified_node_name(default_name);
+        let (map, sources) = np::collect_with_sources(defaults, &args, &fqn)?;
+        let params =
+            validate(&map).map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
+        Ok(Self {
+            args,
+            name,
+            ns,
+            fqn,
+            map,
+            params,
+        })
+    }
+}

@@ -16,7 +16,7 @@ use ros2_client::{NodeName, NodeOptions};
 use tracing::{info, warn};
 
 use crate::model::JointState as PlantState;
-use crate::ros::args::RosArgs;
+use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{self as m, Clock, DiagnosticArray, DiagnosticStatus, JointState, KeyValue};
 use crate::ros::node_params::{self as np, SimParams, TimeoutAction};
@@ -236,13 +236,14 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
 
 /// Run the sim node with the process arguments.
 pub fn main(argv: Vec<String>) -> Result<()> {
-    let args = RosArgs::parse_for_node(argv, "rpp_sim")?;
-    let name = args.node_name_or("rpp_sim").to_string();
-    let ns = args.namespace_or_root().to_string();
-    let fqn = args.fully_qualified_node_name("rpp_sim");
-    let (map, sources) = np::collect_with_sources(np::sim_defaults(), &args, &fqn)?;
-    let p = SimParams::from_map(&map)
-        .map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
+    let NodeStart {
+        args,
+        name,
+        ns,
+        fqn,
+        map,
+        params: p,
+    } = NodeStart::from_argv(argv, "rpp_sim", np::sim_defaults(), SimParams::from_map)?;
     let (ctx, domain) = make_context()?;
     let lockstep = p.use_sim_time && p.lockstep;
     info!(
