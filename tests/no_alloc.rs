@@ -1,12 +1,17 @@
 //! The real-time path allocates nothing: a counting global allocator around the
-//! controller step, the plant step and the metrics accumulator.
+//! controller step, the plant step and the metrics accumulator, and around the node's whole
+//! cycle (`LoopCore::cycle` taking states and setpoints, config swaps, the phase lock).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::Vector3;
+use rpp_control::control::trajectory::{Knot, Trajectory};
 use rpp_control::control::{Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig};
 use rpp_control::model::{JointState, ModelParams};
+use rpp_control::node::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
+use rpp_control::ros::setpoint::StateSample;
+use rpp_control::rt::phase::PhaseLock;
 use rpp_control::sim::metrics::MetricsAccumulator;
 use rpp_control::sim::{run_episode, Plant, Scenario};
 
@@ -95,4 +100,90 @@ fn controller_and_plant_steps_allocate_nothing() {
         "episode allocated {per_episode} times (only its result may allocate)"
     );
     let _ = JointState::default();
+}
+
+#[test]
+fn the_nodes_loop_cycle_allocates_nothing() {
+    let p = ModelParams::preset("physical").unwrap();
+    let cfg = |kp: f64| ControllerConfig {
+        model: p.dynamics(),
+        gains: Gains::FuzzyPd(FuzzyPdGains {
+            kp_base: Vector3::repeat(kp),
+            kp_reg: Vector3::repeat(kp),
+            kd_base: Vector3::repeat(10.0),
+            kd_reg: Vector3::repeat(10.0),
+        }),
+        scheduler: SchedulerConfig::default(),
+        effort_limit: Some(p.limits().effort_max),
+    };
+    let mut core = LoopCore::new(Controller::new(cfg(40.0)).unwrap(), 0.2, false);
+    let plant = Plant::new(p.dynamics(), p.limits(), 1);
+    let mut phase = PhaseLock::new(1_000_000, 100_000);
+    let s = Scenario::table4();
+    let mut x = s.initial_state();
+    // everything the I/O side hands over is built before counting (as the node does)
+    let step = Trajectory::from_points(&[Knot {
+        time_s: 0.0,
+        position: s.target_vector(),
+        velocity: Vector3::zeros(),
+    }])
+    .unwrap();
+    let path = Trajectory::from_points(&[
+        Knot {
+            time_s: 0.5,
+            position: Vector3::new(0.3, 0.4, 0.8),
+            velocity: Vector3::new(0.1, 0.1, 0.1),
+        },
+        Knot {
+            time_s: 1.0,
+            position: s.target_vector(),
+            velocity: Vector3::zeros(),
+        },
+    ])
+    .unwrap();
+    let (cfg_a, cfg_b) = (cfg(60.0), cfg(45.0));
+    let mut ev = CycleEvents::default();
+    let sample = |x: &JointState, k: i64| StateSample {
+        position: x.position,
+        velocity: x.velocity,
+        stamp_ns: k * 1_000_000,
+        recv_ns: k * 1_000_000 + 20_000,
+    };
+    let _ = core.cycle(0, 1e-3, Some(sample(&x, 0)), None, &mut ev);
+    let before = allocations();
+    let (mut commands, mut next) = (0, 0i64);
+    for k in 1..4000i64 {
+        let sp = match k {
+            100 => Some(SetpointCmd::Run(step)),
+            1500 => Some(SetpointCmd::Run(path)),
+            3000 => Some(SetpointCmd::Hold),
+            _ => None,
+        };
+        match k {
+            700 => assert!(core.apply_config(cfg_a)),
+            2200 => assert!(core.apply_config(cfg_b)),
+            _ => {}
+        }
+        // a duplicate (refused as older) every 50th cycle, a state every other cycle
+        let st = match k % 50 {
+            0 => Some(sample(&x, k - 1)),
+            _ if k % 2 == 0 => Some(sample(&x, k)),
+            _ => None,
+        };
+        let now = k * 1_000_000 + 170_000; // 150 µs after each state: the lock pulls in
+        if let Some(st) = st.as_ref() {
+            next += phase.correction(now - st.recv_ns);
+        }
+        if let CycleOutput::Command { command, .. } = core.cycle(now, 1e-3, st, sp, &mut ev) {
+            x = plant.step(&x, &command.effort, 1e-3);
+            commands += 1;
+        }
+        let _ = core.activation();
+    }
+    let after = allocations();
+    assert_eq!(after - before, 0, "the node's cycle allocated {} times", after - before);
+    // it did the work: commanded every cycle, ended holding at the target
+    assert_eq!(commands, 3999);
+    assert!((x.position - s.target_vector()).norm() < 1e-3, "{:?}", x.position);
+    assert!(next != 0, "the phase lock moved the deadline");
 }
