@@ -1,5 +1,6 @@
 //! The fixed-rate loop's plumbing: monotonic clock and absolute deadlines, optional
-//! real-time scheduling, phase lock to the plant's states, lock-free statistics and non-blocking hand-off slots.
+//! real-time scheduling, phase lock to the plant's states, lock-free statistics and
+//! non-blocking hand-off slots.
 
 pub mod clock;
 pub mod handoff;
