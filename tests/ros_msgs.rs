@@ -333,7 +333,9 @@ fn registry_and_files_agree() {
     let mut files = Vec::new();
     walk(&msgs_dir(), &mut files);
     files.sort();
+    // messages with a struct, plus the ones only hashed for USER_DATA (type_hashes.rs)
     let mut registered: Vec<String> = ALL_MESSAGES.iter().map(|m| m.definition_path.to_string()).collect();
+    registered.extend(rpp_control::ros::type_hashes::hashed_message_paths());
     registered.sort();
     assert_eq!(files, registered);
     let unique: BTreeSet<_> = ALL_MESSAGES.iter().map(|m| m.short_type()).collect();

@@ -26,8 +26,12 @@ pub fn localhost_only() -> bool {
 }
 
 /// A DDS context on `ROS_DOMAIN_ID` (validated), loopback-only when asked.
+///
+/// Every endpoint created on it afterwards announces its ROS 2 type hash in USER_DATA
+/// ([`super::type_hashes::announce_type_hashes`]).
 pub fn make_context() -> anyhow::Result<(Context, u16)> {
     let domain = domain_id_from_process_env()?;
+    super::type_hashes::announce_type_hashes()?;
     let ctx = if localhost_only() {
         let dp = DomainParticipantBuilder::new(domain)
             .with_only_networks([Ipv4Addr::LOCALHOST])

@@ -6,3 +6,4 @@ pub mod msgs;
 pub mod node_params;
 pub mod param_services;
 pub mod setpoint;
+pub mod type_hashes;

@@ -1,0 +1,148 @@
+//! RIHS01 type hashes announced in USER_DATA (issue 8): computed from the vendored
+//! definitions, checked against the hashes `rosidl` wrote into ROS 2 Jazzy's
+//! `share/<pkg>/{msg,srv}/<Type>.json` (copied here; an independent implementation), and,
+//! where a Jazzy install is present, against every one of its JSON files we can hash.
+
+use rpp_control::ros::type_hashes::{dds_type_hashes, ros_type_hash, user_data_for};
+
+/// From ROS 2 Jazzy's `share/*/{msg,srv}/*.json` (`type_hashes[0]`).
+const JAZZY: &[(&str, &str)] = &[
+    (
+        "rcl_interfaces/srv/DescribeParameters",
+        "RIHS01_845b484d71eb0673dae682f2e3ba3c4851a65a3dcfb97bddd82c5b57e91e4cff",
+    ),
+    (
+        "rcl_interfaces/srv/GetParameterTypes",
+        "RIHS01_da199c878688b3e530bdfe3ca8f74cb9fa0c303101e980a9e8f260e25e1c80ca",
+    ),
+    (
+        "rcl_interfaces/srv/GetParameters",
+        "RIHS01_bf9803d5c74cf989a5de3e0c2e99444599a627c7ff75f97b8c05b01003675cbc",
+    ),
+    (
+        "rcl_interfaces/srv/ListParameters",
+        "RIHS01_3e6062bfbb27bfb8730d4cef2558221f51a11646d78e7bb30a1e83afac3aad9d",
+    ),
+    (
+        "rcl_interfaces/srv/SetParameters",
+        "RIHS01_56eed9a67e169f9cb6c1f987bc88f868c14a8fc9f743a263bc734c154015d7e0",
+    ),
+    (
+        "rcl_interfaces/srv/SetParametersAtomically",
+        "RIHS01_0e192ef259c07fc3c07a13191d27002222e65e00ccec653ca05e856f79285fcd",
+    ),
+    (
+        "rcl_interfaces/msg/ParameterEvent",
+        "RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204",
+    ),
+    (
+        "rcl_interfaces/msg/Log",
+        "RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac",
+    ),
+    (
+        "rmw_dds_common/msg/ParticipantEntitiesInfo",
+        "RIHS01_91a0593bacdcc50ea9bdcf849a938b128412cc1ea821245c663bcd26f83c295e",
+    ),
+    (
+        "sensor_msgs/msg/JointState",
+        "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
+    ),
+    (
+        "trajectory_msgs/msg/JointTrajectory",
+        "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e",
+    ),
+    (
+        "control_msgs/msg/JointTrajectoryControllerState",
+        "RIHS01_51d8dd89cc624cbe9daaeeb4d80d6de9b86168ffdc3be41fefc0953e3c26e480",
+    ),
+    (
+        "diagnostic_msgs/msg/DiagnosticArray",
+        "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
+    ),
+    (
+        "rosgraph_msgs/msg/Clock",
+        "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+    ),
+    (
+        "builtin_interfaces/msg/Time",
+        "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197",
+    ),
+];
+
+#[test]
+fn hashes_equal_rosidl_ones() {
+    for (ty, want) in JAZZY {
+        assert_eq!(ros_type_hash(ty).unwrap(), *want, "{ty}");
+    }
+}
+
+#[test]
+fn service_endpoints_carry_the_service_hash() {
+    let all = dds_type_hashes().unwrap();
+    let get = |dds: &str| all.iter().find(|(d, _)| d == dds).map(|(_, h)| h.clone()).unwrap();
+    let svc = ros_type_hash("rcl_interfaces/srv/GetParameters").unwrap();
+    assert_eq!(get("rcl_interfaces::srv::dds_::GetParameters_Request_"), svc);
+    assert_eq!(get("rcl_interfaces::srv::dds_::GetParameters_Response_"), svc);
+    // the request message alone hashes differently (Jazzy's GetParameters.json)
+    assert_eq!(
+        ros_type_hash("rcl_interfaces/srv/GetParameters_Request").unwrap(),
+        "RIHS01_135a9e1c3d7cebef792f6687d7ddf99949b21a0bd9a320d863a9110a3f5cf4d6"
+    );
+    assert_eq!(
+        get("sensor_msgs::msg::dds_::JointState_"),
+        "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
+    );
+    // every internal type of ros2-client has one
+    for dds in [
+        "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_",
+        "rcl_interfaces::msg::dds_::ParameterEvent_",
+        "rcl_interfaces::msg::dds_::Log_",
+        "builtin_interfaces::msg::dds_::Time_",
+        "rpp_msgs::msg::dds_::FuzzyPdState_",
+    ] {
+        assert!(get(dds).starts_with("RIHS01_"), "{dds}");
+    }
+}
+
+#[test]
+fn user_data_is_rmw_format() {
+    let h = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e";
+    assert_eq!(user_data_for(h), format!("typehash={h};").into_bytes());
+}
+
+/// With a Jazzy install (`ROS2_JAZZY_ROOT` from env.sh, or `AMENT_PREFIX_PATH`), every
+/// `share/<pkg>/{msg,srv}/<Type>.json` whose type we know must give the same hash.
+#[test]
+fn hashes_equal_installed_jazzy_json() {
+    let roots: Vec<std::path::PathBuf> = std::env::var("AMENT_PREFIX_PATH")
+        .unwrap_or_default()
+        .split(':')
+        .filter(|s| !s.is_empty())
+        .map(|s| std::path::PathBuf::from(s).join("share"))
+        .collect();
+    let mut checked = 0;
+    for root in roots {
+        let Ok(pkgs) = std::fs::read_dir(&root) else { continue };
+        for pkg in pkgs.flatten() {
+            for kind in ["msg", "srv"] {
+                let Ok(files) = std::fs::read_dir(pkg.path().join(kind)) else {
+                    continue;
+                };
+                for f in files.flatten() {
+                    let p = f.path();
+                    if p.extension().and_then(|e| e.to_str()) != Some("json") {
+                        continue;
+                    }
+                    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+                    let h = &v["type_hashes"][0];
+                    let ty = h["type_name"].as_str().unwrap();
+                    if let Ok(ours) = ros_type_hash(ty) {
+                        assert_eq!(ours, h["hash_string"].as_str().unwrap(), "{}", p.display());
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("checked {checked} installed type descriptions");
+}
