@@ -1,19 +1,53 @@
 """ROS 2 launch file: the simulated plant and the controller (ROS 2 Jazzy).
 
-    ros2 launch launch_scripts/rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
-        [gains_file:=launch_scripts/config/tuned_fuzzy_pd.yaml] [bin_dir:=target/release]
+Installed (colcon build; the file is share/rpp_control/launch/rpp.launch.py):
 
-Each node is started as `EXE --ros-args -r __node:=NAME -r __ns:=NS --params-file /tmp/launch_params_XXXX`.
+    ros2 launch rpp_control rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
+        [gains_file:=FILE] [bin_dir:=]
+
+runs the package executables rpp_sim/rpp_sim and rpp_control/rpp_controller.
+
+From a checkout (no colcon needed, binaries from `cargo build --release`):
+
+    ros2 launch launch_scripts/rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
+        [gains_file:=FILE]
+        [bin_dir:=${CARGO_TARGET_DIR:-target}/release]
+
+A non-empty bin_dir (the default in a checkout) runs BIN_DIR/rpp_sim and
+BIN_DIR/rpp_controller by path; an empty one (the default when installed) the package
+executables. Each node is started as
+`EXE --ros-args -r __node:=NAME -r __ns:=NS --params-file /tmp/launch_params_XXXX`.
 """
 import os
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
+# A checkout has the Cargo workspace next to launch_scripts/; an installed copy lives in
+# share/rpp_control/launch/ with its configuration in share/rpp_control/config/.
+IN_CHECKOUT = os.path.isfile(os.path.join(REPO, "Cargo.toml")) and os.path.isdir(os.path.join(REPO, "sim_node"))
+
+
+def _share_dir():
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return get_package_share_directory("rpp_control")
+    except Exception:  # not on the ament index (e.g. a copied file): beside this file
+        return REPO
+
+
+if IN_CHECKOUT:
+    CONFIG = os.path.join(HERE, "config")
+    BIN_DIR = os.path.join(os.environ.get("CARGO_TARGET_DIR") or os.path.join(REPO, "target"), "release")
+else:
+    CONFIG = os.path.join(_share_dir(), "config")
+    BIN_DIR = ""
 
 
 def generate_launch_description():
@@ -22,23 +56,59 @@ def generate_launch_description():
     gains = LaunchConfiguration("gains_file")
     bin_dir = LaunchConfiguration("bin_dir")
     use_sim_time = PythonExpression(["'", sim_time, "' == 'true'"])
+    by_path = PythonExpression(["'", bin_dir, "' != ''"])
+    sim_params = [{"use_sim_time": use_sim_time}]
+    ctl_params = [{"use_sim_time": use_sim_time, "gains_file": gains}]
     return LaunchDescription([
         DeclareLaunchArgument("namespace", default_value="/"),
         DeclareLaunchArgument("use_sim_time", default_value="false"),
-        DeclareLaunchArgument("gains_file", default_value=os.path.join(HERE, "config", "tuned_fuzzy_pd.yaml")),
-        DeclareLaunchArgument("bin_dir", default_value=os.path.join(REPO, "target", "release")),
+        # "" = the controller's built-in defaults, which are the shipped tuned_fuzzy_pd.yaml
+        # (the file itself is keyed by node name, so it would not match under a namespace)
+        DeclareLaunchArgument(
+            "gains_file",
+            default_value="",
+            description="gain file (rpp_tune's format) for rpp_controller; default: the shipped tuned gains "
+            + os.path.join(CONFIG, "tuned_fuzzy_pd.yaml") + ", built in",
+        ),
+        DeclareLaunchArgument(
+            "bin_dir",
+            default_value=BIN_DIR,
+            description="directory holding rpp_sim and rpp_controller; empty: the installed package executables",
+        ),
+        # installed package executables (lib/rpp_sim/rpp_sim, lib/rpp_control/rpp_controller)
+        Node(
+            package="rpp_sim",
+            executable="rpp_sim",
+            name="rpp_sim",
+            namespace=ns,
+            output="screen",
+            parameters=sim_params,
+            condition=UnlessCondition(by_path),
+        ),
+        Node(
+            package="rpp_control",
+            executable="rpp_controller",
+            name="rpp_controller",
+            namespace=ns,
+            output="screen",
+            parameters=ctl_params,
+            condition=UnlessCondition(by_path),
+        ),
+        # executables by path (a checkout's cargo build, or an explicit bin_dir)
         Node(
             executable=[bin_dir, "/rpp_sim"],
             name="rpp_sim",
             namespace=ns,
             output="screen",
-            parameters=[{"use_sim_time": use_sim_time}],
+            parameters=sim_params,
+            condition=IfCondition(by_path),
         ),
         Node(
             executable=[bin_dir, "/rpp_controller"],
             name="rpp_controller",
             namespace=ns,
             output="screen",
-            parameters=[{"use_sim_time": use_sim_time, "gains_file": gains}],
+            parameters=ctl_params,
+            condition=IfCondition(by_path),
         ),
     ])
