@@ -1,6 +1,7 @@
 //! Speed of the core, printed as figures (run: `cargo bench --bench core`).
 //!
 //! * controller step (PD and fuzzy PD, computed torque), ns/step
+//! * controller step of the modes for a wrong model (fuzzy PID, robust, adaptive, fuzzy direct), ns/step
 //! * plant step (RK4), ns/step
 //! * one 5 s episode at 1 kHz (fuzzy PD + computed torque + RK4), µs/episode
 //! * the paper preset's two tuning stages (2 × 10 × 101 episodes), wall time on all cores
@@ -9,7 +10,10 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nalgebra::Vector3;
-use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig};
+use rpp_control::control::{
+    AdaptiveGains, Controller, ControllerConfig, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, Reference, RobustGains,
+    RobustParams, SchedulerConfig, Theta, ThetaBounds,
+};
 use rpp_control::model::ModelParams;
 use rpp_control::sim::{run_episode, Plant, Scenario};
 use rpp_control::tune::job::run_stage;
@@ -54,6 +58,50 @@ fn main() {
             t0.elapsed().as_secs_f64() * 1e9 / n as f64
         });
         println!("controller step ({label} + computed torque): {ns:.1} ns/step");
+    }
+    let d = p.dynamics();
+    let Gains::FuzzyPd(fzg) = fz else { unreachable!() };
+    let new_modes = [
+        Gains::FuzzyPid(FuzzyPidGains {
+            pd: fzg,
+            ki: Vector3::repeat(500.0),
+            integral_limit: Vector3::repeat(0.1),
+        }),
+        Gains::Robust(RobustGains {
+            pd: fzg,
+            robust: RobustParams {
+                lambda: Vector3::repeat(20.0),
+                boundary_layer: Vector3::repeat(0.02),
+                margin: Vector3::repeat(0.5),
+                bounds: ThetaBounds::around(&d, 0.3, 6.0, Vector3::new(10.0, 30.0, 20.0)),
+            },
+        }),
+        Gains::Adaptive(AdaptiveGains {
+            lambda: Vector3::repeat(15.0),
+            kd: Vector3::new(60.0, 250.0, 150.0),
+            gamma: Theta::from([0.5, 0.5, 5.0, 5.0, 5.0, 100.0, 500.0, 500.0]),
+            bounds: ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0)),
+        }),
+        Gains::FuzzyDirect(FuzzyPdGains {
+            kp_base: Vector3::new(150.0, 1000.0, 500.0),
+            kp_reg: Vector3::new(150.0, 1000.0, 500.0),
+            kd_base: Vector3::new(30.0, 150.0, 80.0),
+            kd_reg: Vector3::new(5.0, 10.0, 10.0),
+        }),
+    ];
+    for g in new_modes {
+        let mut c = Controller::new(cfg(g)).unwrap();
+        let ns = best_of(5, || {
+            c.reset();
+            let t0 = Instant::now();
+            let mut xs = x;
+            for k in 0..n {
+                xs.position[0] = 0.3 + (k & 255) as f64 * 1e-3;
+                black_box(c.update(black_box(&xs), black_box(&r), 1e-3));
+            }
+            t0.elapsed().as_secs_f64() * 1e9 / n as f64
+        });
+        println!("controller step ({}): {ns:.1} ns/step", g.mode_name());
     }
     let plant = Plant::new(p.dynamics(), p.limits(), 1);
     let ns = best_of(5, || {

@@ -4,9 +4,13 @@
 //! ```yaml
 //! rpp_controller:            # or /rpp_controller, /ns/rpp_controller, /**, /*
 //!   ros__parameters:
-//!     mode: fuzzy_pd         # pd | fuzzy_pd
+//!     mode: fuzzy_pd         # pd | fuzzy_pd | fuzzy_pid | robust | adaptive | fuzzy_direct
 //!     pd:       {kp: [50.0, 30.0, 40.0], kd: [14.0, 10.0, 12.0]}
-//!     fuzzy_pd: {kp_base: [...], kp_reg: [...], kd_base: [...], kd_reg: [...]}
+//!     fuzzy_pd: {kp_base: [...], kp_reg: [...], kd_base: [...], kd_reg: [...]}   # also for fuzzy_pid, robust
+//!     fuzzy_pid: {ki: [...], integral_limit: [...]}
+//!     robust:   {lambda: [...], boundary_layer: [...], margin: [...], theta_min: [8], theta_max: [8]}
+//!     adaptive: {lambda: [...], kd: [...], gamma: [8], theta_min: [8], theta_max: [8]}
+//!     fuzzy_direct: {kp_base: [...], kp_reg: [...], kd_base: [...], kd_reg: [...]}   # effort units
 //!     fuzzy:    {error_scale: [...], rate_scale: [...], dw2_input: error, width: 1.0, outer: 1.0, centre: 0.5}
 //!     provenance: {tool: rpp_tune, seed: 42, objective: 0.31, ...}
 //! ```
@@ -20,7 +24,10 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
-use crate::control::{Dw2Input, FuzzyPdGains, Gains, PdGains, SchedulerConfig};
+use crate::control::{
+    AdaptiveGains, Dw2Input, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, RobustGains, RobustParams, SchedulerConfig,
+    Theta, ThetaBounds, N_THETA,
+};
 
 /// A ROS 2 parameter value (the types a parameter YAML can hold).
 #[derive(Clone, Debug, PartialEq)]
@@ -258,6 +265,44 @@ fn vec3(file: &str, params: &ParamMap, name: &str) -> Result<Option<Vector3<f64>
     }
 }
 
+/// An array of θ's eight entries (see `control::regressor`).
+fn vec_theta(file: &str, params: &ParamMap, name: &str, mode: &str) -> Result<Theta, GainFileError> {
+    let v: Vec<f64> = match params.get(name) {
+        None => return Err(param_err(file, name, format!("missing (required by mode `{mode}`)"))),
+        Some(ParamValue::DoubleArray(v)) => v.clone(),
+        Some(ParamValue::IntegerArray(v)) => v.iter().map(|x| *x as f64).collect(),
+        Some(other) => {
+            return Err(param_err(
+                file,
+                name,
+                format!("must be a double array, got {}", other.type_name()),
+            ))
+        }
+    };
+    if v.len() != N_THETA {
+        return Err(param_err(
+            file,
+            name,
+            format!("needs {N_THETA} values (one per model parameter), got {}", v.len()),
+        ));
+    }
+    for (i, x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(param_err(file, name, format!("element {i} = {x} is not finite")));
+        }
+    }
+    Ok(Theta::from_iterator(v))
+}
+
+fn fuzzy_pd_gains(file: &str, params: &ParamMap, group: &str, mode: &str) -> Result<FuzzyPdGains, GainFileError> {
+    Ok(FuzzyPdGains {
+        kp_base: req3(file, params, &format!("{group}.kp_base"), mode)?,
+        kp_reg: req3(file, params, &format!("{group}.kp_reg"), mode)?,
+        kd_base: req3(file, params, &format!("{group}.kd_base"), mode)?,
+        kd_reg: req3(file, params, &format!("{group}.kd_reg"), mode)?,
+    })
+}
+
 fn req3(file: &str, params: &ParamMap, name: &str, mode: &str) -> Result<Vector3<f64>, GainFileError> {
     vec3(file, params, name)?.ok_or_else(|| param_err(file, name, format!("missing (required by mode `{mode}`)")))
 }
@@ -302,21 +347,50 @@ impl GainSet {
                 kd_base: req3(file, params, "fuzzy_pd.kd_base", "fuzzy_pd")?,
                 kd_reg: req3(file, params, "fuzzy_pd.kd_reg", "fuzzy_pd")?,
             }),
+            "fuzzy_pid" => Gains::FuzzyPid(FuzzyPidGains {
+                pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "fuzzy_pid")?,
+                ki: req3(file, params, "fuzzy_pid.ki", "fuzzy_pid")?,
+                integral_limit: req3(file, params, "fuzzy_pid.integral_limit", "fuzzy_pid")?,
+            }),
+            "robust" => Gains::Robust(RobustGains {
+                pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "robust")?,
+                robust: RobustParams {
+                    lambda: req3(file, params, "robust.lambda", "robust")?,
+                    boundary_layer: req3(file, params, "robust.boundary_layer", "robust")?,
+                    margin: vec3(file, params, "robust.margin")?.unwrap_or_else(Vector3::zeros),
+                    bounds: ThetaBounds {
+                        lower: vec_theta(file, params, "robust.theta_min", "robust")?,
+                        upper: vec_theta(file, params, "robust.theta_max", "robust")?,
+                    },
+                },
+            }),
+            "adaptive" => Gains::Adaptive(AdaptiveGains {
+                lambda: req3(file, params, "adaptive.lambda", "adaptive")?,
+                kd: req3(file, params, "adaptive.kd", "adaptive")?,
+                gamma: vec_theta(file, params, "adaptive.gamma", "adaptive")?,
+                bounds: ThetaBounds {
+                    lower: vec_theta(file, params, "adaptive.theta_min", "adaptive")?,
+                    upper: vec_theta(file, params, "adaptive.theta_max", "adaptive")?,
+                },
+            }),
+            "fuzzy_direct" => Gains::FuzzyDirect(fuzzy_pd_gains(file, params, "fuzzy_direct", "fuzzy_direct")?),
             other => {
                 return Err(param_err(
                     file,
                     "mode",
-                    format!("unknown mode `{other}` (pd or fuzzy_pd)"),
+                    format!("unknown mode `{other}` (pd, fuzzy_pd, fuzzy_pid, robust, adaptive or fuzzy_direct)"),
                 ))
             }
         };
         gains.validate().map_err(|p| {
-            let (group, rest) = match gains {
-                Gains::Pd(_) => ("pd", p),
-                Gains::FuzzyPd(_) => ("fuzzy_pd", p),
+            let name = p.split(['[', ' ']).next().unwrap_or("").to_string();
+            let name = match gains {
+                Gains::Pd(_) => format!("pd.{name}"),
+                Gains::FuzzyPd(_) => format!("fuzzy_pd.{name}"),
+                // the other modes' messages name the parameter as the file does
+                _ => name,
             };
-            let name = rest.split('[').next().unwrap_or("").to_string();
-            param_err(file, &format!("{group}.{name}"), rest)
+            param_err(file, &name, p)
         })?;
         let mut scheduler = SchedulerConfig::default();
         if let Some(v) = vec3(file, params, "fuzzy.error_scale")? {
@@ -397,6 +471,17 @@ impl GainSet {
             let _ = writeln!(s, "# {line}");
         }
         let arr = |v: &Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]);
+        let arr_theta = |v: &Theta| {
+            let parts: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+            format!("[{}]", parts.join(", "))
+        };
+        let fuzzy = |s: &mut String, group: &str, g: &FuzzyPdGains| {
+            let _ = writeln!(s, "    {group}:");
+            let _ = writeln!(s, "      kp_base: {}", arr(&g.kp_base));
+            let _ = writeln!(s, "      kp_reg: {}", arr(&g.kp_reg));
+            let _ = writeln!(s, "      kd_base: {}", arr(&g.kd_base));
+            let _ = writeln!(s, "      kd_reg: {}", arr(&g.kd_reg));
+        };
         let _ = writeln!(s, "{node}:");
         let _ = writeln!(s, "  ros__parameters:");
         let _ = writeln!(s, "    mode: {}", self.gains.mode_name());
@@ -406,13 +491,32 @@ impl GainSet {
                 let _ = writeln!(s, "      kp: {}", arr(&g.kp));
                 let _ = writeln!(s, "      kd: {}", arr(&g.kd));
             }
-            Gains::FuzzyPd(g) => {
-                let _ = writeln!(s, "    fuzzy_pd:");
-                let _ = writeln!(s, "      kp_base: {}", arr(&g.kp_base));
-                let _ = writeln!(s, "      kp_reg: {}", arr(&g.kp_reg));
-                let _ = writeln!(s, "      kd_base: {}", arr(&g.kd_base));
-                let _ = writeln!(s, "      kd_reg: {}", arr(&g.kd_reg));
+            Gains::FuzzyPd(g) => fuzzy(&mut s, "fuzzy_pd", g),
+            Gains::FuzzyPid(g) => {
+                fuzzy(&mut s, "fuzzy_pd", &g.pd);
+                let _ = writeln!(s, "    fuzzy_pid:");
+                let _ = writeln!(s, "      ki: {}", arr(&g.ki));
+                let _ = writeln!(s, "      integral_limit: {}", arr(&g.integral_limit));
             }
+            Gains::Robust(g) => {
+                fuzzy(&mut s, "fuzzy_pd", &g.pd);
+                let r = &g.robust;
+                let _ = writeln!(s, "    robust:");
+                let _ = writeln!(s, "      lambda: {}", arr(&r.lambda));
+                let _ = writeln!(s, "      boundary_layer: {}", arr(&r.boundary_layer));
+                let _ = writeln!(s, "      margin: {}", arr(&r.margin));
+                let _ = writeln!(s, "      theta_min: {}", arr_theta(&r.bounds.lower));
+                let _ = writeln!(s, "      theta_max: {}", arr_theta(&r.bounds.upper));
+            }
+            Gains::Adaptive(g) => {
+                let _ = writeln!(s, "    adaptive:");
+                let _ = writeln!(s, "      lambda: {}", arr(&g.lambda));
+                let _ = writeln!(s, "      kd: {}", arr(&g.kd));
+                let _ = writeln!(s, "      gamma: {}", arr_theta(&g.gamma));
+                let _ = writeln!(s, "      theta_min: {}", arr_theta(&g.bounds.lower));
+                let _ = writeln!(s, "      theta_max: {}", arr_theta(&g.bounds.upper));
+            }
+            Gains::FuzzyDirect(g) => fuzzy(&mut s, "fuzzy_direct", g),
         }
         let sc = &self.scheduler;
         let _ = writeln!(s, "    fuzzy:");

@@ -7,7 +7,10 @@ use std::cell::Cell;
 
 use nalgebra::Vector3;
 use rpp_control::control::trajectory::{Knot, Trajectory};
-use rpp_control::control::{Controller, ControllerConfig, Dw2Input, FuzzyPdGains, Gains, Reference, SchedulerConfig};
+use rpp_control::control::{
+    AdaptiveGains, Controller, ControllerConfig, Dw2Input, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, Reference,
+    RobustGains, RobustParams, SchedulerConfig, Theta, ThetaBounds,
+};
 use rpp_control::model::{JointState, ModelParams};
 use rpp_control::node::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use rpp_control::ros::setpoint::StateSample;
@@ -186,4 +189,83 @@ fn the_nodes_loop_cycle_allocates_nothing() {
     assert_eq!(commands, 3999);
     assert!((x.position - s.target_vector()).norm() < 1e-3, "{:?}", x.position);
     assert!(next != 0, "the phase lock moved the deadline");
+}
+
+#[test]
+fn every_mode_allocates_nothing_including_switches_and_resets() {
+    let p = ModelParams::preset("physical").unwrap();
+    let d = p.dynamics();
+    let fz = FuzzyPdGains {
+        kp_base: Vector3::repeat(100.0),
+        kp_reg: Vector3::repeat(100.0),
+        kd_base: Vector3::repeat(20.0),
+        kd_reg: Vector3::repeat(2.0),
+    };
+    let modes = [
+        Gains::Pd(PdGains {
+            kp: Vector3::new(50.0, 30.0, 40.0),
+            kd: Vector3::new(14.0, 10.0, 12.0),
+        }),
+        Gains::FuzzyPd(fz),
+        Gains::FuzzyPid(FuzzyPidGains {
+            pd: fz,
+            ki: Vector3::repeat(500.0),
+            integral_limit: Vector3::repeat(0.1),
+        }),
+        Gains::Robust(RobustGains {
+            pd: fz,
+            robust: RobustParams {
+                lambda: Vector3::repeat(20.0),
+                boundary_layer: Vector3::repeat(0.02),
+                margin: Vector3::repeat(0.5),
+                bounds: ThetaBounds::around(&d, 0.3, 6.0, Vector3::new(10.0, 30.0, 20.0)),
+            },
+        }),
+        Gains::Adaptive(AdaptiveGains {
+            lambda: Vector3::repeat(15.0),
+            kd: Vector3::new(60.0, 250.0, 150.0),
+            gamma: Theta::from([0.5, 0.5, 5.0, 5.0, 5.0, 100.0, 500.0, 500.0]),
+            bounds: ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0)),
+        }),
+        Gains::FuzzyDirect(FuzzyPdGains {
+            kp_base: Vector3::new(150.0, 1000.0, 500.0),
+            kp_reg: Vector3::new(150.0, 1000.0, 500.0),
+            kd_base: Vector3::new(30.0, 150.0, 80.0),
+            kd_reg: Vector3::new(5.0, 10.0, 10.0),
+        }),
+    ];
+    let cfgs = modes.map(|g| ControllerConfig {
+        model: d,
+        gains: g,
+        scheduler: SchedulerConfig::default(),
+        effort_limit: Some(p.limits().effort_max),
+    });
+    let plant = Plant::new(d.with_payload(2.0), p.limits(), 1);
+    let s = Scenario::table4();
+    let r = Reference::hold(s.target_vector());
+    for (m, cfg) in cfgs.iter().enumerate() {
+        let mut c = Controller::new(*cfg).unwrap();
+        let other = cfgs[(m + 1) % cfgs.len()];
+        let mut x = s.initial_state();
+        let _ = c.update(&x, &r, 1e-3);
+        let before = allocations();
+        let mut sum = 0.0;
+        for k in 0..6000 {
+            match k {
+                2000 => assert!(c.update_config(other).is_ok()),
+                3000 => assert!(c.update_config(*cfg).is_ok()),
+                4000 => c.reset(),
+                _ => {}
+            }
+            let cmd = c.update(&x, &r, 1e-3);
+            if let Some(e) = c.estimates() {
+                sum += e.values[0];
+            }
+            x = plant.step(&x, &cmd.effort, 1e-3);
+            sum += cmd.effort[0] + c.integral()[1];
+        }
+        let n = allocations() - before;
+        assert_eq!(n, 0, "mode {} allocated {n} times", cfg.gains.mode_name());
+        assert!(sum.is_finite());
+    }
 }

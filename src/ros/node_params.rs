@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use ros2_client::parameters::ParameterValue;
 
-use crate::control::{ControllerConfig, Gains};
+use crate::control::ControllerConfig;
 use crate::gains::{parse_params_for_node, GainFileError, GainSet, ParamMap, ParamValue};
 use crate::model::ModelParams;
 use crate::ros::args::{ParamArg, RosArgs};
@@ -417,10 +417,7 @@ impl ControllerParams {
     }
 
     pub fn mode(&self) -> &'static str {
-        match self.controller.gains {
-            Gains::Pd(_) => "pd",
-            Gains::FuzzyPd(_) => "fuzzy_pd",
-        }
+        self.controller.gains.mode_name()
     }
 }
 

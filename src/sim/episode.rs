@@ -111,6 +111,8 @@ pub fn run_episode_with_reference<R: Recorder, S: ReferenceSource>(
     names: &[String; 3],
     recorder: &mut R,
 ) -> EpisodeMetrics {
+    // every episode starts from a fresh controller state (integral, estimates)
+    controller.reset();
     let dt = scenario.dt_s;
     let n = scenario.steps();
     let mut x = scenario.initial_state();
