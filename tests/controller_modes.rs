@@ -296,12 +296,24 @@ fn unknown_5kg_payload_targets() {
 }
 
 #[test]
-fn nominal_iae_of_every_mode() {
-    // reported, not asserted: tuning comes later (the target is 15 % of fuzzy PD)
+fn nominal_iae_of_every_new_mode_within_15_percent_of_tuned_fuzzy_pd() {
     let p = physical();
     let d = p.dynamics();
+    let tuned = GainSet::from_file("launch_scripts/config/tuned_fuzzy_pd.yaml".as_ref(), "/rpp_controller").unwrap();
+    let reference = episode(&p, tuned.gains, &Scenario::table4(), true);
+    show("tuned fuzzy_pd", &reference);
     for g in all_modes(&d) {
-        show(g.mode_name(), &episode(&p, g, &Scenario::table4(), true));
+        let m = episode(&p, g, &Scenario::table4(), true);
+        show(g.mode_name(), &m);
+        if !matches!(g, Gains::Pd(_) | Gains::FuzzyPd(_)) {
+            assert!(
+                m.iae_sum_si <= 1.15 * reference.iae_sum_si,
+                "{}: Σ IAE {} vs tuned fuzzy PD {}",
+                g.mode_name(),
+                m.iae_sum_si,
+                reference.iae_sum_si
+            );
+        }
     }
 }
 

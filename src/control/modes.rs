@@ -11,16 +11,18 @@
 //!   joint i's actuator is saturated and the advance would push it further into the
 //!   limit (conditional integration), and |z_i| ≤ `integral_limit_i` (rad·s, m·s) always.
 //! * `robust` — fuzzy-PD computed torque plus a boundary-layer robust term (Spong-style,
-//!   per joint): u = D̂ a_nom + Ĉ q̇ + Ĝ + τ_r with
+//!   per joint): u = D̂ a_nom + Ĉ q̇ + Ĝ + τ_r with a_nom = q̈_d − K̂_P e − K̂_D ė and
 //!   τ_r,i = −ρ_i sat(σ_i / φ_i),  σ = ė + Λ e,
-//!   ρ_i = Σ_k |Y_ik(q, q̇, q̇, a_nom)| Δθ_k + D̂_ii η_i,  Δθ_k = max(θ̂_k − θ_min,k, θ_max,k − θ̂_k).
-//!   Because Y is linear, the torque error of the model for the nominal acceleration,
-//!   (D̂ − D) a_nom + (n̂ − n) + b = Y (θ̂ − θ) (b: the constant bias), is bounded by
-//!   Σ_k |Y_ik| Δθ_k whenever θ lies in the declared box; and the robust term reaches the
-//!   joint as (D_ii⁻¹ D̂_ii) τ_r,i / D̂_ii, a positive factor, so ρ_i needs no division by
-//!   (1 − α) as Spong's general bound does (D is diagonal here). Outside the boundary
-//!   layer σ_i moves towards it; in steady state e_i = η_i' / (K̂_P,i + β_i ρ_i Λ_i / (φ_i D̂_ii))
-//!   with |η_i'| ≤ β_i ρ_i / D̂_ii, hence |e_i| < φ_i / Λ_i (the ultimate bound).
+//!   ρ_i = Σ_k |Y_ik(q, q̇, q̇, a_nom)| Δθ_k + D̂_ii η_i,  Δθ_k = max(θ̂_k − θ_min,k, θ_max,k − θ̂_k),
+//!   θ̂ = the model's θ (biases 0). Since the dynamics are linear in θ, the true arm obeys
+//!   D q̈ = D a_nom + Δ + τ_r with Δ = Y(q, q̇, q̇, a_nom)(θ̂ − θ), so per joint
+//!   ë_i + K̂_D ė_i + K̂_P e_i = (Δ_i + τ_r,i) / D_ii and |Δ_i| ≤ ρ_i − D̂_ii η_i whenever θ
+//!   lies in the declared box: the bound needs no division by (1 − α) as Spong's general
+//!   one does (D is diagonal, the robust term reaches each joint through 1/D_ii > 0).
+//!   Outside the boundary layer σ_i (Δ_i + τ_r,i) ≤ −D̂_ii η_i |σ_i| (σ is Spong's Bᵀ P x for
+//!   a P > 0 when 0 < Λ < K_D and the gains are fixed; with scheduled gains this is a
+//!   design rule, not a proof). At rest inside the layer 0 = −D_ii K̂_P e_i + Δ_i − ρ_i Λ_i e_i / φ_i,
+//!   so |e_i| = |Δ_i| / (D_ii K̂_P,i + ρ_i Λ_i / φ_i) < φ_i / Λ_i: the ultimate bound.
 //! * `adaptive` — Slotine–Li adaptive inverse dynamics with the regressor of
 //!   [`super::regressor`]: q̇_r = q̇_d − Λ e, q̈_r = q̈_d − Λ ė, s = ė + Λ e,
 //!   u = Y(q, q̇, q̇_r, q̈_r) θ̂ − K_D s,  θ̂̇ = −Γ Yᵀ s, projected onto the box [θ_min, θ_max].
