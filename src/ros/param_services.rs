@@ -379,9 +379,8 @@ impl ParameterServices {
     /// Cyclone and the Enhanced mapping. Create the node with
     /// `NodeOptions::start_parameter_services(false)`.
     ///
-    /// `&mut` is not needed today (the endpoints are not registered in the node's
-    /// `ros_discovery_info` bookkeeping, which `ros2-client` does not expose) but keeps
-    /// the signature stable should they be.
+    /// The endpoints are listed in the node's `ros_discovery_info` (vendored ros2-client's
+    /// `register_external_endpoints`), so the graph attributes them to the node.
     pub fn new(node: &mut Node) -> Result<Self, ParamServiceError> {
         let participant = node_participant(node)?;
         let fqn = node.fully_qualified_name();
@@ -426,6 +425,19 @@ impl ParameterServices {
                 reader,
                 writer,
             });
+        }
+        // list them in the node's ros_discovery_info, so the ROS graph shows them as the node's
+        {
+            use ros2_client::dds::rustdds::RTPSEntity as _;
+            let readers: Vec<ros2_client::Gid> = endpoints
+                .iter()
+                .map(|e| ros2_client::Gid::from(e.reader.guid()))
+                .collect();
+            let writers: Vec<ros2_client::Gid> = endpoints
+                .iter()
+                .map(|e| ros2_client::Gid::from(e.writer.guid()))
+                .collect();
+            node.register_external_endpoints(&readers, &writers);
         }
         tracing::debug!(node = %fqn, "parameter services created (Cyclone + Enhanced mappings)");
         Ok(ParameterServices {
