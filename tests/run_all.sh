@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, every Rust test, and the Python bus tests
-# (real DDS on loopback against the built nodes). CI runs exactly this (.ci/run).
+# The whole test suite: formatting, lints, every Rust test, the Python bus tests (real
+# DDS on loopback against the built nodes) and, where a ROS 2 Jazzy is found, the real-ROS
+# suite tests/ros2 (both RMWs, loopback and default discovery in network namespaces).
+# CI runs exactly this (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
@@ -12,13 +14,29 @@ cargo fmt --all -- --check
 echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings
 echo "== cargo test"
-cargo test --workspace 2>&1 | tee "$log/cargo.txt"
+# With a ROS 2 Jazzy beside the checkout, tests/type_hashes.rs also checks our type hashes
+# against every type description it installed (share/*/msg|srv/*.json): only its
+# AMENT_PREFIX_PATH is passed on, the rest of the ROS environment stays out of the tests.
+ros2_env=""
+for f in "${ROS2_ENV:-}" ../shared/ros2-jazzy/env.sh; do
+  if [ -n "$f" ] && [ -f "$f" ]; then ros2_env=$f; break; fi
+done
+ament=""
+[ -z "$ros2_env" ] || ament=$(bash -c 'source "$1" >/dev/null 2>&1; echo "${AMENT_PREFIX_PATH:-}"' _ "$ros2_env")
+AMENT_PREFIX_PATH="${ament:-${AMENT_PREFIX_PATH:-}}" cargo test --workspace 2>&1 | tee "$log/cargo.txt"
 echo "== pytest tests/py (bus tests against target/debug nodes)"
 # --tests keeps the dev-dependency feature set of `cargo test`, so nothing is rebuilt.
 cargo build --workspace --bins --tests
 set +e
 python3 -m pytest -q -p no:cacheprovider tests/py 2>&1 | tee "$log/pytest.txt"
 py=${PIPESTATUS[0]}
+set -e
+echo "== real ROS 2 Jazzy: tests/ros2 (ros2 CLI, rclpy, ros2 bag, ros2 launch, colcon; both RMWs)"
+# skipped with its reason when no Jazzy is found (tests/ros2/run.sh); uses the debug
+# binaries built above, so what is tested is what this checkout builds
+set +e
+RPP_ROS2_PROFILE=debug bash tests/ros2/run.sh 2>&1 | tee "$log/ros2.txt"
+r2=${PIPESTATUS[0]}
 set -e
 # grep exits 1 when nothing matches (e.g. no "failed" line): never let that end the script.
 count() { { grep -Eo "[0-9]+ $1" "$2" || true; } | awk '{s+=$1} END {print s+0}'; }
@@ -27,7 +45,9 @@ rp=$(count passed "$log/cargo.txt")
 rf=$(count failed "$log/cargo.txt")
 pp=$(last passed "$log/pytest.txt")
 pf=$(last failed "$log/pytest.txt")
-pp=${pp:-0}; pf=${pf:-0}
-echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed"
-echo "total: $((rp + pp)) passed, $((rf + pf)) failed"
-[ "$py" -eq 0 ] && [ "$rf" -eq 0 ]
+r2p=$(last passed "$log/ros2.txt")
+r2f=$(last failed "$log/ros2.txt")
+pp=${pp:-0}; pf=${pf:-0}; r2p=${r2p:-0}; r2f=${r2f:-0}
+echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed; real ROS 2: ${r2p} passed, ${r2f} failed"
+echo "total: $((rp + pp + r2p)) passed, $((rf + pf + r2f)) failed"
+[ "$py" -eq 0 ] && [ "$rf" -eq 0 ] && [ "$r2" -eq 0 ]
