@@ -529,6 +529,9 @@ def _dataclass_default(f: Field, elem_cls: Optional[type]):
             n = t.array_size
             if elem_cls is not None:
                 return dataclasses.field(default_factory=lambda: [elem_cls() for _ in range(n)])
+            if t.base in ("char", "uint8"):
+                # cyclonedds carries array[uint8, N] as bytes (rmw_dds_common/Gid's char[16])
+                return dataclasses.field(default_factory=lambda: bytes(n))
             z = zero_value(t.base)
             return dataclasses.field(default_factory=lambda: [z] * n)
         return dataclasses.field(default_factory=list)
