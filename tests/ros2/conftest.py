@@ -9,7 +9,8 @@ Every test skips with the reason when there is no Jazzy.
   from target/release, else target/debug ($RPP_ROS2_PROFILE: that profile only; skips if
   one is missing).
 * ``open_config`` (session) — ``open_config(cfg, tmp, base_env=None)``: a context manager
-  giving a ``ros_util.RosEnv`` for the configuration on its own ROS domain (200..232),
+  giving a ``ros_util.RosEnv`` for the configuration on its own ROS domain (200..232,
+  exclusive across concurrent runs: a lock file per domain),
   inside a fresh network namespace for ``netns`` configurations (skips when ``ip netns
   add`` is not permitted); at exit every process it started is killed (process groups,
   then leftovers found by their tag) and the namespace deleted, pass or fail.
@@ -101,7 +102,7 @@ def _open_config(base_env: Dict[str, str], cfg: ru.Config, tmp: Path) -> Iterato
             pytest.skip(f"{cfg.id}: {e}")
     ros = None
     try:
-        ros = ru.RosEnv(base_env, cfg, ru.next_domain_id(), tmp, netns)
+        ros = ru.RosEnv(base_env, cfg, tmp, netns)
         yield ros
     finally:
         notes = ros.close() if ros is not None else []
@@ -130,12 +131,23 @@ def colcon_ws(ros_base_env, tmp_path_factory) -> Path:
     log = ws.parent / f"{ws.name}_build.log"
     t0 = time.monotonic()
     with open(log, "wb") as f:
+        # own process group, killed as a whole on any way out (timeout, Ctrl-C, SIGTERM):
+        # subprocess.run would kill only the script, leaving colcon and cargo running
+        p = subprocess.Popen(["bash", str(script), str(ws), "--profile", "debug"], stdout=f, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, env=ros_base_env, cwd=str(ru.REPO_ROOT), start_new_session=True)
         try:
-            r = subprocess.run(["bash", str(script), str(ws), "--profile", "debug"], stdout=f, stderr=subprocess.STDOUT,
-                               env=ros_base_env, cwd=str(ru.REPO_ROOT), timeout=900, start_new_session=True)
-            rc = r.returncode
+            rc = p.wait(timeout=900)
         except subprocess.TimeoutExpired:
             rc = "timeout (900 s)"
+        finally:
+            for sig in (signal.SIGTERM, signal.SIGKILL):
+                try:
+                    os.killpg(p.pid, sig)
+                except ProcessLookupError:
+                    break
+                time.sleep(0.5)
+            if p.poll() is None:
+                p.wait(timeout=10)
     text = log.read_text(errors="replace")
     if rc != 0:
         pytest.fail(f"tests/colcon_ws.sh {ws} --profile debug failed ({rc}) after {time.monotonic() - t0:.0f} s:\n"

@@ -12,8 +12,8 @@ Everything here is bounded in time and cleans up after itself:
   discovery is ever used, so no traffic leaves the machine).
 * ``Netns`` — ``ip netns add``, loopback up, a veth pair with both ends inside, a
   multicast route; ``delete()`` at teardown (also from an atexit safety net).
-* ``RosEnv`` — one configuration's world: env (RMW, domain, ROS_HOME/ROS_LOG_DIR in a tmp
-  dir, a unique tag), optional netns. ``spawn()`` starts a background process in its own
+* ``RosEnv`` — one configuration's world: env (RMW, a ROS domain of its own in 200..232
+  held by a lock file, ROS_HOME/ROS_LOG_DIR in a tmp dir, a unique tag), optional netns. ``spawn()`` starts a background process in its own
   process group, ``run()`` runs one to completion (bounded), ``close()`` kills everything
   it started and every process still carrying its tag (a ros2 daemon, a launch child).
 * ``CliResult`` — one finished command: rc, output, time, ``crash`` (negative rc = killed
@@ -132,15 +132,40 @@ ALL_CONFIGS = [Config(FASTRTPS, "localhost"), Config(CYCLONE, "localhost"),
                Config(FASTRTPS, "netns"), Config(CYCLONE, "netns")]
 LOCALHOST_CONFIGS = [c for c in ALL_CONFIGS if c.discovery == "localhost"]
 
+DOMAINS = range(200, 233)           # tests/py uses 100..199
 _domain_counter = itertools.count()
-_domain_lock = threading.Lock()
 
 
-def next_domain_id() -> int:
-    """A ROS domain in 200..232 (tests/py uses 100..199), distinct within this session for
-    the first 33 calls, spread by pid across sessions."""
-    with _domain_lock:
-        return 200 + (os.getpid() * 7 + next(_domain_counter)) % 33
+class DomainLease:
+    """A ROS domain in 200..232 held exclusively (an flock on /tmp/rpp_ros2_domain_N.lock)
+    while this object lives, so two runs of the suite on one machine (or two fixtures of
+    one run) never share a domain. Released by ``release()`` or at process exit."""
+
+    def __init__(self, timeout: float = 120.0):
+        import fcntl
+        self._fcntl = fcntl
+        start = os.getpid() * 7 + next(_domain_counter)
+        deadline = time.monotonic() + timeout
+        while True:
+            for k in range(len(DOMAINS)):
+                d = DOMAINS[(start + k) % len(DOMAINS)]
+                f = open(f"/tmp/rpp_ros2_domain_{d}.lock", "a")
+                try:
+                    fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError:
+                    f.close()
+                    continue
+                self.domain_id, self._file = d, f
+                return
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"no free ROS domain in {DOMAINS.start}..{DOMAINS.stop - 1} within {timeout} s")
+            time.sleep(0.5)
+
+    def release(self) -> None:
+        if self._file is not None:
+            self._fcntl.flock(self._file.fileno(), self._fcntl.LOCK_UN)
+            self._file.close()
+            self._file = None
 
 
 # ----------------------------------------------------------------------------------------
@@ -358,11 +383,11 @@ class RosEnv:
     """The environment of one configuration: every process is started through it, so the
     netns wrapping (default discovery) and the cleanup cannot be forgotten."""
 
-    def __init__(self, base_env: Dict[str, str], cfg: Config, domain_id: int, tmp_dir: Path,
-                 netns: Optional[Netns] = None):
+    def __init__(self, base_env: Dict[str, str], cfg: Config, tmp_dir: Path, netns: Optional[Netns] = None):
         if cfg.discovery == "netns" and netns is None:
             raise ValueError("default discovery only inside a network namespace")
-        self.cfg, self.domain_id, self.netns = cfg, domain_id, netns
+        self.lease = DomainLease()
+        self.cfg, self.domain_id, self.netns = cfg, self.lease.domain_id, netns
         self.tmp = Path(tmp_dir)
         self.tmp.mkdir(parents=True, exist_ok=True)
         self.tag = f"rpp_ros2_{os.getpid()}_{next(_tag_counter)}"
@@ -478,6 +503,7 @@ class RosEnv:
                 notes.append(f"leftover pid {pid}: {cmd[:200]}")
             except (ProcessLookupError, OSError):
                 pass
+        self.lease.release()
         if self in _all_envs:
             _all_envs.remove(self)
         return notes
@@ -588,7 +614,7 @@ def repeat(config_id: str, label: str, job: Callable[[int], Attempt], n: int, pa
         a = job(i)
         with lock:
             tally.attempts.append(a)
-            timeouts = sum(1 for x in tally.attempts if x.outcome == "timeout")
+            timeouts = sum(1 for x in tally.attempts if x.outcome in ("timeout", "exit-hang"))
             if timeouts >= hang_limit and not any(x.outcome in ("ok", "slow-discovery") for x in tally.attempts):
                 stop.set()
                 tally.note = f"stopped after {timeouts} timeouts and no success"
@@ -600,7 +626,10 @@ def repeat(config_id: str, label: str, job: Callable[[int], Attempt], n: int, pa
 
 
 def single(result: CliResult, check: Optional[Callable[[CliResult], Optional[str]]] = None) -> Attempt:
-    """An Attempt of one command; ``check(result)`` returns a problem text or None."""
+    """An Attempt of one command; ``check(result)`` returns a problem text or None. A
+    timeout after the complete expected output is "exit-hang" (stuck in its teardown)."""
+    if result.timed_out and check is not None and (result.stdout or result.stderr) and check(result) is None:
+        return Attempt("exit-hang", [result], "printed everything, then did not exit")
     problem = None
     if not result.timed_out and result.rc == 0 and check is not None:
         problem = check(result)

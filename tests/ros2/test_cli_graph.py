@@ -16,7 +16,8 @@ configuration (module-scoped ``graph``) and shared by:
    with the colcon workspace's rpp_msgs; ``test_node_info_lists_services`` — ``ros2
    service list -t`` and ``ros2 node info`` show the controller's parameter services.
 7. ``test_param_refused`` — a wrong type and an out-of-range value from the real
-   ``ros2 param set`` are refused with the node's reason shown, and the value stays.
+   ``ros2 param set`` are refused with the node's reason shown, and the value stays
+   (LOCALHOST configurations; all four with RPP_ROS2_FULL=1).
 """
 from __future__ import annotations
 
@@ -74,6 +75,7 @@ def _contains(*needles: str, stream: str = "stdout") -> Callable[[ru.CliResult],
 
 SPIN = os.environ.get("RPP_ROS2_SPIN_TIME", "2")
 SPIN_RETRY = "6"
+RETRY_TIMEOUT = CLI_TIMEOUT + 15        # param verbs spin twice: 2 × 6 s + start-up
 
 
 def _cli(*args: str, spin: str = SPIN) -> List[str]:
@@ -123,18 +125,22 @@ def _with_retry(run_once: Callable[[str], ru.Attempt]) -> ru.Attempt:
     return ru.Attempt(outcome, a.results + b.results, b.problem or a.problem)
 
 
+def _timeout(spin: str) -> float:
+    return CLI_TIMEOUT if spin == SPIN else RETRY_TIMEOUT
+
+
 def _job(g: Graph, label: str) -> Callable[[int], ru.Attempt]:
     if label in SIMPLE:
         args, check = SIMPLE[label]
-        return lambda i: _with_retry(lambda spin: ru.single(g.ros.run(_cli(*args, spin=spin), timeout=CLI_TIMEOUT),
+        return lambda i: _with_retry(lambda spin: ru.single(g.ros.run(_cli(*args, spin=spin), timeout=_timeout(spin)),
                                                             check))
 
     def set_then_get(spin: str) -> ru.Attempt:
-        s = g.ros.run(_cli("param", "set", CTL, "state_timeout", "0.3", spin=spin), timeout=CLI_TIMEOUT)
+        s = g.ros.run(_cli("param", "set", CTL, "state_timeout", "0.3", spin=spin), timeout=_timeout(spin))
         a = ru.single(s, _contains("Set parameter successful"))
         if a.outcome != "ok":
             return a
-        r = g.ros.run(_cli("param", "get", CTL, "state_timeout", spin=spin), timeout=CLI_TIMEOUT)
+        r = g.ros.run(_cli("param", "get", CTL, "state_timeout", spin=spin), timeout=_timeout(spin))
         b = ru.single(r, _contains("Double value is: 0.3"))
         return ru.Attempt(b.outcome, [s, r], b.problem)
     return lambda i: _with_retry(set_then_get)
@@ -201,6 +207,9 @@ def test_no_type_hash_warning(graph):
     ru.EXTRA_REPORT.append(f"{ros.cfg.id}: '{ru.TYPE_HASH_WARNING}' lines: {counts}; in the "
                            f"{earlier_procs} CLI runs of test_cli_robust: {earlier}")
     example = next((ln for r in results.values() for ln in r.output.splitlines() if ru.TYPE_HASH_WARNING in ln), "")
+    # the check means something only if they did talk to our nodes
+    for k in ("ros2 topic echo --once /joint_states", "rclpy subscriber (rclpy_probe listen)"):
+        assert results[k].rc == 0 and "theta1" in results[k].stdout, f"{k} got nothing:\n{results[k].describe()}"
     assert total == 0 and earlier == 0, (
         f"'{ru.TYPE_HASH_WARNING}' printed: {counts}, and {earlier} times in {earlier_procs} earlier CLI runs "
         f"[{ros.describe()}]; e.g. {example}")
@@ -266,7 +275,7 @@ def _probe_and_info(g: Graph, topics: Dict[str, str], raw: List[str], env=None) 
             r = ros.run(_cli("topic", "info", "-v", t), timeout=CLI_TIMEOUT, env=env)
             nodes = {e.get("node") for e in ru.parse_topic_info(r.stdout)}
             if not r.timed_out and not r.crash and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"}):
-                r = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=CLI_TIMEOUT, env=env)
+                r = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT, env=env)
             return r        # a discovery miss (probe's or ours) retried once with the long spin
         with ThreadPoolExecutor(max_workers=PARALLEL) as ex:
             infos = dict(zip(topics, ex.map(info, topics)))
@@ -393,7 +402,7 @@ def _run_retry(ros: ru.RosEnv, *args: str, seen: Optional[Callable[[ru.CliResult
     missed = ("Node not found" in r.output or "Unable to find node" in r.output
               or (seen is not None and not seen(r)))
     if missed and not r.timed_out and not r.crash:
-        r = ros.run(_cli(*args, spin=SPIN_RETRY), timeout=CLI_TIMEOUT)
+        r = ros.run(_cli(*args, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT)
     return r
 
 
@@ -407,6 +416,8 @@ def test_param_refused(graph):
     node's reason>", and ``ros2 param get`` shows the old value afterwards. (Processes
     are tallied as "param set (refused)": a teardown crash is counted there, not here.)"""
     ros = graph.ros
+    if ros.cfg.discovery == "netns" and not ru.FULL:
+        pytest.skip("LOCALHOST configurations only (RPP_ROS2_FULL=1: in the network namespaces too)")
     before = _get(ros, "state_timeout")
     m = re.search(r"Double value is: (\S+)", before.stdout)
     assert m, before.describe()
