@@ -77,16 +77,23 @@ fn hashes_equal_rosidl_ones() {
 }
 
 #[test]
-fn service_endpoints_carry_the_service_hash() {
+fn service_endpoints_carry_the_request_and_response_hashes() {
     let all = dds_type_hashes().unwrap();
     let get = |dds: &str| all.iter().find(|(d, _)| d == dds).map(|(_, h)| h.clone()).unwrap();
-    let svc = ros_type_hash("rcl_interfaces/srv/GetParameters").unwrap();
-    assert_eq!(get("rcl_interfaces::srv::dds_::GetParameters_Request_"), svc);
-    assert_eq!(get("rcl_interfaces::srv::dds_::GetParameters_Response_"), svc);
-    // the request message alone hashes differently (Jazzy's GetParameters.json)
+    // what rclpy's own parameter servers announce on rq/…Request and rr/…Reply (Jazzy's
+    // GetParameters.json; tests/ros2 compares with a live rclpy node under both RMWs)
     assert_eq!(
-        ros_type_hash("rcl_interfaces/srv/GetParameters_Request").unwrap(),
+        get("rcl_interfaces::srv::dds_::GetParameters_Request_"),
         "RIHS01_135a9e1c3d7cebef792f6687d7ddf99949b21a0bd9a320d863a9110a3f5cf4d6"
+    );
+    assert_eq!(
+        get("rcl_interfaces::srv::dds_::GetParameters_Response_"),
+        "RIHS01_9fa773b46e39cc5d02db6224d8fd520bb9caeeffc2b27c96c1e59431baba9f2a"
+    );
+    // the service type itself hashes differently and is on neither topic
+    assert_eq!(
+        ros_type_hash("rcl_interfaces/srv/GetParameters").unwrap(),
+        "RIHS01_bf9803d5c74cf989a5de3e0c2e99444599a627c7ff75f97b8c05b01003675cbc"
     );
     assert_eq!(
         get("sensor_msgs::msg::dds_::JointState_"),

@@ -51,9 +51,14 @@
 //! `related_sample_identity` is not its own; Cyclone replies also carry
 //! `related_sample_identity`, as `ros2-client` does, so its Enhanced clients skip them).
 //!
-//! A request is held back (at most [`REPLY_READER_WAIT`]) until the requester's reply
-//! reader has been discovered, so that the volatile reply is not written before it can
-//! be delivered — the race `rmw_cyclonedds` itself guards against in `rmw_send_response`.
+//! A request is held back (at most [`REPLY_READER_WAIT`]) until the reply writer has
+//! *matched* a reply reader of the requester's participant (its `PublicationMatched`
+//! status), so that the volatile reply is not written before it can be delivered — the
+//! race `rmw_cyclonedds` and `rmw_fastrtps` themselves guard against in
+//! `rmw_send_response`. Discovery alone is not enough: the discovery database learns of
+//! the reader before the writer's event loop has added it as a matched reader proxy, and
+//! a reply written in between reaches nobody (seen as a hung `ros2 param get` under
+//! Cyclone with default discovery, 1 in 72 runs, before this check).
 //!
 //! Parameter reads and writes go through the node's own parameter API
 //! (`Node::get_parameter`, `Node::set_parameter` — which runs
@@ -95,7 +100,7 @@ pub const VENDOR_EPROSIMA_FAST_DDS: [u8; 2] = [0x01, 0x0F];
 /// RTPS vendor id of RustDDS (what `ros2-client` speaks).
 pub const VENDOR_RUSTDDS: [u8; 2] = [0x01, 0x12];
 
-/// Longest a request waits for its requester's reply reader to be discovered.
+/// Longest a request waits for its requester's reply reader to be matched.
 pub const REPLY_READER_WAIT: Duration = Duration::from_millis(500);
 
 /// Size of the Cyclone request/reply header: `u64` guid + `i64` sequence number.
@@ -335,9 +340,33 @@ struct Endpoint {
     service: Service,
     /// `<node fqn>/<service>`, for logs.
     full_name: String,
-    reply_topic: String,
     reader: no_key::SimpleDataReader<RawSample, RawDeserializer>,
     writer: no_key::DataWriter<RawReply, RawSerializer>,
+    /// Remote readers the reply writer is matched with (from its status events).
+    matched: Mutex<BTreeSet<GUID>>,
+}
+
+impl Endpoint {
+    /// Apply the reply writer's pending `PublicationMatched` events to `matched`.
+    fn update_matched(&self) {
+        use ros2_client::dds::rustdds::StatusEvented as _;
+        let mut matched = self.matched.lock().unwrap_or_else(|e| e.into_inner());
+        while let Some(status) = self.writer.try_recv_status() {
+            if let rustdds::dds::statusevents::DataWriterStatus::PublicationMatched { current, reader, .. } = status {
+                if current.count_change() > 0 {
+                    matched.insert(reader);
+                } else if current.count_change() < 0 {
+                    matched.remove(&reader);
+                }
+            }
+        }
+    }
+
+    /// Whether the reply writer is matched with a reader of `requester`'s participant.
+    fn matched_with(&self, requester: GUID) -> bool {
+        let matched = self.matched.lock().unwrap_or_else(|e| e.into_inner());
+        matched.iter().any(|g| g.prefix == requester.prefix)
+    }
 }
 
 /// A request taken from DDS, not answered yet.
@@ -421,9 +450,9 @@ impl ParameterServices {
             endpoints.push(Endpoint {
                 service,
                 full_name,
-                reply_topic,
                 reader,
                 writer,
+                matched: Mutex::new(BTreeSet::new()),
             });
         }
         // list them in the node's ros_discovery_info, so the ROS graph shows them as the node's
@@ -499,7 +528,9 @@ impl ParameterServices {
         }
 
         let now = Instant::now();
-        let discovered = self.participant.discovered_readers();
+        for endpoint in &self.endpoints {
+            endpoint.update_matched();
+        }
         let own_prefix = self.participant.guid().prefix;
         // Requesters still waiting for their reply reader: their later requests wait too,
         // so that each client's requests are handled in order.
@@ -510,11 +541,7 @@ impl ParameterServices {
             let endpoint = &self.endpoints[request.endpoint];
             let requester = requester_guid(&request);
             let blocked = waiting.iter().any(|g| g.prefix == requester.prefix);
-            let reader_known = requester.prefix == own_prefix
-                || discovered.iter().any(|r| {
-                    r.reader_proxy.remote_reader_guid.prefix == requester.prefix
-                        && r.subscription_topic_data.topic_name == endpoint.reply_topic
-                });
+            let reader_known = requester.prefix == own_prefix || endpoint.matched_with(requester);
             let expired = now.duration_since(request.received) >= REPLY_READER_WAIT;
             if !expired && (blocked || !reader_known) {
                 if !blocked {
@@ -526,7 +553,7 @@ impl ParameterServices {
             if !reader_known {
                 tracing::debug!(
                     service = %endpoint.full_name,
-                    "no reply reader of the requester discovered yet; answering anyway"
+                    "no reply reader of the requester matched yet; answering anyway"
                 );
             }
             let waited = now.duration_since(request.received);

@@ -4,8 +4,9 @@
 //! Jazzy endpoints carry `typehash=RIHS01_<64 hex>;` in USER_DATA (`rmw_dds_common`'s
 //! `encode_type_hash_for_user_data_qos`); `rmw_cyclonedds_cpp` warns about every remote
 //! endpoint without one, and `ros2 topic info -v` shows the hash. A topic endpoint carries
-//! its message type's hash; both endpoints of a service (request and reply topics) carry
-//! the hash of the service type `pkg/srv/Name`.
+//! its message type's hash; a service's request topic carries the hash of
+//! `pkg/srv/Name_Request`, its reply topic that of `pkg/srv/Name_Response` (what rclpy's own
+//! service endpoints announce under both RMWs, seen through the rclpy graph API).
 //!
 //! The hashes come from the vendored definitions under `msgs/` (one source of truth):
 //! messages known to [`crate::ros::msgs`] are hashed by [`crate::record::typehash`]; the
@@ -327,7 +328,8 @@ fn hash_in(all: &BTreeMap<String, Fields>, ros_type: &str) -> Result<String, Typ
 
 /// `(DDS type name, RIHS01 hash)` of every type the nodes and the recorder may create an
 /// endpoint for: each message as `pkg::msg::dds_::Name_`, each service's request and
-/// reply types `pkg::srv::dds_::Name_Request_` / `_Response_` with the service's hash.
+/// reply types `pkg::srv::dds_::Name_Request_` / `_Response_` with the hashes of
+/// `pkg/srv/Name_Request` / `pkg/srv/Name_Response`.
 pub fn dds_type_hashes() -> Result<Vec<(String, String)>, TypeHashError> {
     let all = descriptions()?;
     let mut out = Vec::new();
@@ -338,9 +340,10 @@ pub fn dds_type_hashes() -> Result<Vec<(String, String)>, TypeHashError> {
         out.push((format!("{pkg}::msg::dds_::{rest}_"), hash_in(&all, ty)?));
     }
     for (pkg, name, _) in SERVICES {
-        let h = hash_in(&all, &format!("{pkg}/srv/{name}"))?;
-        out.push((format!("{pkg}::srv::dds_::{name}_Request_"), h.clone()));
-        out.push((format!("{pkg}::srv::dds_::{name}_Response_"), h));
+        for part in ["Request", "Response"] {
+            let h = hash_in(&all, &format!("{pkg}/srv/{name}_{part}"))?;
+            out.push((format!("{pkg}::srv::dds_::{name}_{part}_"), h));
+        }
     }
     debug_assert!(ALL_MESSAGES.iter().all(|m| message_type_hash(&m.ros_type()).is_ok()));
     Ok(out)

@@ -400,7 +400,7 @@ class RosEnv:
             env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         env.update({
             "RMW_IMPLEMENTATION": cfg.rmw,
-            "ROS_DOMAIN_ID": str(domain_id),
+            "ROS_DOMAIN_ID": str(self.domain_id),
             "ROS_HOME": str(self.tmp / "ros_home"),
             "ROS_LOG_DIR": str(self.tmp / "ros_log"),
             "RUST_LOG": "warn",

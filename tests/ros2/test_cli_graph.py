@@ -184,7 +184,7 @@ def test_no_type_hash_warning(graph):
     an rclpy subscriber, ros2 bag record — and every CLI run of test_cli_robust in this
     configuration so far."""
     if not graph.ros.cfg.cyclone:
-        pytest.skip("the warning is rmw_cyclonedds_cpp's (Fast DDS only shows INVALID hashes: see the hash test)")
+        pytest.skip("the warning is rmw_cyclonedds_cpp's (Fast DDS: see test_type_hashes_match_rclpy)")
     ros = graph.ros
     cmds = {
         "ros2 topic list": _cli("topic", "list"),
