@@ -34,16 +34,15 @@ set -e
 echo "== real ROS 2 Jazzy: tests/ros2 (ros2 CLI, rclpy, ros2 bag, ros2 launch, colcon; both RMWs)"
 # skipped with its reason when no Jazzy is found (tests/ros2/run.sh); uses the debug
 # binaries built above, so what is tested is what this checkout builds
-# Opt-in for now (RPP_ROS2_TESTS=1): in the last fresh-clone run most of its tests failed
-# for a cause not yet analysed (see the session notes); run it by hand with tests/ros2/run.sh.
+# RPP_ROS2_TESTS=0 leaves it out (e.g. a quick local run); CI runs it.
 r2=0
-if [ "${RPP_ROS2_TESTS:-0}" = 1 ]; then
+if [ "${RPP_ROS2_TESTS:-1}" != 0 ]; then
   set +e
   RPP_ROS2_PROFILE=debug bash tests/ros2/run.sh 2>&1 | tee "$log/ros2.txt"
   r2=${PIPESTATUS[0]}
   set -e
 else
-  echo "SKIP: tests/ros2 is opt-in (RPP_ROS2_TESTS=1)" | tee "$log/ros2.txt"
+  echo "SKIP: tests/ros2 left out (RPP_ROS2_TESTS=0)" | tee "$log/ros2.txt"
 fi
 # grep exits 1 when nothing matches (e.g. no "failed" line): never let that end the script.
 count() { { grep -Eo "[0-9]+ $1" "$2" || true; } | awk '{s+=$1} END {print s+0}'; }

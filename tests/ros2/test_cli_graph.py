@@ -85,7 +85,7 @@ def _cli(*args: str, spin: str = SPIN) -> List[str]:
     The spin (discovery wait) is 2 s, not the default 0.5 s: on this loaded 2-core machine
     a CLI participant sometimes needs 2-5 s to see a node — an rclpy node as often as ours
     (measured: 0.5 s missed an rclpy node in 5 of 30 ``node list`` runs, ours in 1; 2 s in
-    3 of 30; 5 s in none). A miss is retried once with 6 s (``_with_retry``)."""
+    3 of 30; 5 s in none). A miss is retried with 6 s (``_with_retry``)."""
     return ["ros2", *args, "--no-daemon", "--spin-time", spin]
 
 
@@ -115,14 +115,20 @@ def _discovery_miss(a: ru.Attempt) -> bool:
 
 
 def _with_retry(run_once: Callable[[str], ru.Attempt]) -> ru.Attempt:
-    """One attempt; a discovery miss is retried once with a 6 s spin and, if that passes,
-    counted as "slow-discovery" (reported, accepted). Crashes and hangs are never retried."""
+    """One attempt; a discovery miss is retried (at most twice) with a 6 s spin and, if a
+    retry passes, counted as "slow-discovery" (reported, accepted). Crashes and hangs are
+    never retried. (Two retries: under load a 6 s retry missed the node once in ~300 runs,
+    and passed when repeated; 20 runs of the same command alone never missed.)"""
     a = run_once(SPIN)
-    if not _discovery_miss(a):
-        return a
-    b = run_once(SPIN_RETRY)
-    outcome = "slow-discovery" if b.outcome == "ok" else b.outcome
-    return ru.Attempt(outcome, a.results + b.results, b.problem or a.problem)
+    results = list(a.results)
+    for _ in range(2):
+        if not _discovery_miss(a):
+            break
+        a = run_once(SPIN_RETRY)
+        results += a.results
+        if a.outcome == "ok":
+            return ru.Attempt("slow-discovery", results, a.problem)
+    return ru.Attempt(a.outcome, results, a.problem)
 
 
 def _timeout(spin: str) -> float:
