@@ -1,9 +1,13 @@
-//! `rpp_tune`: offline PSO tuning of the PD and fuzzy-PD gains, evaluation of gain files,
-//! and the report with the paper's figures. No bus.
+//! `rpp_tune`: offline PSO tuning of the controller gains (every mode), evaluation of gain
+//! files under model errors, disturbances and noise, a scenario-matrix comparison, and the
+//! report with the paper's figures. No bus.
 //!
-//! rpp_tune --preset paper --out out/paper          # reproduce the paper's set-up
-//! rpp_tune --out out/tune                           # the project's robust default
-//! rpp_tune evaluate --gains FILE [--trace CSV]     # metrics of one run as JSON
+//! rpp_tune --preset paper --out out/paper          # reproduce the paper's set-up (PD, fuzzy PD)
+//! rpp_tune --out out/tune                           # the project's robust default (every mode)
+//! rpp_tune --controllers fuzzy_pid,adaptive         # only these modes
+//! rpp_tune evaluate --gains FILE [--trace CSV] [--payload KG] [--mass-scale X]
+//!          [--disturbance F1,F2,F3 --disturbance-start S] [--noise POS,VEL --noise-seed N] [--path]
+//! rpp_tune compare --out DIR [--gains A.yaml,B.yaml] [--threads N]   # scenario matrix
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -12,11 +16,12 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
-use rpp_control::control::{Controller, ControllerConfig, Gains};
+use rpp_control::control::{Controller, ControllerConfig, Gains, MODE_NAMES};
 use rpp_control::gains::GainSet;
 use rpp_control::model::ModelParams;
 use rpp_control::report;
 use rpp_control::sim::{run_episode, EpisodeMetrics, Plant, Scenario, Trace};
+use rpp_control::tune::eval::{compare_matrix, evaluate_gain_set, ScenarioSpec};
 use rpp_control::tune::job::{run_stage, StageResult};
 use rpp_control::tune::objective::{episode_cost, ObjectiveConfig, Stage};
 use rpp_control::tune::presets::TuneSettings;
@@ -40,6 +45,8 @@ struct Cli {
 enum Cmd {
     /// Run one closed-loop episode with a gain file and print its metrics as JSON.
     Evaluate(EvalArgs),
+    /// Run every gain file through a matrix of scenarios; write compare.md, compare.json, PNGs.
+    Compare(CompareArgs),
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -118,6 +125,115 @@ struct TuneArgs {
     /// Skip the PNG figures.
     #[arg(long)]
     no_plots: bool,
+    /// Modes to tune, comma separated (pd, fuzzy_pd, fuzzy_pid, robust, adaptive,
+    /// fuzzy_direct); default: the preset's (paper: pd,fuzzy_pd; default: all six).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    controllers: Vec<String>,
+}
+
+fn parse_floats<const N: usize>(text: &str, what: &str) -> Result<[f64; N], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(format!(
+            "needs {N} comma-separated numbers ({what}), got {}",
+            parts.len()
+        ));
+    }
+    let mut out = [0.0; N];
+    for (i, p) in parts.iter().enumerate() {
+        let v: f64 = p.parse().map_err(|_| format!("`{p}` is not a number"))?;
+        if !v.is_finite() {
+            return Err(format!("`{p}` is not finite"));
+        }
+        out[i] = v;
+    }
+    Ok(out)
+}
+
+fn parse_disturbance(text: &str) -> Result<[f64; 3], String> {
+    parse_floats::<3>(text, "F1,F2,F3 in N·m, N, N")
+}
+
+fn parse_noise(text: &str) -> Result<[f64; 2], String> {
+    let v = parse_floats::<2>(text, "POS_STD,VEL_STD")?;
+    if v.iter().any(|x| *x < 0.0) {
+        return Err("standard deviations must be >= 0".into());
+    }
+    Ok(v)
+}
+
+fn parse_finite(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("`{text}` is not a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{text}` is not finite"))
+    }
+}
+
+/// The scenario options of `evaluate` (see [`ScenarioSpec`]).
+#[derive(Args, Clone)]
+struct ScenarioArgs {
+    /// Plant payload the controller does not know (kg).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_finite)]
+    payload: f64,
+    /// Plant masses (and J0) scaled by X; the controller's model is unchanged.
+    #[arg(long, value_name = "X", value_parser = parse_finite)]
+    mass_scale: Option<f64>,
+    /// Constant generalized force on the plant (N·m, N, N), from --disturbance-start on.
+    #[arg(long, value_name = "F1,F2,F3", value_parser = parse_disturbance, allow_hyphen_values = true)]
+    disturbance: Option<[f64; 3]>,
+    /// When the disturbance starts (s, default 0).
+    #[arg(long, value_name = "S", requires = "disturbance", value_parser = parse_finite, allow_hyphen_values = true)]
+    disturbance_start: Option<f64>,
+    /// White measurement noise: std on every position (rad, m) and every velocity (rad/s, m/s).
+    #[arg(long, value_name = "POS_STD,VEL_STD", value_parser = parse_noise, allow_hyphen_values = true)]
+    noise: Option<[f64; 2]>,
+    /// Seed of the noise generator (default 0).
+    #[arg(long, value_name = "N", requires = "noise")]
+    noise_seed: Option<u64>,
+    /// Follow the path (min-jerk moves back and forth between Table 4's start and target,
+    /// then hold) instead of the Table 4 step.
+    #[arg(long)]
+    path: bool,
+}
+
+impl ScenarioArgs {
+    fn spec(&self) -> Result<ScenarioSpec> {
+        let s = ScenarioSpec {
+            payload_kg: self.payload,
+            mass_scale: self.mass_scale.unwrap_or(1.0),
+            disturbance: self.disturbance.unwrap_or([0.0; 3]),
+            disturbance_start_s: self.disturbance_start.unwrap_or(0.0),
+            noise_position_std: self.noise.map_or(0.0, |n| n[0]),
+            noise_velocity_std: self.noise.map_or(0.0, |n| n[1]),
+            noise_seed: self.noise_seed.unwrap_or(0),
+            path: self.path,
+        };
+        s.validate().map_err(anyhow::Error::msg)?;
+        Ok(s)
+    }
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Output directory.
+    #[arg(long, default_value = "out/compare")]
+    out: PathBuf,
+    /// Gain files, comma separated (default: every launch_scripts/config/tuned_*.yaml).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    gains: Vec<PathBuf>,
+    /// Worker threads for the episodes (default 1); results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the PNG figures.
+    #[arg(long)]
+    no_plots: bool,
+    /// Node name whose section of the gain files is read.
+    #[arg(long, default_value = "/rpp_controller")]
+    node: String,
 }
 
 #[derive(Args)]
@@ -130,9 +246,8 @@ struct EvalArgs {
     /// Write every sample to this CSV file.
     #[arg(long)]
     trace: Option<PathBuf>,
-    /// Plant payload the controller does not know (kg).
-    #[arg(long, default_value_t = 0.0)]
-    payload: f64,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
     /// Node name whose section of the gain file is read.
     #[arg(long, default_value = "/rpp_controller")]
     node: String,
@@ -275,19 +390,34 @@ fn tune(a: TuneArgs) -> Result<()> {
             .build_global()
             .context("--threads")?;
     }
+    let stages: Vec<Stage> = if a.controllers.is_empty() {
+        settings.default_stages()
+    } else {
+        let mut v = Vec::new();
+        for name in &a.controllers {
+            let st = Stage::from_mode_name(name.trim()).with_context(|| {
+                format!(
+                    "--controllers: unknown mode `{name}` (one of {})",
+                    MODE_NAMES.join(", ")
+                )
+            })?;
+            if v.contains(&st) {
+                bail!("--controllers: `{name}` is listed twice");
+            }
+            v.push(st);
+        }
+        v
+    };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let style = ProgressStyle::with_template("{prefix:>9} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
+    let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
     let mut results = Vec::new();
     let mut timings = Vec::new();
-    for stage in [Stage::Pd, Stage::FuzzyPd] {
+    for &stage in &stages {
         let bar = ProgressBar::new(settings.pso.max_iterations as u64);
         bar.set_style(style.clone());
-        bar.set_prefix(match stage {
-            Stage::Pd => "PD",
-            Stage::FuzzyPd => "fuzzy PD",
-        });
+        bar.set_prefix(stage.mode_name());
         let mut obs = Progress {
             bar,
             csv_rows: Vec::new(),
@@ -307,76 +437,178 @@ fn tune(a: TuneArgs) -> Result<()> {
         timings.push(dt);
         results.push(r);
     }
-    let (pd, fz) = (&results[0], &results[1]);
-    // gain files
-    for (r, file, dt) in [
-        (pd, "pd_gains.yaml", timings[0]),
-        (fz, "fuzzy_pd_gains.yaml", timings[1]),
-    ] {
+    // gain files: tuned_<mode>.yaml for every stage (and the old names for PD / fuzzy PD)
+    for (r, dt) in results.iter().zip(&timings) {
         let set = GainSet {
             gains: r.gains,
             scheduler: settings.scheduler,
-            provenance: provenance(&settings, r, dt),
+            provenance: provenance(&settings, r, *dt),
         };
-        let header = format!(
-            "Gains tuned by rpp_tune (preset `{}`, seed {}), stage {:?}.\nLoad with: rpp_controller --ros-args --params-file {file}",
-            settings.preset, settings.pso.seed, r.stage
-        );
-        write(&a.out.join(file), &set.to_yaml("rpp_controller", &header))?;
+        let mode = r.stage.mode_name();
+        let mut files = vec![format!("tuned_{mode}.yaml")];
+        if matches!(r.stage, Stage::Pd | Stage::FuzzyPd) {
+            files.push(format!("{mode}_gains.yaml"));
+        }
+        for file in files {
+            let header = format!(
+                "Gains tuned by rpp_tune (preset `{}`, seed {}), stage {:?}.\nLoad with: rpp_controller --ros-args --params-file {file}",
+                settings.preset, settings.pso.seed, r.stage
+            );
+            write(&a.out.join(&file), &set.to_yaml("rpp_controller", &header))?;
+        }
     }
-    write(
-        &a.out.join("convergence.csv"),
-        &report::convergence_csv(&[("pd", &pd.pso.history), ("fuzzy_pd", &fz.pso.history)]),
-    )?;
-    // nominal traces of the two winners
-    let (pd_trace, pd_m) = nominal_trace(&settings, &params, pd.gains)?;
-    let (fz_trace, fz_m) = nominal_trace(&settings, &params, fz.gains)?;
+    let histories: Vec<(&str, &[IterationRecord])> = results
+        .iter()
+        .map(|r| (r.stage.mode_name(), r.pso.history.as_slice()))
+        .collect();
+    write(&a.out.join("convergence.csv"), &report::convergence_csv(&histories))?;
+    // nominal traces of the winners
     let names = params.joint_names();
-    write(&a.out.join("trace_pd.csv"), &report::trace_csv(&pd_trace, &names))?;
-    write(&a.out.join("trace_fuzzy_pd.csv"), &report::trace_csv(&fz_trace, &names))?;
+    let mut nominal = Vec::new();
+    for r in &results {
+        let (trace, m) = nominal_trace(&settings, &params, r.gains)?;
+        write(
+            &a.out.join(format!("trace_{}.csv", r.stage.mode_name())),
+            &report::trace_csv(&trace, &names),
+        )?;
+        nominal.push((trace, m));
+    }
     // the paper's own gains on the same set-up
     let paper_pd = GainSet::from_yaml_str(PAPER_T3, "paper_table3_pd.yaml", "/rpp_controller")?;
     let paper_fz = GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
     let (_, t3_m) = nominal_trace(&settings, &params, paper_pd.gains)?;
     let (_, t5_m) = nominal_trace(&settings, &params, paper_fz.gains)?;
+    let pos = |st: Stage| results.iter().position(|r| r.stage == st);
+    let (ipd, ifz) = (pos(Stage::Pd), pos(Stage::FuzzyPd));
+    // figures: PD and fuzzy PD as in the paper (else the first two stages)
+    let shown: Vec<usize> = match (ipd, ifz) {
+        (Some(p), Some(f)) => vec![p, f],
+        _ => (0..results.len().min(2)).collect(),
+    };
+    let label = |st: Stage| match st {
+        Stage::Pd => "optimal PD".to_string(),
+        Stage::FuzzyPd => "optimal fuzzy PD".to_string(),
+        other => format!("optimal {}", other.mode_name()),
+    };
+    let labels: Vec<String> = shown.iter().map(|&i| label(results[i].stage)).collect();
     let mut plot_s = 0.0;
     let mut figures = Vec::new();
-    if !a.no_plots {
+    if !a.no_plots && !shown.is_empty() {
         let t0 = Instant::now();
         figures = report::write_figures(
             &a.out,
             &names,
-            &[("optimal PD", &pd.pso.history), ("optimal fuzzy PD", &fz.pso.history)],
-            &[("optimal PD", &pd_trace), ("optimal fuzzy PD", &fz_trace)],
+            &shown
+                .iter()
+                .zip(&labels)
+                .map(|(&i, l)| (l.as_str(), results[i].pso.history.as_slice()))
+                .collect::<Vec<_>>(),
+            &shown
+                .iter()
+                .zip(&labels)
+                .map(|(&i, l)| (l.as_str(), &nominal[i].0))
+                .collect::<Vec<_>>(),
         )?;
         plot_s = t0.elapsed().as_secs_f64();
     }
-    let md = markdown(
-        &settings, pd, fz, &pd_m, &fz_m, &t3_m, &t5_m, &timings, plot_s, &figures,
-    );
+    let mut md = match (ipd, ifz) {
+        (Some(p), Some(f)) => markdown(
+            &settings,
+            &results[p],
+            &results[f],
+            &nominal[p].1,
+            &nominal[f].1,
+            &t3_m,
+            &t5_m,
+            &[timings[p], timings[f]],
+            plot_s,
+            &figures,
+        ),
+        _ => format!(
+            "# rpp_tune report — preset `{}`\n\nModel `{}`; objective: {}.\n\n",
+            settings.preset,
+            settings.model,
+            describe_objective(&settings.objective)
+        ),
+    };
+    md.push_str(&modes_markdown(&settings, &results, &nominal, &timings));
     write(&a.out.join("report.md"), &md)?;
+    let mut stages_js = serde_json::Map::new();
+    let mut nominal_js = serde_json::Map::new();
+    let mut timing_js = serde_json::Map::new();
+    for ((r, (_, m)), dt) in results.iter().zip(&nominal).zip(&timings) {
+        let mode = r.stage.mode_name();
+        stages_js.insert(
+            mode.into(),
+            json!({ "gains": r.gains, "cost": r.cost, "x": r.pso.best_x, "variables": r.stage.variable_names(), "evaluations": r.pso.evaluations, "stop": r.pso.stop, "scenario_metrics": r.metrics }),
+        );
+        nominal_js.insert(mode.into(), json!(m));
+        timing_js.insert(format!("{mode}_stage"), json!(dt));
+    }
+    nominal_js.insert("paper_table3_pd".into(), json!(t3_m));
+    nominal_js.insert("paper_table5_fuzzy_pd".into(), json!(t5_m));
+    timing_js.insert("tuning_total".into(), json!(timings.iter().sum::<f64>()));
+    timing_js.insert("plots".into(), json!(plot_s));
     let js = json!({
         "settings": settings,
         "objective": describe_objective(&settings.objective),
-        "stages": {
-            "pd": { "gains": pd.gains, "cost": pd.cost, "x": pd.pso.best_x, "evaluations": pd.pso.evaluations, "stop": pd.pso.stop, "scenario_metrics": pd.metrics },
-            "fuzzy_pd": { "gains": fz.gains, "cost": fz.cost, "x": fz.pso.best_x, "evaluations": fz.pso.evaluations, "stop": fz.pso.stop, "scenario_metrics": fz.metrics },
-        },
-        "nominal_metrics": { "pd": pd_m, "fuzzy_pd": fz_m, "paper_table3_pd": t3_m, "paper_table5_fuzzy_pd": t5_m },
+        "controllers": results.iter().map(|r| r.stage.mode_name()).collect::<Vec<_>>(),
+        "stages": stages_js,
+        "nominal_metrics": nominal_js,
         "paper_table5": { "iae_theta1": 43.89, "iae_d2": 0.11, "iae_d3": 1.25 },
-        "timing_s": { "pd_stage": timings[0], "fuzzy_pd_stage": timings[1], "tuning_total": timings[0] + timings[1], "plots": plot_s },
+        "timing_s": timing_js,
     });
     write(&a.out.join("report.json"), &serde_json::to_string_pretty(&js)?)?;
     eprintln!(
-        "tuning {:.3} s (PD {:.3} s + fuzzy PD {:.3} s), plots {:.3} s; wrote {}",
-        timings[0] + timings[1],
-        timings[0],
-        timings[1],
+        "tuning {:.3} s ({}), plots {:.3} s; wrote {}",
+        timings.iter().sum::<f64>(),
+        results
+            .iter()
+            .zip(&timings)
+            .map(|(r, t)| format!("{} {t:.3} s", r.stage.mode_name()))
+            .collect::<Vec<_>>()
+            .join(" + "),
         plot_s,
         a.out.display()
     );
     println!("{}", md);
     Ok(())
+}
+
+/// Every tuned mode's nominal metrics and objective.
+fn modes_markdown(
+    s: &TuneSettings,
+    results: &[StageResult],
+    nominal: &[(Trace, EpisodeMetrics)],
+    timings: &[f64],
+) -> String {
+    use std::fmt::Write;
+    let mut m = String::new();
+    let _ = writeln!(
+        m,
+        "\n## Every tuned mode\n\nObjective: {}.\n\n| mode | variables | objective | nominal Σ IAE (SI) | wall (s) | gain file |\n|---|---|---|---|---|---|",
+        describe_objective(&s.objective)
+    );
+    for ((r, (_, nm)), t) in results.iter().zip(nominal).zip(timings) {
+        let _ = writeln!(
+            m,
+            "| {} | {} | {:.6} | {:.5} | {:.2} | tuned_{}.yaml |",
+            r.stage.mode_name(),
+            r.stage.dim(),
+            r.cost,
+            nm.iae_sum_si,
+            t,
+            r.stage.mode_name()
+        );
+    }
+    let labelled: Vec<(&str, &EpisodeMetrics)> = results
+        .iter()
+        .zip(nominal)
+        .map(|(r, (_, nm))| (r.stage.mode_name(), nm))
+        .collect();
+    let _ = writeln!(m, "\n### Nominal run of every winner (Table 4's step)\n");
+    m.push_str(&report::metrics_table(&labelled));
+    m
 }
 
 const PAPER_T3: &str = include_str!("../../launch_scripts/config/paper_table3_pd.yaml");
@@ -520,41 +752,115 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
 
 fn evaluate(a: EvalArgs) -> Result<()> {
     let (settings, params) = settings_for(&a.common, 0)?;
+    let spec = a.scenario.spec()?;
     let set = GainSet::from_file(&a.gains, &a.node)?;
-    let mut scenario: Scenario = settings.objective.scenarios[0].clone();
-    if !(a.payload.is_finite() && a.payload >= 0.0) {
-        bail!("--payload must be finite and >= 0 kg, got {}", a.payload);
-    }
-    scenario.plant_payload_kg = a.payload;
-    let cfg = ControllerConfig {
-        model: params.dynamics(),
-        gains: set.gains,
-        scheduler: set.scheduler,
-        effort_limit: settings.objective.saturate.then(|| params.limits().effort_max),
-    };
-    let mut c = Controller::new(cfg).with_context(|| format!("{}", a.gains.display()))?;
-    let plant = Plant::new(
-        scenario.plant_dynamics(&params.dynamics()),
-        params.limits(),
-        scenario.substeps,
-    );
+    let base: Scenario = settings.objective.scenarios[0].clone();
     let mut trace = Trace::default();
-    let m = run_episode(&mut c, &plant, &scenario, &params.joint_names(), &mut trace);
+    let ev = evaluate_gain_set(&params, &set, &base, &spec, settings.objective.saturate, &mut trace, 0)
+        .with_context(|| format!("{}", a.gains.display()))?;
     if let Some(p) = &a.trace {
         write(p, &report::trace_csv(&trace, &params.joint_names()))?;
     }
+    let m = &ev.metrics;
     let out = json!({
         "gains_file": a.gains.display().to_string(),
         "mode": set.gains.mode_name(),
         "model": settings.model,
-        "scenario": scenario,
+        "scenario": ev.scenario,
+        "scenario_description": spec.describe(&base),
+        "scenario_options": spec,
+        "reference": if spec.path { "path" } else { "step" },
         "saturation": settings.objective.saturate,
-        "objective": episode_cost(&settings.objective, &m, &params.limits()),
+        "objective": episode_cost(&settings.objective, m, &params.limits()),
         "objective_kind": describe_objective(&settings.objective),
         "metrics": m,
         "iae_si": m.joints.iter().map(|j| j.iae).collect::<Vec<_>>(),
+        "final_error": m.joints.iter().map(|j| j.final_error).collect::<Vec<_>>(),
+        "settling_time_s": m.joints.iter().map(|j| j.settling_time_s).collect::<Vec<_>>(),
+        "estimates": ev.estimates,
     });
     println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+/// The gain files `compare` runs by default: launch_scripts/config/tuned_*.yaml (from the
+/// working directory, else from the source checkout), sorted by name.
+fn default_gain_files() -> Result<Vec<PathBuf>> {
+    let rel = Path::new("launch_scripts/config");
+    let dir = if rel.is_dir() {
+        rel.to_path_buf()
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    };
+    let mut v: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .with_context(|| format!("--gains: listing {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("tuned_") && n.ends_with(".yaml"))
+        })
+        .collect();
+    v.sort();
+    if v.is_empty() {
+        bail!("--gains: no tuned_*.yaml in {}", dir.display());
+    }
+    Ok(v)
+}
+
+fn compare(a: CompareArgs) -> Result<()> {
+    let (settings, params) = settings_for(&a.common, 0)?;
+    let files = if a.gains.is_empty() {
+        default_gain_files()?
+    } else {
+        a.gains.clone()
+    };
+    let mut sets = Vec::new();
+    for f in &files {
+        let set = GainSet::from_file(f, &a.node).with_context(|| "--gains".to_string())?;
+        Controller::new(ControllerConfig {
+            model: params.dynamics(),
+            gains: set.gains,
+            scheduler: set.scheduler,
+            effort_limit: None,
+        })
+        .with_context(|| format!("--gains: {}", f.display()))?;
+        sets.push((f.clone(), set));
+    }
+    let threads = a.threads.unwrap_or(1);
+    if threads == 0 {
+        bail!("--threads must be >= 1");
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let base = settings.objective.scenarios[0].clone();
+    let t0 = Instant::now();
+    let result = rpp_control::tune::compare::run(
+        &params,
+        &sets,
+        &base,
+        &compare_matrix(),
+        settings.objective.saturate,
+        threads,
+    )?;
+    let run_s = t0.elapsed().as_secs_f64();
+    let md = rpp_control::tune::compare::markdown(&result, &settings.model);
+    write(&a.out.join("compare.md"), &md)?;
+    write(
+        &a.out.join("compare.json"),
+        &serde_json::to_string_pretty(&result.to_json(&settings.model))?,
+    )?;
+    let mut figures = Vec::new();
+    if !a.no_plots {
+        figures = report::compare_figures(&a.out, &result)?;
+    }
+    eprintln!(
+        "compare: {} gain file(s) x {} scenario(s) in {run_s:.2} s on {threads} thread(s); wrote {}{}",
+        sets.len(),
+        result.scenarios.len(),
+        a.out.display(),
+        figures.iter().map(|f| format!(", {}", f.display())).collect::<String>()
+    );
+    println!("{md}");
     Ok(())
 }
 
@@ -566,6 +872,7 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Some(Cmd::Evaluate(a)) => evaluate(a),
+        Some(Cmd::Compare(a)) => compare(a),
         None => tune(cli.tune),
     }
 }

@@ -12,6 +12,7 @@ use rand_distr::{Distribution, StandardNormal};
 use super::metrics::{EpisodeMetrics, MetricsAccumulator};
 use super::plant::Plant;
 use super::scenario::Scenario;
+use crate::control::trajectory::Trajectory;
 use crate::control::{Command, Controller, Reference};
 use crate::model::JointState;
 
@@ -24,6 +25,13 @@ impl ReferenceSource for Vector3<f64> {
     /// A constant setpoint.
     fn reference(&self, _t: f64) -> Reference {
         Reference::hold(*self)
+    }
+}
+
+impl ReferenceSource for Trajectory {
+    /// The trajectory sampled at t (it must be activated: its start knot filled in).
+    fn reference(&self, t: f64) -> Reference {
+        self.sample(t)
     }
 }
 
@@ -111,6 +119,20 @@ pub fn run_episode_with_reference<R: Recorder, S: ReferenceSource>(
     names: &[String; 3],
     recorder: &mut R,
 ) -> EpisodeMetrics {
+    run_episode_observed(controller, plant, scenario, reference, names, recorder, |_, _| {})
+}
+
+/// [`run_episode_with_reference`] that also hands the controller to `after_update` right
+/// after every step (time t_k, controller), e.g. to record the adaptive estimates.
+pub fn run_episode_observed<R: Recorder, S: ReferenceSource, F: FnMut(f64, &Controller)>(
+    controller: &mut Controller,
+    plant: &Plant,
+    scenario: &Scenario,
+    reference: &S,
+    names: &[String; 3],
+    recorder: &mut R,
+    mut after_update: F,
+) -> EpisodeMetrics {
     // every episode starts from a fresh controller state (integral, estimates)
     controller.reset();
     let dt = scenario.dt_s;
@@ -134,6 +156,7 @@ pub fn run_episode_with_reference<R: Recorder, S: ReferenceSource>(
             None => x,
         };
         let cmd = controller.update(&y, &r, dt);
+        after_update(t, controller);
         recorder.record(&Sample {
             t,
             state: x,

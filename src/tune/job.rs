@@ -31,6 +31,7 @@ pub fn build_problem(settings: &TuneSettings, params: &ModelParams, stage: Stage
     });
     TuneProblem {
         stage,
+        fixed: settings.stage_fixed(&params.dynamics()),
         lower: b.lower.clone(),
         upper: b.upper.clone(),
         base: ControllerConfig {
@@ -59,7 +60,7 @@ pub fn run_stage<O: Observer>(
     let (cost, metrics) = problem.evaluate(&pso.best_x);
     Ok(StageResult {
         stage,
-        gains: stage.decode(&pso.best_x),
+        gains: stage.decode(&pso.best_x, &problem.fixed),
         cost,
         metrics,
         pso,

@@ -11,25 +11,96 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::pso::Problem;
-use crate::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains};
+use crate::control::{
+    AdaptiveGains, Controller, ControllerConfig, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, RobustGains,
+    RobustParams, Theta, ThetaBounds, N_THETA, THETA_NAMES,
+};
 use crate::model::{Dynamics, Limits};
 use crate::sim::{run_episode, EpisodeMetrics, Plant, Scenario};
 
-/// Which gains a stage tunes.
+/// Which gains a stage tunes (one stage per controller mode). The decision vector is in
+/// groups of three (one value per joint θ1, d2, d3) unless stated otherwise.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
-    /// 6 variables: K_P1..3, K_D1..3.
+    /// 6 variables: K_P1..3 (1/s²), K_D1..3 (1/s).
     Pd,
     /// 12 variables: K_P^b 1..3, K_P^r 1..3, K_D^b 1..3, K_D^r 1..3 (Table 5's order).
     FuzzyPd,
+    /// 18 variables: the 12 of fuzzy PD, then K_I 1..3 (1/s³) and the integral limits
+    /// |z_i| ≤ z_max,i (rad·s, m·s) of `fuzzy_pid`.
+    FuzzyPid,
+    /// 21 variables: the 12 of fuzzy PD, then Λ 1..3 (1/s), the boundary layer φ 1..3
+    /// (rad/s, m/s) and the margin η 1..3 (rad/s², m/s²) of `robust`; the θ box the robust
+    /// term is sized from is fixed by the settings ([`StageFixed::robust_bounds`]).
+    Robust,
+    /// 14 variables: Λ 1..3 (1/s), K_D 1..3 (N·m·s/rad, N·s/m, N·s/m), then log10 Γ_k for
+    /// the eight entries of θ (J_a, h, μ, m_lift, m_rad, b1, b2, b3): the adaptation gains
+    /// span decades, so the swarm searches their logarithm; the projection box is fixed by
+    /// the settings ([`StageFixed::adaptive_bounds`]).
+    Adaptive,
+    /// 12 variables as fuzzy PD, but in effort units: K_P (N·m/rad, N/m), K_D (N·m·s/rad,
+    /// N·s/m) of `fuzzy_direct` (PD plus gravity compensation, no inverse dynamics).
+    FuzzyDirect,
+}
+
+/// What a stage's gains need besides the decision vector: the θ boxes of `robust` and
+/// `adaptive` (resolved against the controller's model).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StageFixed {
+    pub robust_bounds: ThetaBounds,
+    pub adaptive_bounds: ThetaBounds,
+}
+
+impl StageFixed {
+    /// Boxes that only hold for a zero θ (for the stages that do not use them).
+    pub fn none() -> Self {
+        let z = ThetaBounds {
+            lower: Theta::zeros(),
+            upper: Theta::zeros(),
+        };
+        Self {
+            robust_bounds: z,
+            adaptive_bounds: z,
+        }
+    }
 }
 
 impl Stage {
+    /// Every stage, in `MODE_NAMES` order.
+    pub const ALL: [Stage; 6] = [
+        Stage::Pd,
+        Stage::FuzzyPd,
+        Stage::FuzzyPid,
+        Stage::Robust,
+        Stage::Adaptive,
+        Stage::FuzzyDirect,
+    ];
+
+    /// The controller mode this stage tunes (`pd`, `fuzzy_pd`, …).
+    pub fn mode_name(&self) -> &'static str {
+        match self {
+            Stage::Pd => "pd",
+            Stage::FuzzyPd => "fuzzy_pd",
+            Stage::FuzzyPid => "fuzzy_pid",
+            Stage::Robust => "robust",
+            Stage::Adaptive => "adaptive",
+            Stage::FuzzyDirect => "fuzzy_direct",
+        }
+    }
+
+    /// The stage of a mode name.
+    pub fn from_mode_name(name: &str) -> Option<Stage> {
+        Self::ALL.into_iter().find(|s| s.mode_name() == name)
+    }
+
     pub fn dim(&self) -> usize {
         match self {
             Stage::Pd => 6,
-            Stage::FuzzyPd => 12,
+            Stage::FuzzyPd | Stage::FuzzyDirect => 12,
+            Stage::FuzzyPid => 18,
+            Stage::Robust => 21,
+            Stage::Adaptive => 14,
         }
     }
 
@@ -37,34 +108,86 @@ impl Stage {
     pub fn variable_names(&self) -> Vec<String> {
         let groups: &[&str] = match self {
             Stage::Pd => &["kp", "kd"],
-            Stage::FuzzyPd => &["kp_base", "kp_reg", "kd_base", "kd_reg"],
+            Stage::FuzzyPd | Stage::FuzzyDirect => &["kp_base", "kp_reg", "kd_base", "kd_reg"],
+            Stage::FuzzyPid => &["kp_base", "kp_reg", "kd_base", "kd_reg", "ki", "integral_limit"],
+            Stage::Robust => &[
+                "kp_base",
+                "kp_reg",
+                "kd_base",
+                "kd_reg",
+                "lambda",
+                "boundary_layer",
+                "margin",
+            ],
+            Stage::Adaptive => &["lambda", "kd"],
         };
-        groups
+        let mut v: Vec<String> = groups
             .iter()
             .flat_map(|g| (1..=3).map(move |i| format!("{g}{i}")))
-            .collect()
+            .collect();
+        if let Stage::Adaptive = self {
+            v.extend(THETA_NAMES.iter().map(|n| format!("log10_gamma_{n}")));
+        }
+        v
     }
 
-    /// Decision vector → gains.
-    pub fn decode(&self, x: &[f64]) -> Gains {
+    /// Decision vector → gains (`fixed` supplies the θ boxes of robust and adaptive).
+    pub fn decode(&self, x: &[f64], fixed: &StageFixed) -> Gains {
         let v = |k: usize| Vector3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+        let fz = || FuzzyPdGains {
+            kp_base: v(0),
+            kp_reg: v(1),
+            kd_base: v(2),
+            kd_reg: v(3),
+        };
         match self {
             Stage::Pd => Gains::Pd(PdGains { kp: v(0), kd: v(1) }),
-            Stage::FuzzyPd => Gains::FuzzyPd(FuzzyPdGains {
-                kp_base: v(0),
-                kp_reg: v(1),
-                kd_base: v(2),
-                kd_reg: v(3),
+            Stage::FuzzyPd => Gains::FuzzyPd(fz()),
+            Stage::FuzzyDirect => Gains::FuzzyDirect(fz()),
+            Stage::FuzzyPid => Gains::FuzzyPid(FuzzyPidGains {
+                pd: fz(),
+                ki: v(4),
+                integral_limit: v(5),
+            }),
+            Stage::Robust => Gains::Robust(RobustGains {
+                pd: fz(),
+                robust: RobustParams {
+                    lambda: v(4),
+                    boundary_layer: v(5),
+                    margin: v(6),
+                    bounds: fixed.robust_bounds,
+                },
+            }),
+            Stage::Adaptive => Gains::Adaptive(AdaptiveGains {
+                lambda: v(0),
+                kd: v(1),
+                gamma: Theta::from_iterator(x[6..6 + N_THETA].iter().map(|l| 10f64.powf(*l))),
+                bounds: fixed.adaptive_bounds,
             }),
         }
     }
 
-    /// Gains → decision vector (None if the gains belong to the other mode).
+    /// Gains → decision vector (None if the gains belong to another mode). A zero Γ_k
+    /// (frozen estimate) has no logarithm: it is encoded as −∞ (the swarm clamps it).
     pub fn encode(&self, g: &Gains) -> Option<Vec<f64>> {
-        let parts: Vec<&Vector3<f64>> = match (self, g) {
-            (Stage::Pd, Gains::Pd(p)) => vec![&p.kp, &p.kd],
-            (Stage::FuzzyPd, Gains::FuzzyPd(f)) => {
-                vec![&f.kp_base, &f.kp_reg, &f.kd_base, &f.kd_reg]
+        let fz = |f: &FuzzyPdGains| vec![f.kp_base, f.kp_reg, f.kd_base, f.kd_reg];
+        let parts: Vec<Vector3<f64>> = match (self, g) {
+            (Stage::Pd, Gains::Pd(p)) => vec![p.kp, p.kd],
+            (Stage::FuzzyPd, Gains::FuzzyPd(f)) | (Stage::FuzzyDirect, Gains::FuzzyDirect(f)) => fz(f),
+            (Stage::FuzzyPid, Gains::FuzzyPid(f)) => {
+                let mut v = fz(&f.pd);
+                v.extend([f.ki, f.integral_limit]);
+                v
+            }
+            (Stage::Robust, Gains::Robust(r)) => {
+                let mut v = fz(&r.pd);
+                v.extend([r.robust.lambda, r.robust.boundary_layer, r.robust.margin]);
+                v
+            }
+            (Stage::Adaptive, Gains::Adaptive(a)) => {
+                let mut out: Vec<f64> = a.lambda.iter().chain(a.kd.iter()).copied().collect();
+                out.extend(a.gamma.iter().map(|g| g.log10()));
+                return Some(out);
             }
             _ => return None,
         };
@@ -130,6 +253,8 @@ impl ObjectiveConfig {
 #[derive(Clone, Debug)]
 pub struct TuneProblem {
     pub stage: Stage,
+    /// The θ boxes of robust / adaptive.
+    pub fixed: StageFixed,
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,
     /// Controller configuration with placeholder gains (replaced by each candidate).
@@ -170,7 +295,7 @@ impl TuneProblem {
     /// The controller configuration for candidate `x`.
     pub fn controller_config(&self, x: &[f64]) -> ControllerConfig {
         ControllerConfig {
-            gains: self.stage.decode(x),
+            gains: self.stage.decode(x, &self.fixed),
             effort_limit: if self.objective.saturate {
                 Some(self.limits.effort_max)
             } else {

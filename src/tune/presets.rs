@@ -1,10 +1,13 @@
 //! Tuning set-ups: the paper's (one command reproduces it) and the project's default.
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::objective::{Aggregate, ObjectiveConfig, Stage};
+use super::objective::{Aggregate, ObjectiveConfig, Stage, StageFixed};
 use super::pso::{Inertia, PsoConfig};
 use crate::control::SchedulerConfig;
+use crate::control::ThetaBounds;
+use crate::model::Dynamics;
 use crate::sim::Scenario;
 
 /// Per-variable bounds of the two stages.
@@ -20,11 +23,102 @@ impl Bounds {
     pub fn uniform(stage: Stage, kp: (f64, f64), kd: (f64, f64)) -> Self {
         let groups: &[(f64, f64)] = match stage {
             Stage::Pd => &[kp, kd],
-            Stage::FuzzyPd => &[kp, kp, kd, kd],
+            _ => &[kp, kp, kd, kd],
         };
+        Self::groups(groups)
+    }
+
+    /// One (lower, upper) range per group of three variables (one per joint).
+    pub fn groups(groups: &[(f64, f64)]) -> Self {
         let lower = groups.iter().flat_map(|g| [g.0; 3]).collect();
         let upper = groups.iter().flat_map(|g| [g.1; 3]).collect();
         Self { lower, upper }
+    }
+
+    /// Per-joint ranges: one ([lo; 3], [hi; 3]) per group of three.
+    pub fn per_joint(groups: &[([f64; 3], [f64; 3])]) -> Self {
+        Self {
+            lower: groups.iter().flat_map(|g| g.0).collect(),
+            upper: groups.iter().flat_map(|g| g.1).collect(),
+        }
+    }
+
+    /// Append a range for `n` more variables.
+    pub fn then(mut self, n: usize, lo: f64, hi: f64) -> Self {
+        self.lower.extend(std::iter::repeat_n(lo, n));
+        self.upper.extend(std::iter::repeat_n(hi, n));
+        self
+    }
+}
+
+/// A θ box stated relative to the controller's model (resolved by
+/// [`ThetaBounds::around`]): J_a, h and the masses within ±`rel`, the masses' upper bounds
+/// raised by `payload_kg`, the constant efforts within ±`bias` (N·m, N, N).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ThetaBox {
+    pub rel: f64,
+    pub payload_kg: f64,
+    pub bias: [f64; 3],
+}
+
+impl ThetaBox {
+    pub fn resolve(&self, model: &Dynamics) -> ThetaBounds {
+        ThetaBounds::around(model, self.rel, self.payload_kg, Vector3::from(self.bias))
+    }
+}
+
+/// Search spaces and fixed parts of the four modes for a wrong model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModeSettings {
+    /// `fuzzy_pid`: fuzzy-PD parts as for fuzzy PD but wider (the integral's overshoot area
+    /// shrinks with fast PD), K_I, and the integral limits (rad·s, m·s).
+    pub fuzzy_pid_bounds: Bounds,
+    /// `robust`: fuzzy-PD parts, Λ, φ, η.
+    pub robust_bounds: Bounds,
+    /// `adaptive`: Λ, K_D, log10 Γ.
+    pub adaptive_bounds: Bounds,
+    /// `fuzzy_direct`: gains in effort units, per joint (scaled to the actuator limits).
+    pub fuzzy_direct_bounds: Bounds,
+    /// The model-error box the robust term is sized from.
+    pub robust_theta_box: ThetaBox,
+    /// The adaptive mode's projection box.
+    pub adaptive_theta_box: ThetaBox,
+}
+
+impl Default for ModeSettings {
+    /// * fuzzy_pid: K_P parts in [1, 1200] 1/s², K_D parts in [1, 80] 1/s, K_I in
+    ///   [0, 20000] 1/s³, integral limits in [1e-3, 2e-2] rad·s, m·s (a limit z_max lets the
+    ///   integral supply D̂_ii K_I,i z_max of effort: the lower end holds a 5 kg payload on d2,
+    ///   49 N, for K_I ≥ 9800 1/s³ with the physical m_lift = 5 kg);
+    /// * robust: the same PD ranges, Λ in [1, 60] 1/s, φ in [1e-3, 0.2] (rad/s, m/s),
+    ///   η in [0, 5]; θ box ±30 %, +6 kg, biases ±(10 N·m, 30 N, 20 N);
+    /// * adaptive: Λ in [1, 40] 1/s, K_D in [1, 600], log10 Γ in [−2, 4]; projection box
+    ///   ±50 %, +10 kg, biases ±(20 N·m, 50 N, 30 N);
+    /// * fuzzy_direct: K_P parts up to (400 N·m/rad, 3000 N/m, 1500 N/m), K_D parts up to
+    ///   (80 N·m·s/rad, 400 N·s/m, 200 N·s/m).
+    fn default() -> Self {
+        let (p, d) = ((1.0, 1200.0), (1.0, 80.0));
+        Self {
+            fuzzy_pid_bounds: Bounds::groups(&[p, p, d, d, (0.0, 20000.0), (1e-3, 2e-2)]),
+            robust_bounds: Bounds::groups(&[p, p, d, d, (1.0, 60.0), (1e-3, 0.2), (0.0, 5.0)]),
+            adaptive_bounds: Bounds::groups(&[(1.0, 40.0), (1.0, 600.0)]).then(8, -2.0, 4.0),
+            fuzzy_direct_bounds: Bounds::per_joint(&[
+                ([1.0; 3], [400.0, 3000.0, 1500.0]),
+                ([1.0; 3], [400.0, 3000.0, 1500.0]),
+                ([1.0; 3], [80.0, 400.0, 200.0]),
+                ([1.0; 3], [80.0, 400.0, 200.0]),
+            ]),
+            robust_theta_box: ThetaBox {
+                rel: 0.3,
+                payload_kg: 6.0,
+                bias: [10.0, 30.0, 20.0],
+            },
+            adaptive_theta_box: ThetaBox {
+                rel: 0.5,
+                payload_kg: 10.0,
+                bias: [20.0, 50.0, 30.0],
+            },
+        }
     }
 }
 
@@ -39,6 +133,8 @@ pub struct TuneSettings {
     pub pso: PsoConfig,
     pub pd_bounds: Bounds,
     pub fuzzy_bounds: Bounds,
+    /// The stages of the modes for a wrong model.
+    pub modes: ModeSettings,
 }
 
 impl TuneSettings {
@@ -56,6 +152,7 @@ impl TuneSettings {
             pso: PsoConfig::paper(seed),
             pd_bounds: Bounds::uniform(Stage::Pd, (1.0, 50.0), (1.0, 15.0)),
             fuzzy_bounds: Bounds::uniform(Stage::FuzzyPd, (1.0, 50.0), (1.0, 15.0)),
+            modes: ModeSettings::default(),
         }
     }
 
@@ -83,6 +180,7 @@ impl TuneSettings {
             pso,
             pd_bounds: Bounds::uniform(Stage::Pd, (1.0, 150.0), (1.0, 40.0)),
             fuzzy_bounds: Bounds::uniform(Stage::FuzzyPd, (1.0, 150.0), (1.0, 40.0)),
+            modes: ModeSettings::default(),
         }
     }
 
@@ -98,6 +196,27 @@ impl TuneSettings {
         match stage {
             Stage::Pd => &self.pd_bounds,
             Stage::FuzzyPd => &self.fuzzy_bounds,
+            Stage::FuzzyPid => &self.modes.fuzzy_pid_bounds,
+            Stage::Robust => &self.modes.robust_bounds,
+            Stage::Adaptive => &self.modes.adaptive_bounds,
+            Stage::FuzzyDirect => &self.modes.fuzzy_direct_bounds,
+        }
+    }
+
+    /// The θ boxes resolved against the controller's model.
+    pub fn stage_fixed(&self, model: &Dynamics) -> StageFixed {
+        StageFixed {
+            robust_bounds: self.modes.robust_theta_box.resolve(model),
+            adaptive_bounds: self.modes.adaptive_theta_box.resolve(model),
+        }
+    }
+
+    /// The modes the preset tunes: `paper` PD and fuzzy PD, `default` every mode.
+    pub fn default_stages(&self) -> Vec<Stage> {
+        if self.preset == "paper" {
+            vec![Stage::Pd, Stage::FuzzyPd]
+        } else {
+            Stage::ALL.to_vec()
         }
     }
 }
