@@ -326,7 +326,10 @@ fn provenance(settings: &TuneSettings, r: &StageResult, elapsed_s: f64) -> BTree
     p.insert("stage".into(), format!("{:?}", r.stage).to_lowercase());
     p.insert("seed".into(), settings.pso.seed.to_string());
     p.insert("objective".into(), format!("{:?}", r.cost));
-    p.insert("objective_kind".into(), describe_objective(&settings.objective));
+    p.insert(
+        "objective_kind".into(),
+        describe_objective(&settings.objective_for(r.stage)),
+    );
     p.insert("pso".into(), serde_json::to_string(&settings.pso).unwrap_or_default());
     p.insert("evaluations".into(), r.pso.evaluations.to_string());
     p.insert("iterations".into(), (r.pso.history.len().saturating_sub(1)).to_string());
@@ -337,13 +340,18 @@ fn provenance(settings: &TuneSettings, r: &StageResult, elapsed_s: f64) -> BTree
 
 fn describe_objective(o: &ObjectiveConfig) -> String {
     format!(
-        "sum_i w_i IAE_i{} + {} * sum_i RMS(u_i)/u_max_i; {} over {} scenario(s) [{}]; saturation {}",
+        "sum_i w_i IAE_i{} + {} * sum_i RMS(u_i)/u_max_i{}; {} over {} scenario(s) [{}]; saturation {}",
         if o.theta1_in_degrees {
             " (theta1 in deg*s)"
         } else {
             " (SI)"
         },
         o.effort_weight,
+        if o.terminal_weight != 0.0 {
+            format!(" + {} * sum_i |e_i(T)| (SI)", o.terminal_weight)
+        } else {
+            String::new()
+        },
         format!("{:?}", o.aggregate).to_lowercase(),
         o.scenarios.len(),
         o.scenarios
@@ -372,6 +380,7 @@ fn tune(a: TuneArgs) -> Result<()> {
     }
     if a.nominal_only {
         settings.objective.scenarios.truncate(1);
+        settings.modes.mismatch_scenarios = false;
     }
     if let Some(w) = a.effort_weight {
         if !w.is_finite() || w < 0.0 {
@@ -432,7 +441,7 @@ fn tune(a: TuneArgs) -> Result<()> {
             r.cost,
             r.pso.evaluations,
             dt,
-            1e6 * dt / (r.pso.evaluations * settings.objective.scenarios.len()) as f64
+            1e6 * dt / (r.pso.evaluations * settings.objective_for(stage).scenarios.len()) as f64
         );
         timings.push(dt);
         results.push(r);
@@ -586,8 +595,9 @@ fn modes_markdown(
     let mut m = String::new();
     let _ = writeln!(
         m,
-        "\n## Every tuned mode\n\nObjective: {}.\n\n| mode | variables | objective | nominal Σ IAE (SI) | wall (s) | gain file |\n|---|---|---|---|---|---|",
-        describe_objective(&s.objective)
+        "\n## Every tuned mode\n\nObjective of PD / fuzzy PD: {}.\n\nObjective of the modes for a wrong model: {}.\n\n| mode | variables | objective | nominal Σ IAE (SI) | wall (s) | gain file |\n|---|---|---|---|---|---|",
+        describe_objective(&s.objective),
+        describe_objective(&s.objective_for(Stage::FuzzyPid))
     );
     for ((r, (_, nm)), t) in results.iter().zip(nominal).zip(timings) {
         let _ = writeln!(
@@ -762,6 +772,11 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         write(p, &report::trace_csv(&trace, &params.joint_names()))?;
     }
     let m = &ev.metrics;
+    // the cost of this episode under the objective the mode is tuned with
+    let objective = match Stage::from_mode_name(set.gains.mode_name()) {
+        Some(st) => settings.objective_for(st),
+        None => settings.objective.clone(),
+    };
     let out = json!({
         "gains_file": a.gains.display().to_string(),
         "mode": set.gains.mode_name(),
@@ -771,8 +786,8 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         "scenario_options": spec,
         "reference": if spec.path { "path" } else { "step" },
         "saturation": settings.objective.saturate,
-        "objective": episode_cost(&settings.objective, m, &params.limits()),
-        "objective_kind": describe_objective(&settings.objective),
+        "objective": episode_cost(&objective, m, &params.limits()),
+        "objective_kind": describe_objective(&objective),
         "metrics": m,
         "iae_si": m.joints.iter().map(|j| j.iae).collect::<Vec<_>>(),
         "final_error": m.joints.iter().map(|j| j.final_error).collect::<Vec<_>>(),

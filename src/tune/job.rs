@@ -44,7 +44,7 @@ pub fn build_problem(settings: &TuneSettings, params: &ModelParams, stage: Stage
         limits: params.limits(),
         substeps_override: None,
         names: params.joint_names(),
-        objective: settings.objective.clone(),
+        objective: settings.objective_for(stage),
     }
 }
 

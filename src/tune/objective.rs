@@ -1,7 +1,8 @@
 //! The tuning problem: a side-effect-free cost over closed-loop episodes (argmin's
 //! "problem"), kept apart from the solver ([`super::pso`]) and from observers.
 //!
-//! OF(x) = aggregate over scenarios s of [ Σ_i w_i IAE_i(s) + λ Σ_i RMS(u_i)(s) / u_max,i ]
+//! OF(x) = aggregate over scenarios s of [ Σ_i w_i IAE_i(s) + λ Σ_i RMS(u_i)(s) / u_max,i
+//!                                        + μ Σ_i |e_i(T)|(s) ]
 //!
 //! where IAE_i is in SI (rad·s, m·s) unless `theta1_in_degrees` (the paper's Table 5 unit
 //! for θ1: deg·s), λ is the effort weight, and the aggregate is the mean (or the worst).
@@ -215,6 +216,11 @@ pub struct ObjectiveConfig {
     /// The controller saturates at the actuator limits during tuning.
     pub saturate: bool,
     pub aggregate: Aggregate,
+    /// μ: weight of Σ_i |e_i(T)| (SI, θ1 in rad), the error left at the end of each episode
+    /// (0 = not counted; the stages of the modes for a wrong model use it, see
+    /// [`super::presets::ModeSettings`]).
+    #[serde(default)]
+    pub terminal_weight: f64,
     /// The closed-loop experiments (one = nominal; several = robust tuning).
     pub scenarios: Vec<Scenario>,
 }
@@ -228,6 +234,7 @@ impl ObjectiveConfig {
             effort_weight: 0.0,
             saturate: false,
             aggregate: Aggregate::Mean,
+            terminal_weight: 0.0,
             scenarios: vec![Scenario::table4()],
         }
     }
@@ -282,6 +289,9 @@ pub fn episode_cost(objective: &ObjectiveConfig, m: &EpisodeMetrics, limits: &Li
         c += objective.joint_weights[i] * iae;
         if objective.effort_weight != 0.0 {
             c += objective.effort_weight * m.joints[i].rms_effort / limits.effort_max[i];
+        }
+        if objective.terminal_weight != 0.0 {
+            c += objective.terminal_weight * m.joints[i].final_error.abs();
         }
     }
     if c.is_finite() {

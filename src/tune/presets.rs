@@ -79,6 +79,12 @@ pub struct ModeSettings {
     pub adaptive_bounds: Bounds,
     /// `fuzzy_direct`: gains in effort units, per joint (scaled to the actuator limits).
     pub fuzzy_direct_bounds: Bounds,
+    /// The stages of these modes add the two mismatch experiments to the objective's
+    /// scenarios (an unknown 5 kg payload; a constant disturbance of (5 N·m, 20 N, 10 N) from
+    /// 1 s, both on the first scenario) and count the error left at T with this weight
+    /// ([`ObjectiveConfig::terminal_weight`], 1/s); 0 = the objective as it is for PD.
+    pub terminal_weight: f64,
+    pub mismatch_scenarios: bool,
     /// The model-error box the robust term is sized from.
     pub robust_theta_box: ThetaBox,
     /// The adaptive mode's projection box.
@@ -94,6 +100,8 @@ impl Default for ModeSettings {
     ///   η in [0, 5]; θ box ±30 %, +6 kg, biases ±(10 N·m, 30 N, 20 N);
     /// * adaptive: Λ in [1, 40] 1/s, K_D in [1, 600], log10 Γ in [−2, 4]; projection box
     ///   ±50 %, +10 kg, biases ±(20 N·m, 50 N, 30 N);
+    /// * objective: the preset's plus the 5 kg payload and the (5, 20, 10) disturbance, and
+    ///   1000 × Σ |e(T)| (a residual of 1e-4 costs as much as 0.1 of IAE);
     /// * fuzzy_direct: K_P parts up to (400 N·m/rad, 3000 N/m, 1500 N/m), K_D parts up to
     ///   (80 N·m·s/rad, 400 N·s/m, 200 N·s/m).
     fn default() -> Self {
@@ -108,6 +116,8 @@ impl Default for ModeSettings {
                 ([1.0; 3], [80.0, 400.0, 200.0]),
                 ([1.0; 3], [80.0, 400.0, 200.0]),
             ]),
+            terminal_weight: 1000.0,
+            mismatch_scenarios: true,
             robust_theta_box: ThetaBox {
                 rel: 0.3,
                 payload_kg: 6.0,
@@ -152,7 +162,11 @@ impl TuneSettings {
             pso: PsoConfig::paper(seed),
             pd_bounds: Bounds::uniform(Stage::Pd, (1.0, 50.0), (1.0, 15.0)),
             fuzzy_bounds: Bounds::uniform(Stage::FuzzyPd, (1.0, 50.0), (1.0, 15.0)),
-            modes: ModeSettings::default(),
+            modes: ModeSettings {
+                terminal_weight: 0.0,
+                mismatch_scenarios: false,
+                ..ModeSettings::default()
+            },
         }
     }
 
@@ -175,6 +189,7 @@ impl TuneSettings {
                 effort_weight: 0.05,
                 saturate: true,
                 aggregate: Aggregate::Mean,
+                terminal_weight: 0.0,
                 scenarios: ObjectiveConfig::robust_scenarios(&base, m3_kg),
             },
             pso,
@@ -201,6 +216,30 @@ impl TuneSettings {
             Stage::Adaptive => &self.modes.adaptive_bounds,
             Stage::FuzzyDirect => &self.modes.fuzzy_direct_bounds,
         }
+    }
+
+    /// The objective of `stage`: the settings' objective, and for the modes for a wrong
+    /// model the extras of [`ModeSettings`].
+    pub fn objective_for(&self, stage: Stage) -> ObjectiveConfig {
+        let mut o = self.objective.clone();
+        if matches!(stage, Stage::Pd | Stage::FuzzyPd) {
+            return o;
+        }
+        o.terminal_weight = self.modes.terminal_weight;
+        if self.modes.mismatch_scenarios {
+            if let Some(base) = o.scenarios.first().cloned() {
+                let mut p = base.clone();
+                p.name = format!("{}_payload5kg", base.name);
+                p.plant_payload_kg = 5.0;
+                let mut d = base.clone();
+                d.name = format!("{}_disturbance", base.name);
+                d.disturbance = [5.0, 20.0, 10.0];
+                d.disturbance_start_s = 1.0;
+                o.scenarios.push(p);
+                o.scenarios.push(d);
+            }
+        }
+        o
     }
 
     /// The θ boxes resolved against the controller's model.
