@@ -272,8 +272,6 @@ pub fn compare_figures(dir: &Path, r: &crate::tune::compare::CompareResult) -> R
                         y: hist.iter().map(|h| h.values[k]).collect(),
                         dashed: false,
                     });
-                }
-                for &k in ks.iter() {
                     ser.push(Series {
                         label: format!("{} true", THETA_NAMES[k]),
                         x: vec![0.0, hist.last().map_or(1.0, |h| h.t)],

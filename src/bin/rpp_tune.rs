@@ -175,10 +175,10 @@ fn parse_finite(text: &str) -> Result<f64, String> {
 #[derive(Args, Clone)]
 struct ScenarioArgs {
     /// Plant payload the controller does not know (kg).
-    #[arg(long, default_value_t = 0.0, value_parser = parse_finite)]
+    #[arg(long, default_value_t = 0.0, value_parser = parse_finite, allow_hyphen_values = true)]
     payload: f64,
     /// Plant masses (and J0) scaled by X; the controller's model is unchanged.
-    #[arg(long, value_name = "X", value_parser = parse_finite)]
+    #[arg(long, value_name = "X", value_parser = parse_finite, allow_hyphen_values = true)]
     mass_scale: Option<f64>,
     /// Constant generalized force on the plant (N·m, N, N), from --disturbance-start on.
     #[arg(long, value_name = "F1,F2,F3", value_parser = parse_disturbance, allow_hyphen_values = true)]
@@ -190,7 +190,7 @@ struct ScenarioArgs {
     #[arg(long, value_name = "POS_STD,VEL_STD", value_parser = parse_noise, allow_hyphen_values = true)]
     noise: Option<[f64; 2]>,
     /// Seed of the noise generator (default 0).
-    #[arg(long, value_name = "N", requires = "noise")]
+    #[arg(long, value_name = "N", requires = "noise", allow_hyphen_values = true)]
     noise_seed: Option<u64>,
     /// Follow the path (min-jerk moves back and forth between Table 4's start and target,
     /// then hold) instead of the Table 4 step.

@@ -145,13 +145,13 @@ impl ScenarioSpec {
 
     /// A sentence for reports.
     pub fn describe(&self, base: &Scenario) -> String {
+        let r = |x: f64| (x * 1e6).round() / 1e6;
+        let q = |v: &[f64; 3]| format!("({}°, {} m, {} m)", r(v[0].to_degrees()), r(v[1]), r(v[2]));
+        let (q0, qd) = (q(&base.initial_position), q(&base.target));
         let mut parts = vec![if self.path {
-            format!(
-                "the path (min-jerk moves of {PATH_SEGMENT_S} s back and forth between q(0) = {:?} and q_d = {:?}, then hold)",
-                base.initial_position, base.target
-            )
+            format!("the path (min-jerk moves of {PATH_SEGMENT_S} s back and forth between q(0) = {q0} and q_d = {qd}, then hold)")
         } else {
-            format!("the step q(0) = {:?} → q_d = {:?}", base.initial_position, base.target)
+            format!("the step q(0) = {q0} → q_d = {qd}")
         }];
         parts.push(format!("T = {} s, dt = {} s", base.duration_s, base.dt_s));
         if self.payload_kg != 0.0 {
