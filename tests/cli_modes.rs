@@ -281,12 +281,7 @@ fn compare_writes_the_matrix_deterministically() {
         let m = &r["metrics"];
         assert_eq!(m["diverged"], false, "{r}");
         let iae = r["iae_sum_si"].as_f64().unwrap();
-        assert!(
-            iae.is_finite() && iae >= 0.0 && iae < 1.0,
-            "{} {}: {iae}",
-            r["label"],
-            r["scenario"]
-        );
+        assert!((0.0..1.0).contains(&iae), "{} {}: {iae}", r["label"], r["scenario"]);
         for j in m["joints"].as_array().unwrap() {
             assert!(j["final_error"].as_f64().unwrap().abs() < 0.1, "{r}");
             assert!(j["peak_effort"].as_f64().unwrap() <= 200.0 + 1e-9);
