@@ -13,6 +13,7 @@ find_package(std_msgs REQUIRED)
 # standard definitions for reference and tests, and is not built.
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FuzzyPdState.msg"
+  "msg/AdaptiveState.msg"
   DEPENDENCIES std_msgs
 )
 

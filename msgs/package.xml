@@ -3,7 +3,7 @@
 <package format="3">
   <name>rpp_msgs</name>
   <version>0.1.0</version>
-  <description>Custom ROS 2 messages of the rpp_control RPP-arm fuzzy-PD controller (FuzzyPdState).</description>
+  <description>Custom ROS 2 messages of the rpp_control RPP-arm fuzzy-PD controller (FuzzyPdState, AdaptiveState).</description>
   <maintainer email="rpp_control@example.com">rpp_control maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -99,7 +99,7 @@ colcon build --event-handlers console_cohesion+ ${colcon_args[@]+"${colcon_args[
 for rel in lib/rpp_control/rpp_controller lib/rpp_control/rpp_tune lib/rpp_control/rpp_model \
   lib/rpp_control/rpp_record lib/rpp_sim/rpp_sim share/rpp_control/launch/rpp.launch.py \
   share/rpp_control/config/tuned_fuzzy_pd.yaml share/rpp_control/config/rpp_arm.urdf \
-  share/rpp_msgs/msg/FuzzyPdState.msg share/ament_index/resource_index/packages/rpp_control; do
+  share/rpp_msgs/msg/FuzzyPdState.msg share/rpp_msgs/msg/AdaptiveState.msg share/ament_index/resource_index/packages/rpp_control; do
   pkg=${rel#*/}; pkg=${pkg%%/*}
   [ "$pkg" != ament_index ] || pkg=rpp_control
   [ -e "$ws/install/$pkg/$rel" ] || [ -e "$ws/install/$rel" ] || { echo "colcon_ws.sh: missing install/[$pkg/]$rel" >&2; exit 1; }

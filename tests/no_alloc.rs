@@ -269,3 +269,81 @@ fn every_mode_allocates_nothing_including_switches_and_resets() {
         assert!(sum.is_finite());
     }
 }
+
+/// The node's loop in `adaptive` mode: cycles (with a stale phase and the reset on resume),
+/// the estimates taken on every state-topic step and handed to the publisher through a
+/// bounded channel of `Copy` values, as `node::controller` does.
+#[test]
+fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
+    use rpp_control::control::Estimates;
+    use std::sync::mpsc::{sync_channel, TrySendError};
+    let p = ModelParams::preset("physical").unwrap();
+    let d = p.dynamics();
+    let cfg = ControllerConfig {
+        model: d,
+        gains: Gains::Adaptive(AdaptiveGains {
+            lambda: Vector3::repeat(15.0),
+            kd: Vector3::new(60.0, 250.0, 150.0),
+            gamma: Theta::from([0.5, 0.5, 5.0, 5.0, 5.0, 100.0, 500.0, 500.0]),
+            bounds: ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0)),
+        }),
+        scheduler: SchedulerConfig::default(),
+        effort_limit: Some(p.limits().effort_max),
+    };
+    #[derive(Clone, Copy)]
+    #[allow(dead_code)]
+    struct Out {
+        command: rpp_control::control::Command,
+        estimates: Option<Estimates>,
+    }
+    let (tx, rx) = sync_channel::<Out>(256);
+    let mut core = LoopCore::new(Controller::new(cfg).unwrap(), 0.2, false);
+    let plant = Plant::new(d.with_payload(1.0), p.limits(), 1);
+    let s = Scenario::table4();
+    let mut x = s.initial_state();
+    let step = Trajectory::from_points(&[Knot {
+        time_s: 0.0,
+        position: s.target_vector(),
+        velocity: Vector3::zeros(),
+    }])
+    .unwrap();
+    let mut ev = CycleEvents::default();
+    let sample = |x: &JointState, k: i64| StateSample {
+        position: x.position,
+        velocity: x.velocity,
+        stamp_ns: k * 1_000_000,
+        recv_ns: k * 1_000_000,
+    };
+    let _ = core.cycle(0, 1e-3, Some(sample(&x, 0)), None, &mut ev);
+    let before = allocations();
+    let (mut sent, mut resumed) = (0, 0);
+    for k in 1..3000i64 {
+        let sp = (k == 10).then_some(SetpointCmd::Run(step));
+        // states stop for 0.3 s (stale: the loop stops commanding), then resume
+        let st = (!(1000..1300).contains(&k)).then(|| sample(&x, k));
+        if let CycleOutput::Command { command, .. } = core.cycle(k * 1_000_000, 1e-3, st, sp, &mut ev) {
+            x = plant.step(&x, &command.effort, 1e-3);
+            let estimates = if k % 10 == 0 { core.controller().estimates() } else { None };
+            match tx.try_send(Out { command, estimates }) {
+                Ok(()) => sent += 1,
+                Err(TrySendError::Full(_)) => {}
+                Err(TrySendError::Disconnected(_)) => unreachable!(),
+            }
+        }
+        if ev.resumed {
+            resumed += 1;
+        }
+        if k % 200 == 0 {
+            // the publisher side (not counted as the loop's, but allocation-free too)
+            while rx.try_recv().is_ok() {}
+        }
+    }
+    let n = allocations() - before;
+    assert_eq!(n, 0, "adaptive node cycle allocated {n} times");
+    assert!(sent > 2000 && resumed == 1, "sent {sent}, resumed {resumed}");
+    // after the resume the estimates started again from the model's θ and stayed in the box
+    let e = core.controller().estimates().unwrap();
+    for k in 0..8 {
+        assert!(e.lower[k] <= e.values[k] && e.values[k] <= e.upper[k]);
+    }
+}

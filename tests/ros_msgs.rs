@@ -314,6 +314,7 @@ fn every_struct_matches_its_msg_file() {
     check::<DiagnosticStatus>();
     check::<DiagnosticArray>();
     check::<FuzzyPdState>();
+    check::<AdaptiveState>();
 }
 
 #[test]
@@ -363,6 +364,9 @@ fn type_names() {
     assert_eq!(Time::dds_type_name(), "builtin_interfaces::msg::dds_::Time_");
     assert_eq!(JointState::definition_path(), "ros2_std/sensor_msgs/msg/JointState.msg");
     assert_eq!(FuzzyPdState::definition_path(), "msg/FuzzyPdState.msg");
+    assert_eq!(AdaptiveState::ros_type(), "rpp_msgs/msg/AdaptiveState");
+    assert_eq!(AdaptiveState::dds_type_name(), "rpp_msgs::msg::dds_::AdaptiveState_");
+    assert_eq!(AdaptiveState::definition_path(), "msg/AdaptiveState.msg");
     assert_eq!(
         find_message("diagnostic_msgs/DiagnosticArray").map(|m| m.name),
         Some("DiagnosticArray")
@@ -469,6 +473,7 @@ fn rpp_msgs_package_is_a_colcon_interface_package() {
     assert!(cmake.contains("project(rpp_msgs)"));
     assert!(cmake.contains("rosidl_generate_interfaces(${PROJECT_NAME}"));
     assert!(cmake.contains("\"msg/FuzzyPdState.msg\""));
+    assert!(cmake.contains("\"msg/AdaptiveState.msg\""));
     assert!(cmake.contains("DEPENDENCIES std_msgs"));
     assert!(cmake.contains("ament_package()"));
     assert!(msgs_dir().join("ros2_std/COLCON_IGNORE").exists());
@@ -480,8 +485,15 @@ fn rpp_msgs_package_is_a_colcon_interface_package() {
             assert_eq!(pkg, "std_msgs", "FuzzyPdState uses {base}: add the dependency");
         }
     }
-    // rosidl reads .msg files as UTF-8 but keep the custom one ASCII to be safe.
+    for (_, t) in AdaptiveState::FIELDS {
+        let (base, _) = split_array(t);
+        if let Some((pkg, _)) = base.split_once('/') {
+            assert_eq!(pkg, "std_msgs", "AdaptiveState uses {base}: add the dependency");
+        }
+    }
+    // rosidl reads .msg files as UTF-8 but keep the custom ones ASCII to be safe.
     assert!(FuzzyPdState::DEFINITION.is_ascii());
+    assert!(AdaptiveState::DEFINITION.is_ascii());
 }
 
 // ---------------------------------------------------------------------------------------

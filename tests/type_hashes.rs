@@ -69,6 +69,34 @@ const JAZZY: &[(&str, &str)] = &[
     ),
 ];
 
+/// The custom rpp_msgs types, hashed by Jazzy's own rosidl (`rosidl_adapter.msg.convert_msg_to_idl`
+/// on `msgs/msg/<Type>.msg`, then `rosidl_generator_type_description.generate_type_hash` with
+/// the bundle's `std_msgs`/`builtin_interfaces` JSON; `/work/shared/ros2-jazzy`, 2026-12-16).
+/// Comments do not enter the hash; a field change must update these.
+const RPP_MSGS_ROSIDL: &[(&str, &str)] = &[
+    (
+        "rpp_msgs/msg/FuzzyPdState",
+        "RIHS01_06d6b5ff189c1b32b9d17e4c61530b57b8072ad5b842250485c285d59ae521ba",
+    ),
+    (
+        "rpp_msgs/msg/AdaptiveState",
+        "RIHS01_59102a5474b395f53bc633808d122e5af1b2a6e8649cb181ebce7230c97e2497",
+    ),
+];
+
+#[test]
+fn rpp_msgs_hashes_equal_rosidl_ones() {
+    for (ty, want) in RPP_MSGS_ROSIDL {
+        assert_eq!(ros_type_hash(ty).unwrap(), *want, "{ty}");
+    }
+    let all = dds_type_hashes().unwrap();
+    let got = all
+        .iter()
+        .find(|(d, _)| d == "rpp_msgs::msg::dds_::AdaptiveState_")
+        .map(|(_, h)| h.as_str());
+    assert_eq!(got, Some(RPP_MSGS_ROSIDL[1].1), "AdaptiveState's USER_DATA hash");
+}
+
 #[test]
 fn hashes_equal_rosidl_ones() {
     for (ty, want) in JAZZY {
@@ -99,6 +127,7 @@ fn service_endpoints_carry_the_service_hash() {
         "rcl_interfaces::msg::dds_::Log_",
         "builtin_interfaces::msg::dds_::Time_",
         "rpp_msgs::msg::dds_::FuzzyPdState_",
+        "rpp_msgs::msg::dds_::AdaptiveState_",
     ] {
         assert!(get(dds).starts_with("RIHS01_"), "{dds}");
     }

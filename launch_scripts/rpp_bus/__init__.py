@@ -20,6 +20,7 @@ TOPICS = {
     "rpp_controller/joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
     "rpp_controller/controller_state": "control_msgs/msg/JointTrajectoryControllerState",
     "rpp_controller/fuzzy_state": "rpp_msgs/msg/FuzzyPdState",
+    "rpp_controller/adaptive_state": "rpp_msgs/msg/AdaptiveState",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
     "/clock": "rosgraph_msgs/msg/Clock",
 }

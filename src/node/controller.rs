@@ -16,12 +16,12 @@ use tracing::{info, warn};
 
 use super::iae::IaeMonitor;
 use super::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
-use crate::control::{Command, Controller, ControllerConfig, Reference};
+use crate::control::{Command, Controller, ControllerConfig, Estimates, Reference};
 use crate::gains::ParamMap;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
-    self as m, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
+    self as m, AdaptiveState, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
     JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue,
 };
 use crate::ros::node_params::{self as np, ControllerParams};
@@ -52,6 +52,8 @@ struct Outgoing {
     reference: Reference,
     command: Command,
     with_state_topics: bool,
+    /// The adaptive mode's estimates after this step (on state-topic steps only).
+    estimates: Option<Estimates>,
 }
 
 /// Shared between the I/O side and the loop.
@@ -72,6 +74,8 @@ struct Shared {
     activation: Slot<Activation>,
     /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
     iae_bits: [AtomicU64; 3],
+    /// The adaptive mode's newest published estimates (written by the publisher thread).
+    estimates: Slot<Estimates>,
 }
 
 /// Refusals kept for diagnostics.
@@ -204,11 +208,18 @@ fn run_loop(
                     shared.stats.saturated_cycles.fetch_add(1, Relaxed);
                 }
                 k += 1;
+                let with_state_topics = k % every as u64 == 0;
                 let o = Outgoing {
                     state,
                     reference,
                     command,
-                    with_state_topics: k % every as u64 == 0,
+                    with_state_topics,
+                    // a Copy of fixed-size arrays: no allocation in the loop
+                    estimates: if with_state_topics {
+                        core.controller().estimates()
+                    } else {
+                        None
+                    },
                 };
                 if let Err(TrySendError::Full(_)) = out.try_send(o) {
                     shared.stats.outgoing_dropped.fetch_add(1, Relaxed);
@@ -223,6 +234,7 @@ struct Publishers {
     command: ros2_client::Publisher<JointState>,
     state: ros2_client::Publisher<JointTrajectoryControllerState>,
     fuzzy: ros2_client::Publisher<FuzzyPdState>,
+    adaptive: ros2_client::Publisher<AdaptiveState>,
 }
 
 fn run_publisher(
@@ -230,6 +242,7 @@ fn run_publisher(
     pubs: Publishers,
     names: [String; 3],
     mode: Arc<Mutex<String>>,
+    initial_theta: Vec<f64>,
     rx: Receiver<Outgoing>,
 ) {
     let names: Vec<String> = names.to_vec();
@@ -279,6 +292,20 @@ fn run_publisher(
             ..Default::default()
         };
         let _ = pubs.state.publish(cs);
+        if let Some(est) = o.estimates {
+            shared.estimates.write(est);
+            let ad = AdaptiveState {
+                header: header.clone(),
+                names: est.names.iter().map(|n| n.to_string()).collect(),
+                estimates: est.values.to_vec(),
+                lower: est.lower.to_vec(),
+                upper: est.upper.to_vec(),
+                initial: initial_theta.clone(),
+                joint_names: names.clone(),
+                sliding: v(&o.command.sliding),
+            };
+            let _ = pubs.adaptive.publish(ad);
+        }
         let fz = FuzzyPdState {
             header,
             joint_names: names.clone(),
@@ -349,6 +376,19 @@ fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejection
             format!("{:?}", f64::from_bits(shared.iae_bits[i].load(Relaxed))),
         ));
     }
+    if mode == "adaptive" {
+        if let Some((_, est)) = shared.estimates.read() {
+            // one key per estimated parameter, and which of them sit on a bound of the box
+            let mut at_bound = Vec::new();
+            for k in 0..est.names.len() {
+                values.push(kv(&format!("adaptive.{}", est.names[k]), format!("{:?}", est.values[k])));
+                if est.values[k] <= est.lower[k] || est.values[k] >= est.upper[k] {
+                    at_bound.push(est.names[k]);
+                }
+            }
+            values.push(kv("adaptive.at_bound", at_bound.join(",")));
+        }
+    }
     if let Some(last) = rej.recent.back() {
         values.push(kv("last_rejection", last));
     }
@@ -368,8 +408,9 @@ fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejection
     }
 }
 
-/// Validate a parameter change against the whole set (returns the new map and view).
-fn candidate(
+/// Validate a parameter change against the whole set (returns the new map and view);
+/// the error is the reason `set_parameters` gives, naming the parameter.
+pub fn candidate(
     current: &ParamMap,
     name: &str,
     value: &ParameterValue,
@@ -424,10 +465,11 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         fqn,
         map,
         params,
-    } = NodeStart::from_argv(
+    } = NodeStart::from_argv_completed(
         argv,
         "rpp_controller",
         np::controller_defaults(),
+        np::complete_controller_params,
         ControllerParams::from_map,
     )?;
     let (ctx, domain) = make_context()?;
@@ -503,7 +545,13 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     }));
     let mut node = ctx.new_node(NodeName::new(&ns, &name)?, opts)?;
     startup_done.store(true, Relaxed);
-    let services = crate::ros::param_services::ParameterServices::new(&mut node)?;
+    let services = crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
+        np::controller_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
+            description,
+            constraints,
+            read_only: READ_ONLY.contains(&n),
+        })
+    }));
 
     let resolve = |t: &str| args.resolve_topic(t, &ns);
     // in simulated time every state must be answered (lockstep), so the stream is reliable
@@ -547,6 +595,13 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         "FuzzyPdState",
         &qos_publisher(10),
     )?;
+    let t_ad = topic(
+        &mut node,
+        &resolve(&format!("{name}/adaptive_state")),
+        "rpp_msgs",
+        "AdaptiveState",
+        &qos_publisher(10),
+    )?;
     let t_diag = topic(
         &mut node,
         &resolve("/diagnostics"),
@@ -560,6 +615,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         command: node.create_publisher(&t_cmd, None)?,
         state: node.create_publisher(&t_cs, None)?,
         fuzzy: node.create_publisher(&t_fz, None)?,
+        adaptive: node.create_publisher(&t_ad, None)?,
     };
     let pub_diag = node.create_publisher::<DiagnosticArray>(&t_diag, None)?;
 
@@ -577,6 +633,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         phase_error_ns: AtomicI64::new(0),
         activation: Slot::new(),
         iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
+        estimates: Slot::new(),
     });
     let controller = Controller::new(params.controller)?;
     let core = LoopCore::new(controller, params.state_timeout_s, params.use_sim_time);
@@ -623,6 +680,10 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     };
     let pub_thread = {
         let (shared, names, mode) = (shared.clone(), params.joint_names.clone(), mode.clone());
+        let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&params.controller.model)
+            .iter()
+            .copied()
+            .collect();
         // with a real-time loop, the thread that hands its commands to DDS runs just below it
         // (SCHED_FIFO priority − 1), so a command is not left waiting behind ordinary threads;
         // it blocks between commands, so it cannot starve them. A refusal was already reported
@@ -634,7 +695,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                 if pub_priority > 0 {
                     let _ = realtime::apply(pub_priority, -1, false);
                 }
-                run_publisher(shared, pubs, names, mode, out_rx)
+                run_publisher(shared, pubs, names, mode, initial_theta, out_rx)
             })?
     };
 

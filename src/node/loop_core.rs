@@ -132,6 +132,7 @@ impl LoopCore {
                 Some(last) if s.stamp_ns <= last.stamp_ns => {
                     self.state = Some(s);
                     self.hold_pending = true;
+                    self.controller.reset();
                 }
                 _ => self.state = Some(s),
             }
@@ -155,6 +156,9 @@ impl LoopCore {
         if self.stale {
             self.stale = false;
             events.resumed = true;
+            // starting over (holding where the arm is): the modes' state starts fresh too
+            // (integral 0, estimates = the model's), as after a start-up
+            self.controller.reset();
         }
         if self.hold_pending {
             self.trajectory = Trajectory::hold(state.position);

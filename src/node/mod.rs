@@ -37,12 +37,28 @@ impl<P> NodeStart<P> {
         defaults: crate::gains::ParamMap,
         validate: impl Fn(&crate::gains::ParamMap) -> Result<P, crate::ros::node_params::NodeParamError>,
     ) -> anyhow::Result<Self> {
+        Self::from_argv_completed(argv, default_name, defaults, |_, _| Vec::new(), validate)
+    }
+
+    /// [`NodeStart::from_argv`], with `complete` filling in defaults that depend on other
+    /// parameters (e.g. on the model) after files and `-p` were applied; it returns the
+    /// names it filled in.
+    pub fn from_argv_completed(
+        argv: Vec<String>,
+        default_name: &str,
+        defaults: crate::gains::ParamMap,
+        complete: impl Fn(&mut crate::gains::ParamMap, &crate::ros::node_params::ParamSources) -> Vec<String>,
+        validate: impl Fn(&crate::gains::ParamMap) -> Result<P, crate::ros::node_params::NodeParamError>,
+    ) -> anyhow::Result<Self> {
         use crate::ros::node_params as np;
         let args = crate::ros::args::RosArgs::parse_for_node(argv, default_name)?;
         let name = args.node_name_or(default_name).to_string();
         let ns = args.namespace_or_root().to_string();
         let fqn = args.fully_qualified_node_name(default_name);
-        let (map, sources) = np::collect_with_sources(defaults, &args, &fqn)?;
+        let (mut map, mut sources) = np::collect_with_sources(defaults, &args, &fqn)?;
+        for k in complete(&mut map, &sources) {
+            sources.insert(k, "defaults (around the model)".to_string());
+        }
         let params =
             validate(&map).map_err(|e| anyhow::anyhow!("{fqn}: invalid parameters: {}", np::explain(&e, &sources)))?;
         Ok(Self {

@@ -67,6 +67,15 @@ pub fn command_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) ->
     })
 }
 
+/// The disturbance force acting at plant time `t_s` (zero before `disturbance.start`).
+pub fn disturbance_at(p: &SimParams, t_s: f64) -> Vector3<f64> {
+    if t_s >= p.disturbance_start_s {
+        p.disturbance_effort
+    } else {
+        Vector3::zeros()
+    }
+}
+
 /// The force the plant feels when commands have timed out.
 pub fn timeout_force(plant: &Plant, action: TimeoutAction, brake_rate: f64, x: &PlantState) -> Vector3<f64> {
     match action {
@@ -135,6 +144,8 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
     };
     let mut seen = 0u64;
     let mut applied = Vector3::zeros();
+    // the disturbance acts on the plant from plant time disturbance_start_s = k·dt on
+    let disturbance = |k: i64| disturbance_at(&p, k as f64 * dt);
     let clamp = |u: Vector3<f64>, shared: &Shared| {
         let c = u.zip_map(&limit, |v, l| v.clamp(-l, l));
         if c != u {
@@ -160,7 +171,7 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
             match cmd {
                 Some(c) if c.stamp_ns == stamp_k => {
                     applied = clamp(c.effort, &shared);
-                    x = plant.step(&x, &applied, dt);
+                    x = plant.step(&x, &(applied + disturbance(k)), dt);
                     k += 1;
                     shared.steps.fetch_add(1, Relaxed);
                     measured = measure(&x);
@@ -221,7 +232,7 @@ fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, noti
             timeout_force(&plant, p.timeout_action, p.brake_rate, &x)
         };
         applied = force;
-        x = plant.step(&x, &force, dt);
+        x = plant.step(&x, &(force + disturbance(k)), dt);
         k += 1;
         shared.steps.fetch_add(1, Relaxed);
         let stamp = if sim_stamps {
@@ -276,7 +287,13 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     }));
     let mut node = ctx.new_node(NodeName::new(&ns, &name)?, opts)?;
     started.store(true, Relaxed);
-    let services = crate::ros::param_services::ParameterServices::new(&mut node)?;
+    let services = crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
+        np::sim_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
+            description,
+            constraints,
+            read_only: true,
+        })
+    }));
     let resolve = |t: &str| args.resolve_topic(t, &ns);
     let t_states = topic(
         &mut node,
@@ -417,6 +434,9 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                         kv("effort_clamped", shared.clamped.load(Relaxed)),
                         kv("lockstep_retries", shared.lockstep_retries.load(Relaxed)),
                         kv("rejected_inputs", shared.rejected.load(Relaxed)),
+                        kv("disturbance_effort", format!("{:?}", p.disturbance_effort.as_slice())),
+                        kv("disturbance_start_s", p.disturbance_start_s),
+                        kv("disturbance_active", steps as f64 / p.rate_hz >= p.disturbance_start_s && p.disturbance_effort != Vector3::zeros()),
                     ];
                     if let Ok(g) = shared.last_rejection.lock() {
                         if !g.is_empty() {

@@ -17,7 +17,7 @@ use crate::ros::args::RosArgs;
     version,
     about = "Record ROS 2 topics to a rosbag2 directory (MCAP, as ROS 2 Jazzy writes it)",
     after_help = "With no topics and no -a, records the rpp_control topics: joint_states, joint_commands, \
-rpp_controller/joint_trajectory, rpp_controller/controller_state, rpp_controller/fuzzy_state, /diagnostics, \
+rpp_controller/joint_trajectory, rpp_controller/controller_state, rpp_controller/fuzzy_state, rpp_controller/adaptive_state, /diagnostics, \
 /clock (relative names in the node's namespace, -r __ns:=/arm). ROS arguments go after --ros-args."
 )]
 pub struct Cli {

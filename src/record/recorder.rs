@@ -70,6 +70,7 @@ pub const PROJECT_TOPICS: &[(&str, &str)] = &[
         "control_msgs/msg/JointTrajectoryControllerState",
     ),
     ("rpp_controller/fuzzy_state", "rpp_msgs/msg/FuzzyPdState"),
+    ("rpp_controller/adaptive_state", "rpp_msgs/msg/AdaptiveState"),
     ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
     ("/clock", "rosgraph_msgs/msg/Clock"),
 ];

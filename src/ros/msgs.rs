@@ -677,6 +677,43 @@ ros_message! {
     constants: [("string", "MODE_PD", "\"pd\""), ("string", "MODE_FUZZY_PD", "\"fuzzy_pd\"")]
 }
 
+/// `rpp_msgs/AdaptiveState`: the adaptive mode's parameter estimates θ̂ with their
+/// projection box, on `rpp_controller/adaptive_state` while `mode` is `adaptive`.
+/// `names`, `estimates`, `lower`, `upper` and `initial` have one entry per parameter
+/// (`control::THETA_NAMES`), `joint_names` and `sliding` one per joint.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct AdaptiveState {
+    /// `stamp` = the stamp of the joint state this step answered.
+    pub header: Header,
+    /// Parameter names with their unit as suffix (`j_a_kg_m2`, …, `bias_d3_n`).
+    pub names: Vec<String>,
+    /// θ̂ after this step's update (what the next step uses).
+    pub estimates: Vec<f64>,
+    /// Projection box, lower bounds (`adaptive.theta_min`).
+    pub lower: Vec<f64>,
+    /// Projection box, upper bounds (`adaptive.theta_max`).
+    pub upper: Vec<f64>,
+    /// The controller model's θ (the initial estimates; biases 0).
+    pub initial: Vec<f64>,
+    pub joint_names: Vec<String>,
+    /// s = ė + Λ e per joint (rad/s, m/s, m/s).
+    pub sliding: Vec<f64>,
+}
+
+ros_message! {
+    AdaptiveState, "rpp_msgs", "AdaptiveState", "msg/AdaptiveState.msg",
+    fields: [
+        ("header", "std_msgs/Header"),
+        ("names", "string[]"),
+        ("estimates", "float64[]"),
+        ("lower", "float64[]"),
+        ("upper", "float64[]"),
+        ("initial", "float64[]"),
+        ("joint_names", "string[]"),
+        ("sliding", "float64[]"),
+    ]
+}
+
 // ---------------------------------------------------------------------------------------
 // Registry and rosbag2 schema text
 // ---------------------------------------------------------------------------------------
@@ -701,6 +738,7 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
     <DiagnosticStatus as RosMessage>::TYPE_INFO,
     <DiagnosticArray as RosMessage>::TYPE_INFO,
     <FuzzyPdState as RosMessage>::TYPE_INFO,
+    <AdaptiveState as RosMessage>::TYPE_INFO,
 ];
 
 /// Look a type up by `pkg/msg/Name` or `pkg/Name`.
@@ -842,3 +880,4 @@ impl ros2_client::Message for KeyValue {}
 impl ros2_client::Message for DiagnosticStatus {}
 impl ros2_client::Message for DiagnosticArray {}
 impl ros2_client::Message for FuzzyPdState {}
+impl ros2_client::Message for AdaptiveState {}

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use ros2_client::parameters::ParameterValue;
 
-use crate::control::ControllerConfig;
+use crate::control::regressor::{theta_of, ThetaBounds};
+use crate::control::{ControllerConfig, Gains, MODE_NAMES};
 use crate::gains::{parse_params_for_node, GainFileError, GainSet, ParamMap, ParamValue};
 use crate::model::ModelParams;
 use crate::ros::args::{ParamArg, RosArgs};
@@ -340,7 +341,108 @@ pub fn controller_defaults() -> ParamMap {
         }
         apply_gain_set(&mut m, &set);
     }
+    insert_mode_defaults(&mut m);
+    if let Ok(physical) = ModelParams::load("physical") {
+        for (prefix, b) in default_theta_bounds(&physical) {
+            m.insert(
+                format!("{prefix}.theta_min"),
+                ParamValue::DoubleArray(b.lower.iter().copied().collect()),
+            );
+            m.insert(
+                format!("{prefix}.theta_max"),
+                ParamValue::DoubleArray(b.upper.iter().copied().collect()),
+            );
+        }
+    }
     m
+}
+
+/// Built-in gains of the modes for a wrong model (issue 9), so that `mode` can be
+/// switched to any of them at run time. Hand-picked (the values `tests/controller_modes.rs`
+/// checks); `fuzzy_pid` and `robust` use the `fuzzy_pd.*` gains. The bounds on θ
+/// (`robust.theta_min/max`, `adaptive.theta_min/max`) depend on the model: around
+/// `physical` here, recomputed for the start-up model by [`complete_controller_params`].
+fn insert_mode_defaults(m: &mut ParamMap) {
+    let d = |v: &[f64]| ParamValue::DoubleArray(v.to_vec());
+    // s³ + K_D s² + K_P s + K_I is stable for K_I < K_D K_P (≈ 23 · 150 with the tuned gains)
+    m.insert("fuzzy_pid.ki".into(), d(&[1000.0, 1000.0, 1000.0]));
+    m.insert("fuzzy_pid.integral_limit".into(), d(&[0.005, 0.02, 0.01]));
+    m.insert("robust.lambda".into(), d(&[20.0, 20.0, 20.0]));
+    m.insert("robust.boundary_layer".into(), d(&[0.02, 0.02, 0.02]));
+    m.insert("robust.margin".into(), d(&[0.5, 0.5, 0.5]));
+    m.insert("adaptive.lambda".into(), d(&[15.0, 15.0, 15.0]));
+    m.insert("adaptive.kd".into(), d(&[60.0, 250.0, 150.0]));
+    m.insert(
+        "adaptive.gamma".into(),
+        d(&[0.5, 0.5, 5.0, 5.0, 5.0, 100.0, 500.0, 500.0]),
+    );
+    m.insert("fuzzy_direct.kp_base".into(), d(&[150.0, 1000.0, 500.0]));
+    m.insert("fuzzy_direct.kp_reg".into(), d(&[150.0, 1000.0, 500.0]));
+    m.insert("fuzzy_direct.kd_base".into(), d(&[30.0, 150.0, 80.0]));
+    m.insert("fuzzy_direct.kd_reg".into(), d(&[5.0, 10.0, 10.0]));
+}
+
+/// The default bounds on θ around a model: `robust` ±30 % (masses up to +6 kg of
+/// payload, biases ±(10 N·m, 30 N, 20 N)), `adaptive` ±50 % (+10 kg, ±(20 N·m, 50 N, 30 N)).
+pub fn default_theta_bounds(model: &ModelParams) -> [(&'static str, ThetaBounds); 2] {
+    let d = model.dynamics();
+    [
+        ("robust", ThetaBounds::around(&d, 0.3, 6.0, Vector3::new(10.0, 30.0, 20.0))),
+        ("adaptive", ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0))),
+    ]
+}
+
+/// Recompute the controller's model-dependent defaults that no file, gain file or `-p`
+/// gave (`sources` says `defaults`, or they are missing): `robust.theta_min/max` and
+/// `adaptive.theta_min/max` around the start-up model ([`default_theta_bounds`];
+/// [`controller_defaults`] has them around `physical`). Returns the names set. A model that
+/// does not load is left for validation to report.
+pub fn complete_controller_params(map: &mut ParamMap, sources: &ParamSources) -> Vec<String> {
+    let Ok((_, model)) = load_model(map) else {
+        return Vec::new();
+    };
+    let mut filled = Vec::new();
+    for (prefix, b) in default_theta_bounds(&model) {
+        for (suffix, t) in [("theta_min", &b.lower), ("theta_max", &b.upper)] {
+            let key = format!("{prefix}.{suffix}");
+            let from_defaults = sources.get(&key).is_none_or(|s| s == "defaults");
+            if from_defaults || !map.contains_key(&key) {
+                map.insert(key.clone(), ParamValue::DoubleArray(t.iter().copied().collect()));
+                filled.push(key);
+            }
+        }
+    }
+    filled
+}
+
+/// A parameter named by a core validation message (`adaptive.theta_min[3] (m_lift_kg) = …`
+/// → `adaptive.theta_min`).
+fn named_in(message: &str) -> String {
+    message.split(['[', ' ']).next().unwrap_or("gains").to_string()
+}
+
+/// The first key each mode needs (its gains are validated whenever it is present).
+const MODE_KEYS: [(&str, &str); 6] = [
+    ("pd", "pd.kp"),
+    ("fuzzy_pd", "fuzzy_pd.kp_base"),
+    ("fuzzy_pid", "fuzzy_pid.ki"),
+    ("robust", "robust.lambda"),
+    ("adaptive", "adaptive.lambda"),
+    ("fuzzy_direct", "fuzzy_direct.kp_base"),
+];
+
+/// The gains of `mode` from the parameters, validated against the controller's model
+/// (the bounds of `robust` and `adaptive` must contain its θ); errors name the parameter.
+fn mode_gains(map: &ParamMap, model: &crate::model::Dynamics) -> Result<crate::gains::GainSet, NodeParamError> {
+    let set = GainSet::from_params(map, "gains")?;
+    let theta = theta_of(model);
+    let check = match &set.gains {
+        Gains::Robust(g) => g.robust.bounds.check_contains(&theta, "robust"),
+        Gains::Adaptive(g) => g.bounds.check_contains(&theta, "adaptive"),
+        _ => Ok(()),
+    };
+    check.map_err(|p| invalid(&named_in(&p), p))?;
+    Ok(set)
 }
 
 impl ControllerParams {
@@ -357,17 +459,27 @@ impl ControllerParams {
         let (model_spec, model) = load_model(map)?;
         let joint_names = joint_names(map, &model)?;
         let saturate = get_bool(map, "saturate")?;
-        let set = GainSet::from_params(map, "gains")?;
-        // the gains of the inactive mode must be valid too (a later `mode` switch uses them)
-        for (mode, key) in [("pd", "pd.kp"), ("fuzzy_pd", "fuzzy_pd.kp_base")] {
-            if map.contains_key(key) {
+        let dynamics = model.dynamics();
+        match map.get("mode") {
+            Some(ParamValue::String(m)) if !MODE_NAMES.contains(&m.as_str()) => {
+                return Err(invalid(
+                    "mode",
+                    format!("unknown mode `{m}` (one of {})", MODE_NAMES.join(", ")),
+                ))
+            }
+            _ => {}
+        }
+        let set = mode_gains(map, &dynamics)?;
+        // the gains of the inactive modes must be valid too (a later `mode` switch uses them)
+        for (mode, key) in MODE_KEYS {
+            if mode != set.gains.mode_name() && map.contains_key(key) {
                 let mut other = map.clone();
                 other.insert("mode".into(), ParamValue::String(mode.into()));
-                GainSet::from_params(&other, "gains")?;
+                mode_gains(&other, &dynamics)?;
             }
         }
         let controller = ControllerConfig {
-            model: model.dynamics(),
+            model: dynamics,
             gains: set.gains,
             scheduler: set.scheduler,
             effort_limit: saturate.then(|| model.limits().effort_max),
@@ -460,6 +572,10 @@ pub struct SimParams {
     pub use_sim_time: bool,
     pub lockstep: bool,
     pub diagnostics_period_s: f64,
+    /// Constant generalized force (N·m, N, N) added to the actuators' effort (after their
+    /// limits) from plant time `disturbance_start_s` on.
+    pub disturbance_effort: Vector3<f64>,
+    pub disturbance_start_s: f64,
 }
 
 /// Defaults of the sim (Table 4's initial position).
@@ -483,6 +599,8 @@ pub fn sim_defaults() -> ParamMap {
     m.insert("use_sim_time".into(), ParamValue::Bool(false));
     m.insert("lockstep".into(), ParamValue::Bool(true));
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
+    m.insert("disturbance.effort".into(), ParamValue::DoubleArray(vec![0.0; 3]));
+    m.insert("disturbance.start".into(), ParamValue::Double(0.0));
     m
 }
 
@@ -527,6 +645,14 @@ impl SimParams {
         if seed < 0 {
             return Err(invalid("noise.seed", "must be >= 0"));
         }
+        let disturbance_effort = get_vec3(map, "disturbance.effort")?;
+        let disturbance_start_s = get_f64(map, "disturbance.start")?;
+        if !(disturbance_start_s.is_finite() && disturbance_start_s >= 0.0) {
+            return Err(invalid(
+                "disturbance.start",
+                format!("{disturbance_start_s} s must be finite and >= 0"),
+            ));
+        }
         Ok(Self {
             rate_hz,
             substeps: substeps as u32,
@@ -545,6 +671,8 @@ impl SimParams {
             use_sim_time: get_bool(map, "use_sim_time")?,
             lockstep: get_bool(map, "lockstep")?,
             diagnostics_period_s: positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?,
+            disturbance_effort,
+            disturbance_start_s,
         })
     }
 }
@@ -552,4 +680,101 @@ impl SimParams {
 /// A path relative to the repository (for shipped files), resolved from the executable.
 pub fn shipped_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// `(description, additional constraints)` of a controller parameter, for
+/// `describe_parameters` (`ros2 param describe`).
+pub fn controller_description(name: &str) -> Option<(&'static str, &'static str)> {
+    const THETA: &str = "8 doubles, one per model parameter: j_a_kg_m2, h_kg_m, mu_kg, m_lift_kg, m_rad_kg, \
+                         bias_theta1_n_m, bias_d2_n, bias_d3_n";
+    Some(match name {
+        "rate_hz" => ("control loop rate (Hz)", "finite, > 0, <= 20000; read-only"),
+        "state_timeout" => ("joint states older than this stop commanding (s)", "finite, > 0"),
+        "use_sim_time" => ("step once per joint state, on plant time (/clock)", "read-only"),
+        "model" => ("the controller's model of the arm: physical, paper or a model file", "read-only"),
+        "joint_names" => ("the three joint names (model order)", "3 distinct non-empty names; read-only"),
+        "saturate" => ("clamp the effort to the model's actuator limits", ""),
+        "gains_file" => (
+            "a gain file (ROS 2 parameter YAML, any mode) to load now (and on SIGHUP)",
+            "empty = none",
+        ),
+        "realtime.priority" => ("SCHED_FIFO priority of the loop thread", "0 (off) or 1..=99; read-only"),
+        "realtime.cpu" => ("CPU to pin the loop thread to", "-1 = none; read-only"),
+        "realtime.mlockall" => ("lock the process' memory", "read-only"),
+        "diagnostics_period" => ("period of the /diagnostics status (s)", "finite, > 0"),
+        "state_publish_every" => (
+            "publish controller_state, fuzzy_state and adaptive_state every N commands",
+            "1..=10000",
+        ),
+        "phase_lock.enabled" => ("lock the loop's phase to the states' arrival (wall clock)", "read-only"),
+        "phase_lock.offset" => ("wanted delay from a state to the cycle using it (s)", "-1 = automatic, else [0, T/2); read-only"),
+        "mode" => (
+            "control law: pd, fuzzy_pd, fuzzy_pid (fuzzy PD + integral), robust (fuzzy PD + boundary-layer robust term), \
+             adaptive (Slotine-Li, estimates published on rpp_controller/adaptive_state), fuzzy_direct (fuzzy PD + gravity, no inverse dynamics)",
+            "switching at run time is bumpless into fuzzy_pid, robust, adaptive and fuzzy_direct",
+        ),
+        "pd.kp" => ("pd: K_P per joint (1/s^2)", "3 doubles, finite, >= 0"),
+        "pd.kd" => ("pd: K_D per joint (1/s)", "3 doubles, finite, >= 0"),
+        "fuzzy_pd.kp_base" => ("fuzzy_pd, fuzzy_pid, robust: K_P base per joint (1/s^2)", "3 doubles, finite, >= 0"),
+        "fuzzy_pd.kp_reg" => ("fuzzy_pd, fuzzy_pid, robust: K_P regulation part (x dW1) (1/s^2)", "3 doubles, finite, >= 0"),
+        "fuzzy_pd.kd_base" => ("fuzzy_pd, fuzzy_pid, robust: K_D base per joint (1/s)", "3 doubles, finite, >= 0"),
+        "fuzzy_pd.kd_reg" => ("fuzzy_pd, fuzzy_pid, robust: K_D regulation part (x dW2) (1/s)", "3 doubles, finite, >= 0"),
+        "fuzzy_pid.ki" => (
+            "fuzzy_pid: K_I per joint (1/s^3), a = ddq_d - K_P e - K_D de - K_I integral(e)",
+            "3 doubles, finite, >= 0 (stable for K_I < K_D K_P)",
+        ),
+        "fuzzy_pid.integral_limit" => ("fuzzy_pid: |integral(e)| limit per joint (rad*s, m*s)", "3 doubles, finite, >= 0"),
+        "robust.lambda" => ("robust: Lambda of sigma = de + Lambda e (1/s)", "3 doubles, finite, > 0"),
+        "robust.boundary_layer" => ("robust: boundary-layer half-width phi on sigma (rad/s, m/s)", "3 doubles, finite, > 0"),
+        "robust.margin" => ("robust: reaching margin eta beyond the bounds (rad/s^2, m/s^2)", "3 doubles, finite, >= 0"),
+        "robust.theta_min" => ("robust: lower bounds on the true model parameters theta", THETA),
+        "robust.theta_max" => ("robust: upper bounds on the true model parameters theta", THETA),
+        "adaptive.lambda" => ("adaptive: Lambda of s = de + Lambda e (1/s)", "3 doubles, finite, > 0"),
+        "adaptive.kd" => ("adaptive: K_D on s (N*m*s/rad, N*s/m, N*s/m)", "3 doubles, finite, > 0"),
+        "adaptive.gamma" => (
+            "adaptive: adaptation gains Gamma (diagonal; 0 freezes an estimate); the estimates start at the model's theta",
+            THETA,
+        ),
+        "adaptive.theta_min" => ("adaptive: lower bounds of the projection box on the estimates", THETA),
+        "adaptive.theta_max" => ("adaptive: upper bounds of the projection box on the estimates", THETA),
+        "fuzzy_direct.kp_base" => ("fuzzy_direct: K_P base per joint (N*m/rad, N/m, N/m)", "3 doubles, finite, >= 0"),
+        "fuzzy_direct.kp_reg" => ("fuzzy_direct: K_P regulation part (x dW1)", "3 doubles, finite, >= 0"),
+        "fuzzy_direct.kd_base" => ("fuzzy_direct: K_D base per joint (N*m*s/rad, N*s/m, N*s/m)", "3 doubles, finite, >= 0"),
+        "fuzzy_direct.kd_reg" => ("fuzzy_direct: K_D regulation part (x dW2)", "3 doubles, finite, >= 0"),
+        "fuzzy.error_scale" => ("fuzzy scheduler: error normalisation E per joint (rad, m, m)", "3 doubles, finite, > 0"),
+        "fuzzy.rate_scale" => ("fuzzy scheduler: error-rate normalisation per joint (rad/s, m/s, m/s)", "3 doubles, finite, > 0"),
+        "fuzzy.dw2_input" => ("fuzzy scheduler: input of dW2", "error or error_rate"),
+        "fuzzy.width" => ("fuzzy scheduler: breakpoint of the sets on the normalised axis", "finite, > 0"),
+        "fuzzy.outer" => ("fuzzy scheduler: rule output of NL and PL", "finite"),
+        "fuzzy.centre" => ("fuzzy scheduler: rule output of Z", "finite"),
+        _ => return None,
+    })
+}
+
+/// `(description, additional constraints)` of an `rpp_sim` parameter (all read-only).
+pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
+    Some(match name {
+        "rate_hz" => ("plant integration and publishing rate (Hz)", "finite, > 0"),
+        "substeps" => ("RK4 substeps per period", "1..=1000"),
+        "model" => ("the plant's model: physical, paper or a model file", ""),
+        "joint_names" => ("the three joint names (model order)", "3 distinct non-empty names"),
+        "initial_position" => ("initial joint positions (rad, m, m)", "3 doubles within the joint limits"),
+        "command_timeout" => ("commands older than this trigger timeout_action (s)", "finite, > 0"),
+        "timeout_action" => ("what the plant feels without commands", "brake or zero_effort"),
+        "brake_rate" => ("viscous brake rate of timeout_action brake (1/s)", "finite, > 0"),
+        "end_stops" => ("stop the prismatic joints at their limits", ""),
+        "noise.position_std" => ("measurement noise std per joint (rad, m, m)", "3 doubles, finite, >= 0"),
+        "noise.velocity_std" => ("measurement noise std per joint (rad/s, m/s, m/s)", "3 doubles, finite, >= 0"),
+        "noise.seed" => ("seed of the measurement noise", ">= 0"),
+        "payload_kg" => ("point payload at the tool (kg)", "finite, >= 0"),
+        "use_sim_time" => ("stamp with plant time and publish /clock", ""),
+        "lockstep" => ("with use_sim_time: step only when the last state was answered", ""),
+        "diagnostics_period" => ("period of the /diagnostics status (s)", "finite, > 0"),
+        "disturbance.effort" => (
+            "constant generalized force added to the actuators' effort (after their limits) (N*m, N, N)",
+            "3 doubles, finite",
+        ),
+        "disturbance.start" => ("plant time from which disturbance.effort acts (s)", "finite, >= 0"),
+        _ => return None,
+    })
 }

@@ -149,6 +149,17 @@ fn create_err(what: impl Into<String>, reason: impl std::fmt::Display) -> ParamS
 /// ```
 pub type ParameterCheck = Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
+/// What `describe_parameters` says about a declared parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ParameterInfo {
+    pub description: &'static str,
+    pub constraints: &'static str,
+    pub read_only: bool,
+}
+
+/// The description of a parameter by name (`None`: ros2-client's default descriptor).
+pub type ParameterDescriber = Arc<dyn Fn(&str) -> Option<ParameterInfo> + Send + Sync>;
+
 /// What `NodeOptions::parameter_validator` takes.
 pub type NodeValidator = Box<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
@@ -368,6 +379,7 @@ pub struct ParameterServices {
     endpoints: Vec<Endpoint>,
     pending: Mutex<VecDeque<Pending>>,
     validator: Option<ParameterCheck>,
+    describer: Option<ParameterDescriber>,
     dropped: AtomicU64,
     answered: AtomicU64,
 }
@@ -445,6 +457,7 @@ impl ParameterServices {
             endpoints,
             pending: Mutex::new(VecDeque::new()),
             validator: None,
+            describer: None,
             dropped: AtomicU64::new(0),
             answered: AtomicU64::new(0),
         })
@@ -455,6 +468,14 @@ impl ParameterServices {
     /// before any of them is set.
     pub fn with_validator(mut self, check: ParameterCheck) -> Self {
         self.validator = Some(check);
+        self
+    }
+
+    /// Describe the node's parameters with `describe` in `describe_parameters` replies
+    /// (description, additional constraints, read-only), instead of ros2-client's
+    /// placeholder text.
+    pub fn with_describer(mut self, describe: ParameterDescriber) -> Self {
+        self.describer = Some(describe);
         self
     }
 
@@ -687,7 +708,15 @@ impl ParameterServices {
                 .iter()
                 .map(|name| {
                     match node.get_parameter(name) {
-                        Some(value) => ParameterDescriptor::from_value(name, &value),
+                        Some(value) => {
+                            let mut d = ParameterDescriptor::from_value(name, &value);
+                            if let Some(info) = self.describer.as_ref().and_then(|f| f(name)) {
+                                d.description = info.description.to_string();
+                                d.additional_constraints = info.constraints.to_string();
+                                d.read_only = info.read_only;
+                            }
+                            d
+                        }
                         None => ParameterDescriptor::unknown(name),
                     }
                     .into()

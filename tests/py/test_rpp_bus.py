@@ -41,7 +41,7 @@ REQUIRED_TYPES = [
     "trajectory_msgs/msg/JointTrajectoryPoint", "trajectory_msgs/msg/MultiDOFJointTrajectoryPoint",
     "control_msgs/msg/JointTrajectoryControllerState", "diagnostic_msgs/msg/DiagnosticArray",
     "diagnostic_msgs/msg/DiagnosticStatus", "diagnostic_msgs/msg/KeyValue", "rosgraph_msgs/msg/Clock",
-    "rpp_msgs/msg/FuzzyPdState",
+    "rpp_msgs/msg/FuzzyPdState", "rpp_msgs/msg/AdaptiveState",
 ]
 
 
