@@ -323,7 +323,11 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
         let st = (!(1000..1300).contains(&k)).then(|| sample(&x, k));
         if let CycleOutput::Command { command, .. } = core.cycle(k * 1_000_000, 1e-3, st, sp, &mut ev) {
             x = plant.step(&x, &command.effort, 1e-3);
-            let estimates = if k % 10 == 0 { core.controller().estimates() } else { None };
+            let estimates = if k % 10 == 0 {
+                core.controller().estimates()
+            } else {
+                None
+            };
             match tx.try_send(Out { command, estimates }) {
                 Ok(()) => sent += 1,
                 Err(TrySendError::Full(_)) => {}

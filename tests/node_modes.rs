@@ -95,9 +95,14 @@ fn every_mode_is_declared_and_can_be_switched_to() {
     }
     // the adaptive mode runs with the declared values
     let (_, p) = candidate(&map, "mode", &Rv::String("adaptive".into()), FQN).unwrap();
-    let Gains::Adaptive(g) = p.controller.gains else { unreachable!() };
+    let Gains::Adaptive(g) = p.controller.gains else {
+        unreachable!()
+    };
     assert_eq!(g.lambda, Vector3::new(15.0, 15.0, 15.0));
-    assert_eq!(g.bounds.lower.as_slice(), theta_param(&map, "adaptive.theta_min").as_slice());
+    assert_eq!(
+        g.bounds.lower.as_slice(),
+        theta_param(&map, "adaptive.theta_min").as_slice()
+    );
     // the model's θ (the initial estimates) lies inside the default bounds
     let theta = theta_of(&p.controller.model);
     g.bounds.check_contains(&theta, "adaptive").unwrap();
@@ -126,6 +131,7 @@ fn default_bounds_follow_the_startup_model_unless_given() {
 }
 
 #[test]
+#[allow(clippy::vec_init_then_push)] // one refusal per statement reads better
 fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
     let map = startup(&[]);
     let theta0: Vec<f64> = theta_of(&ModelParams::preset("physical").unwrap().dynamics())
@@ -134,16 +140,36 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
         .collect();
     let mut seen = Vec::new();
     // wrong type, wrong length, non-finite, out of range — in an inactive mode too
-    seen.push(refused(&map, "fuzzy_pid.ki", Rv::String("high".into()), &["must be a double array"]));
-    seen.push(refused(&map, "fuzzy_pid.ki", dvec(&[1.0, -2.0, 3.0]), &["fuzzy_pid.ki[1]", "negative"]));
-    seen.push(refused(&map, "fuzzy_pid.integral_limit", dvec(&[1.0, 2.0]), &["needs 3 values"]));
+    seen.push(refused(
+        &map,
+        "fuzzy_pid.ki",
+        Rv::String("high".into()),
+        &["must be a double array"],
+    ));
+    seen.push(refused(
+        &map,
+        "fuzzy_pid.ki",
+        dvec(&[1.0, -2.0, 3.0]),
+        &["fuzzy_pid.ki[1]", "negative"],
+    ));
+    seen.push(refused(
+        &map,
+        "fuzzy_pid.integral_limit",
+        dvec(&[1.0, 2.0]),
+        &["needs 3 values"],
+    ));
     seen.push(refused(
         &map,
         "fuzzy_pid.integral_limit",
         dvec(&[f64::INFINITY, 1.0, 1.0]),
         &["not finite"],
     ));
-    seen.push(refused(&map, "robust.lambda", dvec(&[0.0, 1.0, 1.0]), &["robust.lambda[0]", "> 0"]));
+    seen.push(refused(
+        &map,
+        "robust.lambda",
+        dvec(&[0.0, 1.0, 1.0]),
+        &["robust.lambda[0]", "> 0"],
+    ));
     seen.push(refused(
         &map,
         "robust.boundary_layer",
@@ -152,11 +178,26 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
     ));
     seen.push(refused(&map, "robust.margin", dvec(&[1.0, 1.0, -1.0]), &["negative"]));
     seen.push(refused(&map, "robust.theta_min", dvec(&[0.0; 3]), &["needs 8 values"]));
-    seen.push(refused(&map, "adaptive.kd", dvec(&[1.0, 0.0, 1.0]), &["adaptive.kd[1]", "> 0"]));
-    seen.push(refused(&map, "adaptive.lambda", Rv::Integer(3), &["must be a double array"]));
+    seen.push(refused(
+        &map,
+        "adaptive.kd",
+        dvec(&[1.0, 0.0, 1.0]),
+        &["adaptive.kd[1]", "> 0"],
+    ));
+    seen.push(refused(
+        &map,
+        "adaptive.lambda",
+        Rv::Integer(3),
+        &["must be a double array"],
+    ));
     let mut g = theta_param(&map, "adaptive.gamma");
     g[2] = -1.0;
-    seen.push(refused(&map, "adaptive.gamma", dvec(&g), &["adaptive.gamma[2]", "mu_kg", ">= 0"]));
+    seen.push(refused(
+        &map,
+        "adaptive.gamma",
+        dvec(&g),
+        &["adaptive.gamma[2]", "mu_kg", ">= 0"],
+    ));
     g[2] = f64::NAN;
     seen.push(refused(&map, "adaptive.gamma", dvec(&g), &["not finite"]));
     // bounds that do not contain the model's θ (the initial estimate)
@@ -179,7 +220,12 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
     // a negative lower bound of a mass, lower above upper
     let mut lo = theta_param(&map, "adaptive.theta_min");
     lo[4] = -1.0;
-    seen.push(refused(&map, "adaptive.theta_min", dvec(&lo), &["m_rad_kg", "negative"]));
+    seen.push(refused(
+        &map,
+        "adaptive.theta_min",
+        dvec(&lo),
+        &["m_rad_kg", "negative"],
+    ));
     let mut lo = theta_param(&map, "adaptive.theta_min");
     lo[6] = 1e6;
     seen.push(refused(&map, "adaptive.theta_min", dvec(&lo), &["above theta_max"]));
@@ -189,10 +235,20 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
         dvec(&[1.0, -1.0, 1.0]),
         &["fuzzy_direct.kd_reg[1]"],
     ));
-    seen.push(refused(&map, "mode", Rv::String("sliding".into()), &["unknown mode", "adaptive"]));
+    seen.push(refused(
+        &map,
+        "mode",
+        Rv::String("sliding".into()),
+        &["unknown mode", "adaptive"],
+    ));
     // the same refusals while the mode is active
     let (active, _) = candidate(&map, "mode", &Rv::String("adaptive".into()), FQN).unwrap();
-    seen.push(refused(&active, "adaptive.kd", dvec(&[1.0, -1.0, 1.0]), &["adaptive.kd[1]"]));
+    seen.push(refused(
+        &active,
+        "adaptive.kd",
+        dvec(&[1.0, -1.0, 1.0]),
+        &["adaptive.kd[1]"],
+    ));
     for r in &seen {
         println!("refused: {r}");
     }
@@ -235,7 +291,10 @@ fn gain_files_of_every_mode_load() {
             .unwrap_or_else(|e| panic!("{mode} gain file refused: {e}"));
         assert_eq!(p.mode(), mode);
         if mode == "adaptive" {
-            assert_eq!(new.get("adaptive.lambda"), Some(&ParamValue::DoubleArray(vec![7.0, 8.0, 9.0])));
+            assert_eq!(
+                new.get("adaptive.lambda"),
+                Some(&ParamValue::DoubleArray(vec![7.0, 8.0, 9.0]))
+            );
         }
     }
     // a gain file whose bounds miss the model is refused with the file and parameter named
@@ -277,7 +336,10 @@ fn sim_disturbance_parameters() {
     let p = with("disturbance.effort", ParamValue::DoubleArray(vec![1.0, -2.0, 3.0])).unwrap();
     assert_eq!(p.disturbance_effort, Vector3::new(1.0, -2.0, 3.0));
     let mut m = sim_defaults();
-    m.insert("disturbance.effort".into(), ParamValue::DoubleArray(vec![1.0, -2.0, 3.0]));
+    m.insert(
+        "disturbance.effort".into(),
+        ParamValue::DoubleArray(vec![1.0, -2.0, 3.0]),
+    );
     m.insert("disturbance.start".into(), ParamValue::Double(0.5));
     let p = SimParams::from_map(&m).unwrap();
     assert_eq!(disturbance_at(&p, 0.499), Vector3::zeros());
@@ -286,7 +348,11 @@ fn sim_disturbance_parameters() {
         let e = with(k, v).unwrap_err().to_string();
         assert!(e.contains(k) && e.contains(needle), "{e}");
     };
-    bad("disturbance.effort", ParamValue::DoubleArray(vec![1.0, 2.0]), "needs 3 values");
+    bad(
+        "disturbance.effort",
+        ParamValue::DoubleArray(vec![1.0, 2.0]),
+        "needs 3 values",
+    );
     bad(
         "disturbance.effort",
         ParamValue::DoubleArray(vec![1.0, f64::NAN, 2.0]),
@@ -295,7 +361,11 @@ fn sim_disturbance_parameters() {
     bad("disturbance.effort", ParamValue::String("x".into()), "double array");
     bad("disturbance.start", ParamValue::Double(-1.0), ">= 0");
     bad("disturbance.start", ParamValue::Double(f64::INFINITY), "finite");
-    bad("disturbance.start", ParamValue::String("soon".into()), "must be a double");
+    bad(
+        "disturbance.start",
+        ParamValue::String("soon".into()),
+        "must be a double",
+    );
 }
 
 // ---------------------------------------------------------------------------------------

@@ -381,7 +381,10 @@ fn diagnostics(shared: &Shared, fqn: &str, p: &ControllerParams, rej: &Rejection
             // one key per estimated parameter, and which of them sit on a bound of the box
             let mut at_bound = Vec::new();
             for k in 0..est.names.len() {
-                values.push(kv(&format!("adaptive.{}", est.names[k]), format!("{:?}", est.values[k])));
+                values.push(kv(
+                    &format!("adaptive.{}", est.names[k]),
+                    format!("{:?}", est.values[k]),
+                ));
                 if est.values[k] <= est.lower[k] || est.values[k] >= est.upper[k] {
                     at_bound.push(est.names[k]);
                 }
@@ -545,13 +548,14 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     }));
     let mut node = ctx.new_node(NodeName::new(&ns, &name)?, opts)?;
     startup_done.store(true, Relaxed);
-    let services = crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
-        np::controller_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
-            description,
-            constraints,
-            read_only: READ_ONLY.contains(&n),
-        })
-    }));
+    let services =
+        crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
+            np::controller_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
+                description,
+                constraints,
+                read_only: READ_ONLY.contains(&n),
+            })
+        }));
 
     let resolve = |t: &str| args.resolve_topic(t, &ns);
     // in simulated time every state must be answered (lockstep), so the stream is reliable

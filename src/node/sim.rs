@@ -287,13 +287,14 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     }));
     let mut node = ctx.new_node(NodeName::new(&ns, &name)?, opts)?;
     started.store(true, Relaxed);
-    let services = crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
-        np::sim_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
-            description,
-            constraints,
-            read_only: true,
-        })
-    }));
+    let services =
+        crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
+            np::sim_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
+                description,
+                constraints,
+                read_only: true,
+            })
+        }));
     let resolve = |t: &str| args.resolve_topic(t, &ns);
     let t_states = topic(
         &mut node,

@@ -387,8 +387,14 @@ fn insert_mode_defaults(m: &mut ParamMap) {
 pub fn default_theta_bounds(model: &ModelParams) -> [(&'static str, ThetaBounds); 2] {
     let d = model.dynamics();
     [
-        ("robust", ThetaBounds::around(&d, 0.3, 6.0, Vector3::new(10.0, 30.0, 20.0))),
-        ("adaptive", ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0))),
+        (
+            "robust",
+            ThetaBounds::around(&d, 0.3, 6.0, Vector3::new(10.0, 30.0, 20.0)),
+        ),
+        (
+            "adaptive",
+            ThetaBounds::around(&d, 0.5, 10.0, Vector3::new(20.0, 50.0, 30.0)),
+        ),
     ]
 }
 
@@ -758,13 +764,19 @@ pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
         "substeps" => ("RK4 substeps per period", "1..=1000"),
         "model" => ("the plant's model: physical, paper or a model file", ""),
         "joint_names" => ("the three joint names (model order)", "3 distinct non-empty names"),
-        "initial_position" => ("initial joint positions (rad, m, m)", "3 doubles within the joint limits"),
+        "initial_position" => (
+            "initial joint positions (rad, m, m)",
+            "3 doubles within the joint limits",
+        ),
         "command_timeout" => ("commands older than this trigger timeout_action (s)", "finite, > 0"),
         "timeout_action" => ("what the plant feels without commands", "brake or zero_effort"),
         "brake_rate" => ("viscous brake rate of timeout_action brake (1/s)", "finite, > 0"),
         "end_stops" => ("stop the prismatic joints at their limits", ""),
         "noise.position_std" => ("measurement noise std per joint (rad, m, m)", "3 doubles, finite, >= 0"),
-        "noise.velocity_std" => ("measurement noise std per joint (rad/s, m/s, m/s)", "3 doubles, finite, >= 0"),
+        "noise.velocity_std" => (
+            "measurement noise std per joint (rad/s, m/s, m/s)",
+            "3 doubles, finite, >= 0",
+        ),
         "noise.seed" => ("seed of the measurement noise", ">= 0"),
         "payload_kg" => ("point payload at the tool (kg)", "finite, >= 0"),
         "use_sim_time" => ("stamp with plant time and publish /clock", ""),

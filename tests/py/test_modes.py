@@ -107,8 +107,9 @@ def test_adaptive_mode_publishes_estimates(spawn, rust_bin, local_bus, domain_id
 
     # a step under the adaptive law settles (its bias estimates act as integral action)
     pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
+    t_send = time.monotonic()
     t_in = peer.wait_settled(TARGET, 12.0, tol=5e-3)
-    print(f"[adaptive] Table 4 step settled within 5e-3 after {t_in - time.monotonic() + 12.0:.1f} s budget")
+    print(f"[adaptive] Table 4 step settled within 5e-3 after {t_in - t_send:.2f} s (wall)")
     last = peer.last("ad")
     assert all(last.lower[k] <= last.estimates[k] <= last.upper[k] for k in range(8)), list(last.estimates)
 
