@@ -564,3 +564,24 @@ def test_scripts_fail_cleanly(tmp_path):
                           "--fuzzy", str(tmp_path), "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 1 and "compare_runs:" in res.stderr
+
+
+def test_compare_modes_script(bags, tmp_path):
+    """analysis/compare_modes.py (demo_payload.sh's comparison) on the two synthetic runs:
+    comparison.json carries the closed-form metrics of each, the d2 figure is drawn, no
+    estimates figure without adaptive_state, and a malformed --run is refused by name."""
+    out = tmp_path / "modes"
+    res = _run("compare_modes.py", "--run", f"pd={bags['pd']}", "--run", f"fuzzy_pd={bags['fuzzy']}",
+               "--out", out, "--payload-kg", "5")
+    _check_png(out / "d2.png")
+    assert not (out / "estimates.png").exists()
+    assert str(out / "comparison.md") in res.stdout
+    j = json.loads((out / "comparison.json").read_text())
+    assert j["payload_kg"] == 5.0
+    check_metrics(j["runs"]["pd"]["metrics"], expected_exp, bags["exp_pd"]["T"])
+    check_metrics(j["runs"]["fuzzy_pd"]["metrics"], expected_under, bags["exp_fz"]["T"])
+    md = (out / "comparison.md").read_text()
+    assert "| pd | d2 |" in md and "| fuzzy_pd | theta1 |" in md
+    bad = subprocess.run([sys.executable, str(ANALYSIS / "compare_modes.py"), "--run", str(bags["pd"])],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--run wants LABEL=BAG" in bad.stderr
