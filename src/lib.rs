@@ -14,3 +14,4 @@ pub mod ros;
 pub mod rt;
 pub mod sim;
 pub mod tune;
+pub mod view;

@@ -306,6 +306,9 @@ fn every_struct_matches_its_msg_file() {
     check::<Quaternion>();
     check::<Transform>();
     check::<Twist>();
+    check::<TransformStamped>();
+    check::<TfMessage>();
+    check::<StringMsg>();
     check::<JointTrajectoryPoint>();
     check::<JointTrajectory>();
     check::<MultiDOFJointTrajectoryPoint>();

@@ -295,11 +295,14 @@ struct ReaderSlot {
     received: u64,
 }
 
-fn message_for_dds_type(dds_type: &str) -> Option<&'static MessageInfo> {
+/// The known message whose DDS type name is `dds_type`.
+pub fn message_for_dds_type(dds_type: &str) -> Option<&'static MessageInfo> {
     ALL_MESSAGES.iter().find(|m| m.dds_type_name() == dds_type)
 }
 
-fn reader_qos(offers: &[QosPolicies]) -> QosPolicies {
+/// The reader QoS for a topic with these offers: reliable unless a publisher is best
+/// effort, transient local only if every publisher is, KeepLast([`READER_DEPTH`]).
+pub fn reader_qos(offers: &[QosPolicies]) -> QosPolicies {
     let reliable = offers
         .iter()
         .all(|q| !matches!(q.reliability(), Some(policy::Reliability::BestEffort)));
@@ -494,17 +497,28 @@ impl Shared {
 
 /// The topics to want: `(resolved name, expected type)`.
 pub fn wanted_topics(opts: &RecordOptions, args: &RosArgs, ns: &str) -> Vec<(String, Option<&'static MessageInfo>)> {
+    resolve_wanted(&opts.topics, opts.all, args, ns)
+}
+
+/// The topics to want for `topics` as given (empty: the project's topics unless `all`):
+/// `(resolved name, expected type)`.
+pub fn resolve_wanted(
+    topics: &[String],
+    all: bool,
+    args: &RosArgs,
+    ns: &str,
+) -> Vec<(String, Option<&'static MessageInfo>)> {
     let project: Vec<(String, &'static MessageInfo)> = PROJECT_TOPICS
         .iter()
         .filter_map(|(t, ty)| Some((args.resolve_topic(t, ns), find_message(ty)?)))
         .collect();
     let mut out: Vec<(String, Option<&'static MessageInfo>)> = Vec::new();
-    if opts.topics.is_empty() {
-        if !opts.all {
+    if topics.is_empty() {
+        if !all {
             out.extend(project.iter().map(|(n, i)| (n.clone(), Some(*i))));
         }
     } else {
-        for t in &opts.topics {
+        for t in topics {
             let name = args.resolve_topic(t, ns);
             let expected = project.iter().find(|(n, _)| *n == name).map(|(_, i)| *i);
             if !out.iter().any(|(n, _)| *n == name) {

@@ -443,6 +443,49 @@ ros_message! {
     fields: [("linear", "geometry_msgs/Vector3"), ("angular", "geometry_msgs/Vector3")]
 }
 
+/// `geometry_msgs/TransformStamped`: the pose of `child_frame_id` in `header.frame_id`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+ros_message! {
+    TransformStamped, "geometry_msgs", "TransformStamped", "ros2_std/geometry_msgs/msg/TransformStamped.msg",
+    fields: [
+        ("header", "std_msgs/Header"),
+        ("child_frame_id", "string"),
+        ("transform", "geometry_msgs/Transform"),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
+// tf2_msgs, std_msgs/String
+// ---------------------------------------------------------------------------------------
+
+/// `tf2_msgs/TFMessage`, the `/tf` and `/tf_static` record.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct TfMessage {
+    pub transforms: Vec<TransformStamped>,
+}
+
+ros_message! {
+    TfMessage, "tf2_msgs", "TFMessage", "ros2_std/tf2_msgs/msg/TFMessage.msg",
+    fields: [("transforms", "geometry_msgs/TransformStamped[]")]
+}
+
+/// `std_msgs/String` (`robot_description` carries the URDF in it).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct StringMsg {
+    pub data: String,
+}
+
+ros_message! {
+    StringMsg, "std_msgs", "String", "ros2_std/std_msgs/msg/String.msg",
+    fields: [("data", "string")]
+}
+
 // ---------------------------------------------------------------------------------------
 // trajectory_msgs
 // ---------------------------------------------------------------------------------------
@@ -730,6 +773,9 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
     <Quaternion as RosMessage>::TYPE_INFO,
     <Transform as RosMessage>::TYPE_INFO,
     <Twist as RosMessage>::TYPE_INFO,
+    <TransformStamped as RosMessage>::TYPE_INFO,
+    <TfMessage as RosMessage>::TYPE_INFO,
+    <StringMsg as RosMessage>::TYPE_INFO,
     <JointTrajectoryPoint as RosMessage>::TYPE_INFO,
     <JointTrajectory as RosMessage>::TYPE_INFO,
     <MultiDOFJointTrajectoryPoint as RosMessage>::TYPE_INFO,

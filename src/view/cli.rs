@@ -1,0 +1,127 @@
+//! `rpp_view`'s command line (topic selection as `rpp_record`'s).
+
+use std::time::Duration;
+
+use anyhow::{bail, Result};
+use clap::Parser;
+
+use super::relay::{self, ViewOptions, DEFAULT_CLIENT_QUEUE, DEFAULT_TAKE_PERIOD};
+use crate::model::ModelParams;
+use crate::ros::args::RosArgs;
+
+#[derive(Parser, Debug, Clone)]
+#[command(
+    name = "rpp_view",
+    version,
+    about = "Foxglove WebSocket server: the rpp_control topics live (CDR as on the wire, ros2msg schemas), \
+robot_description and /tf",
+    after_help = "With no topics and no -a, relays the rpp_control topics: joint_states, joint_commands, \
+rpp_controller/joint_trajectory, rpp_controller/controller_state, rpp_controller/fuzzy_state, rpp_controller/adaptive_state, \
+/diagnostics, /clock (relative names in the namespace: --ns or --ros-args -r __ns:=/arm). Open Foxglove, \
+\"Open connection\", Foxglove WebSocket, ws://127.0.0.1:8765."
+)]
+pub struct Cli {
+    /// Topics to relay (relative names resolve in the namespace).
+    pub topics: Vec<String>,
+    /// More topics to relay.
+    #[arg(long = "topics", num_args = 1.., value_name = "TOPIC")]
+    pub topics_opt: Vec<String>,
+    /// Relay every discovered topic whose type rpp_view knows.
+    #[arg(short = 'a', long, alias = "all-topics")]
+    pub all: bool,
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub address: String,
+    /// Port to listen on (0: any free port, printed).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// Namespace of relative topic names (default: the ROS arguments' __ns, else /).
+    #[arg(long)]
+    pub ns: Option<String>,
+    /// Publish /tf at most this often (seconds).
+    #[arg(long = "tf-period", default_value_t = 0.02, value_name = "SECONDS")]
+    pub tf_period: f64,
+    /// Parameter set of the running model (robot_description, /tf): physical, paper or a YAML file.
+    #[arg(long, default_value = "physical")]
+    pub model: String,
+    /// Messages each client may have queued before the oldest is dropped.
+    #[arg(long = "client-queue", default_value_t = DEFAULT_CLIENT_QUEUE)]
+    pub client_queue: usize,
+    /// Stop after this many seconds (default: at SIGINT/SIGTERM).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+}
+
+fn run(argv: Vec<String>) -> Result<i32> {
+    let args = RosArgs::parse_for_node(argv, "rpp_view")?;
+    let mut user = vec!["rpp_view".to_string()];
+    user.extend(args.user_args.iter().cloned());
+    let cli = match Cli::try_parse_from(user) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return Ok(code);
+        }
+    };
+    if !(cli.tf_period >= 0.0 && cli.tf_period.is_finite()) {
+        bail!("--tf-period must be a non-negative number of seconds");
+    }
+    if cli.duration.is_some_and(|d| !(d >= 0.0 && d.is_finite())) {
+        bail!("--duration must be a non-negative number of seconds");
+    }
+    let model = ModelParams::load(&cli.model).map_err(|e| anyhow::anyhow!("--model: {e}"))?;
+    let tf_period = Duration::from_secs_f64(cli.tf_period);
+    let mut topics = cli.topics.clone();
+    topics.extend(cli.topics_opt.iter().cloned());
+    let opts = ViewOptions {
+        address: cli.address.clone(),
+        port: cli.port,
+        ns: cli.ns.clone(),
+        topics,
+        all: cli.all,
+        tf_period,
+        take_period: DEFAULT_TAKE_PERIOD.min(tf_period).max(Duration::from_millis(1)),
+        client_queue: cli.client_queue,
+        model,
+        duration_s: cli.duration,
+    };
+    let summary = relay::run(opts, &args)?;
+    println!("{}", summary.line());
+    Ok(0)
+}
+
+/// Entry point of the `rpp_view` binary; returns the exit code.
+pub fn main() -> i32 {
+    // as rpp_record: the DDS stack's chatter is off unless RUST_LOG names it
+    let env = std::env::var("RUST_LOG").unwrap_or_default();
+    let mut spec = if env.trim().is_empty() {
+        "info".to_string()
+    } else {
+        env.clone()
+    };
+    if !env.contains("rustdds") {
+        spec.push_str(",rustdds=off");
+    }
+    if !env.contains("ros2_client") {
+        spec.push_str(",ros2_client=error");
+    }
+    let filter = tracing_subscriber::EnvFilter::try_new(&spec)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error"));
+    let _ = tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_env_filter(filter)
+        .try_init();
+    match std::panic::catch_unwind(|| run(std::env::args().collect())) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => {
+            eprintln!("rpp_view: error: {e:#}");
+            1
+        }
+        Err(_) => {
+            eprintln!("rpp_view: internal error (panic)");
+            101
+        }
+    }
+}

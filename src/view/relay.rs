@@ -1,0 +1,582 @@
+//! The relay: DDS raw readers (the recorder's, [`crate::record::recorder`]) feeding a
+//! Foxglove WebSocket server (the official SDK, crate `foxglove`).
+//!
+//! * DDS side (tokio current-thread + LocalSet with the ros2-client spinner, as the
+//!   recorder): discovery is looked at every [`DISCOVERY_PERIOD`]; a wanted topic is
+//!   subscribed when its first publisher is seen, with the recorder's QoS rule
+//!   ([`reader_qos`]), and advertised to the clients as a raw channel: encoding `cdr`,
+//!   schema `pkg/msg/Name` with encoding `ros2msg` and the text `rpp_record` writes
+//!   ([`ros2msg_schema`]). Every [`ViewOptions::take_period`] the readers are emptied and
+//!   each sample's bytes — encapsulation header + CDR, as they came off the wire — are
+//!   logged on its channel with the DDS receive time as log time. Nothing is decoded or
+//!   re-encoded on the relayed path.
+//! * Served by the view itself: `robot_description` (std_msgs/String, the URDF of
+//!   [`ViewOptions::model`], sent to each client when it subscribes — Foxglove has no
+//!   latching, so this stands in for transient local) and `/tf` (tf2_msgs/TFMessage,
+//!   [`super::tf::link_transforms`] of the newest `joint_states`, at most every
+//!   [`ViewOptions::tf_period`]; plus the controller's reference as frame
+//!   `tool0_setpoint` when `controller_state` is seen). `joint_states` is read for `/tf`
+//!   even when it is not relayed.
+//! * WebSocket side: the SDK's server on its own one-worker tokio runtime. Each client has
+//!   a bounded queue of [`ViewOptions::client_queue`] messages; when it is full the oldest
+//!   message is dropped (the SDK logs `outbox for client … full`, at most every 30 s) and a
+//!   client whose control queue fills is disconnected, so a stalled or vanished client
+//!   never blocks the DDS side or another client. A malformed client message is answered
+//!   with an error status by the SDK. Logging a sample to a channel nobody subscribes to
+//!   costs one atomic load.
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::rc::Rc;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result};
+use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::{ChannelBuilder, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use nalgebra::Vector3 as NVector3;
+use ros2_client::dds::rustdds::{self, no_key, DomainParticipant, QosPolicies, QosPolicyBuilder, TopicKind};
+use ros2_client::{NodeName, NodeOptions};
+use tracing::{info, warn};
+
+use super::tf;
+use crate::model::{urdf, ModelParams};
+use crate::record::recorder::{
+    message_for_dds_type, reader_qos, resolve_wanted, timestamp_ns, RawAdapter, RawSample, RECEIVE_COALESCING,
+};
+use crate::record::schema::ros2msg_schema;
+use crate::ros::args::RosArgs;
+use crate::ros::bus::make_context;
+use crate::ros::msgs::{
+    find_message, JointState, JointTrajectoryControllerState, MessageInfo, RosMessage, StringMsg, TfMessage, Time,
+};
+
+/// How often discovery is looked at.
+pub const DISCOVERY_PERIOD: Duration = Duration::from_millis(100);
+/// Default pause between passes over the readers.
+pub const DEFAULT_TAKE_PERIOD: Duration = Duration::from_millis(20);
+/// Default bound on `/tf`'s rate.
+pub const DEFAULT_TF_PERIOD: Duration = Duration::from_millis(20);
+/// Default per-client queue (messages): 0.34 s of 3 topics at 1 kHz.
+pub const DEFAULT_CLIENT_QUEUE: usize = 1024;
+/// Samples taken from one reader per pass, at most.
+const MAX_TAKE_PER_PASS: usize = 20_000;
+
+/// What to serve and where.
+#[derive(Clone, Debug)]
+pub struct ViewOptions {
+    pub address: String,
+    /// 0: any free port (printed).
+    pub port: u16,
+    /// Namespace for relative topic names (else the ROS arguments' `__ns`).
+    pub ns: Option<String>,
+    /// Topics as given; empty = the project's topics (unless `all`).
+    pub topics: Vec<String>,
+    pub all: bool,
+    pub tf_period: Duration,
+    pub take_period: Duration,
+    pub client_queue: usize,
+    pub model: ModelParams,
+    /// Stop after this long (else at SIGINT/SIGTERM).
+    pub duration_s: Option<f64>,
+}
+
+/// Counts at exit.
+#[derive(Clone, Debug, Default)]
+pub struct ViewSummary {
+    /// `(topic, received)`.
+    pub topics: Vec<(String, u64)>,
+    pub tf_published: u64,
+    pub clients_seen: u64,
+}
+
+impl ViewSummary {
+    /// The line printed at exit.
+    pub fn line(&self) -> String {
+        let per: Vec<String> = self.topics.iter().map(|(t, n)| format!("{t} {n}")).collect();
+        format!(
+            "rpp_view: received: {}; tf published: {}; clients: {}",
+            if per.is_empty() { "none".into() } else { per.join(", ") },
+            self.tf_published,
+            self.clients_seen
+        )
+    }
+}
+
+/// The channel of `ros_type` on `topic`: `cdr` with its `ros2msg` schema.
+pub fn raw_channel(ctx: &Arc<foxglove::Context>, topic: &str, ros_type: &str) -> Result<Arc<RawChannel>> {
+    let schema = ros2msg_schema(ros_type).map_err(|e| anyhow::anyhow!("{e}"))?;
+    ChannelBuilder::new(topic)
+        .context(ctx)
+        .message_encoding("cdr")
+        .schema(Schema::new(ros_type, "ros2msg", schema.into_bytes()))
+        .build_raw()
+        .map_err(|e| anyhow::anyhow!("channel {topic}: {e}"))
+}
+
+/// Sends the latched messages (robot_description, the newest /tf) to a new subscriber.
+struct Listener {
+    description_topic: String,
+    description: Arc<RawChannel>,
+    description_cdr: Vec<u8>,
+    tf: Arc<RawChannel>,
+    last_tf: Arc<Mutex<Option<Vec<u8>>>>,
+    clients: AtomicUsize,
+    clients_seen: Arc<AtomicU64>,
+}
+
+impl ServerListener for Listener {
+    fn on_subscribe(&self, client: Client, channel: ChannelView) {
+        let Some(sink) = client.sink_id() else {
+            return;
+        };
+        if channel.topic() == self.description_topic {
+            self.description.log_to_sink(&self.description_cdr, Some(sink));
+        } else if channel.topic() == self.tf.topic() {
+            let last = self.last_tf.lock().ok().and_then(|g| g.clone());
+            if let Some(bytes) = last {
+                self.tf.log_to_sink(&bytes, Some(sink));
+            }
+        }
+    }
+
+    fn on_client_connect(&self) {
+        let n = self.clients.fetch_add(1, Relaxed) + 1;
+        self.clients_seen.fetch_add(1, Relaxed);
+        info!("client connected ({n} connected)");
+    }
+
+    fn on_client_disconnect(&self) {
+        let n = self.clients.fetch_sub(1, Relaxed).saturating_sub(1);
+        info!("client disconnected ({n} connected)");
+    }
+}
+
+struct Wanted {
+    name: String,
+    expected: Option<&'static MessageInfo>,
+    /// Relayed to the clients (else read only for `/tf`).
+    relay: bool,
+    subscribed: bool,
+    warned: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Plain,
+    JointStates,
+    ControllerState,
+}
+
+struct Slot {
+    name: String,
+    reader: no_key::SimpleDataReader<RawSample, RawAdapter>,
+    channel: Option<Arc<RawChannel>>,
+    role: Role,
+    received: u64,
+}
+
+struct Relay {
+    participant: DomainParticipant,
+    subscriber: rustdds::Subscriber,
+    ctx: Arc<foxglove::Context>,
+    wanted: Vec<Wanted>,
+    all: bool,
+    slots: Vec<Slot>,
+    joint_states_topic: String,
+    controller_state_topic: String,
+    base_height_m: f64,
+    joint_names: [String; 3],
+    tf_channel: Arc<RawChannel>,
+    last_tf: Arc<Mutex<Option<Vec<u8>>>>,
+    tf_period: Duration,
+    last_tf_at: Option<Instant>,
+    newest_js: Option<Vec<u8>>,
+    newest_reference: Option<(Time, NVector3<f64>)>,
+    tf_published: u64,
+    bad_js_warned: bool,
+}
+
+impl Relay {
+    fn take_all(&mut self) {
+        for slot in &mut self.slots {
+            slot.reader.drain_read_notifications();
+            for _ in 0..MAX_TAKE_PER_PASS {
+                let dcc = match slot.reader.try_take_one() {
+                    Ok(Some(d)) => d,
+                    Ok(None) => break,
+                    Err(e) => {
+                        warn!("{}: reader error: {e:?}", slot.name);
+                        continue;
+                    }
+                };
+                slot.received += 1;
+                let data = dcc.sample.0;
+                if let Some(ch) = &slot.channel {
+                    let log_ns = timestamp_ns(dcc.receive_instant).max(0) as u64;
+                    ch.log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+                }
+                match slot.role {
+                    Role::JointStates => self.newest_js = Some(data),
+                    Role::ControllerState => {
+                        if let Ok(cs) = tf::decode_cdr::<JointTrajectoryControllerState>(&data) {
+                            let js = JointState {
+                                name: cs.joint_names.clone(),
+                                position: cs.reference.positions.clone(),
+                                ..Default::default()
+                            };
+                            if let Some(q) = tf::joint_positions(&js, &self.joint_names) {
+                                self.newest_reference = Some((cs.header.stamp, q));
+                            }
+                        }
+                    }
+                    Role::Plain => {}
+                }
+            }
+        }
+        self.maybe_publish_tf();
+    }
+
+    fn maybe_publish_tf(&mut self) {
+        if self.last_tf_at.is_some_and(|t| t.elapsed() < self.tf_period) {
+            return;
+        }
+        let Some(raw) = self.newest_js.take() else {
+            return;
+        };
+        let js = match tf::decode_cdr::<JointState>(&raw) {
+            Ok(js) => js,
+            Err(e) => {
+                if !self.bad_js_warned {
+                    warn!("{}: cannot decode a joint state: {e}", self.joint_states_topic);
+                    self.bad_js_warned = true;
+                }
+                return;
+            }
+        };
+        let Some(q) = tf::joint_positions(&js, &self.joint_names) else {
+            if !self.bad_js_warned {
+                warn!(
+                    "{}: a joint state without finite positions of {:?}: no /tf",
+                    self.joint_states_topic, self.joint_names
+                );
+                self.bad_js_warned = true;
+            }
+            return;
+        };
+        let mut msg = TfMessage {
+            transforms: tf::link_transforms(self.base_height_m, &q, js.header.stamp),
+        };
+        if let Some((_, q_ref)) = &self.newest_reference {
+            msg.transforms
+                .push(tf::setpoint_transform(self.base_height_m, q_ref, js.header.stamp));
+        }
+        match tf::encode_cdr(&msg) {
+            Ok(bytes) => {
+                self.tf_channel.log(&bytes);
+                if let Ok(mut g) = self.last_tf.lock() {
+                    *g = Some(bytes);
+                }
+                self.tf_published += 1;
+                self.last_tf_at = Some(Instant::now());
+            }
+            Err(e) => warn!("/tf: {e}"),
+        }
+    }
+
+    fn poll_discovery(&mut self) {
+        let writers = self.participant.discovered_writers();
+        let mut by_topic: BTreeMap<String, Vec<(String, QosPolicies)>> = BTreeMap::new();
+        for w in &writers {
+            let d = &w.publication_topic_data;
+            if let Some(ros) = d.topic_name.strip_prefix("rt") {
+                if ros.starts_with('/') {
+                    by_topic
+                        .entry(ros.to_string())
+                        .or_default()
+                        .push((d.type_name.clone(), d.qos()));
+                }
+            }
+        }
+        if self.all {
+            for (name, offers) in &by_topic {
+                if self.wanted.iter().any(|w| w.name == *name) || name == self.tf_channel.topic() {
+                    continue;
+                }
+                if let Some(info) = offers.iter().find_map(|(t, _)| message_for_dds_type(t)) {
+                    self.wanted.push(Wanted {
+                        name: name.clone(),
+                        expected: Some(info),
+                        relay: true,
+                        subscribed: false,
+                        warned: false,
+                    });
+                }
+            }
+        }
+        for i in 0..self.wanted.len() {
+            if self.wanted[i].subscribed || self.wanted[i].warned {
+                continue;
+            }
+            let Some(offers) = by_topic.get(&self.wanted[i].name) else {
+                continue;
+            };
+            let w = &mut self.wanted[i];
+            let discovered = offers.iter().find_map(|(t, _)| message_for_dds_type(t));
+            let info = match (w.expected, discovered) {
+                (Some(e), Some(d)) if e.ros_type() != d.ros_type() => {
+                    warn!(
+                        "{}: published as {} but expected {}: not relayed",
+                        w.name,
+                        d.ros_type(),
+                        e.ros_type()
+                    );
+                    w.warned = true;
+                    continue;
+                }
+                (Some(e), _) => e,
+                (None, Some(d)) => d,
+                (None, None) => {
+                    warn!(
+                        "{}: type {} is not known to rpp_view: not relayed",
+                        w.name,
+                        offers.first().map(|o| o.0.as_str()).unwrap_or("?")
+                    );
+                    w.warned = true;
+                    continue;
+                }
+            };
+            let matching: Vec<QosPolicies> = offers
+                .iter()
+                .filter(|(t, _)| *t == info.dds_type_name())
+                .map(|(_, q)| q.clone())
+                .collect();
+            let (name, relay) = (w.name.clone(), w.relay);
+            match self.subscribe(&name, info, &matching, relay) {
+                Ok(()) => self.wanted[i].subscribed = true,
+                Err(e) => {
+                    warn!("{name}: cannot subscribe: {e:#}");
+                    self.wanted[i].warned = true;
+                }
+            }
+        }
+    }
+
+    fn subscribe(&mut self, name: &str, info: &'static MessageInfo, offers: &[QosPolicies], relay: bool) -> Result<()> {
+        let qos = reader_qos(offers);
+        let dds_name = format!("rt{name}");
+        let topic = self
+            .participant
+            .create_topic(dds_name.clone(), info.dds_type_name(), &qos, TopicKind::NoKey)
+            .with_context(|| format!("topic {dds_name}"))?;
+        let reader = self
+            .subscriber
+            .create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(qos.clone()))
+            .with_context(|| format!("reader on {dds_name}"))?;
+        let channel = if relay {
+            Some(raw_channel(&self.ctx, name, &info.ros_type())?)
+        } else {
+            None
+        };
+        let role = if name == self.joint_states_topic && info.ros_type() == JointState::ros_type() {
+            Role::JointStates
+        } else if name == self.controller_state_topic && info.ros_type() == JointTrajectoryControllerState::ros_type() {
+            Role::ControllerState
+        } else {
+            Role::Plain
+        };
+        info!(
+            "{} {name} ({}, {})",
+            if relay { "relaying" } else { "reading (for /tf)" },
+            info.ros_type(),
+            if qos.is_reliable() { "reliable" } else { "best effort" }
+        );
+        self.slots.push(Slot {
+            name: name.to_string(),
+            reader,
+            channel,
+            role,
+            received: 0,
+        });
+        Ok(())
+    }
+}
+
+/// Serve until SIGINT/SIGTERM or `opts.duration_s`.
+pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
+    let name = args.node_name_or("rpp_view").to_string();
+    let ns = match &opts.ns {
+        Some(ns) => crate::ros::args::normalize_namespace(ns).map_err(|e| anyhow::anyhow!("--ns: {e}"))?,
+        None => args.namespace_or_root().to_string(),
+    };
+    let mut wanted: Vec<Wanted> = resolve_wanted(&opts.topics, opts.all, args, &ns)
+        .into_iter()
+        .map(|(name, expected)| Wanted {
+            name,
+            expected,
+            relay: true,
+            subscribed: false,
+            warned: false,
+        })
+        .collect();
+    let joint_states_topic = args.resolve_topic("joint_states", &ns);
+    let controller_state_topic = args.resolve_topic("rpp_controller/controller_state", &ns);
+    for (topic, ty) in [
+        (&joint_states_topic, JointState::ros_type()),
+        (&controller_state_topic, JointTrajectoryControllerState::ros_type()),
+    ] {
+        if !wanted.iter().any(|w| w.name == *topic) {
+            wanted.push(Wanted {
+                name: topic.clone(),
+                expected: find_message(&ty),
+                relay: false,
+                subscribed: false,
+                warned: false,
+            });
+        }
+    }
+    let description_topic = args.resolve_topic("robot_description", &ns);
+    let tf_topic = "/tf".to_string();
+
+    // --- the WebSocket server, on its own runtime
+    let ws_rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("rpp_view_ws")
+        .enable_all()
+        .build()?;
+    let ctx = foxglove::Context::new();
+    let description = raw_channel(&ctx, &description_topic, &StringMsg::ros_type())?;
+    let description_cdr = tf::encode_cdr(&StringMsg {
+        data: urdf::to_urdf(&opts.model),
+    })
+    .map_err(|e| anyhow::anyhow!("robot_description: {e}"))?;
+    let tf_channel = raw_channel(&ctx, &tf_topic, &TfMessage::ros_type())?;
+    let last_tf = Arc::new(Mutex::new(None));
+    let clients_seen = Arc::new(AtomicU64::new(0));
+    let listener = Arc::new(Listener {
+        description_topic: description_topic.clone(),
+        description: description.clone(),
+        description_cdr,
+        tf: tf_channel.clone(),
+        last_tf: last_tf.clone(),
+        clients: AtomicUsize::new(0),
+        clients_seen: clients_seen.clone(),
+    });
+    let server = WebSocketServer::new()
+        .name("rpp_view")
+        .bind(opts.address.clone(), opts.port)
+        .context(&ctx)
+        .message_backlog_size(opts.client_queue.max(1))
+        .listener(listener)
+        .tokio_runtime(ws_rt.handle());
+    let handle = ws_rt
+        .block_on(server.start())
+        .map_err(|e| anyhow::anyhow!("cannot serve on {}:{}: {e}", opts.address, opts.port))?;
+    let port = handle.port();
+    // the line scripts and tests wait for
+    println!("rpp_view: serving ws://{}:{port}", opts.address);
+    info!(
+        "relaying {} (+ {description_topic}, {tf_topic}) with the {} model",
+        if opts.all && opts.topics.is_empty() {
+            "all topics of known types".to_string()
+        } else {
+            wanted
+                .iter()
+                .filter(|w| w.relay)
+                .map(|w| w.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        },
+        opts.model.name
+    );
+
+    // --- the DDS side
+    rustdds::set_receive_coalescing(RECEIVE_COALESCING.min(opts.take_period));
+    let (ros_ctx, domain) = make_context()?;
+    info!("{}: domain {domain}", args.fully_qualified_node_name("rpp_view"));
+    let node = ros_ctx.new_node(
+        NodeName::new(&ns, &name)?,
+        NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+    )?;
+    let participant = ros_ctx.domain_participant();
+    let subscriber = participant.create_subscriber(&QosPolicyBuilder::new().build())?;
+    wanted.retain(|w| w.name != tf_topic && w.name != description_topic);
+    let relay = Rc::new(RefCell::new(Relay {
+        participant,
+        subscriber,
+        ctx: ctx.clone(),
+        wanted,
+        all: opts.all,
+        slots: Vec::new(),
+        joint_states_topic,
+        controller_state_topic,
+        base_height_m: opts.model.base_height_m,
+        joint_names: opts.model.joint_names(),
+        tf_channel,
+        last_tf,
+        tf_period: opts.tf_period,
+        last_tf_at: None,
+        newest_js: None,
+        newest_reference: None,
+        tf_published: 0,
+        bad_js_warned: false,
+    }));
+
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let local = tokio::task::LocalSet::new();
+    let mut node = node;
+    let take_period = opts.take_period.max(Duration::from_millis(1));
+    let loop_result: Result<()> = local.block_on(&rt, async {
+        let spinner = node.spinner()?;
+        tokio::task::spawn_local(async move {
+            let _ = spinner.spin().await;
+        });
+        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
+        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        let mut tick = tokio::time::interval(take_period);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let mut last_discovery: Option<Instant> = None;
+        let stop_at = opts
+            .duration_s
+            .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+        let until = async move {
+            match stop_at {
+                Some(t) => tokio::time::sleep_until(t).await,
+                None => std::future::pending::<()>().await,
+            }
+        };
+        tokio::pin!(until);
+        loop {
+            tokio::select! {
+                _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
+                _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
+                _ = &mut until => { info!("duration reached: stopping"); break; }
+                _ = tick.tick() => {
+                    if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
+                        relay.borrow_mut().poll_discovery();
+                        last_discovery = Some(Instant::now());
+                    }
+                    relay.borrow_mut().take_all();
+                }
+            }
+        }
+        Ok(())
+    });
+    let summary = {
+        let r = relay.borrow();
+        ViewSummary {
+            topics: r.slots.iter().map(|s| (s.name.clone(), s.received)).collect(),
+            tf_published: r.tf_published,
+            clients_seen: clients_seen.load(Relaxed),
+        }
+    };
+    drop(node);
+    drop(local);
+    drop(relay);
+    let shutdown = handle.stop();
+    let _ = ws_rt.block_on(async { tokio::time::timeout(Duration::from_secs(2), shutdown.wait()).await });
+    ws_rt.shutdown_timeout(Duration::from_secs(1));
+    loop_result?;
+    Ok(summary)
+}
