@@ -1,0 +1,509 @@
+"""rpp_view (Foxglove WebSocket server) against the live nodes, with a client written here
+from the protocol's spec (``foxglove.websocket.v1``), not the SDK's.
+
+The client (``FoxgloveClient``) speaks the spec's JSON text frames (serverInfo, advertise,
+subscribe, unsubscribe, status) and binary frames (opcode 1 messageData: u32 subscription
+id, u64 log time, payload), and decodes the CDR payloads with the advertised ``ros2msg``
+schema (``SchemaDecoder``: the schema's sections parsed by ``rpp_bus.msgdefs``, then plain
+XCDR1 little-endian reading) — so the test knows nothing of the message types beyond what
+the server advertises.
+
+Checked: every channel is ``cdr`` / ``ros2msg`` and its schema equals what ``rpp_record``
+writes for the same topic in the same run (read back from its MCAP); joint_states values
+equal, sample for sample (by header stamp), what the sim published as seen by a DDS peer;
+``/tf`` is the model's FK of the same joint state to 1e-12, one transform per URDF link;
+robot_description is ``rpp_model urdf``; a stalled client and one that vanishes
+mid-stream do not slow another; 10 clients at once; malformed client messages get an error
+status and the server goes on. Every wait is bounded.
+
+Run: python3 -m pytest -q tests/py/test_view.py   (cargo build --workspace first)
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+import socket
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+import pytest
+
+pytest.importorskip("cyclonedds")
+websockets_sync = pytest.importorskip("websockets.sync.client")
+
+from node_util import JS, Peer, ros_cmd, stamp_ns  # noqa: E402
+from rpp_bus import msgdefs  # noqa: E402
+
+# The protocol is foxglove.websocket.v1; the Foxglove SDK (and foxglove_bridge 3.x, built on
+# it) name it "foxglove.sdk.v1" in the handshake and accept only that name. The Foxglove app
+# offers both, so this client does too.
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+BASE_HEIGHT = 0.5  # launch_scripts/config/model_physical.yaml base_height_m
+
+DOMAINS = {
+    "test_advertise_values_tf_and_description": 80,
+    "test_stalled_and_vanished_clients_do_not_slow_others": 81,
+    "test_ten_clients": 82,
+    "test_malformed_client_messages_get_a_status": 83,
+}
+
+
+@pytest.fixture
+def domain_id(request):
+    """This module's tests use domains 80-89 (overrides conftest's 100-199)."""
+    return DOMAINS[request.node.originalname]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# ----------------------------------------------------------------------------------------
+# CDR decoding from a ros2msg schema
+
+PRIM = {
+    "bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "uint8": ("B", 1), "int8": ("b", 1),
+    "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4), "uint32": ("I", 4),
+    "int64": ("q", 8), "uint64": ("Q", 8), "float32": ("f", 4), "float64": ("d", 8),
+}
+
+
+class SchemaDecoder:
+    """Decode XCDR1 (plain CDR) little-endian payloads of one ``ros2msg`` schema."""
+
+    def __init__(self, schema_name: str, schema_text: str):
+        m = re.match(r"^([^/]+)/(?:msg/)?([^/]+)$", schema_name)
+        assert m, schema_name
+        root = f"{m.group(1)}/{m.group(2)}"
+        sep = "\n" + "=" * 80 + "\n"
+        parts = schema_text.split(sep)
+        self.specs: Dict[str, msgdefs.MsgSpec] = {}
+        self.root = root
+        texts = [(root, parts[0])]
+        for p in parts[1:]:
+            head, _, body = p.partition("\n")
+            assert head.startswith("MSG: "), head
+            texts.append((head[5:].strip(), body))
+        for name, text in texts:
+            pkg, nm = name.split("/")
+            self.specs[name] = msgdefs.parse_msg(text, pkg, nm)
+
+    def decode(self, payload: bytes) -> Dict[str, Any]:
+        assert payload[0:2] == b"\x00\x01", f"not CDR_LE: {payload[:4].hex()}"
+        self.buf, self.pos = payload[4:], 0
+        return self._msg(self.root)
+
+    def _align(self, n: int) -> None:
+        self.pos += (-self.pos) % n
+
+    def _prim(self, base: str):
+        fmt, size = PRIM[base]
+        self._align(size)
+        (v,) = struct.unpack_from("<" + fmt, self.buf, self.pos)
+        self.pos += size
+        return v
+
+    def _string(self) -> str:
+        n = self._prim("uint32")
+        s = self.buf[self.pos:self.pos + n - 1].decode()
+        self.pos += n
+        return s
+
+    def _one(self, ft) -> Any:
+        if ft.base == "string":
+            return self._string()
+        if ft.base in PRIM:
+            return self._prim(ft.base)
+        return self._msg(ft.base)
+
+    def _msg(self, name: str) -> Dict[str, Any]:
+        spec = self.specs[name]
+        out = {}
+        for f in spec.fields:
+            t = f.type
+            if t.is_array:
+                n = t.array_size if t.array == "fixed" else self._prim("uint32")
+                out[f.name] = [self._one(t.element()) for _ in range(n)]
+            else:
+                out[f.name] = self._one(t)
+        return out
+
+
+# ----------------------------------------------------------------------------------------
+# the client
+
+class FoxgloveClient:
+    """A minimal client of the Foxglove WebSocket protocol (sync ``websockets``)."""
+
+    def __init__(self, url: str, timeout: float = 10.0, max_queue: Optional[int] = 64):
+        self.ws = websockets_sync.connect(url, subprotocols=SUBPROTOCOLS, open_timeout=timeout,
+                                          max_size=None, max_queue=max_queue)
+        assert self.ws.subprotocol in SUBPROTOCOLS
+        self.server_info: Optional[dict] = None
+        self.channels: Dict[int, dict] = {}
+        self.by_topic: Dict[str, dict] = {}
+        self.status: List[dict] = []
+        self.subs: Dict[int, int] = {}  # subscription id -> channel id
+        self.next_sub = 1
+        self.decoders: Dict[int, SchemaDecoder] = {}
+
+    def close(self) -> None:
+        try:
+            self.ws.close()
+        except Exception:
+            pass
+
+    def recv(self, timeout: float):
+        """One frame: ('json', dict) or ('data', sub_id, log_time, payload); None on timeout."""
+        try:
+            m = self.ws.recv(timeout=timeout)
+        except TimeoutError:
+            return None
+        if isinstance(m, str):
+            j = json.loads(m)
+            op = j.get("op")
+            if op == "serverInfo":
+                self.server_info = j
+            elif op == "advertise":
+                for ch in j["channels"]:
+                    self.channels[ch["id"]] = ch
+                    self.by_topic[ch["topic"]] = ch
+            elif op == "unadvertise":
+                for cid in j["channelIds"]:
+                    ch = self.channels.pop(cid, None)
+                    if ch:
+                        self.by_topic.pop(ch["topic"], None)
+            elif op == "status":
+                self.status.append(j)
+            return ("json", j)
+        assert m[0] == 1, f"unexpected binary opcode {m[0]}"
+        sub_id, log_time = struct.unpack_from("<IQ", m, 1)
+        return ("data", sub_id, log_time, bytes(m[13:]))
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.recv(max(0.0, end - time.monotonic()))
+
+    def wait_topics(self, topics, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while not all(t in self.by_topic for t in topics):
+            left = end - time.monotonic()
+            assert left > 0, f"timed out waiting for {topics}; advertised {sorted(self.by_topic)}"
+            self.recv(min(left, 0.5))
+
+    def subscribe(self, topic: str) -> int:
+        ch = self.by_topic[topic]
+        sid = self.next_sub
+        self.next_sub += 1
+        self.subs[sid] = ch["id"]
+        self.decoders[sid] = SchemaDecoder(ch["schemaName"], ch["schema"])
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": sid, "channelId": ch["id"]}]}))
+        return sid
+
+    def unsubscribe(self, sid: int) -> None:
+        self.ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [sid]}))
+
+    def collect(self, sid: int, n: int, timeout: float) -> List[Tuple[int, dict]]:
+        """``n`` decoded messages of subscription ``sid`` as (log time, message)."""
+        out = []
+        end = time.monotonic() + timeout
+        while len(out) < n:
+            left = end - time.monotonic()
+            assert left > 0, f"timed out: {len(out)} of {n} messages on subscription {sid}"
+            f = self.recv(min(left, 0.5))
+            if f and f[0] == "data" and f[1] == sid:
+                out.append((f[2], self.decoders[sid].decode(f[3])))
+        return out
+
+
+def start_view(spawn, rust_bin, port: int, *extra: str):
+    view = spawn([str(rust_bin("rpp_view")), "--port", str(port), *extra], name="rpp_view")
+    url = f"ws://127.0.0.1:{port}"
+    end = time.monotonic() + 15
+    while "rpp_view: serving" not in view.stdout():
+        assert view.returncode is None, view.log()
+        assert time.monotonic() < end, "rpp_view did not start\n" + view.log()
+        time.sleep(0.05)
+    return view, url
+
+
+def start_nodes(spawn, rust_bin):
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"state_timeout": 0.5}), name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim")), name="rpp_sim")
+    return ctrl, sim
+
+
+def fk(q):
+    t, d2, d3 = q
+    return [-d3 * math.sin(t), d3 * math.cos(t), BASE_HEIGHT + d2]
+
+
+def quat_to_mat(x, y, z, w):
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+
+
+def compose_tf(transforms: List[dict], root: str, child: str):
+    """(R, p) of ``child`` in ``root``."""
+    by_child = {t["child_frame_id"]: t for t in transforms}
+    R = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]]
+    p = [0.0, 0.0, 0.0]
+    frame = child
+    while frame != root:
+        t = by_child[frame]
+        tr, rq = t["transform"]["translation"], t["transform"]["rotation"]
+        Rt = quat_to_mat(rq["x"], rq["y"], rq["z"], rq["w"])
+        p = [sum(Rt[i][k] * p[k] for k in range(3)) + [tr["x"], tr["y"], tr["z"]][i] for i in range(3)]
+        R = [[sum(Rt[i][k] * R[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+        frame = t["header"]["frame_id"]
+    return R, p
+
+
+def mcap_schemas(bag: Path) -> Dict[str, Tuple[str, str, bytes]]:
+    from mcap.reader import make_reader
+    out = {}
+    for f in sorted(bag.glob("*.mcap")):
+        with open(f, "rb") as fh:
+            s = make_reader(fh).get_summary()
+        for ch in s.channels.values():
+            sc = s.schemas[ch.schema_id]
+            out[ch.topic] = (sc.name, sc.encoding, bytes(sc.data))
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+
+def test_advertise_values_tf_and_description(spawn, rust_bin, local_bus, tmp_path, repo_root):
+    pytest.importorskip("mcap")
+    start_nodes(spawn, rust_bin)
+    port = free_port()
+    view, url = start_view(spawn, rust_bin, port)
+    bag = tmp_path / "bag"
+    rec = spawn([str(rust_bin("rpp_record")), "-o", str(bag), "--duration", "4", "joint_states", "joint_commands",
+                 "rpp_controller/controller_state", "rpp_controller/fuzzy_state", "/diagnostics"], name="rpp_record")
+    peer = Peer(local_bus("view"))
+    peer.listen("js", "joint_states", JS, depth=1000)
+    c = FoxgloveClient(url)
+    try:
+        want = ["/joint_states", "/joint_commands", "/rpp_controller/controller_state",
+                "/rpp_controller/fuzzy_state", "/diagnostics", "/robot_description", "/tf"]
+        c.wait_topics(want, 15)
+        assert c.server_info and c.server_info["name"] == "rpp_view"
+        for t in want:
+            ch = c.by_topic[t]
+            assert ch["encoding"] == "cdr", ch
+            assert ch["schemaEncoding"] == "ros2msg", ch
+        assert c.by_topic["/joint_states"]["schemaName"] == "sensor_msgs/msg/JointState"
+        assert c.by_topic["/tf"]["schemaName"] == "tf2_msgs/msg/TFMessage"
+        assert c.by_topic["/robot_description"]["schemaName"] == "std_msgs/msg/String"
+
+        # robot_description: the URDF of the model, sent on subscription
+        sid_rd = c.subscribe("/robot_description")
+        (_, rd), = c.collect(sid_rd, 1, 5)
+        urdf = subprocess.run([str(rust_bin("rpp_model")), "urdf", "--params", "physical"], capture_output=True,
+                              text=True, timeout=30, check=True).stdout
+        assert rd["data"] == urdf
+
+        # joint_states: the sim's values, sample for sample (matched by header stamp)
+        sid_js = c.subscribe("/joint_states")
+        got = c.collect(sid_js, 500, 10)
+        peer.wait(lambda: peer.count("js") > 0 and stamp_ns(peer.last("js").header.stamp) >=
+                  max(stamp_ns_d(m["header"]["stamp"]) for _, m in got), 5, "the DDS peer to catch up")
+        dds = {stamp_ns(m.header.stamp): m for _, m in peer.rec["js"]}
+        matched = 0
+        for log_time, m in got:
+            assert m["name"] == ["theta1", "d2", "d3"]
+            assert log_time > 1.5e18  # a wall-clock receive time in ns
+            d = dds.get(stamp_ns_d(m["header"]["stamp"]))
+            if d is None:
+                continue
+            matched += 1
+            assert m["position"] == list(d.position)
+            assert m["velocity"] == list(d.velocity)
+            assert m["effort"] == list(d.effort)
+        assert matched >= 0.9 * len(got), f"only {matched} of {len(got)} samples seen by the DDS peer"
+        stamps = [stamp_ns_d(m["header"]["stamp"]) for _, m in got]
+        assert stamps == sorted(stamps)
+
+        # /tf: FK of a joint state the sim published, to 1e-12, one transform per URDF link
+        sid_tf = c.subscribe("/tf")
+        tfs = c.collect(sid_tf, 20, 10)
+        link_frames = {("base_link", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "tool0")}
+        js_by_stamp = {stamp_ns_d(m["header"]["stamp"]): m for _, m in got}
+        checked = 0
+        log_times = []
+        for log_time, tf in tfs:
+            log_times.append(log_time)
+            pairs = {(t["header"]["frame_id"], t["child_frame_id"]) for t in tf["transforms"]}
+            assert link_frames <= pairs, pairs
+            stamp = stamp_ns_d(tf["transforms"][0]["header"]["stamp"])
+            js = js_by_stamp.get(stamp) or (dds.get(stamp) and {"position": list(dds[stamp].position)})
+            if js is None:
+                peer.spin(0.1)
+                dds = {stamp_ns(m.header.stamp): m for _, m in peer.rec["js"]}
+                js = dds.get(stamp) and {"position": list(dds[stamp].position)}
+            assert js is not None, f"/tf stamp {stamp} is not a published joint state"
+            R, p = compose_tf(tf["transforms"], "base_link", "tool0")
+            want_p = fk(js["position"])
+            assert max(abs(a - b) for a, b in zip(p, want_p)) < 1e-12, (p, want_p)
+            s1, c1 = math.sin(js["position"][0]), math.cos(js["position"][0])
+            want_R = [[c1, 0, -s1], [s1, 0, c1], [0, -1, 0]]
+            assert max(abs(R[i][j] - want_R[i][j]) for i in range(3) for j in range(3)) < 1e-12
+            checked += 1
+        assert checked == len(tfs)
+        # at most every --tf-period (20 ms), with some slack for the take pass
+        gaps = [b - a for a, b in zip(log_times, log_times[1:])]
+        assert min(gaps) >= 15e6, gaps
+    finally:
+        c.close()
+
+    # the schemas equal what rpp_record wrote for the same topics
+    rec.wait(20)
+    schemas = mcap_schemas(bag)
+    assert "/joint_states" in schemas, rec.log()
+    c2 = FoxgloveClient(url)
+    try:
+        c2.wait_topics(list(schemas), 10)
+        for topic, (name, enc, data) in schemas.items():
+            ch = c2.by_topic[topic]
+            assert (ch["schemaName"], ch["schemaEncoding"]) == (name, enc), topic
+            assert ch["schema"].encode() == data, topic
+    finally:
+        c2.close()
+    assert view.returncode is None, view.log()
+
+
+def stamp_ns_d(st: dict) -> int:
+    return int(st["sec"]) * 1_000_000_000 + int(st["nanosec"])
+
+
+def rate(client: FoxgloveClient, sid: int, seconds: float) -> float:
+    n = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        f = client.recv(max(0.0, end - time.monotonic()))
+        if f and f[0] == "data" and f[1] == sid:
+            n += 1
+    return n / seconds
+
+
+def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin):
+    start_nodes(spawn, rust_bin)
+    view, url = start_view(spawn, rust_bin, free_port(), "--client-queue", "256")
+    good = FoxgloveClient(url)
+    topics = ["/joint_states", "/joint_commands", "/rpp_controller/controller_state"]
+    stalled = vanish = None
+    try:
+        good.wait_topics(topics, 15)
+        sid = good.subscribe("/joint_states")
+        good.collect(sid, 50, 10)
+        before = rate(good, sid, 2.0)
+        assert before > 500, f"joint_states at {before}/s before any other client"
+
+        # a client that subscribes to everything and then stops reading
+        stalled = FoxgloveClient(url, max_queue=1)
+        stalled.wait_topics(topics, 10)
+        for t in topics:
+            stalled.subscribe(t)
+        # a client that subscribes and then vanishes without a close handshake
+        vanish = FoxgloveClient(url)
+        vanish.wait_topics(topics, 10)
+        vsid = vanish.subscribe("/joint_states")
+        vanish.collect(vsid, 100, 10)
+        vanish.ws.socket.shutdown(socket.SHUT_RDWR)
+        vanish.ws.socket.close()
+
+        during = rate(good, sid, 4.0)
+        assert during > 0.8 * before, f"joint_states at {during}/s with a stalled client, {before}/s before"
+        # the relay said it dropped for the stalled client
+        end = time.monotonic() + 10
+        while "full" not in view.stderr() and time.monotonic() < end:
+            good.recv(0.2)
+        assert "outbox for client" in view.stderr() and "full" in view.stderr(), view.log()
+        assert "client disconnected" in view.stderr(), view.log()
+    finally:
+        good.close()
+        if stalled:
+            stalled.ws.socket.close()
+        if vanish:
+            vanish.close()
+    assert view.returncode is None, view.log()
+
+
+def test_ten_clients(spawn, rust_bin):
+    start_nodes(spawn, rust_bin)
+    view, url = start_view(spawn, rust_bin, free_port())
+    clients = [FoxgloveClient(url) for _ in range(10)]
+    results: Dict[int, Any] = {}
+
+    def run(i: int, c: FoxgloveClient) -> None:
+        try:
+            c.wait_topics(["/joint_states", "/tf"], 15)
+            s = c.subscribe("/joint_states")
+            t = c.subscribe("/tf")
+            msgs = c.collect(s, 1000, 20)
+            results[i] = ([stamp_ns_d(m["header"]["stamp"]) for _, m in msgs],
+                          sum(1 for f in iter(lambda: c.recv(0.05), None) if f[0] == "data" and f[1] == t))
+        except Exception as e:  # reported below
+            results[i] = e
+
+    threads = [threading.Thread(target=run, args=(i, c)) for i, c in enumerate(clients)]
+    try:
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join(40)
+        for i in range(10):
+            r = results.get(i)
+            assert not isinstance(r, Exception) and r is not None, f"client {i}: {r!r}\n{view.log()}"
+            stamps, _ = r
+            assert len(stamps) == 1000 and stamps == sorted(stamps), f"client {i}"
+        assert "10 connected" in view.stderr(), view.log()
+    finally:
+        for c in clients:
+            c.close()
+    assert view.returncode is None, view.log()
+
+
+def test_malformed_client_messages_get_a_status(spawn, rust_bin):
+    view, url = start_view(spawn, rust_bin, free_port())
+    c = FoxgloveClient(url)
+    try:
+        c.wait_topics(["/robot_description", "/tf"], 10)
+        bad = ["not json", "{}", json.dumps({"op": "subscribe"}), json.dumps({"op": "nonsense"}),
+               json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 999999}]}),
+               json.dumps({"op": "unsubscribe", "subscriptionIds": "x"})]
+        for i, m in enumerate(bad):
+            n = len(c.status)
+            c.ws.send(m)
+            end = time.monotonic() + 5
+            while len(c.status) == n and time.monotonic() < end:
+                c.recv(0.2)
+            assert len(c.status) > n, f"no status for {m!r}"
+            assert c.status[-1]["level"] == 2, c.status[-1]
+        c.ws.send(b"\x7f\x00garbage")
+        c.pump(0.5)
+        # still served, to this client and to a new one
+        sid = c.subscribe("/robot_description")
+        (_, rd), = c.collect(sid, 1, 5)
+        assert rd["data"].startswith("<?xml")
+        c2 = FoxgloveClient(url)
+        c2.wait_topics(["/robot_description"], 5)
+        c2.close()
+        # a client offering only the old subprotocol name is refused in the handshake (as by
+        # foxglove_bridge 3.x), and the server goes on
+        from websockets.exceptions import InvalidStatus
+        with pytest.raises(InvalidStatus):
+            websockets_sync.connect(url, subprotocols=["foxglove.websocket.v1"], open_timeout=5)
+    finally:
+        c.close()
+    assert view.returncode is None, view.log()
