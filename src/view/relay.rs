@@ -191,7 +191,8 @@ struct Relay {
     tf_channel: Arc<RawChannel>,
     last_tf: Arc<Mutex<Option<Vec<u8>>>>,
     tf_period: Duration,
-    last_tf_at: Option<Instant>,
+    /// When the next `/tf` may go out.
+    next_tf_at: Option<Instant>,
     newest_js: Option<Vec<u8>>,
     newest_reference: Option<(Time, NVector3<f64>)>,
     tf_published: u64,
@@ -239,7 +240,12 @@ impl Relay {
     }
 
     fn maybe_publish_tf(&mut self) {
-        if self.last_tf_at.is_some_and(|t| t.elapsed() < self.tf_period) {
+        // a schedule of deadlines, not "period since the last one": the take passes come
+        // every take period with jitter, and the bound is on the rate
+        // (half a period early is fine: the deadlines advance by whole periods, so the mean
+        // rate stays at most 1/period)
+        let now = Instant::now();
+        if self.next_tf_at.is_some_and(|t| now + self.tf_period / 2 < t) {
             return;
         }
         let Some(raw) = self.newest_js.take() else {
@@ -279,7 +285,9 @@ impl Relay {
                     *g = Some(bytes);
                 }
                 self.tf_published += 1;
-                self.last_tf_at = Some(Instant::now());
+                let next = self.next_tf_at.map_or(now, |t| t + self.tf_period);
+                // behind by more than a period (no joint states for a while): start afresh
+                self.next_tf_at = Some(if next + self.tf_period < now { now + self.tf_period } else { next });
             }
             Err(e) => warn!("/tf: {e}"),
         }
@@ -516,7 +524,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
         tf_channel,
         last_tf,
         tf_period: opts.tf_period,
-        last_tf_at: None,
+        next_tf_at: None,
         newest_js: None,
         newest_reference: None,
         tf_published: 0,
