@@ -36,7 +36,7 @@ import pytest
 pytest.importorskip("cyclonedds")
 websockets_sync = pytest.importorskip("websockets.sync.client")
 
-from node_util import JS, Peer, ros_cmd, stamp_ns  # noqa: E402
+from node_util import JS, Peer, ros_cmd, stamp_ns, with_env  # noqa: E402
 from rpp_bus import msgdefs  # noqa: E402
 
 # The protocol is foxglove.websocket.v1; the Foxglove SDK (and foxglove_bridge 3.x, built on
@@ -142,9 +142,18 @@ class SchemaDecoder:
 class FoxgloveClient:
     """A minimal client of the Foxglove WebSocket protocol (sync ``websockets``)."""
 
-    def __init__(self, url: str, timeout: float = 10.0, max_queue: Optional[int] = 64):
+    def __init__(self, url: str, timeout: float = 10.0, max_queue: Optional[int] = 64,
+                 rcvbuf: Optional[int] = None):
+        sock = None
+        if rcvbuf is not None:
+            # a small receive buffer, so that a client that stops reading stalls the TCP stream soon
+            host, port = url.split("//")[1].split(":")
+            sock = socket.socket()
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+            sock.settimeout(timeout)
+            sock.connect((host, int(port)))
         self.ws = websockets_sync.connect(url, subprotocols=SUBPROTOCOLS, open_timeout=timeout,
-                                          max_size=None, max_queue=max_queue)
+                                          max_size=None, max_queue=max_queue, sock=sock)
         assert self.ws.subprotocol in SUBPROTOCOLS
         self.server_info: Optional[dict] = None
         self.channels: Dict[int, dict] = {}
@@ -224,8 +233,10 @@ class FoxgloveClient:
         return out
 
 
-def start_view(spawn, rust_bin, port: int, *extra: str):
-    view = spawn([str(rust_bin("rpp_view")), "--port", str(port), *extra], name="rpp_view")
+def start_view(spawn, rust_bin, ros_env, port: int, *extra: str):
+    # INFO: client connects/disconnects and the SDK's "outbox full" are logged at info
+    env = with_env(ros_env, RUST_LOG="info,rustdds=off,ros2_client=error")
+    view = spawn([str(rust_bin("rpp_view")), "--port", str(port), *extra], name="rpp_view", env=env)
     url = f"ws://127.0.0.1:{port}"
     end = time.monotonic() + 15
     while "rpp_view: serving" not in view.stdout():
@@ -282,11 +293,11 @@ def mcap_schemas(bag: Path) -> Dict[str, Tuple[str, str, bytes]]:
 
 # ----------------------------------------------------------------------------------------
 
-def test_advertise_values_tf_and_description(spawn, rust_bin, local_bus, tmp_path, repo_root):
+def test_advertise_values_tf_and_description(spawn, rust_bin, ros_env, local_bus, tmp_path, repo_root):
     pytest.importorskip("mcap")
     start_nodes(spawn, rust_bin)
     port = free_port()
-    view, url = start_view(spawn, rust_bin, port)
+    view, url = start_view(spawn, rust_bin, ros_env, port)
     bag = tmp_path / "bag"
     rec = spawn([str(rust_bin("rpp_record")), "-o", str(bag), "--duration", "4", "joint_states", "joint_commands",
                  "rpp_controller/controller_state", "rpp_controller/fuzzy_state", "/diagnostics"], name="rpp_record")
@@ -399,9 +410,9 @@ def rate(client: FoxgloveClient, sid: int, seconds: float) -> float:
     return n / seconds
 
 
-def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin):
+def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin, ros_env):
     start_nodes(spawn, rust_bin)
-    view, url = start_view(spawn, rust_bin, free_port(), "--client-queue", "256")
+    view, url = start_view(spawn, rust_bin, ros_env, free_port(), "--client-queue", "256")
     good = FoxgloveClient(url)
     topics = ["/joint_states", "/joint_commands", "/rpp_controller/controller_state"]
     stalled = vanish = None
@@ -413,7 +424,7 @@ def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin):
         assert before > 500, f"joint_states at {before}/s before any other client"
 
         # a client that subscribes to everything and then stops reading
-        stalled = FoxgloveClient(url, max_queue=1)
+        stalled = FoxgloveClient(url, max_queue=1, rcvbuf=4096)
         stalled.wait_topics(topics, 10)
         for t in topics:
             stalled.subscribe(t)
@@ -428,7 +439,7 @@ def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin):
         during = rate(good, sid, 4.0)
         assert during > 0.8 * before, f"joint_states at {during}/s with a stalled client, {before}/s before"
         # the relay said it dropped for the stalled client
-        end = time.monotonic() + 10
+        end = time.monotonic() + 30
         while "full" not in view.stderr() and time.monotonic() < end:
             good.recv(0.2)
         assert "outbox for client" in view.stderr() and "full" in view.stderr(), view.log()
@@ -442,20 +453,32 @@ def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin):
     assert view.returncode is None, view.log()
 
 
-def test_ten_clients(spawn, rust_bin):
+def test_ten_clients(spawn, rust_bin, ros_env):
     start_nodes(spawn, rust_bin)
-    view, url = start_view(spawn, rust_bin, free_port())
+    view, url = start_view(spawn, rust_bin, ros_env, free_port())
     clients = [FoxgloveClient(url) for _ in range(10)]
     results: Dict[int, Any] = {}
+    n_js = 1000
 
     def run(i: int, c: FoxgloveClient) -> None:
         try:
             c.wait_topics(["/joint_states", "/tf"], 15)
             s = c.subscribe("/joint_states")
             t = c.subscribe("/tf")
-            msgs = c.collect(s, 1000, 20)
-            results[i] = ([stamp_ns_d(m["header"]["stamp"]) for _, m in msgs],
-                          sum(1 for f in iter(lambda: c.recv(0.05), None) if f[0] == "data" and f[1] == t))
+            stamps, n_tf, first = [], 0, None
+            end = time.monotonic() + 30
+            while len(stamps) < n_js and time.monotonic() < end:
+                f = c.recv(0.5)
+                if not f or f[0] != "data":
+                    continue
+                if f[1] == s:
+                    if first is None:  # decode one fully with the schema, the rest by offset
+                        first = c.decoders[s].decode(f[3])
+                    sec, nsec = struct.unpack_from("<iI", f[3], 4)
+                    stamps.append(sec * 1_000_000_000 + nsec)
+                elif f[1] == t:
+                    n_tf += 1
+            results[i] = (stamps, n_tf, first)
         except Exception as e:  # reported below
             results[i] = e
 
@@ -464,21 +487,24 @@ def test_ten_clients(spawn, rust_bin):
         for th in threads:
             th.start()
         for th in threads:
-            th.join(40)
+            th.join(60)
         for i in range(10):
             r = results.get(i)
             assert not isinstance(r, Exception) and r is not None, f"client {i}: {r!r}\n{view.log()}"
-            stamps, _ = r
-            assert len(stamps) == 1000 and stamps == sorted(stamps), f"client {i}"
-        assert "10 connected" in view.stderr(), view.log()
+            stamps, n_tf, first = r
+            assert len(stamps) == n_js, f"client {i}: {len(stamps)} joint states"
+            assert stamps == sorted(stamps), f"client {i}"
+            assert stamps[0] == stamp_ns_d(first["header"]["stamp"])
+            assert n_tf > 0, f"client {i}: no /tf"
+        assert "(10 connected)" in view.stderr(), view.log()
     finally:
         for c in clients:
             c.close()
     assert view.returncode is None, view.log()
 
 
-def test_malformed_client_messages_get_a_status(spawn, rust_bin):
-    view, url = start_view(spawn, rust_bin, free_port())
+def test_malformed_client_messages_get_a_status(spawn, rust_bin, ros_env):
+    view, url = start_view(spawn, rust_bin, ros_env, free_port())
     c = FoxgloveClient(url)
     try:
         c.wait_topics(["/robot_description", "/tf"], 10)
