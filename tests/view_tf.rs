@@ -17,8 +17,11 @@ fn floats(s: &str) -> Vec<f64> {
     s.split_whitespace().map(|v| v.parse().unwrap()).collect()
 }
 
-/// (parent, child, joint type, joint name, origin matrix, axis) of every URDF joint.
-fn urdf_joints(text: &str) -> Vec<(String, String, String, String, Matrix4<f64>, Vector3<f64>)> {
+/// (parent, child, joint type, joint name, origin matrix, axis) of one URDF joint.
+type UrdfJoint = (String, String, String, String, Matrix4<f64>, Vector3<f64>);
+
+/// Every joint of a URDF.
+fn urdf_joints(text: &str) -> Vec<UrdfJoint> {
     let doc = roxmltree::Document::parse(text).unwrap();
     doc.descendants()
         .filter(|n| n.has_tag_name("joint"))
@@ -51,15 +54,23 @@ fn check_against_urdf(p: &ModelParams, q: Vector3<f64>) {
     let tfs = link_transforms(p.base_height_m, &q, Time::new(1, 2));
     let joints = urdf_joints(&to_urdf(p));
     assert_eq!(tfs.len(), joints.len(), "one transform per non-root link");
-    let links: Vec<(String, String)> = LINK_FRAMES.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect();
+    let links: Vec<(String, String)> = LINK_FRAMES
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
     for (parent, child, kind, jname, origin, axis) in &joints {
-        let t = tfs.iter().find(|t| t.child_frame_id == *child).expect("a transform per link");
+        let t = tfs
+            .iter()
+            .find(|t| t.child_frame_id == *child)
+            .expect("a transform per link");
         assert_eq!(t.header.frame_id, *parent);
         assert_eq!(t.header.stamp, Time::new(1, 2));
         assert!(links.contains(&(parent.clone(), child.clone())));
         let v = names.iter().position(|n| n == jname).map(|i| q[i]);
         let motion = match (kind.as_str(), v) {
-            ("revolute", Some(v)) => Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(*axis), v).to_homogeneous(),
+            ("revolute", Some(v)) => {
+                Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(*axis), v).to_homogeneous()
+            }
             ("prismatic", Some(v)) => Translation3::from(axis * v).to_homogeneous(),
             ("fixed", None) => Matrix4::identity(),
             other => panic!("unexpected joint {jname}: {other:?}"),

@@ -287,7 +287,11 @@ impl Relay {
                 self.tf_published += 1;
                 let next = self.next_tf_at.map_or(now, |t| t + self.tf_period);
                 // behind by more than a period (no joint states for a while): start afresh
-                self.next_tf_at = Some(if next + self.tf_period < now { now + self.tf_period } else { next });
+                self.next_tf_at = Some(if next + self.tf_period < now {
+                    now + self.tf_period
+                } else {
+                    next
+                });
             }
             Err(e) => warn!("/tf: {e}"),
         }

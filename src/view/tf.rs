@@ -86,7 +86,13 @@ pub fn link_transforms(base_height_m: f64, q: &NVector3<f64>, stamp: Time) -> Ve
     let (s, c) = (0.5 * q[0]).sin_cos();
     let h = std::f64::consts::FRAC_1_SQRT_2;
     vec![
-        stamped(stamp, "base_link", "link1", [0.0, 0.0, base_height_m], quat(0.0, 0.0, s, c)),
+        stamped(
+            stamp,
+            "base_link",
+            "link1",
+            [0.0, 0.0, base_height_m],
+            quat(0.0, 0.0, s, c),
+        ),
         stamped(stamp, "link1", "link2", [0.0, 0.0, q[1]], quat(0.0, 0.0, 0.0, 1.0)),
         stamped(stamp, "link2", "link3", [0.0, q[2], 0.0], quat(0.0, 0.0, 0.0, 1.0)),
         stamped(stamp, "link3", "tool0", [0.0, 0.0, 0.0], quat(-h, 0.0, 0.0, h)),
@@ -153,7 +159,6 @@ pub fn decode_cdr<T: DeserializeOwned>(raw: &[u8]) -> Result<T, String> {
         .map(|(v, _)| v)
         .map_err(|e| e.to_string())
 }
-
 
 #[cfg(test)]
 mod tests {
