@@ -536,3 +536,49 @@ def test_malformed_client_messages_get_a_status(spawn, rust_bin, ros_env):
     finally:
         c.close()
     assert view.returncode is None, view.log()
+
+
+TOPIC_TYPES = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/joint_commands": "sensor_msgs/msg/JointState",
+    "/rpp_controller/controller_state": "control_msgs/msg/JointTrajectoryControllerState",
+    "/rpp_controller/fuzzy_state": "rpp_msgs/msg/FuzzyPdState",
+    "/rpp_controller/adaptive_state": "rpp_msgs/msg/AdaptiveState",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/robot_description": "std_msgs/msg/String",
+    "/tf": "tf2_msgs/msg/TFMessage",
+}
+
+
+def test_shipped_layout_names_served_topics_and_real_fields(repo_root):
+    """launch_scripts/foxglove_layout.json: every message path is a topic rpp_view serves
+    and a field chain that exists in its type (so no panel stays empty by a typo)."""
+    layout = json.loads((repo_root / "launch_scripts" / "foxglove_layout.json").read_text())
+    lib = msgdefs.default_library()
+    paths = []
+    for pid, cfg in layout["configById"].items():
+        for p in cfg.get("paths", []):
+            paths.append(p["value"])
+        if "topicPath" in cfg:
+            paths.append(cfg["topicPath"])
+        for t in cfg.get("topics", {}):
+            paths.append(t)
+    assert len(paths) > 20
+    for path in paths:
+        topic, _, fields = path.partition(".")
+        assert topic in TOPIC_TYPES, path
+        if topic in ("/robot_description", "/tf"):
+            continue
+        spec = lib.spec(TOPIC_TYPES[topic])
+        for part in filter(None, fields.split(".")):
+            name = re.sub(r"\[\d+\]$", "", part)
+            f = spec.field(name)
+            if not f.type.is_builtin:
+                spec = lib.spec(f.type.base)
+    ids = set(layout["configById"])
+
+    def leaves(node):
+        if isinstance(node, str):
+            return [node]
+        return leaves(node["first"]) + leaves(node["second"])
+    assert sorted(leaves(layout["layout"])) == sorted(ids)
