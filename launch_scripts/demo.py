@@ -66,6 +66,11 @@ def run_mode(mode, a, out, env):
         procs.append(start(sim, out / f"rpp_sim_{mode}.log", env))
         procs.append(start([bin_dir / "rpp_controller", "--ros-args", "--params-file", GAINS[mode]],
                            out / f"rpp_controller_{mode}.log", env))
+        if not a.no_view and (bin_dir / "rpp_view").exists():
+            # the live view (Foxglove WebSocket); a busy port only costs the view, not the run
+            procs.append(start([bin_dir / "rpp_view", "--port", str(a.view_port)], out / f"rpp_view_{mode}.log", env))
+            print(f"   watch it live: Foxglove > Open connection > Foxglove WebSocket > ws://127.0.0.1:{a.view_port}"
+                  f" (layout: {HERE / 'foxglove_layout.json'})", flush=True)
         time.sleep(1.5)  # discovery: the recorder subscribes to every topic before the step
         sp = subprocess.run([sys.executable, str(HERE / "send_setpoint.py"), "--joints", "theta1=10deg,d2=0.5,d3=1.0",
                              "--timeout", "10"], capture_output=True, text=True, env=env)
@@ -84,6 +89,8 @@ def main():
     ap.add_argument("--duration", type=float, default=4.0, help="seconds to run after the setpoint")
     ap.add_argument("--out", default=str(REPO / "out" / "demo"))
     ap.add_argument("--modes", default="fuzzy_pd,pd")
+    ap.add_argument("--view-port", type=int, default=8765, help="port of the live view (rpp_view)")
+    ap.add_argument("--no-view", action="store_true", help="do not start the live view rpp_view")
     ap.add_argument("--payload-kg", type=float, default=0.0, help="payload on the plant the controller does not know")
     a = ap.parse_args()
     modes = [m for m in a.modes.split(",") if m]
