@@ -3,7 +3,7 @@
 <package format="3">
   <name>rpp_control</name>
   <version>0.1.0</version>
-  <description>Inverse-dynamics fuzzy-PD control of an RPP (cylindrical) arm, PSO-tuned, on ROS 2 (Rust, ros2-client): the rpp_controller node, rpp_tune, rpp_model, rpp_record, the launch file and the parameter files. Built with cargo from the repository root.</description>
+  <description>Inverse-dynamics fuzzy-PD control of an RPP (cylindrical) arm, PSO-tuned, on ROS 2 (Rust, ros2-client): the rpp_controller node, rpp_tune, rpp_model, rpp_record, rpp_view (Foxglove live view), the launch file and the parameter files. Built with cargo from the repository root.</description>
   <maintainer email="rpp_control@example.com">rpp_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
