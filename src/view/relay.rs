@@ -186,6 +186,7 @@ struct Relay {
     slots: Vec<Slot>,
     joint_states_topic: String,
     controller_state_topic: String,
+    description_topic: String,
     base_height_m: f64,
     joint_names: [String; 3],
     tf_channel: Arc<RawChannel>,
@@ -313,7 +314,11 @@ impl Relay {
         }
         if self.all {
             for (name, offers) in &by_topic {
-                if self.wanted.iter().any(|w| w.name == *name) || name == self.tf_channel.topic() {
+                // the view serves /tf and robot_description itself
+                if self.wanted.iter().any(|w| w.name == *name)
+                    || name == self.tf_channel.topic()
+                    || *name == self.description_topic
+                {
                     continue;
                 }
                 if let Some(info) = offers.iter().find_map(|(t, _)| message_for_dds_type(t)) {
@@ -523,6 +528,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
         slots: Vec::new(),
         joint_states_topic,
         controller_state_topic,
+        description_topic: description_topic.clone(),
         base_height_m: opts.model.base_height_m,
         joint_names: opts.model.joint_names(),
         tf_channel,
