@@ -50,6 +50,7 @@ DOMAINS = {
     "test_stalled_and_vanished_clients_do_not_slow_others": 81,
     "test_ten_clients": 82,
     "test_malformed_client_messages_get_a_status": 83,
+    "test_bad_arguments_and_busy_port_exit_cleanly": 84,
 }
 
 
@@ -582,3 +583,24 @@ def test_shipped_layout_names_served_topics_and_real_fields(repo_root):
             return [node]
         return leaves(node["first"]) + leaves(node["second"])
     assert sorted(leaves(layout["layout"])) == sorted(ids)
+
+
+def test_bad_arguments_and_busy_port_exit_cleanly(rust_bin, ros_env):
+    exe = str(rust_bin("rpp_view"))
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        cases = [(["--port", str(port)], "Address already in use"),
+                 (["--tf-period", "nan"], "--tf-period"),
+                 (["--model", "/nonexistent.yaml"], "--model"),
+                 (["--ns", "bad ns!"], "--ns")]
+        for args, text in cases:
+            r = subprocess.run([exe, *args], capture_output=True, text=True, timeout=30, env=ros_env)
+            assert r.returncode == 1, (args, r.returncode, r.stderr)
+            assert text in r.stderr and "panic" not in r.stderr, (args, r.stderr)
+    r = subprocess.run([exe, "--port", "0", "--duration", "0.5"], capture_output=True, text=True, timeout=30,
+                       env=ros_env)
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"rpp_view: serving ws://127\.0\.0\.1:\d+", r.stdout), r.stdout
+    assert "rpp_view: received:" in r.stdout
