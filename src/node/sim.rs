@@ -18,7 +18,9 @@ use tracing::{info, warn};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
-use crate::ros::msgs::{self as m, Clock, DiagnosticArray, DiagnosticStatus, JointState, KeyValue};
+use crate::ros::msgs::{
+    self as m, Clock, DiagnosticArray, DiagnosticStatus, JointState, KeyValue, StringMsg, TfMessage,
+};
 use crate::ros::node_params::{self as np, SimParams, TimeoutAction};
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
@@ -110,6 +112,15 @@ fn kv(k: &str, v: impl ToString) -> KeyValue {
 struct SimPubs {
     states: ros2_client::Publisher<JointState>,
     clock: Option<ros2_client::Publisher<Clock>>,
+    tf: Option<TfPub>,
+}
+
+/// `/tf` of the published states, at most every `period_ns` (monotonic).
+struct TfPub {
+    publisher: ros2_client::Publisher<TfMessage>,
+    base_height_m: f64,
+    period_ns: i64,
+    next_ns: std::cell::Cell<i64>,
 }
 
 fn publish_state(p: &SimPubs, names: &[String], x: &PlantState, effort: &Vector3<f64>, stamp: m::Time) {
@@ -124,6 +135,15 @@ fn publish_state(p: &SimPubs, names: &[String], x: &PlantState, effort: &Vector3
         effort: effort.as_slice().to_vec(),
     };
     let _ = p.states.publish(msg);
+    if let Some(tf) = &p.tf {
+        let now = now_ns();
+        if now >= tf.next_ns.get() {
+            tf.next_ns.set(now + tf.period_ns);
+            let _ = tf.publisher.publish(TfMessage {
+                transforms: crate::view::tf::link_transforms(tf.base_height_m, &x.position, stamp),
+            });
+        }
+    }
     if let Some(c) = &p.clock {
         let _ = c.publish(Clock { clock: stamp });
     }
@@ -328,9 +348,35 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     } else {
         None
     };
+    // /tf and robot_description (transient local: a late RViz still gets the URDF)
+    let (tf, _pub_description) = if p.publish_tf {
+        let t_tf = topic(&mut node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+        let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
+        let t_desc = topic(
+            &mut node,
+            &resolve("robot_description"),
+            "std_msgs",
+            "String",
+            &desc_qos,
+        )?;
+        let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
+        let _ = pub_desc.publish(StringMsg {
+            data: crate::model::urdf::to_urdf(&p.model),
+        });
+        let tf = TfPub {
+            publisher: node.create_publisher::<TfMessage>(&t_tf, None)?,
+            base_height_m: p.model.base_height_m,
+            period_ns: (np::SIM_TF_PERIOD_S * 1e9) as i64,
+            next_ns: std::cell::Cell::new(0),
+        };
+        (Some(tf), Some(pub_desc))
+    } else {
+        (None, None)
+    };
     let pubs = SimPubs {
         states: node.create_publisher(&t_states, None)?,
         clock,
+        tf,
     };
     let sub_cmd = node.create_subscription::<JointState>(&t_cmd, None)?;
     let pub_diag = node.create_publisher::<DiagnosticArray>(&t_diag, None)?;

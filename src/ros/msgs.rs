@@ -927,3 +927,6 @@ impl ros2_client::Message for DiagnosticStatus {}
 impl ros2_client::Message for DiagnosticArray {}
 impl ros2_client::Message for FuzzyPdState {}
 impl ros2_client::Message for AdaptiveState {}
+impl ros2_client::Message for TransformStamped {}
+impl ros2_client::Message for TfMessage {}
+impl ros2_client::Message for StringMsg {}

@@ -582,7 +582,13 @@ pub struct SimParams {
     /// limits) from plant time `disturbance_start_s` on.
     pub disturbance_effort: Vector3<f64>,
     pub disturbance_start_s: f64,
+    /// Publish `/tf` (the URDF's link transforms of each published state, at most every
+    /// [`SIM_TF_PERIOD_S`]) and `robot_description` (transient local).
+    pub publish_tf: bool,
 }
+
+/// The sim's bound on `/tf`'s period (s) when `publish_tf` is on.
+pub const SIM_TF_PERIOD_S: f64 = 0.02;
 
 /// Defaults of the sim (Table 4's initial position).
 pub fn sim_defaults() -> ParamMap {
@@ -607,6 +613,7 @@ pub fn sim_defaults() -> ParamMap {
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
     m.insert("disturbance.effort".into(), ParamValue::DoubleArray(vec![0.0; 3]));
     m.insert("disturbance.start".into(), ParamValue::Double(0.0));
+    m.insert("publish_tf".into(), ParamValue::Bool(true));
     m
 }
 
@@ -679,6 +686,7 @@ impl SimParams {
             diagnostics_period_s: positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?,
             disturbance_effort,
             disturbance_start_s,
+            publish_tf: get_bool(map, "publish_tf")?,
         })
     }
 }
@@ -787,6 +795,10 @@ pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
             "3 doubles, finite",
         ),
         "disturbance.start" => ("plant time from which disturbance.effort acts (s)", "finite, >= 0"),
+        "publish_tf" => (
+            "publish /tf (the URDF's link transforms of the published state, at most every 20 ms) and robot_description (transient local)",
+            "",
+        ),
         _ => return None,
     })
 }

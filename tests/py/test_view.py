@@ -51,6 +51,7 @@ DOMAINS = {
     "test_ten_clients": 82,
     "test_malformed_client_messages_get_a_status": 83,
     "test_bad_arguments_and_busy_port_exit_cleanly": 84,
+    "test_sim_publishes_tf_and_a_latched_robot_description": 85,
 }
 
 
@@ -604,3 +605,48 @@ def test_bad_arguments_and_busy_port_exit_cleanly(rust_bin, ros_env):
     assert r.returncode == 0, r.stderr
     assert re.search(r"rpp_view: serving ws://127\.0\.0\.1:\d+", r.stdout), r.stdout
     assert "rpp_view: received:" in r.stdout
+
+
+def test_sim_publishes_tf_and_a_latched_robot_description(spawn, rust_bin, local_bus):
+    """rpp_sim's publish_tf (default true): /tf over DDS equals the FK of the joint state with
+    the same stamp, at most every 20 ms; robot_description reaches a subscriber that joins
+    late (transient local); publish_tf:=false publishes neither."""
+    sim = spawn(ros_cmd(rust_bin("rpp_sim")), name="rpp_sim")
+    peer = Peer(local_bus("tf"))
+    peer.listen("js", "joint_states", JS, depth=1000)
+    peer.listen("tf", "/tf", "tf2_msgs/msg/TFMessage", reliable=True, depth=100)
+    peer.wait(lambda: peer.count("tf") >= 20, 15, "20 /tf messages from rpp_sim")
+    time.sleep(0.5)  # the late joiner
+    desc = []
+    peer.bus.subscription("robot_description", "std_msgs/msg/String", lambda m: desc.append(m), reliable=True,
+                          depth=1, transient_local=True)
+    peer.wait(lambda: desc, 10, "robot_description (transient local)")
+    urdf = subprocess.run([str(rust_bin("rpp_model")), "urdf", "--params", "physical"], capture_output=True,
+                          text=True, timeout=30, check=True).stdout
+    assert str(desc[0].data) == urdf
+    js = {stamp_ns(m.header.stamp): list(m.position) for _, m in peer.rec["js"]}
+    checked = 0
+    arrivals = [t for t, _ in peer.rec["tf"]]
+    for _, m in peer.rec["tf"]:
+        tfs = [{"header": {"frame_id": str(t.header.frame_id)}, "child_frame_id": str(t.child_frame_id),
+                "transform": {"translation": {k: getattr(t.transform.translation, k) for k in "xyz"},
+                              "rotation": {k: getattr(t.transform.rotation, k) for k in "xyzw"}}}
+               for t in m.transforms]
+        assert len(tfs) == 4
+        q = js.get(stamp_ns(m.transforms[0].header.stamp))
+        if q is None:
+            continue
+        _, p = compose_tf(tfs, "base_link", "tool0")
+        assert max(abs(a - b) for a, b in zip(p, fk(q))) < 1e-12
+        checked += 1
+    assert checked >= 10, f"only {checked} /tf stamps matched a joint state"
+    assert (arrivals[-1] - arrivals[0]) / (len(arrivals) - 1) >= 0.015
+    sim.stop()
+
+    sim2 = spawn(ros_cmd(rust_bin("rpp_sim"), params={"publish_tf": False}), name="rpp_sim_no_tf")
+    peer.clear()
+    peer.wait(lambda: peer.count("js") >= 50, 15, "joint states of the second sim")
+    peer.clear("tf")  # what the first sim sent may still arrive until here
+    peer.wait(lambda: peer.count("js") >= 300, 15, "joint states without /tf")
+    assert peer.count("tf") == 0
+    sim2.stop()
