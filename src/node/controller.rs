@@ -22,7 +22,7 @@ use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
     self as m, AdaptiveState, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
-    JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue,
+    JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue, StringMsg, TfMessage,
 };
 use crate::ros::node_params::{self as np, ControllerParams};
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
@@ -43,6 +43,7 @@ pub const READ_ONLY: &[&str] = &[
     "phase_lock.offset",
     "model",
     "joint_names",
+    "publish_tf",
 ];
 
 /// What the loop hands to the publisher thread.
@@ -235,6 +236,8 @@ struct Publishers {
     state: ros2_client::Publisher<JointTrajectoryControllerState>,
     fuzzy: ros2_client::Publisher<FuzzyPdState>,
     adaptive: ros2_client::Publisher<AdaptiveState>,
+    /// `/tf` (publish_tf): publisher, base height, period and next time (monotonic ns).
+    tf: Option<(ros2_client::Publisher<TfMessage>, f64, i64)>,
 }
 
 fn run_publisher(
@@ -246,11 +249,25 @@ fn run_publisher(
     rx: Receiver<Outgoing>,
 ) {
     let names: Vec<String> = names.to_vec();
+    let mut next_tf_ns = 0i64;
     while let Ok(o) = rx.recv() {
         let header = m::Header {
             stamp: stamp(o.state.stamp_ns),
             frame_id: String::new(),
         };
+        if let Some((tf, base_height_m, period_ns)) = &pubs.tf {
+            let now = now_ns();
+            if now >= next_tf_ns {
+                next_tf_ns = now + period_ns;
+                let mut transforms = crate::view::tf::link_transforms(*base_height_m, &o.state.position, header.stamp);
+                transforms.push(crate::view::tf::setpoint_transform(
+                    *base_height_m,
+                    &o.reference.position,
+                    header.stamp,
+                ));
+                let _ = tf.publish(TfMessage { transforms });
+            }
+        }
         let cmd = JointState {
             header: header.clone(),
             name: names.clone(),
@@ -615,11 +632,33 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     )?;
     let sub_states = node.create_subscription::<JointState>(&t_states, None)?;
     let sub_traj = node.create_subscription::<JointTrajectory>(&t_traj, None)?;
+    // /tf and robot_description (transient local) when publish_tf
+    let (tf, _pub_description) = if params.publish_tf {
+        let t_tf = topic(&mut node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+        let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
+        let t_desc = topic(
+            &mut node,
+            &resolve("robot_description"),
+            "std_msgs",
+            "String",
+            &desc_qos,
+        )?;
+        let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
+        let _ = pub_desc.publish(StringMsg {
+            data: crate::model::urdf::to_urdf(&params.model),
+        });
+        let tf = node.create_publisher::<TfMessage>(&t_tf, None)?;
+        let period_ns = (crate::ros::node_params::SIM_TF_PERIOD_S * 1e9) as i64;
+        (Some((tf, params.model.base_height_m, period_ns)), Some(pub_desc))
+    } else {
+        (None, None)
+    };
     let pubs = Publishers {
         command: node.create_publisher(&t_cmd, None)?,
         state: node.create_publisher(&t_cs, None)?,
         fuzzy: node.create_publisher(&t_fz, None)?,
         adaptive: node.create_publisher(&t_ad, None)?,
+        tf,
     };
     let pub_diag = node.create_publisher::<DiagnosticArray>(&t_diag, None)?;
 

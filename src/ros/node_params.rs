@@ -311,6 +311,10 @@ pub struct ControllerParams {
     /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2));
     /// the parameter's -1 (automatic) gives min(100 µs, T/4).
     pub phase_lock_offset_s: f64,
+    /// Publish `/tf` (the URDF's link transforms of each state the controller answers and
+    /// its reference as frame `tool0_setpoint`, at most every [`SIM_TF_PERIOD_S`]) and
+    /// `robot_description` (transient local) of its model.
+    pub publish_tf: bool,
 }
 
 /// Defaults of the controller (gain parameters from the built-in tuned gain file).
@@ -329,6 +333,7 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("state_publish_every".into(), ParamValue::Integer(1));
     m.insert("phase_lock.enabled".into(), ParamValue::Bool(true));
     m.insert("phase_lock.offset".into(), ParamValue::Double(-1.0));
+    m.insert("publish_tf".into(), ParamValue::Bool(false));
     if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
@@ -531,6 +536,7 @@ impl ControllerParams {
             state_publish_every: every as u32,
             phase_lock: get_bool(map, "phase_lock.enabled")?,
             phase_lock_offset_s,
+            publish_tf: get_bool(map, "publish_tf")?,
         })
     }
 
@@ -722,6 +728,10 @@ pub fn controller_description(name: &str) -> Option<(&'static str, &'static str)
         ),
         "phase_lock.enabled" => ("lock the loop's phase to the states' arrival (wall clock)", "read-only"),
         "phase_lock.offset" => ("wanted delay from a state to the cycle using it (s)", "-1 = automatic, else [0, T/2); read-only"),
+        "publish_tf" => (
+            "publish /tf (the URDF's link transforms of each answered state, and the reference as tool0_setpoint, at most every 20 ms) and robot_description (transient local)",
+            "read-only",
+        ),
         "mode" => (
             "control law: pd, fuzzy_pd, fuzzy_pid (fuzzy PD + integral), robust (fuzzy PD + boundary-layer robust term), \
              adaptive (Slotine-Li, estimates published on rpp_controller/adaptive_state), fuzzy_direct (fuzzy PD + gravity, no inverse dynamics)",

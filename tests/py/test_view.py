@@ -52,6 +52,7 @@ DOMAINS = {
     "test_malformed_client_messages_get_a_status": 83,
     "test_bad_arguments_and_busy_port_exit_cleanly": 84,
     "test_sim_publishes_tf_and_a_latched_robot_description": 85,
+    "test_controller_publish_tf_adds_the_setpoint_frame": 86,
 }
 
 
@@ -650,3 +651,33 @@ def test_sim_publishes_tf_and_a_latched_robot_description(spawn, rust_bin, local
     peer.wait(lambda: peer.count("js") >= 300, 15, "joint states without /tf")
     assert peer.count("tf") == 0
     sim2.stop()
+
+
+def test_controller_publish_tf_adds_the_setpoint_frame(spawn, rust_bin, local_bus):
+    """rpp_controller publish_tf:=true (default false): /tf of the states it answers plus its
+    reference as tool0_setpoint (the FK of the held position here), robot_description latched."""
+    spawn(ros_cmd(rust_bin("rpp_sim"), params={"publish_tf": False}), name="rpp_sim")
+    peer = Peer(local_bus("ctf"))
+    peer.listen("tf", "/tf", "tf2_msgs/msg/TFMessage", reliable=True, depth=100)
+    peer.listen("js", "joint_states", JS, depth=1000)
+    peer.wait(lambda: peer.count("js") >= 100, 15, "joint states")
+    time.sleep(0.5)
+    assert peer.count("tf") == 0, "neither node publishes /tf (sim publish_tf:=false, controller default)"
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"publish_tf": True, "state_timeout": 0.5}),
+                 name="rpp_controller")
+    peer.wait(lambda: peer.count("tf") >= 10, 15, "/tf from the controller")
+    m = peer.last("tf")
+    frames = {(str(t.header.frame_id), str(t.child_frame_id)) for t in m.transforms}
+    assert frames == {("base_link", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "tool0"),
+                      ("base_link", "tool0_setpoint")}, frames
+    sp = next(t for t in m.transforms if str(t.child_frame_id) == "tool0_setpoint")
+    # holding the first state it saw: the setpoint frame sits at the FK of the initial position
+    want = fk([math.radians(30.0), 0.1, 0.5])
+    got = [sp.transform.translation.x, sp.transform.translation.y, sp.transform.translation.z]
+    assert max(abs(a - b) for a, b in zip(got, want)) < 1e-9, (got, want)
+    desc = []
+    peer.bus.subscription("robot_description", "std_msgs/msg/String", lambda d: desc.append(d), reliable=True,
+                          depth=1, transient_local=True)
+    peer.wait(lambda: desc, 10, "robot_description from the controller")
+    assert str(desc[0].data).startswith("<?xml")
+    assert ctrl.returncode is None, ctrl.log()
