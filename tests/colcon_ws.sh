@@ -15,7 +15,7 @@
 # as -DRPP_CARGO_TARGET_DIR): the copy keeps the files' modification times, so cargo
 # finds the units it already built fresh. ROS 2: uses `colcon` from PATH, else sources
 # $ROS2_ENV, else ../shared/ros2-jazzy/env.sh (next to the checkout), else
-# /work/shared/ros2-jazzy/env.sh, else /opt/ros/jazzy/setup.bash.
+# /opt/ros/jazzy/setup.bash.
 # Afterwards: `source WS_DIR/install/setup.bash` (not set -u safe), then e.g.
 # `ros2 launch rpp_control rpp.launch.py`. Exits non-zero when anything fails; the last
 # line is "colcon_ws: built in N s (...)".
@@ -46,7 +46,7 @@ case "$target" in /*) ;; *) target="$repo/$target" ;; esac
 if ! command -v colcon >/dev/null 2>&1; then
   env_sh="${ROS2_ENV:-}"
   if [ -z "$env_sh" ]; then
-    for f in "$repo/../shared/ros2-jazzy/env.sh" /work/shared/ros2-jazzy/env.sh /opt/ros/jazzy/setup.bash; do
+    for f in "$repo/../shared/ros2-jazzy/env.sh" /opt/ros/jazzy/setup.bash; do
       if [ -f "$f" ]; then env_sh="$f"; break; fi
     done
   fi

@@ -71,7 +71,7 @@ const JAZZY: &[(&str, &str)] = &[
 
 /// The custom rpp_msgs types, hashed by Jazzy's own rosidl (`rosidl_adapter.msg.convert_msg_to_idl`
 /// on `msgs/msg/<Type>.msg`, then `rosidl_generator_type_description.generate_type_hash` with
-/// the bundle's `std_msgs`/`builtin_interfaces` JSON; `/work/shared/ros2-jazzy`, 2026-12-16).
+/// the bundle's `std_msgs`/`builtin_interfaces` JSON; the shared Jazzy bundle, 2026-12-16).
 /// Comments do not enter the hash; a field change must update these.
 const RPP_MSGS_ROSIDL: &[(&str, &str)] = &[
     (

@@ -57,8 +57,7 @@ TYPE_HASH_WARNING = "Failed to parse type hash"
 
 
 def _bundle_env_sh() -> Optional[Path]:
-    for p in (os.environ.get("ROS2_ENV"), str(REPO_ROOT.parent / "shared" / "ros2-jazzy" / "env.sh"),
-              "/work/shared/ros2-jazzy/env.sh"):
+    for p in (os.environ.get("ROS2_ENV"), str(REPO_ROOT.parent / "shared" / "ros2-jazzy" / "env.sh")):
         if p and Path(p).is_file():
             return Path(p)
     return None

@@ -7,7 +7,7 @@
 #   bash tests/ros2/run.sh [PYTEST_ARGS...]
 #
 # Needs ROS 2 Jazzy: $ROS2_ENV, ../shared/ros2-jazzy/env.sh beside the checkout,
-# /work/shared/ros2-jazzy/env.sh, or an already sourced Jazzy (ROS_DISTRO=jazzy, ros2 on
+# or an already sourced Jazzy (ROS_DISTRO=jazzy, ros2 on
 # PATH). Without one it prints "SKIP: ..." and exits 0. Nodes: target/release, else
 # target/debug ($RPP_ROS2_PROFILE=debug|release: that profile only). Knobs:
 # RPP_ROS2_REPEAT (runs per CLI command and configuration, default 10; 20 adds ~4 min),
@@ -20,7 +20,7 @@ cd "$(dirname "$0")/../.."
 repo=$(pwd -P)
 
 env_sh=""
-for f in "${ROS2_ENV:-}" "$repo/../shared/ros2-jazzy/env.sh" /work/shared/ros2-jazzy/env.sh; do
+for f in "${ROS2_ENV:-}" "$repo/../shared/ros2-jazzy/env.sh"; do
   if [ -n "$f" ] && [ -f "$f" ]; then env_sh=$f; break; fi
 done
 if [ -z "$env_sh" ] && ! { [ "${ROS_DISTRO:-}" = jazzy ] && command -v ros2 >/dev/null 2>&1; }; then
