@@ -6,6 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# no incremental cache: a fresh build is what CI does, and the cache doubles the disk it needs
+export CARGO_INCREMENTAL=${CARGO_INCREMENTAL:-0}
 log=$(mktemp -d)
 echo "== python packages (requirements.txt)"
 python3 -m pip install -q --disable-pip-version-check -r requirements.txt

@@ -279,6 +279,11 @@ def _check_hashes(endpoints: Dict[str, List[Dict[str, str]]], ours=("rpp_sim", "
     return problems
 
 
+# what ``ros2 topic info -v`` prints as the node of an endpoint whose participant's
+# ros_discovery_info it has not received (yet)
+UNATTRIBUTED = {"_CREATED_BY_BARE_DDS_APP_", "_NODE_NAME_UNKNOWN_"}
+
+
 def _probe_and_info(g: Graph, topics: Dict[str, str], raw: List[str], env=None) -> tuple:
     """Start the rclpy probe (pub + sub on each topic), run ``ros2 topic info -v`` on every
     topic at once while it is up, then let it print its own graph view (incl. ``raw``)."""
@@ -293,7 +298,11 @@ def _probe_and_info(g: Graph, topics: Dict[str, str], raw: List[str], env=None) 
         def info(t: str) -> ru.CliResult:
             r = ros.run(_cli("topic", "info", "-v", t), timeout=CLI_TIMEOUT, env=env)
             nodes = {e.get("node") for e in ru.parse_topic_info(r.stdout)}
-            if not r.timed_out and not r.crash and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"}):
+            # a discovery miss: the probe or our nodes not seen yet, or endpoints seen by SEDP
+            # before the participant's ros_discovery_info arrived (the CLI then names no node)
+            unattributed = bool(nodes & UNATTRIBUTED)
+            if not r.timed_out and not r.crash and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"}
+                                                    or unattributed):
                 r = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT, env=env)
             return r        # a discovery miss (probe's or ours) retried once with the long spin
         with ThreadPoolExecutor(max_workers=PARALLEL) as ex:
