@@ -17,8 +17,13 @@ recorder come from one benchmark run; also the recorder's CPU (% of one core) an
 received/written/dropped counts. Runs alternate (A B A B ...) so drift of a shared
 machine hits both sides; the table ends with the medians of each side.
 
+With `--view-pairs N`: the same with `rpp_view` (the Foxglove relay) instead of the recorder,
+with one Foxglove WebSocket client (tests/py/test_view.py's) subscribed to the same three
+topics and reading everything; also the relay's CPU and the client's message rate.
+
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
-       [--lockstep-seconds 20] [--recorder-pairs 0] [--bin-dir target/release] [--json out.json]
+       [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
+       [--json out.json]
 """
 import argparse
 import json
@@ -66,7 +71,60 @@ def cpu_ticks(pid):
     return int(fields[11]) + int(fields[12])
 
 
-def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False):
+class ViewClient:
+    """rpp_view plus one Foxglove client reading RECORDED (in a thread of this process)."""
+
+    def __init__(self, bin_dir, env, port):
+        self.port = port
+        self.proc = subprocess.Popen([str(bin_dir / "rpp_view"), "--port", str(port)], env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        self.n = 0
+        self.cl = None
+        self.stop = None
+        self.th = None
+
+    def connect(self):
+        import threading
+        sys.path.insert(0, str(REPO / "tests" / "py"))
+        from test_view import FoxgloveClient
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                self.cl = FoxgloveClient(f"ws://127.0.0.1:{self.port}")
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        topics = ["/" + t for t in RECORDED]
+        self.cl.wait_topics(topics, 10)
+        for t in topics:
+            self.cl.subscribe(t)
+        self.stop = threading.Event()
+
+        def reader():
+            while not self.stop.is_set():
+                f = self.cl.recv(0.2)
+                if f and f[0] == "data":
+                    self.n += 1
+        self.th = threading.Thread(target=reader, daemon=True)
+        self.th.start()
+
+    def close(self):
+        if self.stop:
+            self.stop.set()
+            self.th.join(5)
+            self.cl.close()
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+
+
+def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn,rustdds=off,ros2_client=off")
     rec = rec_dir = rec_log = None
@@ -76,6 +134,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         # started first, so it has matched the publishers before they publish
         rec = subprocess.Popen([str(bin_dir / "rpp_record"), *RECORDED, "-o", str(rec_dir / "bag")], stdout=rec_log,
                                stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+    viewer = ViewClient(bin_dir, env, 8790 + domain % 100) if view else None
     common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
     ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
@@ -91,19 +150,26 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         time.sleep(1.0)
         subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
                         "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
-    # the recorder's CPU over the steady part (after start-up and the setpoint)
+    if viewer:
+        viewer.connect()
+        rec = viewer.proc       # its CPU is measured like the recorder's
+    # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
     rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+    n0 = viewer.n if viewer else 0
     time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
     rss = vm_hwm_kb(ctl.pid)
     wall = time.monotonic() - t0
     rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+    n1 = viewer.n if viewer else 0
     try:
         for p in (ctl, sim):
             os.killpg(p.pid, signal.SIGINT)
         out_ctl = ctl.communicate(timeout=10)[0]
         out_sim = sim.communicate(timeout=10)[0]
         rec_line = None
-        if rec:
+        if viewer:
+            viewer.close()
+        elif rec:
             os.killpg(rec.pid, signal.SIGINT)
             rec.wait(timeout=30)
             rec_log.seek(0)
@@ -119,8 +185,11 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             shutil.rmtree(rec_dir, ignore_errors=True)
     m = SUMMARY.search(out_ctl)
     res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
-           "recorder": bool(record)}
-    if rec:
+           "recorder": bool(record), "view": bool(view)}
+    if viewer and rc0 is not None and rc1 is not None and rt1 > rt0:
+        res["view_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
+        res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
+    elif rec:
         if rc0 is not None and rc1 is not None and rt1 > rt0:
             res["recorder_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
         if rec_line:
@@ -145,6 +214,8 @@ def main():
     ap.add_argument("--lockstep-seconds", type=float, default=20)
     ap.add_argument("--recorder-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs without/with rpp_record (0 = none)")
+    ap.add_argument("--view-pairs", type=int, default=0,
+                    help="pairs of 1 kHz runs without/with rpp_view and one Foxglove client (0 = none)")
     ap.add_argument("--phase-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
@@ -166,6 +237,11 @@ def main():
         for rec in (False, True):
             pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, 160 + 2 * i + int(rec), extra, record=rec))
             print(json.dumps(pairs[-1]), flush=True)
+    views = []
+    for i in range(a.view_pairs):
+        for v in (False, True):
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, 200 + 2 * i + int(v), extra, view=v))
+            print(json.dumps(views[-1]), flush=True)
     phase = []
     for i in range(a.phase_pairs):
         for on in (False, True):
@@ -173,7 +249,7 @@ def main():
             phase.append(run(bin_dir, 1000, a.seconds, a.priority, False, 180 + 2 * i + int(on), extra + lock))
             phase[-1]["phase_lock"] = on
             print(json.dumps(phase[-1]), flush=True)
-    results += pairs + phase
+    results += pairs + views + phase
     print()
     print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'jit p99 µs':>11} {'jit max µs':>11} {'lat p50 µs':>11} "
           f"{'lat p99 µs':>11} {'RSS MB':>7} {'RT factor':>9}")
@@ -199,6 +275,23 @@ def main():
             print(f"{'median ' + ('with' if side else 'w/o'):>9} {med('missed_pct'):>9.3f} {med('jitter_p50_us'):>11.1f} "
                   f"{med('jitter_p99_us'):>11.1f} {med('latency_p50_us'):>11.1f} {med('latency_p99_us'):>11.1f} "
                   f"{med('recorder_cpu_pct'):>9.2f}")
+    if views:
+        print()
+        print(f"{'view':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
+              f"{'view CPU %':>10} {'client msg/s':>12}")
+        for r in views:
+            print(f"{'with' if r['view'] else 'without':>9} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p50_us', 0):>11.1f} "
+                  f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} {r.get('latency_p99_us', 0):>11.1f} "
+                  f"{r.get('view_cpu_pct', float('nan')):>10.2f} {r.get('view_client_msg_s', 0):>12}")
+        for side in (False, True):
+            rs = [r for r in views if r["view"] == side]
+
+            def vmed(k):
+                v = [r[k] for r in rs if k in r]
+                return statistics.median(v) if v else float("nan")
+            print(f"{'median ' + ('with' if side else 'w/o'):>9} {vmed('missed_pct'):>9.3f} {vmed('jitter_p50_us'):>11.1f} "
+                  f"{vmed('jitter_p99_us'):>11.1f} {vmed('latency_p50_us'):>11.1f} {vmed('latency_p99_us'):>11.1f} "
+                  f"{vmed('view_cpu_pct'):>10.2f}")
     if phase:
         print()
         print(f"{'phase lock':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11}")

@@ -3,15 +3,19 @@
 Installed (colcon build; the file is share/rpp_control/launch/rpp.launch.py):
 
     ros2 launch rpp_control rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
-        [gains_file:=FILE] [bin_dir:=]
+        [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [bin_dir:=]
 
 runs the package executables rpp_sim/rpp_sim and rpp_control/rpp_controller.
 
 From a checkout (no colcon needed, binaries from `cargo build --release`):
 
     ros2 launch launch_scripts/rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
-        [gains_file:=FILE]
+        [gains_file:=FILE] [publish_tf:=true] [rviz:=false]
         [bin_dir:=${CARGO_TARGET_DIR:-target}/release]
+
+publish_tf: rpp_sim's /tf and robot_description (the arm in RViz or Foxglove without
+rpp_view). rviz:=true also starts `rviz2 -d config/rpp.rviz` (robot model, link frames,
+fixed frame base_link) where rviz2 is installed, and says so where it is not.
 
 A non-empty bin_dir (the default in a checkout) runs BIN_DIR/rpp_sim and
 BIN_DIR/rpp_controller by path; an empty one (the default when installed) the package
@@ -19,9 +23,10 @@ executables. Each node is started as
 `EXE --ros-args -r __node:=NAME -r __ns:=NS --params-file /tmp/launch_params_XXXX`.
 """
 import os
+import shutil
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, LogInfo
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
@@ -57,11 +62,26 @@ def generate_launch_description():
     bin_dir = LaunchConfiguration("bin_dir")
     use_sim_time = PythonExpression(["'", sim_time, "' == 'true'"])
     by_path = PythonExpression(["'", bin_dir, "' != ''"])
-    sim_params = [{"use_sim_time": use_sim_time}]
+    publish_tf = PythonExpression(["'", LaunchConfiguration("publish_tf"), "' == 'true'"])
+    rviz = PythonExpression(["'", LaunchConfiguration("rviz"), "' == 'true'"])
+    rviz2 = shutil.which("rviz2")
+    rviz_config = os.path.join(CONFIG, "rpp.rviz")
+    if rviz2:
+        rviz_action = ExecuteProcess(cmd=[rviz2, "-d", rviz_config], output="screen", condition=IfCondition(rviz))
+    else:
+        rviz_action = LogInfo(msg="rviz:=true: rviz2 is not installed here (not on PATH); the nodes run without it. "
+                              "Open " + rviz_config + " in RViz on a machine that has it, or watch with rpp_view "
+                              "and Foxglove.", condition=IfCondition(rviz))
+    sim_params = [{"use_sim_time": use_sim_time, "publish_tf": publish_tf}]
     ctl_params = [{"use_sim_time": use_sim_time, "gains_file": gains}]
     return LaunchDescription([
         DeclareLaunchArgument("namespace", default_value="/"),
         DeclareLaunchArgument("use_sim_time", default_value="false"),
+        DeclareLaunchArgument("publish_tf", default_value="true",
+                              description="rpp_sim publishes /tf and robot_description (transient local)"),
+        DeclareLaunchArgument("rviz", default_value="false",
+                              description="also start rviz2 with config/rpp.rviz (where rviz2 is installed)"),
+        rviz_action,
         # "" = the controller's built-in defaults, which are the shipped tuned_fuzzy_pd.yaml
         # (the file itself is keyed by node name, so it would not match under a namespace)
         DeclareLaunchArgument(

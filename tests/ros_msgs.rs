@@ -309,6 +309,9 @@ fn every_struct_matches_its_msg_file() {
     check::<TransformStamped>();
     check::<TfMessage>();
     check::<StringMsg>();
+    check::<MultiArrayDimension>();
+    check::<MultiArrayLayout>();
+    check::<Float64MultiArray>();
     check::<JointTrajectoryPoint>();
     check::<JointTrajectory>();
     check::<MultiDOFJointTrajectoryPoint>();

@@ -15,16 +15,17 @@ use ros2_client::{NodeName, NodeOptions, ParameterValue};
 use tracing::{info, warn};
 
 use super::iae::IaeMonitor;
+use super::log_throttle::LogThrottle;
 use super::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use crate::control::{Command, Controller, ControllerConfig, Estimates, Reference};
 use crate::gains::ParamMap;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
-    self as m, AdaptiveState, DiagnosticArray, DiagnosticStatus, FuzzyPdState, JointState, JointTrajectory,
-    JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue, StringMsg, TfMessage,
+    self as m, AdaptiveState, DiagnosticArray, DiagnosticStatus, Float64MultiArray, FuzzyPdState, JointState,
+    JointTrajectory, JointTrajectoryControllerState, JointTrajectoryPoint, KeyValue, StringMsg, TfMessage,
 };
-use crate::ros::node_params::{self as np, ControllerParams};
+use crate::ros::node_params::{self as np, CommandInterface, ControllerParams};
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
@@ -44,6 +45,8 @@ pub const READ_ONLY: &[&str] = &[
     "model",
     "joint_names",
     "publish_tf",
+    "command_interface",
+    "joints",
 ];
 
 /// What the loop hands to the publisher thread.
@@ -79,17 +82,29 @@ struct Shared {
     estimates: Slot<Estimates>,
 }
 
-/// Refusals kept for diagnostics.
-#[derive(Default)]
+/// Refusals kept for diagnostics (all counted; identical ones logged at most once a second).
 struct Rejections {
     count: u64,
     recent: VecDeque<String>,
+    log: LogThrottle,
+}
+
+impl Default for Rejections {
+    fn default() -> Self {
+        Self {
+            count: 0,
+            recent: VecDeque::new(),
+            log: LogThrottle::new(1.0),
+        }
+    }
 }
 
 impl Rejections {
     fn push(&mut self, what: String) {
         let what = crate::ros::setpoint::truncate(&what, 512);
-        warn!("refused: {what}");
+        if let Some(skipped) = self.log.admit(&what, now_ns()) {
+            warn!("refused: {}", LogThrottle::line(&what, skipped));
+        }
         self.count += 1;
         if self.recent.len() == 8 {
             self.recent.pop_front();
@@ -231,8 +246,38 @@ fn run_loop(
     }
 }
 
+/// `joint_commands` as `command_interface` says.
+enum CommandPublisher {
+    /// `sensor_msgs/JointState`: `name` = `joint_names`, `effort` in that order.
+    JointState(ros2_client::Publisher<JointState>),
+    /// `std_msgs/Float64MultiArray`: `data[k]` = effort of `joint_names[order[k]]` (`joints`).
+    Array(ros2_client::Publisher<Float64MultiArray>, [usize; 3]),
+}
+
+impl CommandPublisher {
+    fn publish(&self, header: &m::Header, names: &[String], effort: &nalgebra::Vector3<f64>) -> bool {
+        match self {
+            Self::JointState(p) => p
+                .publish(JointState {
+                    header: header.clone(),
+                    name: names.to_vec(),
+                    position: vec![],
+                    velocity: vec![],
+                    effort: effort.as_slice().to_vec(),
+                })
+                .is_ok(),
+            Self::Array(p, order) => p
+                .publish(Float64MultiArray {
+                    layout: Default::default(),
+                    data: order.iter().map(|&i| effort[i]).collect(),
+                })
+                .is_ok(),
+        }
+    }
+}
+
 struct Publishers {
-    command: ros2_client::Publisher<JointState>,
+    command: CommandPublisher,
     state: ros2_client::Publisher<JointTrajectoryControllerState>,
     fuzzy: ros2_client::Publisher<FuzzyPdState>,
     adaptive: ros2_client::Publisher<AdaptiveState>,
@@ -268,14 +313,7 @@ fn run_publisher(
                 let _ = tf.publish(TfMessage { transforms });
             }
         }
-        let cmd = JointState {
-            header: header.clone(),
-            name: names.clone(),
-            position: vec![],
-            velocity: vec![],
-            effort: o.command.effort.as_slice().to_vec(),
-        };
-        if pubs.command.publish(cmd).is_err() {
+        if !pubs.command.publish(&header, &names, &o.command.effort) {
             shared.stats.outgoing_dropped.fetch_add(1, Relaxed);
         } else {
             shared.commands_sent.fetch_add(1, Relaxed);
@@ -588,11 +626,15 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         "JointState",
         &state_qos,
     )?;
+    let (cmd_pkg, cmd_type) = match params.command_interface {
+        CommandInterface::JointState => ("sensor_msgs", "JointState"),
+        CommandInterface::Float64MultiArray => ("std_msgs", "Float64MultiArray"),
+    };
     let t_cmd = topic(
         &mut node,
         &resolve("joint_commands"),
-        "sensor_msgs",
-        "JointState",
+        cmd_pkg,
+        cmd_type,
         &qos_publisher(10),
     )?;
     let t_traj = topic(
@@ -654,7 +696,12 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         (None, None)
     };
     let pubs = Publishers {
-        command: node.create_publisher(&t_cmd, None)?,
+        command: match params.command_interface {
+            CommandInterface::JointState => CommandPublisher::JointState(node.create_publisher(&t_cmd, None)?),
+            CommandInterface::Float64MultiArray => {
+                CommandPublisher::Array(node.create_publisher(&t_cmd, None)?, params.command_order)
+            }
+        },
         state: node.create_publisher(&t_cs, None)?,
         fuzzy: node.create_publisher(&t_fz, None)?,
         adaptive: node.create_publisher(&t_ad, None)?,

@@ -2,6 +2,7 @@
 
 pub mod controller;
 pub mod iae;
+pub mod log_throttle;
 pub mod loop_core;
 pub mod sim;
 

@@ -15,13 +15,14 @@ use nalgebra::Vector3;
 use ros2_client::{NodeName, NodeOptions};
 use tracing::{info, warn};
 
+use super::log_throttle::LogThrottle;
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
-    self as m, Clock, DiagnosticArray, DiagnosticStatus, JointState, KeyValue, StringMsg, TfMessage,
+    self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, KeyValue, StringMsg, TfMessage,
 };
-use crate::ros::node_params::{self as np, SimParams, TimeoutAction};
+use crate::ros::node_params::{self as np, CommandInterface, SimParams, TimeoutAction};
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
 use crate::sim::episode::Noise;
@@ -65,6 +66,42 @@ pub fn command_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) ->
     Ok(CommandSample {
         effort,
         stamp_ns: st.sec as i64 * 1_000_000_000 + st.nanosec as i64,
+        recv_ns,
+    })
+}
+
+/// Validate a `std_msgs/Float64MultiArray` command (ros2_control's
+/// `JointGroupEffortController` layout): `data[k]` is the effort of joint
+/// `joints[order[k]]`. It carries no stamp: `stamp_ns` is the wall time it arrived
+/// (`wall_ns`), so its age counts from then.
+pub fn command_from_array(
+    msg: &crate::ros::msgs::Float64MultiArray,
+    joints: &[String; 3],
+    order: &[usize; 3],
+    recv_ns: i64,
+    wall_ns: i64,
+) -> Result<CommandSample, String> {
+    if msg.data.len() != 3 {
+        return Err(format!(
+            "joint_commands: Float64MultiArray has {} values, needs 3 (joints {:?})",
+            msg.data.len(),
+            order.map(|i| joints[i].as_str())
+        ));
+    }
+    let mut effort = Vector3::zeros();
+    for (k, &i) in order.iter().enumerate() {
+        let e = msg.data[k];
+        if !e.is_finite() {
+            return Err(format!(
+                "joint_commands: data[{k}] (effort of `{}`) = {e} is not finite",
+                joints[i]
+            ));
+        }
+        effort[i] = e;
+    }
+    Ok(CommandSample {
+        effort,
+        stamp_ns: wall_ns,
         recv_ns,
     })
 }
@@ -328,13 +365,11 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     } else {
         qos_stream_subscription(10)
     };
-    let t_cmd = topic(
-        &mut node,
-        &resolve("joint_commands"),
-        "sensor_msgs",
-        "JointState",
-        &cmd_qos,
-    )?;
+    let (cmd_pkg, cmd_type) = match p.command_interface {
+        CommandInterface::JointState => ("sensor_msgs", "JointState"),
+        CommandInterface::Float64MultiArray => ("std_msgs", "Float64MultiArray"),
+    };
+    let t_cmd = topic(&mut node, &resolve("joint_commands"), cmd_pkg, cmd_type, &cmd_qos)?;
     let t_diag = topic(
         &mut node,
         &resolve("/diagnostics"),
@@ -378,7 +413,13 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         clock,
         tf,
     };
-    let sub_cmd = node.create_subscription::<JointState>(&t_cmd, None)?;
+    let is_array = p.command_interface == CommandInterface::Float64MultiArray;
+    let sub_js = (!is_array)
+        .then(|| node.create_subscription::<JointState>(&t_cmd, None))
+        .transpose()?;
+    let sub_array = is_array
+        .then(|| node.create_subscription::<Float64MultiArray>(&t_cmd, None))
+        .transpose()?;
     let pub_diag = node.create_publisher::<DiagnosticArray>(&t_diag, None)?;
     let plant = {
         let mut pl = Plant::new(
@@ -421,7 +462,24 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         tokio::task::spawn_local(async move {
             let _ = spinner.spin().await;
         });
-        let mut cmds = Box::pin(sub_cmd.async_stream());
+        // each command validated as it arrives: Ok(command) or Err(reason it was refused)
+        let (names, order) = (p.joint_names.clone(), p.command_order);
+        let mut log_throttle = LogThrottle::new(1.0);
+        let mut cmds: std::pin::Pin<Box<dyn futures::Stream<Item = Result<CommandSample, String>> + '_>> =
+            match (&sub_js, &sub_array) {
+                (Some(s), _) => Box::pin(s.async_stream().map(move |r| match r {
+                    Ok((msg, _)) => command_from_msg(&msg, &names, now_ns()),
+                    Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
+                })),
+                (_, Some(s)) => Box::pin(s.async_stream().map(move |r| match r {
+                    Ok((msg, _)) => {
+                        let (sec, nsec) = wall_time();
+                        command_from_array(&msg, &names, &order, now_ns(), sec as i64 * 1_000_000_000 + nsec as i64)
+                    }
+                    Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
+                })),
+                (None, None) => Box::pin(futures::stream::pending()),
+            };
         let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
         let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
         let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
@@ -431,25 +489,18 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                 _ = sigint.recv() => break,
                 _ = sigterm.recv() => break,
                 Some(r) = cmds.next() => match r {
-                    Ok((msg, _)) => match command_from_msg(&msg, &p.joint_names, now_ns()) {
-                        Ok(c) => {
-                            shared.command.write(c);
-                            if let Some(t) = notify_tx.as_ref() {
-                                let _ = t.try_send(());
-                            }
+                    Ok(c) => {
+                        shared.command.write(c);
+                        if let Some(t) = notify_tx.as_ref() {
+                            let _ = t.try_send(());
                         }
-                        Err(e) => {
-                            warn!("refused: {e}");
-                            shared.rejected.fetch_add(1, Relaxed);
-                            if let Ok(mut g) = shared.last_rejection.lock() {
-                                *g = e;
-                            }
-                        }
-                    },
+                    }
                     Err(e) => {
-                        // counted like a refused command, so /diagnostics shows it too
-                        let e = format!("joint_commands: undecodable message: {e:?}");
-                        warn!("{e}");
+                        // an undecodable message is counted like a refused command, so
+                        // /diagnostics shows it too; identical ones logged at most once a second
+                        if let Some(skipped) = log_throttle.admit(&e, now_ns()) {
+                            warn!("refused: {}", LogThrottle::line(&e, skipped));
+                        }
                         shared.rejected.fetch_add(1, Relaxed);
                         if let Ok(mut g) = shared.last_rejection.lock() {
                             *g = e;

@@ -486,6 +486,45 @@ ros_message! {
     fields: [("data", "string")]
 }
 
+/// `std_msgs/MultiArrayDimension`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct MultiArrayDimension {
+    pub label: String,
+    pub size: u32,
+    pub stride: u32,
+}
+
+ros_message! {
+    MultiArrayDimension, "std_msgs", "MultiArrayDimension", "ros2_std/std_msgs/msg/MultiArrayDimension.msg",
+    fields: [("label", "string"), ("size", "uint32"), ("stride", "uint32")]
+}
+
+/// `std_msgs/MultiArrayLayout`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct MultiArrayLayout {
+    pub dim: Vec<MultiArrayDimension>,
+    pub data_offset: u32,
+}
+
+ros_message! {
+    MultiArrayLayout, "std_msgs", "MultiArrayLayout", "ros2_std/std_msgs/msg/MultiArrayLayout.msg",
+    fields: [("dim", "std_msgs/MultiArrayDimension[]"), ("data_offset", "uint32")]
+}
+
+/// `std_msgs/Float64MultiArray`: ros2_control's `JointGroupEffortController` command
+/// (`data` in the order of its `joints`, N and N·m; the layout is left empty, as
+/// ros2_control neither needs nor reads it).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct Float64MultiArray {
+    pub layout: MultiArrayLayout,
+    pub data: Vec<f64>,
+}
+
+ros_message! {
+    Float64MultiArray, "std_msgs", "Float64MultiArray", "ros2_std/std_msgs/msg/Float64MultiArray.msg",
+    fields: [("layout", "std_msgs/MultiArrayLayout"), ("data", "float64[]")]
+}
+
 // ---------------------------------------------------------------------------------------
 // trajectory_msgs
 // ---------------------------------------------------------------------------------------
@@ -776,6 +815,9 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
     <TransformStamped as RosMessage>::TYPE_INFO,
     <TfMessage as RosMessage>::TYPE_INFO,
     <StringMsg as RosMessage>::TYPE_INFO,
+    <MultiArrayDimension as RosMessage>::TYPE_INFO,
+    <MultiArrayLayout as RosMessage>::TYPE_INFO,
+    <Float64MultiArray as RosMessage>::TYPE_INFO,
     <JointTrajectoryPoint as RosMessage>::TYPE_INFO,
     <JointTrajectory as RosMessage>::TYPE_INFO,
     <MultiDOFJointTrajectoryPoint as RosMessage>::TYPE_INFO,
@@ -915,6 +957,9 @@ pub fn msg_dependencies(text: &str, package: &str) -> BTreeSet<String> {
 
 // ros2-client's marker trait for every message the nodes publish or subscribe.
 impl ros2_client::Message for Time {}
+impl ros2_client::Message for MultiArrayDimension {}
+impl ros2_client::Message for MultiArrayLayout {}
+impl ros2_client::Message for Float64MultiArray {}
 impl ros2_client::Message for Duration {}
 impl ros2_client::Message for Header {}
 impl ros2_client::Message for Clock {}

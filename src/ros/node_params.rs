@@ -280,6 +280,84 @@ fn joint_names(map: &ParamMap, model: &ModelParams) -> Result<[String; 3], NodeP
     }
 }
 
+/// How the controller sends its efforts (`command_interface`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CommandInterface {
+    /// `sensor_msgs/JointState` with `name` and `effort` (what `rpp_sim` reads).
+    JointState,
+    /// `std_msgs/Float64MultiArray`, the efforts in the order of `joints`: what
+    /// ros2_control's `effort_controllers/JointGroupEffortController` reads on
+    /// `<controller>/commands` (remap `joint_commands` there).
+    Float64MultiArray,
+}
+
+impl CommandInterface {
+    /// The parameter values, in the order of the enum.
+    pub const NAMES: [&'static str; 2] = ["joint_state", "float64_multi_array"];
+
+    /// The parameter value naming it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::JointState => Self::NAMES[0],
+            Self::Float64MultiArray => Self::NAMES[1],
+        }
+    }
+}
+
+fn command_interface(map: &ParamMap) -> Result<CommandInterface, NodeParamError> {
+    match get_str(map, "command_interface")?.as_str() {
+        "joint_state" => Ok(CommandInterface::JointState),
+        "float64_multi_array" => Ok(CommandInterface::Float64MultiArray),
+        other => Err(invalid(
+            "command_interface",
+            format!(
+                "unknown interface `{other}` (one of {})",
+                CommandInterface::NAMES.join(", ")
+            ),
+        )),
+    }
+}
+
+/// `joints`: the order of the entries of a `float64_multi_array` command, as indices into
+/// `joint_names` (`order[k]` = the joint of entry k). Empty (the default) = `joint_names`'
+/// order; otherwise each of `joint_names` exactly once (ros2_control's `joints` list).
+fn command_order(map: &ParamMap, joint_names: &[String; 3]) -> Result<[usize; 3], NodeParamError> {
+    let names = match map.get("joints") {
+        None => return Ok([0, 1, 2]),
+        Some(ParamValue::StringArray(v)) if v.is_empty() => return Ok([0, 1, 2]),
+        Some(ParamValue::StringArray(v)) => v,
+        Some(o) => {
+            return Err(invalid(
+                "joints",
+                format!("must be a string array, got {}", o.type_name()),
+            ))
+        }
+    };
+    if names.len() != 3 {
+        return Err(invalid(
+            "joints",
+            format!(
+                "needs the 3 joints {joint_names:?} in some order, got {} names",
+                names.len()
+            ),
+        ));
+    }
+    let mut order = [0usize; 3];
+    for (k, n) in names.iter().enumerate() {
+        let Some(i) = joint_names.iter().position(|j| j == n) else {
+            return Err(invalid(
+                "joints",
+                format!("`{n}` is not one of joint_names {joint_names:?}"),
+            ));
+        };
+        if order[..k].contains(&i) {
+            return Err(invalid("joints", format!("`{n}` is listed twice")));
+        }
+        order[k] = i;
+    }
+    Ok(order)
+}
+
 fn load_model(map: &ParamMap) -> Result<(String, ModelParams), NodeParamError> {
     let spec = get_str(map, "model")?;
     let m = ModelParams::load(&spec).map_err(|e| NodeParamError::Model {
@@ -311,6 +389,11 @@ pub struct ControllerParams {
     /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2));
     /// the parameter's -1 (automatic) gives min(100 µs, T/4).
     pub phase_lock_offset_s: f64,
+    /// The message type of the commands on `joint_commands`.
+    pub command_interface: CommandInterface,
+    /// `joints`: entry k of a `float64_multi_array` command is the effort of joint
+    /// `joint_names[command_order[k]]`.
+    pub command_order: [usize; 3],
     /// Publish `/tf` (the URDF's link transforms of each state the controller answers and
     /// its reference as frame `tool0_setpoint`, at most every [`SIM_TF_PERIOD_S`]) and
     /// `robot_description` (transient local) of its model.
@@ -334,6 +417,8 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("phase_lock.enabled".into(), ParamValue::Bool(true));
     m.insert("phase_lock.offset".into(), ParamValue::Double(-1.0));
     m.insert("publish_tf".into(), ParamValue::Bool(false));
+    m.insert("command_interface".into(), ParamValue::String("joint_state".into()));
+    m.insert("joints".into(), ParamValue::StringArray(Vec::new()));
     if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
@@ -520,6 +605,8 @@ impl ControllerParams {
                 ),
             ));
         };
+        let command_interface = command_interface(map)?;
+        let command_order = command_order(map, &joint_names)?;
         Ok(Self {
             rate_hz,
             state_timeout_s,
@@ -527,6 +614,8 @@ impl ControllerParams {
             model_spec,
             model,
             joint_names,
+            command_interface,
+            command_order,
             saturate,
             controller,
             realtime_priority: realtime_priority as i32,
@@ -572,6 +661,11 @@ pub struct SimParams {
     pub model_spec: String,
     pub model: ModelParams,
     pub joint_names: [String; 3],
+    /// The message type the sim reads on `joint_commands`.
+    pub command_interface: CommandInterface,
+    /// `joints`: entry k of a `float64_multi_array` command is the effort of joint
+    /// `joint_names[command_order[k]]`.
+    pub command_order: [usize; 3],
     pub initial_position: Vector3<f64>,
     pub command_timeout_s: f64,
     pub timeout_action: TimeoutAction,
@@ -620,6 +714,8 @@ pub fn sim_defaults() -> ParamMap {
     m.insert("disturbance.effort".into(), ParamValue::DoubleArray(vec![0.0; 3]));
     m.insert("disturbance.start".into(), ParamValue::Double(0.0));
     m.insert("publish_tf".into(), ParamValue::Bool(true));
+    m.insert("command_interface".into(), ParamValue::String("joint_state".into()));
+    m.insert("joints".into(), ParamValue::StringArray(Vec::new()));
     m
 }
 
@@ -672,12 +768,25 @@ impl SimParams {
                 format!("{disturbance_start_s} s must be finite and >= 0"),
             ));
         }
+        let command_interface = command_interface(map)?;
+        let command_order = command_order(map, &joint_names)?;
+        let use_sim_time = get_bool(map, "use_sim_time")?;
+        let lockstep = get_bool(map, "lockstep")?;
+        if command_interface == CommandInterface::Float64MultiArray && use_sim_time && lockstep {
+            return Err(invalid(
+                "command_interface",
+                "float64_multi_array commands carry no stamp, so lockstep (use_sim_time with lockstep) \
+                 cannot tell which state they answer: use joint_state, or lockstep:=false",
+            ));
+        }
         Ok(Self {
             rate_hz,
             substeps: substeps as u32,
             model_spec,
             model,
             joint_names,
+            command_interface,
+            command_order,
             initial_position,
             command_timeout_s: positive("command_timeout", get_f64(map, "command_timeout")?)?,
             timeout_action,
@@ -687,8 +796,8 @@ impl SimParams {
             noise_velocity_std: nonneg3("noise.velocity_std")?,
             noise_seed: seed as u64,
             payload_kg,
-            use_sim_time: get_bool(map, "use_sim_time")?,
-            lockstep: get_bool(map, "lockstep")?,
+            use_sim_time,
+            lockstep,
             diagnostics_period_s: positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?,
             disturbance_effort,
             disturbance_start_s,
@@ -731,6 +840,16 @@ pub fn controller_description(name: &str) -> Option<(&'static str, &'static str)
         "publish_tf" => (
             "publish /tf (the URDF's link transforms of each answered state, and the reference as tool0_setpoint, at most every 20 ms) and robot_description (transient local)",
             "read-only",
+        ),
+        "command_interface" => (
+            "message type on joint_commands: joint_state (sensor_msgs/JointState, name + effort) or float64_multi_array \
+             (std_msgs/Float64MultiArray in the order of joints, as ros2_control's JointGroupEffortController reads on \
+             <controller>/commands: remap joint_commands there)",
+            "joint_state or float64_multi_array; read-only",
+        ),
+        "joints" => (
+            "order of a float64_multi_array command's entries (ros2_control's joints list); empty = joint_names' order",
+            "empty or each of joint_names once; read-only",
         ),
         "mode" => (
             "control law: pd, fuzzy_pd, fuzzy_pid (fuzzy PD + integral), robust (fuzzy PD + boundary-layer robust term), \
@@ -808,6 +927,16 @@ pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
         "publish_tf" => (
             "publish /tf (the URDF's link transforms of the published state, at most every 20 ms) and robot_description (transient local)",
             "",
+        ),
+        "command_interface" => (
+            "message type read on joint_commands: joint_state (sensor_msgs/JointState, efforts matched by name) or \
+             float64_multi_array (std_msgs/Float64MultiArray in the order of joints, as ros2_control's \
+             JointGroupEffortController takes on <controller>/commands: remap joint_commands there)",
+            "joint_state or float64_multi_array (not with lockstep in simulated time: no stamp)",
+        ),
+        "joints" => (
+            "order of a float64_multi_array command's entries (ros2_control's joints list); empty = joint_names' order",
+            "empty or each of joint_names once",
         ),
         _ => return None,
     })

@@ -681,3 +681,28 @@ def test_controller_publish_tf_adds_the_setpoint_frame(spawn, rust_bin, local_bu
     peer.wait(lambda: desc, 10, "robot_description from the controller")
     assert str(desc[0].data).startswith("<?xml")
     assert ctrl.returncode is None, ctrl.log()
+
+
+def test_shipped_rviz_config_matches_the_urdf_and_topics(repo_root):
+    """launch_scripts/config/rpp.rviz: its fixed frame is the URDF's root link, the robot
+    model comes from the transient-local robot_description topic the nodes publish, the TF
+    display enables frames that exist (URDF links or tool0_setpoint), and the launch file
+    starts rviz2 with this file."""
+    import xml.etree.ElementTree as ET
+    import yaml
+    cfg = yaml.safe_load((repo_root / "launch_scripts" / "config" / "rpp.rviz").read_text())
+    urdf = ET.parse(repo_root / "launch_scripts" / "config" / "rpp_arm.urdf").getroot()
+    links = {e.get("name") for e in urdf.findall("link")}
+    children = {j.find("child").get("link") for j in urdf.findall("joint")}
+    roots = links - children
+    vm = cfg["Visualization Manager"]
+    assert [vm["Global Options"]["Fixed Frame"]] == sorted(roots), (vm["Global Options"], roots)
+    displays = {d["Class"]: d for d in vm["Displays"]}
+    rm = displays["rviz_default_plugins/RobotModel"]
+    assert rm["Description Source"] == "Topic"
+    assert rm["Description Topic"]["Value"] == "/robot_description"
+    assert rm["Description Topic"]["Durability Policy"] == "Transient Local"
+    frames = {k for k in displays["rviz_default_plugins/TF"]["Frames"] if k != "All Enabled"}
+    assert frames and frames <= links | {"tool0_setpoint"}, frames - links
+    launch = (repo_root / "launch_scripts" / "rpp.launch.py").read_text()
+    assert '"rpp.rviz"' in launch and '"-d"' in launch

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import re
 import signal
+import shutil
 import time
 from typing import Dict
 
@@ -66,10 +67,14 @@ def test_launch_by_path(cfg, open_config, bins, tmp_path):
     """ros2 launch of the checkout's launch file with bin_dir:= the built binaries."""
     bin_dir = bins["rpp_controller"].parent
     assert (bin_dir / "rpp_sim").is_file(), f"rpp_sim and rpp_controller must be in one directory ({bin_dir})"
+    # rviz:=true where rviz2 is absent (this bundle has none): the launch says so and runs the nodes
+    no_rviz = shutil.which("rviz2") is None
     with open_config(cfg, tmp_path) as ros:
-        launch = ros.spawn(["ros2", "launch", ru.LAUNCH_SCRIPTS / "rpp.launch.py", f"bin_dir:={bin_dir}"],
-                           name="ros2_launch")
+        launch = ros.spawn(["ros2", "launch", ru.LAUNCH_SCRIPTS / "rpp.launch.py", f"bin_dir:={bin_dir}",
+                            *(["rviz:=true"] if no_rviz else [])], name="ros2_launch")
         _check_launch_run(ros, launch)
+        if no_rviz:
+            assert "rviz2 is not installed here" in launch.output(), launch.log(4000)
 
 
 # ----------------------------------------------------------------------------------------
