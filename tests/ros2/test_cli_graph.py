@@ -289,24 +289,29 @@ def _probe_and_info(g: Graph, topics: Dict[str, str], raw: List[str], env=None) 
     topic at once while it is up, then let it print its own graph view (incl. ``raw``)."""
     ros = g.ros
     done = ros.tmp / f"probe_done_{time.monotonic_ns()}"
-    probe = ros.spawn(["python3", ru.TESTS_ROS2 / "rclpy_probe.py", "endpoints", "--hold", "60", "--until-file", done,
+    probe = ros.spawn(["python3", ru.TESTS_ROS2 / "rclpy_probe.py", "endpoints", "--hold", "150", "--until-file", done,
                        *[x for t, ty in topics.items() for x in ("--topic", f"{t}={ty}")],
                        *[x for r in raw for x in ("--raw-topic", r)]], name="rclpy_probe", env=env)
     try:
         probe.wait_output("ready", 30, stream="stderr")
         time.sleep(1.0)                   # let our nodes see the probe's endpoints (and it theirs)
-        def info(t: str) -> ru.CliResult:
-            r = ros.run(_cli("topic", "info", "-v", t), timeout=CLI_TIMEOUT, env=env)
+
+        def first(t: str) -> ru.CliResult:
+            return ros.run(_cli("topic", "info", "-v", t), timeout=CLI_TIMEOUT, env=env)
+
+        def missed(r: ru.CliResult) -> bool:
+            """A discovery miss: the probe or our nodes not seen yet, or endpoints seen by SEDP
+            before their participant's ros_discovery_info arrived (the CLI names no node)."""
             nodes = {e.get("node") for e in ru.parse_topic_info(r.stdout)}
-            # a discovery miss: the probe or our nodes not seen yet, or endpoints seen by SEDP
-            # before the participant's ros_discovery_info arrived (the CLI then names no node)
-            unattributed = bool(nodes & UNATTRIBUTED)
-            if not r.timed_out and not r.crash and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"}
-                                                    or unattributed):
-                r = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT, env=env)
-            return r        # a discovery miss (probe's or ours) retried once with the long spin
+            return (not r.timed_out and not r.crash
+                    and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"} or bool(nodes & UNATTRIBUTED)))
         with ThreadPoolExecutor(max_workers=PARALLEL) as ex:
-            infos = dict(zip(topics, ex.map(info, topics)))
+            infos = dict(zip(topics, ex.map(first, topics)))
+        # misses are retried one at a time with the long spin: five Fast DDS CLI processes
+        # starting at once on two cores can each take longer than the short spin to hear
+        # every participant's graph data (seen for rclpy's own probe as well as for ours)
+        for t in [t for t, r in infos.items() if missed(r)]:
+            infos[t] = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT, env=env)
         done.touch()
         ru.wait_until(lambda: probe.poll() is not None, 30, "the rclpy probe to finish")
     finally:
