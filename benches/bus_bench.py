@@ -21,7 +21,13 @@ With `--view-pairs N`: the same with `rpp_view` (the Foxglove relay) instead of 
 with one Foxglove WebSocket client (tests/py/test_view.py's) subscribed to the same three
 topics and reading everything; also the relay's CPU and the client's message rate.
 
+The floor: before and after each wall-clock run, `rpp_floor` (the controller's absolute-deadline
+loop with nothing in it, same rate and priority) runs for `--floor-seconds`; every figure is
+printed beside the floor's (the mean of the two) and as a ratio. `--load N` runs N CPU-bound
+processes (`yes > /dev/null`) at normal priority during all of it, floors included.
+
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
+       [--floor-seconds 5] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
        [--json out.json]
 """
@@ -40,6 +46,28 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "launch_scripts"))
+
+FLOOR = re.compile(r"floor summary: (\d+) cycles at ([\d.]+) Hz, missed (\d+) \(([\d.]+) %\); lateness p50 ([\d.]+) µs "
+                   r"p99 ([\d.]+) µs p99.9 ([\d.]+) µs max ([\d.]+) µs")
+
+
+def floor(bin_dir, rate, seconds, priority):
+    """One rpp_floor run: {missed_pct, lateness_p50_us, lateness_p99_us, lateness_max_us} (or {})."""
+    if seconds <= 0:
+        return {}
+    r = subprocess.run([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds), "--priority",
+                        str(priority)], capture_output=True, text=True, timeout=seconds + 30)
+    m = FLOOR.search(r.stdout)
+    if not m:
+        print(f"rpp_floor failed: {r.stdout} {r.stderr}", file=sys.stderr)
+        return {}
+    g = [float(x) for x in m.groups()]
+    return {"missed_pct": g[3], "lateness_p50_us": g[4], "lateness_p99_us": g[5], "lateness_max_us": g[7]}
+
+
+def floors_mean(a, b):
+    return {k: (a[k] + b[k]) / 2 for k in a if k in b}
+
 
 SUMMARY = re.compile(
     r"loop summary: (\d+) cycles at ([\d.]+) Hz, missed (\d+) \(([\d.]+) %\), stale (\d+), saturated (\d+), dropped (\d+); "
@@ -220,14 +248,38 @@ def main():
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra controller parameter for every run (repeatable)")
+    ap.add_argument("--floor-seconds", type=float, default=5.0,
+                    help="rpp_floor before and after each wall-clock run (0 = no floor)")
+    ap.add_argument("--load", type=int, default=0, help="CPU-bound processes at normal priority during the bench")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
     a = ap.parse_args()
     bin_dir = Path(a.bin_dir)
+    hogs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL, start_new_session=True) for _ in range(a.load)]
+    try:
+        bench(a, bin_dir)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait(5)
+
+
+def with_floor(a, bin_dir, rate, fn):
+    """fn() between two floors at `rate`: its result with "floor" (mean), "floor_before/after"."""
+    f0 = floor(bin_dir, rate, a.floor_seconds, a.priority)
+    res = fn()
+    f1 = floor(bin_dir, rate, a.floor_seconds, a.priority)
+    if f0 and f1:
+        res.update(floor=floors_mean(f0, f1), floor_before=f0, floor_after=f1)
+    res["load"] = a.load
+    return res
+
+
+def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
     results = []
     for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
-        results.append(run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra))
+        results.append(with_floor(a, bin_dir, r, lambda: run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra)))
         print(json.dumps(results[-1]), flush=True)
     if a.lockstep_seconds > 0:
         results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
@@ -251,11 +303,17 @@ def main():
             print(json.dumps(phase[-1]), flush=True)
     results += pairs + views + phase
     print()
-    print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'jit p99 µs':>11} {'jit max µs':>11} {'lat p50 µs':>11} "
-          f"{'lat p99 µs':>11} {'RSS MB':>7} {'RT factor':>9}")
+    print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
+    print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
+          f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
+          f"{'RT factor':>9}")
     for r in results:
+        f = r.get("floor", {})
+        fp99 = f.get("lateness_p99_us", float("nan"))
+        ratio = r.get("jitter_p99_us", 0) / fp99 if fp99 and fp99 == fp99 else float("nan")
         print(f"{'lockstep' if r['sim_time'] else 'wall':>9} {r['rate_hz']:>6} {r.get('cycles', 0):>8} {r.get('missed_pct', 0):>9.3f} "
-              f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('jitter_max_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
+              f"{f.get('missed_pct', float('nan')):>8.3f} {r.get('jitter_p99_us', 0):>11.1f} {fp99:>9.1f} {ratio:>6.2f} "
+              f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f}")
     if pairs:
         print()

@@ -11,6 +11,14 @@ export CARGO_INCREMENTAL=${CARGO_INCREMENTAL:-0}
 log=$(mktemp -d)
 echo "== python packages (requirements.txt)"
 python3 -m pip install -q --disable-pip-version-check -r requirements.txt
+# nftables (packet loss on the link of tests/py/test_two_hosts.py); that test skips with the
+# reason where it cannot be installed
+if ! command -v nft >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  echo "== nftables (apt-get)"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -q nftables >/dev/null 2>&1 \
+    || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q nftables >/dev/null 2>&1; } \
+    || echo "nftables not installed: tests/py/test_two_hosts.py will skip"
+fi
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy --all-targets -- -D warnings"

@@ -409,7 +409,7 @@ pub fn controller_defaults() -> ParamMap {
     m.insert("model".into(), ParamValue::String("physical".into()));
     m.insert("saturate".into(), ParamValue::Bool(true));
     m.insert("gains_file".into(), ParamValue::String(String::new()));
-    m.insert("realtime.priority".into(), ParamValue::Integer(0));
+    m.insert("realtime.priority".into(), ParamValue::Integer(50));
     m.insert("realtime.cpu".into(), ParamValue::Integer(-1));
     m.insert("realtime.mlockall".into(), ParamValue::Bool(false));
     m.insert("diagnostics_period".into(), ParamValue::Double(1.0));

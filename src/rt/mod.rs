@@ -3,6 +3,7 @@
 //! non-blocking hand-off slots.
 
 pub mod clock;
+pub mod floor;
 pub mod handoff;
 pub mod phase;
 pub mod realtime;
