@@ -1,5 +1,5 @@
 # ament_cmake package rpp_control: builds the repository's top-level Cargo package
-# (library + rpp_controller, rpp_tune, rpp_model, rpp_record, rpp_view) with cargo and installs
+# (library + rpp_controller, rpp_tune, rpp_model, rpp_record, rpp_view, rpp_floor) with cargo and installs
 # the executables, the launch file and the configuration. The Cargo package itself
 # stays at the repository root (plain `cargo build` needs no ROS 2); this directory
 # only exists because colcon stops descending at the first package it finds, so a
@@ -13,7 +13,7 @@ include("${CMAKE_CURRENT_SOURCE_DIR}/../cmake/rpp_cargo.cmake")
 
 rpp_cargo_build(
   PACKAGE rpp_control
-  BINARIES rpp_controller rpp_tune rpp_model rpp_record rpp_view
+  BINARIES rpp_controller rpp_tune rpp_model rpp_record rpp_view rpp_floor
 )
 
 # share/rpp_control/launch/rpp.launch.py finds its configuration in ../config

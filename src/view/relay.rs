@@ -89,6 +89,8 @@ pub struct ViewSummary {
     pub topics: Vec<(String, u64)>,
     pub tf_published: u64,
     pub clients_seen: u64,
+    /// Messages dropped for clients whose outbox (`--client-queue`) was full.
+    pub dropped_for_slow_clients: u64,
 }
 
 impl ViewSummary {
@@ -96,10 +98,11 @@ impl ViewSummary {
     pub fn line(&self) -> String {
         let per: Vec<String> = self.topics.iter().map(|(t, n)| format!("{t} {n}")).collect();
         format!(
-            "rpp_view: received: {}; tf published: {}; clients: {}",
+            "rpp_view: received: {}; tf published: {}; clients: {}; dropped for slow clients: {}",
             if per.is_empty() { "none".into() } else { per.join(", ") },
             self.tf_published,
-            self.clients_seen
+            self.clients_seen,
+            self.dropped_for_slow_clients
         )
     }
 }
@@ -565,6 +568,8 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
             }
         };
         tokio::pin!(until);
+        // drops for slow clients (counted by the SDK, patched): reported at most once a second
+        let (mut dropped_reported, mut last_drop_report) = (0u64, Instant::now());
         loop {
             tokio::select! {
                 _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
@@ -574,6 +579,15 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
                     if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
                         relay.borrow_mut().poll_discovery();
                         last_discovery = Some(Instant::now());
+                    }
+                    let dropped = foxglove::websocket::dropped_message_count();
+                    if dropped > dropped_reported && last_drop_report.elapsed() >= Duration::from_secs(1) {
+                        warn!(
+                            "dropped {} messages for slow clients (outbox of --client-queue full; {dropped} in all)",
+                            dropped - dropped_reported
+                        );
+                        dropped_reported = dropped;
+                        last_drop_report = Instant::now();
                     }
                     relay.borrow_mut().take_all();
                 }
@@ -587,6 +601,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
             topics: r.slots.iter().map(|s| (s.name.clone(), s.received)).collect(),
             tf_published: r.tf_published,
             clients_seen: clients_seen.load(Relaxed),
+            dropped_for_slow_clients: foxglove::websocket::dropped_message_count(),
         }
     };
     drop(node);

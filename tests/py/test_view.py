@@ -21,8 +21,10 @@ Run: python3 -m pytest -q tests/py/test_view.py   (cargo build --workspace first
 from __future__ import annotations
 
 import json
+import os
 import math
 import re
+import signal
 import socket
 import struct
 import subprocess
@@ -447,13 +449,24 @@ def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin, ros_en
             good.recv(0.2)
         assert "outbox for client" in view.stderr() and "full" in view.stderr(), view.log()
         assert "client disconnected" in view.stderr(), view.log()
+        # ... and counted them: a WARN with the count (at most once a second)
+        end = time.monotonic() + 10
+        while "messages for slow clients" not in view.stderr() and time.monotonic() < end:
+            good.recv(0.2)
+        logged = [int(n) for n in re.findall(r"dropped (\d+) messages for slow clients", view.stderr())]
+        assert logged and all(n > 0 for n in logged), view.log()
     finally:
         good.close()
         if stalled:
             stalled.ws.socket.close()
         if vanish:
             vanish.close()
-    assert view.returncode is None, view.log()
+    assert view.popen.poll() is None, view.log()
+    # the exit summary carries the total, at least what was logged
+    os.killpg(view.popen.pid, signal.SIGINT)
+    view.popen.wait(15)
+    m = re.search(r"dropped for slow clients: (\d+)", view.stdout())
+    assert m and int(m.group(1)) >= sum(logged), view.log()
 
 
 def test_ten_clients(spawn, rust_bin, ros_env):
