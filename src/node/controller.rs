@@ -126,6 +126,9 @@ struct LoopTiming {
     every: u32,
     /// Phase lock to the states' arrival (wall-clock mode only).
     phase: Option<PhaseLock>,
+    /// Wall-clock mode: how long a cycle whose state has not come yet waits for it (ns),
+    /// woken by the I/O side as it arrives (a quarter period, at most 250 µs).
+    grace_ns: i64,
 }
 
 fn run_loop(
@@ -140,6 +143,7 @@ fn run_loop(
         sim_time,
         every,
         mut phase,
+        grace_ns,
     } = timing;
     let period_ns = (1e9 / rate_hz).round() as i64;
     let dt = period_ns as f64 * 1e-9;
@@ -151,25 +155,40 @@ fn run_loop(
     let mut activation_sent = 0u64;
     while !shared.shutdown.load(Relaxed) {
         let t_start;
-        if let Some(rx) = notify.as_ref() {
-            // simulated time: one step per new joint state
-            match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(()) => {}
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => break,
+        match notify.as_ref() {
+            Some(rx) if sim_time => {
+                // simulated time: one step per new joint state
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(()) => {}
+                    Err(RecvTimeoutError::Timeout) => continue,
+                    Err(RecvTimeoutError::Disconnected) => break,
+                }
+                t_start = now_ns();
             }
-            t_start = now_ns();
-        } else {
-            sleep_until_ns(next);
-            t_start = now_ns();
-            let late = t_start - next;
-            shared.stats.jitter.record(late.unsigned_abs());
-            if late > period_ns {
-                let missed = late / period_ns;
-                shared.stats.missed_cycles.fetch_add(missed as u64, Relaxed);
-                next += missed * period_ns;
+            arrival => {
+                sleep_until_ns(next);
+                let t_wake = now_ns();
+                let late = t_wake - next;
+                shared.stats.jitter.record(late.unsigned_abs());
+                if late > period_ns {
+                    let missed = late / period_ns;
+                    shared.stats.missed_cycles.fetch_add(missed as u64, Relaxed);
+                    next += missed * period_ns;
+                }
+                next += period_ns;
+                // take the state as it arrives: when this period's state is a little late, wait
+                // for it (woken by the I/O side) rather than answer it a whole period later
+                if let Some(rx) = arrival {
+                    let limit = t_wake + grace_ns;
+                    while !shared.state.has_newer(seen_state) {
+                        let left = limit - now_ns();
+                        if left <= 0 || rx.recv_timeout(Duration::from_nanos(left as u64)).is_err() {
+                            break;
+                        }
+                    }
+                }
+                t_start = now_ns();
             }
-            next += period_ns;
         }
         if let Some((s, (cfg, timeout))) = shared.config.try_read_newer(seen_cfg) {
             seen_cfg = s;
@@ -728,11 +747,11 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let controller = Controller::new(params.controller)?;
     let core = LoopCore::new(controller, params.state_timeout_s, params.use_sim_time);
     let (out_tx, out_rx) = sync_channel::<Outgoing>(256);
-    let (notify_tx, notify_rx) = if params.use_sim_time {
+    // a token per accepted state: drives the loop in simulated time, wakes a cycle waiting
+    // for a late state in wall-clock time
+    let (notify_tx, notify_rx) = {
         let (t, r) = sync_channel::<()>(1);
         (Some(t), Some(r))
-    } else {
-        (None, None)
     };
     let mode = Arc::new(Mutex::new(params.mode().to_string()));
     let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
@@ -764,6 +783,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
                     sim_time: sim,
                     every,
                     phase,
+                    grace_ns: ((0.25e9 / rate) as i64).min(250_000),
                 };
                 run_loop(shared, core, timing, out_tx, notify_rx)
             })?

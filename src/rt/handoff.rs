@@ -42,6 +42,13 @@ impl<T: Copy> Slot<T> {
         }
     }
 
+    /// Whether a value newer than `seen` is in the slot (real-time side: never blocks;
+    /// `false` on contention).
+    #[inline]
+    pub fn has_newer(&self, seen: u64) -> bool {
+        self.inner.try_lock().is_ok_and(|g| g.0 > seen && g.1.is_some())
+    }
+
     /// The value if it is newer than `seen` (real-time side: never blocks; `None` on
     /// contention or when nothing new).
     #[inline]
