@@ -119,23 +119,7 @@ impl LoopCore {
     ) -> CycleOutput {
         *events = CycleEvents::default();
         if let Some(s) = new_state {
-            match &self.state {
-                // an older (or repeated) stamp is never used — unless, in simulated time, the
-                // states had stopped for longer than the timeout: then the plant was restarted
-                // (its clock starts again at 0) and the loop starts over by holding
-                Some(last)
-                    if s.stamp_ns <= last.stamp_ns
-                        && !(self.sim_time && s.recv_ns - last.recv_ns > self.state_timeout_ns) =>
-                {
-                    events.older_state = true
-                }
-                Some(last) if s.stamp_ns <= last.stamp_ns => {
-                    self.state = Some(s);
-                    self.hold_pending = true;
-                    self.controller.reset();
-                }
-                _ => self.state = Some(s),
-            }
+            self.take_state(s, events);
         }
         if let Some(sp) = new_setpoint {
             self.pending = Some(sp);
@@ -166,23 +150,7 @@ impl LoopCore {
             self.hold_pending = false;
         }
         if let Some(sp) = self.pending.take() {
-            let here = self
-                .trajectory
-                .sample((now - self.trajectory_t0_ns) as f64 * 1e-9)
-                .position;
-            self.trajectory = match sp {
-                SetpointCmd::Hold => Trajectory::hold(here),
-                SetpointCmd::Run(mut t) => {
-                    t.activate(&here);
-                    t
-                }
-            };
-            self.trajectory_t0_ns = now;
-            self.activation = Some(Activation {
-                seq: self.activation.map(|a| a.seq + 1).unwrap_or(1),
-                stamp_ns: state.stamp_ns,
-                target: self.trajectory.final_position(),
-            });
+            self.start_setpoint(sp, now, state.stamp_ns);
         }
         let reference = self.trajectory.sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
         let js = JointState::new(state.position, state.velocity);
@@ -192,5 +160,47 @@ impl LoopCore {
             reference,
             command,
         }
+    }
+
+    /// A new state: kept unless its stamp is not newer than the last one's.
+    fn take_state(&mut self, s: StateSample, events: &mut CycleEvents) {
+        match &self.state {
+            // an older (or repeated) stamp is never used — unless, in simulated time, the
+            // states had stopped for longer than the timeout: then the plant was restarted
+            // (its clock starts again at 0) and the loop starts over by holding
+            Some(last)
+                if s.stamp_ns <= last.stamp_ns
+                    && !(self.sim_time && s.recv_ns - last.recv_ns > self.state_timeout_ns) =>
+            {
+                events.older_state = true
+            }
+            Some(last) if s.stamp_ns <= last.stamp_ns => {
+                self.state = Some(s);
+                self.hold_pending = true;
+                self.controller.reset();
+            }
+            _ => self.state = Some(s),
+        }
+    }
+
+    /// Start the setpoint `sp` from where the reference is at `now` (ns).
+    fn start_setpoint(&mut self, sp: SetpointCmd, now: i64, stamp_ns: i64) {
+        let here = self
+            .trajectory
+            .sample((now - self.trajectory_t0_ns) as f64 * 1e-9)
+            .position;
+        self.trajectory = match sp {
+            SetpointCmd::Hold => Trajectory::hold(here),
+            SetpointCmd::Run(mut t) => {
+                t.activate(&here);
+                t
+            }
+        };
+        self.trajectory_t0_ns = now;
+        self.activation = Some(Activation {
+            seq: self.activation.map(|a| a.seq + 1).unwrap_or(1),
+            stamp_ns,
+            target: self.trajectory.final_position(),
+        });
     }
 }

@@ -4,6 +4,7 @@ pub mod controller;
 pub mod iae;
 pub mod log_throttle;
 pub mod loop_core;
+pub mod params;
 pub mod sim;
 
 /// `tracing` to stderr, filtered by `RUST_LOG` (default `info`, with the DDS stack's
@@ -70,5 +71,19 @@ impl<P> NodeStart<P> {
             map,
             params,
         })
+    }
+
+    /// Log the start-up parameters `schema` does not know (from a file or `-p`): they are
+    /// declared as given, but nothing reads them.
+    pub fn warn_unknown(&self, schema: &crate::ros::param_schema::Schema) {
+        let unknown = schema.unknown(&self.map);
+        if !unknown.is_empty() {
+            tracing::warn!(
+                "{}: not parameters of {} (declared as given, unused): {}",
+                self.fqn,
+                schema.node,
+                unknown.join(", ")
+            );
+        }
     }
 }

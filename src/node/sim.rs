@@ -5,17 +5,18 @@
 //! reproduces the offline episode sample for sample.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::Result;
 use futures::StreamExt;
 use nalgebra::Vector3;
-use ros2_client::{NodeName, NodeOptions};
+use ros2_client::{Context, Node, NodeName, NodeOptions, Subscription};
 use tracing::{info, warn};
 
 use super::log_throttle::LogThrottle;
+use super::params::{self as node_params, NodeParams, ParamEvent};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
@@ -23,6 +24,9 @@ use crate::ros::msgs::{
     self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, KeyValue, StringMsg, TfMessage,
 };
 use crate::ros::node_params::{self as np, CommandInterface, SimParams, TimeoutAction};
+use crate::ros::param_schema::SIM;
+use crate::ros::param_services::ParameterServices;
+use crate::ros::param_store::ParamStore;
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
 use crate::sim::episode::Noise;
@@ -139,6 +143,22 @@ struct Shared {
     last_rejection: Mutex<String>,
 }
 
+impl Shared {
+    fn new() -> Self {
+        Self {
+            command: Slot::new(),
+            shutdown: AtomicBool::new(false),
+            timed_out: AtomicBool::new(true),
+            timeouts: AtomicU64::new(0),
+            steps: AtomicU64::new(0),
+            clamped: AtomicU64::new(0),
+            lockstep_retries: AtomicU64::new(0),
+            rejected: AtomicU64::new(0),
+            last_rejection: Mutex::new(String::new()),
+        }
+    }
+}
+
 fn kv(k: &str, v: impl ToString) -> KeyValue {
     KeyValue {
         key: k.to_string(),
@@ -186,225 +206,327 @@ fn publish_state(p: &SimPubs, names: &[String], x: &PlantState, effort: &Vector3
     }
 }
 
-fn run_loop(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs, notify: Option<Receiver<()>>) {
-    let names: Vec<String> = p.joint_names.to_vec();
-    let period_ns = (1e9 / p.rate_hz).round() as i64;
-    let dt = 1.0 / p.rate_hz;
-    let timeout_ns = (p.command_timeout_s * 1e9) as i64;
-    let limit = plant.limits.effort_max;
-    let mut x = PlantState::new(p.initial_position, Vector3::zeros());
-    let mut noise = (p.noise_position_std.norm() > 0.0 || p.noise_velocity_std.norm() > 0.0)
-        .then(|| Noise::new(p.noise_seed, p.noise_position_std, p.noise_velocity_std));
-    let mut measure = |x: &PlantState| match noise.as_mut() {
-        Some(n) => n.measure(x),
-        None => *x,
-    };
-    let mut seen = 0u64;
-    let mut applied = Vector3::zeros();
-    // the disturbance acts on the plant from plant time disturbance_start_s = k·dt on
-    let disturbance = |k: i64| disturbance_at(&p, k as f64 * dt);
-    let clamp = |u: Vector3<f64>, shared: &Shared| {
+/// The plant loop's fixed inputs.
+struct PlantLoop {
+    shared: Arc<Shared>,
+    p: SimParams,
+    plant: Plant,
+    pubs: SimPubs,
+    names: Vec<String>,
+    period_ns: i64,
+    dt: f64,
+    noise: Option<Noise>,
+}
+
+impl PlantLoop {
+    fn new(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs) -> Self {
+        let noise = (p.noise_position_std.norm() > 0.0 || p.noise_velocity_std.norm() > 0.0)
+            .then(|| Noise::new(p.noise_seed, p.noise_position_std, p.noise_velocity_std));
+        Self {
+            names: p.joint_names.to_vec(),
+            period_ns: (1e9 / p.rate_hz).round() as i64,
+            dt: 1.0 / p.rate_hz,
+            noise,
+            shared,
+            p,
+            plant,
+            pubs,
+        }
+    }
+
+    /// The measurement of `x` (seeded noise when configured).
+    fn measure(&mut self, x: &PlantState) -> PlantState {
+        match self.noise.as_mut() {
+            Some(n) => n.measure(x),
+            None => *x,
+        }
+    }
+
+    /// The actuators' limits on `u` (counted when they bite).
+    fn clamp(&self, u: Vector3<f64>) -> Vector3<f64> {
+        let limit = self.plant.limits.effort_max;
         let c = u.zip_map(&limit, |v, l| v.clamp(-l, l));
         if c != u {
-            shared.clamped.fetch_add(1, Relaxed);
+            self.shared.clamped.fetch_add(1, Relaxed);
         }
         c
-    };
-    if let Some(rx) = notify {
-        // simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step
-        let mut k: i64 = 0;
+    }
+
+    /// One step with `force` applied over period `k` (plus the disturbance from plant time
+    /// `disturbance_start_s` = k·dt on).
+    fn step(&self, x: &PlantState, force: &Vector3<f64>, k: i64) -> PlantState {
+        let d = disturbance_at(&self.p, k as f64 * self.dt);
+        self.shared.steps.fetch_add(1, Relaxed);
+        self.plant.step(x, &(force + d), self.dt)
+    }
+
+    fn publish(&self, x: &PlantState, effort: &Vector3<f64>, stamp: m::Time) {
+        publish_state(&self.pubs, &self.names, x, effort, stamp);
+    }
+
+    /// Simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step.
+    fn run_lockstep(mut self, rx: Receiver<()>) {
+        let mut x = PlantState::new(self.p.initial_position, Vector3::zeros());
+        let (mut k, mut seen, mut applied) = (0i64, 0u64, Vector3::zeros());
         // the measurement of state k, kept so a repeat sends exactly the same sample
-        let mut measured = measure(&x);
-        publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(0));
-        while !shared.shutdown.load(Relaxed) {
-            let stamp_k = k * period_ns;
-            let cmd = match shared.command.try_read_newer(seen) {
-                Some((s, c)) => {
-                    seen = s;
-                    Some(c)
-                }
-                None => None,
-            };
+        let mut measured = self.measure(&x);
+        self.publish(&measured, &applied, m::Time::from_nanos(0));
+        while !self.shared.shutdown.load(Relaxed) {
+            let stamp_k = k * self.period_ns;
+            let cmd = self.shared.command.try_read_newer(seen).map(|(s, c)| {
+                seen = s;
+                c
+            });
             match cmd {
                 Some(c) if c.stamp_ns == stamp_k => {
-                    applied = clamp(c.effort, &shared);
-                    x = plant.step(&x, &(applied + disturbance(k)), dt);
+                    applied = self.clamp(c.effort);
+                    x = self.step(&x, &applied, k);
                     k += 1;
-                    shared.steps.fetch_add(1, Relaxed);
-                    measured = measure(&x);
-                    publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(k * period_ns));
+                    measured = self.measure(&x);
+                    self.publish(&measured, &applied, m::Time::from_nanos(k * self.period_ns));
                 }
                 Some(_) => {} // a command for another state: ignore
                 None => match rx.recv_timeout(Duration::from_millis(50)) {
                     Ok(()) => {}
                     Err(RecvTimeoutError::Timeout) => {
                         // nobody answered (discovery not done, or controller down): say it again
-                        shared.lockstep_retries.fetch_add(1, Relaxed);
-                        publish_state(&pubs, &names, &measured, &applied, m::Time::from_nanos(stamp_k));
+                        self.shared.lockstep_retries.fetch_add(1, Relaxed);
+                        self.publish(&measured, &applied, m::Time::from_nanos(stamp_k));
                     }
                     Err(RecvTimeoutError::Disconnected) => break,
                 },
             }
         }
-        return;
     }
-    // wall clock (or simulated time without lockstep: free-running, stamps = plant time)
-    let sim_stamps = p.use_sim_time;
-    let start = now_ns();
-    let mut next = start + period_ns;
-    let mut k: i64 = 0;
-    let mut last: Option<CommandSample> = None;
-    while !shared.shutdown.load(Relaxed) {
-        sleep_until_ns(next);
-        let now = now_ns();
-        // after a stall, do not replay the missed periods back to back with old commands
-        let late = now - next;
-        if late > period_ns {
-            next += (late / period_ns) * period_ns;
+
+    /// Wall clock (or simulated time without lockstep: free-running, stamps = plant time).
+    fn run_free(mut self) {
+        let mut x = PlantState::new(self.p.initial_position, Vector3::zeros());
+        let mut next = now_ns() + self.period_ns;
+        let (mut k, mut seen) = (0i64, 0u64);
+        let mut last: Option<CommandSample> = None;
+        while !self.shared.shutdown.load(Relaxed) {
+            sleep_until_ns(next);
+            let now = now_ns();
+            // after a stall, do not replay the missed periods back to back with old commands
+            let late = now - next;
+            if late > self.period_ns {
+                next += (late / self.period_ns) * self.period_ns;
+            }
+            next += self.period_ns;
+            if let Some((s, c)) = self.shared.command.try_read_newer(seen) {
+                seen = s;
+                last = Some(c);
+            }
+            let force = self.force(now, last, &x);
+            x = self.step(&x, &force, k);
+            k += 1;
+            let stamp = if self.p.use_sim_time {
+                m::Time::from_nanos(k * self.period_ns)
+            } else {
+                let (sec, nanosec) = wall_time();
+                m::Time { sec, nanosec }
+            };
+            let measured = self.measure(&x);
+            self.publish(&measured, &force, stamp);
         }
-        next += period_ns;
-        if let Some((s, c)) = shared.command.try_read_newer(seen) {
-            seen = s;
-            last = Some(c);
-        }
-        // a command's age: since it was read, and (wall clock) since the state it answers
-        // was stamped, so commands queued during a stall of this process count as old
+    }
+
+    /// The force of this period: the last command while it is fresh — its age counted
+    /// since it was read and (wall clock) since the state it answers was stamped, so
+    /// commands queued during a stall of this process count as old —, else `timeout_action`.
+    fn force(&self, now: i64, last: Option<CommandSample>, x: &PlantState) -> Vector3<f64> {
+        let timeout_ns = (self.p.command_timeout_s * 1e9) as i64;
         let (wsec, wnsec) = wall_time();
         let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
-        let fresh =
-            last.is_some_and(|c| now - c.recv_ns <= timeout_ns && (sim_stamps || wall_ns - c.stamp_ns <= timeout_ns));
-        let force = if fresh {
+        let fresh = last.is_some_and(|c| {
+            now - c.recv_ns <= timeout_ns && (self.p.use_sim_time || wall_ns - c.stamp_ns <= timeout_ns)
+        });
+        let shared = &self.shared;
+        if fresh {
             if shared.timed_out.swap(false, Relaxed) {
                 info!("commands resumed");
             }
-            clamp(last.map(|c| c.effort).unwrap_or_default(), &shared)
-        } else {
-            if last.is_some() && !shared.timed_out.swap(true, Relaxed) {
-                shared.timeouts.fetch_add(1, Relaxed);
-                warn!("no command for {:.3} s: {:?}", p.command_timeout_s, p.timeout_action);
-            }
-            if last.is_none() {
-                shared.timed_out.store(true, Relaxed);
-            }
-            timeout_force(&plant, p.timeout_action, p.brake_rate, &x)
-        };
-        applied = force;
-        x = plant.step(&x, &(force + disturbance(k)), dt);
-        k += 1;
-        shared.steps.fetch_add(1, Relaxed);
-        let stamp = if sim_stamps {
-            m::Time::from_nanos(k * period_ns)
-        } else {
-            let (sec, nanosec) = wall_time();
-            m::Time { sec, nanosec }
-        };
-        publish_state(&pubs, &names, &measure(&x), &applied, stamp);
+            return self.clamp(last.map(|c| c.effort).unwrap_or_default());
+        }
+        if last.is_some() && !shared.timed_out.swap(true, Relaxed) {
+            shared.timeouts.fetch_add(1, Relaxed);
+            warn!(
+                "no command for {:.3} s: {:?}",
+                self.p.command_timeout_s, self.p.timeout_action
+            );
+        }
+        if last.is_none() {
+            shared.timed_out.store(true, Relaxed);
+        }
+        timeout_force(&self.plant, self.p.timeout_action, self.p.brake_rate, x)
     }
 }
 
-/// Run the sim node with the process arguments.
-pub fn main(argv: Vec<String>) -> Result<()> {
-    let NodeStart {
-        args,
-        name,
-        ns,
-        fqn,
-        map,
-        params: p,
-    } = NodeStart::from_argv(argv, "rpp_sim", np::sim_defaults(), SimParams::from_map)?;
-    let (ctx, domain) = make_context()?;
+/// The sim's `/diagnostics` status; the command's age is also judged here (read time and
+/// the wall stamp of the state it answers), so a status sent right after a stall is right.
+fn diagnostics(shared: &Shared, p: &SimParams, fqn: &str, elapsed_s: f64) -> DiagnosticArray {
     let lockstep = p.use_sim_time && p.lockstep;
-    info!(
-        "{fqn}: domain {domain}, model {}, rate {} Hz, {}",
-        p.model_spec,
-        p.rate_hz,
-        if lockstep {
-            "lockstep simulated time"
-        } else if p.use_sim_time {
-            "simulated time"
-        } else {
-            "wall clock"
+    let steps = shared.steps.load(Relaxed);
+    let (wsec, wnsec) = wall_time();
+    let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
+    let timeout_ns = (p.command_timeout_s * 1e9) as i64;
+    let old_cmd = match shared.command.read() {
+        Some((_, c)) => now_ns() - c.recv_ns > timeout_ns || (!p.use_sim_time && wall_ns - c.stamp_ns > timeout_ns),
+        None => true,
+    };
+    let timed_out = shared.timed_out.load(Relaxed) || (old_cmd && !lockstep);
+    let plant_s = steps as f64 / p.rate_hz;
+    let mode = if lockstep {
+        "lockstep"
+    } else if p.use_sim_time {
+        "sim_time"
+    } else {
+        "wall_clock"
+    };
+    let watchdog = if timed_out {
+        format!("command timeout: {}", p.timeout_action.name())
+    } else {
+        "ok".into()
+    };
+    let mut values = vec![
+        kv("rate_hz", p.rate_hz),
+        kv("mode", mode),
+        kv("steps", steps),
+        kv("sim_time_s", format!("{plant_s:.3}")),
+        kv("real_time_factor", format!("{:.3}", plant_s / elapsed_s.max(1e-9))),
+        kv("watchdog", watchdog),
+        kv("command_timeouts", shared.timeouts.load(Relaxed)),
+        kv("effort_clamped", shared.clamped.load(Relaxed)),
+        kv("lockstep_retries", shared.lockstep_retries.load(Relaxed)),
+        kv("rejected_inputs", shared.rejected.load(Relaxed)),
+        kv("disturbance_effort", format!("{:?}", p.disturbance_effort.as_slice())),
+        kv("disturbance_start_s", p.disturbance_start_s),
+        kv(
+            "disturbance_active",
+            plant_s >= p.disturbance_start_s && p.disturbance_effort != Vector3::zeros(),
+        ),
+    ];
+    if let Ok(g) = shared.last_rejection.lock() {
+        if !g.is_empty() {
+            values.push(kv("last_rejection", g.clone()));
         }
-    );
-    let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
-    for (k, v) in &map {
-        opts = opts.declare_parameter(k, np::to_ros(v));
     }
-    // the sim's parameters are read at start-up; refuse run-time changes with a reason
-    let started = Arc::new(AtomicBool::new(false));
-    let started_v = started.clone();
-    opts = opts.parameter_validator(Box::new(move |name, _| {
-        if started_v.load(Relaxed) {
-            Err(format!(
-                "`{name}`: rpp_sim parameters are read-only at run time; restart the node"
-            ))
-        } else {
-            Ok(())
-        }
-    }));
-    let mut node = ctx.new_node(NodeName::new(&ns, &name)?, opts)?;
-    started.store(true, Relaxed);
-    let services =
-        crate::ros::param_services::ParameterServices::new(&mut node)?.with_describer(Arc::new(|n: &str| {
-            np::sim_description(n).map(|(description, constraints)| crate::ros::param_services::ParameterInfo {
-                description,
-                constraints,
-                read_only: true,
-            })
-        }));
-    let resolve = |t: &str| args.resolve_topic(t, &ns);
+    let (sec, nanosec) = wall_time();
+    let (level, message) = if timed_out {
+        (DiagnosticStatus::WARN, "no fresh command: braking".to_string())
+    } else {
+        (DiagnosticStatus::OK, "running".to_string())
+    };
+    DiagnosticArray {
+        header: m::Header {
+            stamp: m::Time { sec, nanosec },
+            frame_id: String::new(),
+        },
+        status: vec![DiagnosticStatus {
+            level,
+            name: format!("{fqn}: plant"),
+            message,
+            hardware_id: "rpp_arm_sim".into(),
+            values,
+        }],
+    }
+}
+
+/// Step 1: the node's name and its start-up parameters.
+fn parse(argv: Vec<String>) -> Result<NodeStart<SimParams>> {
+    let start = NodeStart::from_argv(argv, "rpp_sim", np::sim_defaults(), SimParams::from_map)?;
+    start.warn_unknown(&SIM);
+    Ok(start)
+}
+
+fn log_start(start: &NodeStart<SimParams>, domain: u16) {
+    let p = &start.params;
+    let clock = if p.use_sim_time && p.lockstep {
+        "lockstep simulated time"
+    } else if p.use_sim_time {
+        "simulated time"
+    } else {
+        "wall clock"
+    };
+    info!(
+        "{}: domain {domain}, model {}, rate {} Hz, {clock}",
+        start.fqn, p.model_spec, p.rate_hz
+    );
+}
+
+/// Step 2: the node, its (read-only) parameters declared from the store, the services.
+fn build_node(ctx: &Context, start: &NodeStart<SimParams>) -> Result<(Node, NodeParams<SimParams>, ParameterServices)> {
+    let store = ParamStore::new(&SIM, &start.fqn, start.map.clone(), SimParams::from_map, None)?;
+    let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
+    let (opts, params) = node_params::attach(opts, store);
+    let mut node = ctx.new_node(NodeName::new(&start.ns, &start.name)?, opts)?;
+    let services = node_params::services(&mut node, &SIM)?;
+    Ok((node, params, services))
+}
+
+/// The sim's subscriptions and diagnostics (the loop thread's publishers are [`SimPubs`]).
+struct Topics {
+    /// `joint_commands` as `sensor_msgs/JointState` or `std_msgs/Float64MultiArray`.
+    commands: CommandSubscription,
+    diagnostics: ros2_client::Publisher<DiagnosticArray>,
+    /// Kept alive: `robot_description` (transient local) when `publish_tf`.
+    _description: Option<ros2_client::Publisher<StringMsg>>,
+}
+
+enum CommandSubscription {
+    JointState(Subscription<JointState>),
+    Array(Subscription<Float64MultiArray>),
+}
+
+/// Step 3: every topic, with the QoS each needs.
+fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topics, SimPubs)> {
+    let p = &start.params;
+    let resolve = |t: &str| start.args.resolve_topic(t, &start.ns);
     let t_states = topic(
-        &mut node,
+        node,
         &resolve("joint_states"),
         "sensor_msgs",
         "JointState",
         &qos_publisher(10),
     )?;
-    let cmd_qos = if lockstep {
+    let cmd_qos = if p.use_sim_time && p.lockstep {
         qos_reliable_subscription(10)
     } else {
         qos_stream_subscription(10)
     };
-    let (cmd_pkg, cmd_type) = match p.command_interface {
-        CommandInterface::JointState => ("sensor_msgs", "JointState"),
-        CommandInterface::Float64MultiArray => ("std_msgs", "Float64MultiArray"),
+    let commands = match p.command_interface {
+        CommandInterface::JointState => {
+            let t = topic(node, &resolve("joint_commands"), "sensor_msgs", "JointState", &cmd_qos)?;
+            CommandSubscription::JointState(node.create_subscription(&t, None)?)
+        }
+        CommandInterface::Float64MultiArray => {
+            let t = topic(
+                node,
+                &resolve("joint_commands"),
+                "std_msgs",
+                "Float64MultiArray",
+                &cmd_qos,
+            )?;
+            CommandSubscription::Array(node.create_subscription(&t, None)?)
+        }
     };
-    let t_cmd = topic(&mut node, &resolve("joint_commands"), cmd_pkg, cmd_type, &cmd_qos)?;
     let t_diag = topic(
-        &mut node,
+        node,
         &resolve("/diagnostics"),
         "diagnostic_msgs",
         "DiagnosticArray",
         &qos_publisher(10),
     )?;
     let clock = if p.use_sim_time {
-        let t = topic(&mut node, "/clock", "rosgraph_msgs", "Clock", &qos_publisher(1))?;
+        let t = topic(node, "/clock", "rosgraph_msgs", "Clock", &qos_publisher(1))?;
         Some(node.create_publisher::<Clock>(&t, None)?)
     } else {
         None
     };
-    // /tf and robot_description (transient local: a late RViz still gets the URDF)
-    let (tf, _pub_description) = if p.publish_tf {
-        let t_tf = topic(&mut node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
-        let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
-        let t_desc = topic(
-            &mut node,
-            &resolve("robot_description"),
-            "std_msgs",
-            "String",
-            &desc_qos,
-        )?;
-        let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
-        let _ = pub_desc.publish(StringMsg {
-            data: crate::model::urdf::to_urdf(&p.model),
-        });
-        let tf = TfPub {
-            publisher: node.create_publisher::<TfMessage>(&t_tf, None)?,
-            base_height_m: p.model.base_height_m,
-            period_ns: (np::SIM_TF_PERIOD_S * 1e9) as i64,
-            next_ns: std::cell::Cell::new(0),
-        };
-        (Some(tf), Some(pub_desc))
+    let (tf, description) = if p.publish_tf {
+        let (tf, d) = create_tf(node, start)?;
+        (Some(tf), Some(d))
     } else {
         (None, None)
     };
@@ -413,152 +535,196 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         clock,
         tf,
     };
-    let is_array = p.command_interface == CommandInterface::Float64MultiArray;
-    let sub_js = (!is_array)
-        .then(|| node.create_subscription::<JointState>(&t_cmd, None))
-        .transpose()?;
-    let sub_array = is_array
-        .then(|| node.create_subscription::<Float64MultiArray>(&t_cmd, None))
-        .transpose()?;
-    let pub_diag = node.create_publisher::<DiagnosticArray>(&t_diag, None)?;
-    let plant = {
-        let mut pl = Plant::new(
-            p.model.dynamics().with_payload(p.payload_kg),
-            p.model.limits(),
-            p.substeps,
-        );
-        pl.end_stops = p.end_stops;
-        pl
+    let topics = Topics {
+        commands,
+        diagnostics: node.create_publisher::<DiagnosticArray>(&t_diag, None)?,
+        _description: description,
     };
-    let shared = Arc::new(Shared {
-        command: Slot::new(),
-        shutdown: AtomicBool::new(false),
-        timed_out: AtomicBool::new(true),
-        timeouts: AtomicU64::new(0),
-        steps: AtomicU64::new(0),
-        clamped: AtomicU64::new(0),
-        lockstep_retries: AtomicU64::new(0),
-        rejected: AtomicU64::new(0),
-        last_rejection: Mutex::new(String::new()),
+    Ok((topics, pubs))
+}
+
+/// `/tf` and `robot_description` (transient local: a late RViz still gets the URDF).
+fn create_tf(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(TfPub, ros2_client::Publisher<StringMsg>)> {
+    let p = &start.params;
+    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+    let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
+    let t_desc = topic(
+        node,
+        &start.args.resolve_topic("robot_description", &start.ns),
+        "std_msgs",
+        "String",
+        &desc_qos,
+    )?;
+    let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
+    let _ = pub_desc.publish(StringMsg {
+        data: crate::model::urdf::to_urdf(&p.model),
     });
-    let (notify_tx, notify_rx) = if lockstep {
+    let tf = TfPub {
+        publisher: node.create_publisher::<TfMessage>(&t_tf, None)?,
+        base_height_m: p.model.base_height_m,
+        period_ns: (np::SIM_TF_PERIOD_S * 1e9) as i64,
+        next_ns: std::cell::Cell::new(0),
+    };
+    Ok((tf, pub_desc))
+}
+
+/// Step 4: the plant loop's thread; returns it and, in lockstep, the token sender that
+/// wakes it per accepted command.
+fn start_thread(
+    shared: &Arc<Shared>,
+    p: &SimParams,
+    pubs: SimPubs,
+) -> Result<(std::thread::JoinHandle<()>, Option<SyncSender<()>>)> {
+    let mut plant = Plant::new(
+        p.model.dynamics().with_payload(p.payload_kg),
+        p.model.limits(),
+        p.substeps,
+    );
+    plant.end_stops = p.end_stops;
+    let pl = PlantLoop::new(shared.clone(), p.clone(), plant, pubs);
+    let (notify, rx) = if p.use_sim_time && p.lockstep {
         let (t, r) = sync_channel::<()>(1);
         (Some(t), Some(r))
     } else {
         (None, None)
     };
-    let loop_thread = {
-        let (shared, p) = (shared.clone(), p.clone());
-        std::thread::Builder::new().name("rpp_sim_loop".into()).spawn(move || {
-            set_min_timer_slack();
-            run_loop(shared, p, plant, pubs, notify_rx)
-        })?
-    };
+    let handle = std::thread::Builder::new().name("rpp_sim_loop".into()).spawn(move || {
+        set_min_timer_slack();
+        match rx {
+            Some(rx) => pl.run_lockstep(rx),
+            None => pl.run_free(),
+        }
+    })?;
+    Ok((handle, notify))
+}
+
+/// A stream of the commands, each validated as it arrives: `Ok(command)` or `Err(reason)`.
+type Commands<'a> = std::pin::Pin<Box<dyn futures::Stream<Item = Result<CommandSample, String>> + 'a>>;
+
+fn command_stream<'a>(sub: &'a CommandSubscription, p: &SimParams) -> Commands<'a> {
+    let (names, order) = (p.joint_names.clone(), p.command_order);
+    match sub {
+        CommandSubscription::JointState(s) => Box::pin(s.async_stream().map(move |r| match r {
+            Ok((msg, _)) => command_from_msg(&msg, &names, now_ns()),
+            Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
+        })),
+        CommandSubscription::Array(s) => Box::pin(s.async_stream().map(move |r| match r {
+            Ok((msg, _)) => {
+                let (sec, nsec) = wall_time();
+                command_from_array(&msg, &names, &order, now_ns(), sec as i64 * 1_000_000_000 + nsec as i64)
+            }
+            Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
+        })),
+    }
+}
+
+/// The sim's I/O side.
+struct Io {
+    shared: Arc<Shared>,
+    notify: Option<SyncSender<()>>,
+    log_throttle: LogThrottle,
+    node_params: NodeParams<SimParams>,
+}
+
+impl Io {
+    /// A validated command to the loop; a refusal counted (an undecodable message like a
+    /// refused command, so `/diagnostics` shows it) and logged at most once a second.
+    fn on_command(&mut self, r: Result<CommandSample, String>) {
+        match r {
+            Ok(c) => {
+                self.shared.command.write(c);
+                if let Some(t) = self.notify.as_ref() {
+                    let _ = t.try_send(());
+                }
+            }
+            Err(e) => self.refuse(e),
+        }
+    }
+
+    fn refuse(&mut self, e: String) {
+        if let Some(skipped) = self.log_throttle.admit(&e, now_ns()) {
+            warn!("refused: {}", LogThrottle::line(&e, skipped));
+        }
+        self.shared.rejected.fetch_add(1, Relaxed);
+        if let Ok(mut g) = self.shared.last_rejection.lock() {
+            *g = e;
+        }
+    }
+
+    fn on_service_tick(&mut self, node: &Node, services: &ParameterServices) {
+        services.poll(node);
+        // every change is refused (read-only); the refusals count as refused inputs
+        while let Some(event) = self.node_params.next(node) {
+            if let ParamEvent::Refused(r) = event {
+                self.refuse(r);
+            }
+        }
+    }
+}
+
+/// Step 5: the I/O loop until SIGINT or SIGTERM.
+fn run(
+    mut io: Io,
+    mut node: Node,
+    services: ParameterServices,
+    topics: Topics,
+    start: &NodeStart<SimParams>,
+) -> Result<()> {
+    let p = &start.params;
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let local = tokio::task::LocalSet::new();
     let t0 = now_ns();
-    let result: Result<()> = local.block_on(&rt, async {
+    local.block_on(&rt, async {
         let spinner = node.spinner()?;
         tokio::task::spawn_local(async move {
             let _ = spinner.spin().await;
         });
-        // each command validated as it arrives: Ok(command) or Err(reason it was refused)
-        let (names, order) = (p.joint_names.clone(), p.command_order);
-        let mut log_throttle = LogThrottle::new(1.0);
-        let mut cmds: std::pin::Pin<Box<dyn futures::Stream<Item = Result<CommandSample, String>> + '_>> =
-            match (&sub_js, &sub_array) {
-                (Some(s), _) => Box::pin(s.async_stream().map(move |r| match r {
-                    Ok((msg, _)) => command_from_msg(&msg, &names, now_ns()),
-                    Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
-                })),
-                (_, Some(s)) => Box::pin(s.async_stream().map(move |r| match r {
-                    Ok((msg, _)) => {
-                        let (sec, nsec) = wall_time();
-                        command_from_array(&msg, &names, &order, now_ns(), sec as i64 * 1_000_000_000 + nsec as i64)
-                    }
-                    Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
-                })),
-                (None, None) => Box::pin(futures::stream::pending()),
-            };
+        let mut cmds = command_stream(&topics.commands, p);
         let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
         let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
-        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
-        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut sigint = signal(SignalKind::interrupt())?;
+        let mut sigterm = signal(SignalKind::terminate())?;
         loop {
             tokio::select! {
                 _ = sigint.recv() => break,
                 _ = sigterm.recv() => break,
-                Some(r) = cmds.next() => match r {
-                    Ok(c) => {
-                        shared.command.write(c);
-                        if let Some(t) = notify_tx.as_ref() {
-                            let _ = t.try_send(());
-                        }
-                    }
-                    Err(e) => {
-                        // an undecodable message is counted like a refused command, so
-                        // /diagnostics shows it too; identical ones logged at most once a second
-                        if let Some(skipped) = log_throttle.admit(&e, now_ns()) {
-                            warn!("refused: {}", LogThrottle::line(&e, skipped));
-                        }
-                        shared.rejected.fetch_add(1, Relaxed);
-                        if let Ok(mut g) = shared.last_rejection.lock() {
-                            *g = e;
-                        }
-                    }
-                },
-                _ = svc_tick.tick() => { services.poll(&node); }
+                Some(r) = cmds.next() => io.on_command(r),
+                _ = svc_tick.tick() => io.on_service_tick(&node, &services),
                 _ = diag_tick.tick() => {
-                    let steps = shared.steps.load(Relaxed);
                     let elapsed = (now_ns() - t0) as f64 * 1e-9;
-                    // also judged here from the newest command's age (read time and the wall stamp of
-                    // the state it answers), so a status sent right after a stall is already right
-                    let (wsec, wnsec) = wall_time();
-                    let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
-                    let timeout_ns = (p.command_timeout_s * 1e9) as i64;
-                    let old_cmd = match shared.command.read() {
-                        Some((_, c)) => now_ns() - c.recv_ns > timeout_ns || (!p.use_sim_time && wall_ns - c.stamp_ns > timeout_ns),
-                        None => true,
-                    };
-                    let timed_out = shared.timed_out.load(Relaxed) || (old_cmd && !lockstep);
-                    let mut values = vec![
-                        kv("rate_hz", p.rate_hz),
-                        kv("mode", if lockstep { "lockstep" } else if p.use_sim_time { "sim_time" } else { "wall_clock" }),
-                        kv("steps", steps),
-                        kv("sim_time_s", format!("{:.3}", steps as f64 / p.rate_hz)),
-                        kv("real_time_factor", format!("{:.3}", steps as f64 / p.rate_hz / elapsed.max(1e-9))),
-                        kv("watchdog", if timed_out { format!("command timeout: {}", p.timeout_action.name()) } else { "ok".into() }),
-                        kv("command_timeouts", shared.timeouts.load(Relaxed)),
-                        kv("effort_clamped", shared.clamped.load(Relaxed)),
-                        kv("lockstep_retries", shared.lockstep_retries.load(Relaxed)),
-                        kv("rejected_inputs", shared.rejected.load(Relaxed)),
-                        kv("disturbance_effort", format!("{:?}", p.disturbance_effort.as_slice())),
-                        kv("disturbance_start_s", p.disturbance_start_s),
-                        kv("disturbance_active", steps as f64 / p.rate_hz >= p.disturbance_start_s && p.disturbance_effort != Vector3::zeros()),
-                    ];
-                    if let Ok(g) = shared.last_rejection.lock() {
-                        if !g.is_empty() {
-                            values.push(kv("last_rejection", g.clone()));
-                        }
-                    }
-                    let (sec, nanosec) = wall_time();
-                    let level = if timed_out { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
-                    let msg = if timed_out { "no fresh command: braking".to_string() } else { "running".to_string() };
-                    let _ = pub_diag.publish(DiagnosticArray {
-                        header: m::Header { stamp: m::Time { sec, nanosec }, frame_id: String::new() },
-                        status: vec![DiagnosticStatus { level, name: format!("{fqn}: plant"), message: msg, hardware_id: "rpp_arm_sim".into(), values }],
-                    });
+                    let _ = topics.diagnostics.publish(diagnostics(&io.shared, p, &start.fqn, elapsed));
                 }
             }
         }
         Ok(())
-    });
+    })
+}
+
+/// Run the sim node with the process arguments.
+pub fn main(argv: Vec<String>) -> Result<()> {
+    let start = parse(argv)?;
+    let (ctx, domain) = make_context()?;
+    log_start(&start, domain);
+    let (mut node, node_params, services) = build_node(&ctx, &start)?;
+    let (topics, pubs) = create_topics(&mut node, &start)?;
+    let shared = Arc::new(Shared::new());
+    let (loop_thread, notify) = start_thread(&shared, &start.params, pubs)?;
+    let io = Io {
+        shared: shared.clone(),
+        notify,
+        log_throttle: LogThrottle::new(1.0),
+        node_params,
+    };
+    let result = run(io, node, services, topics, &start);
+    // step 6: stop the loop, say how far the plant got
     shared.shutdown.store(true, Relaxed);
     let _ = loop_thread.join();
+    let steps = shared.steps.load(Relaxed);
     println!(
-        "{fqn}: stopped after {} steps ({:.3} s of plant time)",
-        shared.steps.load(Relaxed),
-        shared.steps.load(Relaxed) as f64 / p.rate_hz
+        "{}: stopped after {steps} steps ({:.3} s of plant time)",
+        start.fqn,
+        steps as f64 / start.params.rate_hz
     );
     result
 }

@@ -4,6 +4,8 @@ pub mod args;
 pub mod bus;
 pub mod msgs;
 pub mod node_params;
+pub mod param_schema;
 pub mod param_services;
+pub mod param_store;
 pub mod setpoint;
 pub mod type_hashes;

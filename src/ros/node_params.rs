@@ -12,6 +12,7 @@ use crate::control::{ControllerConfig, Gains, MODE_NAMES};
 use crate::gains::{parse_params_for_node, GainFileError, GainSet, ParamMap, ParamValue};
 use crate::model::ModelParams;
 use crate::ros::args::{ParamArg, RosArgs};
+use crate::ros::param_schema;
 
 /// The gain file the controller loads when none is given (tuned by `rpp_tune`, default preset).
 pub const DEFAULT_GAINS_YAML: &str = include_str!("../../launch_scripts/config/tuned_fuzzy_pd.yaml");
@@ -184,6 +185,17 @@ pub fn apply_gains_file(map: &mut ParamMap, path: &Path, fqn: &str) -> Result<()
     let set = GainSet::from_file(path, fqn)?;
     apply_gain_set(map, &set);
     Ok(())
+}
+
+/// What setting `gains_file` does to the controller's set before it is validated: the
+/// file's gains are written into it (an empty path loads nothing). Other names: nothing.
+pub fn expand_gains_file(map: &mut ParamMap, name: &str, value: &ParamValue, fqn: &str) -> Result<(), String> {
+    match (name, value) {
+        ("gains_file", ParamValue::String(path)) if !path.is_empty() => {
+            apply_gains_file(map, Path::new(path), fqn).map_err(|e| e.to_string())
+        }
+        _ => Ok(()),
+    }
 }
 
 /// Write a gain set's parameters into `map`.
@@ -400,25 +412,14 @@ pub struct ControllerParams {
     pub publish_tf: bool,
 }
 
-/// Defaults of the controller (gain parameters from the built-in tuned gain file).
+/// Defaults of the controller: the schema's ([`param_schema::CONTROLLER`]), with the gains
+/// of `pd` and `fuzzy_pd` and the scheduler from the built-in tuned gain files and the θ
+/// bounds of `robust` and `adaptive` around `physical` ([`complete_controller_params`]
+/// moves them to the start-up model). The hand-picked gains of the other modes (the values
+/// `tests/controller_modes.rs` checks; `fuzzy_pid` and `robust` use the `fuzzy_pd.*` gains)
+/// are the schema's constants, so `mode` can be switched to any of them at run time.
 pub fn controller_defaults() -> ParamMap {
-    let mut m = ParamMap::new();
-    m.insert("rate_hz".into(), ParamValue::Double(1000.0));
-    m.insert("state_timeout".into(), ParamValue::Double(0.2));
-    m.insert("use_sim_time".into(), ParamValue::Bool(false));
-    m.insert("model".into(), ParamValue::String("physical".into()));
-    m.insert("saturate".into(), ParamValue::Bool(true));
-    m.insert("gains_file".into(), ParamValue::String(String::new()));
-    m.insert("realtime.priority".into(), ParamValue::Integer(50));
-    m.insert("realtime.cpu".into(), ParamValue::Integer(-1));
-    m.insert("realtime.mlockall".into(), ParamValue::Bool(false));
-    m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
-    m.insert("state_publish_every".into(), ParamValue::Integer(1));
-    m.insert("phase_lock.enabled".into(), ParamValue::Bool(true));
-    m.insert("phase_lock.offset".into(), ParamValue::Double(-1.0));
-    m.insert("publish_tf".into(), ParamValue::Bool(false));
-    m.insert("command_interface".into(), ParamValue::String("joint_state".into()));
-    m.insert("joints".into(), ParamValue::StringArray(Vec::new()));
+    let mut computed = ParamMap::new();
     if let Ok(set) = GainSet::from_yaml_str(DEFAULT_GAINS_YAML, DEFAULT_GAINS_NAME, "/rpp_controller") {
         // both modes' gains are always present so `mode` can be switched at run time
         let pd = GainSet::from_yaml_str(
@@ -427,49 +428,23 @@ pub fn controller_defaults() -> ParamMap {
             "/rpp_controller",
         );
         if let Ok(pd) = pd {
-            apply_gain_set(&mut m, &pd);
+            apply_gain_set(&mut computed, &pd);
         }
-        apply_gain_set(&mut m, &set);
+        apply_gain_set(&mut computed, &set);
     }
-    insert_mode_defaults(&mut m);
     if let Ok(physical) = ModelParams::load("physical") {
         for (prefix, b) in default_theta_bounds(&physical) {
-            m.insert(
+            computed.insert(
                 format!("{prefix}.theta_min"),
                 ParamValue::DoubleArray(b.lower.iter().copied().collect()),
             );
-            m.insert(
+            computed.insert(
                 format!("{prefix}.theta_max"),
                 ParamValue::DoubleArray(b.upper.iter().copied().collect()),
             );
         }
     }
-    m
-}
-
-/// Built-in gains of the modes for a wrong model (issue 9), so that `mode` can be
-/// switched to any of them at run time. Hand-picked (the values `tests/controller_modes.rs`
-/// checks); `fuzzy_pid` and `robust` use the `fuzzy_pd.*` gains. The bounds on θ
-/// (`robust.theta_min/max`, `adaptive.theta_min/max`) depend on the model: around
-/// `physical` here, recomputed for the start-up model by [`complete_controller_params`].
-fn insert_mode_defaults(m: &mut ParamMap) {
-    let d = |v: &[f64]| ParamValue::DoubleArray(v.to_vec());
-    // s³ + K_D s² + K_P s + K_I is stable for K_I < K_D K_P (≈ 23 · 150 with the tuned gains)
-    m.insert("fuzzy_pid.ki".into(), d(&[1000.0, 1000.0, 1000.0]));
-    m.insert("fuzzy_pid.integral_limit".into(), d(&[0.005, 0.02, 0.01]));
-    m.insert("robust.lambda".into(), d(&[20.0, 20.0, 20.0]));
-    m.insert("robust.boundary_layer".into(), d(&[0.02, 0.02, 0.02]));
-    m.insert("robust.margin".into(), d(&[0.5, 0.5, 0.5]));
-    m.insert("adaptive.lambda".into(), d(&[15.0, 15.0, 15.0]));
-    m.insert("adaptive.kd".into(), d(&[60.0, 250.0, 150.0]));
-    m.insert(
-        "adaptive.gamma".into(),
-        d(&[0.5, 0.5, 5.0, 5.0, 5.0, 100.0, 500.0, 500.0]),
-    );
-    m.insert("fuzzy_direct.kp_base".into(), d(&[150.0, 1000.0, 500.0]));
-    m.insert("fuzzy_direct.kp_reg".into(), d(&[150.0, 1000.0, 500.0]));
-    m.insert("fuzzy_direct.kd_base".into(), d(&[30.0, 150.0, 80.0]));
-    m.insert("fuzzy_direct.kd_reg".into(), d(&[5.0, 10.0, 10.0]));
+    param_schema::CONTROLLER.defaults(&computed)
 }
 
 /// The default bounds on θ around a model: `robust` ±30 % (masses up to +6 kg of
@@ -690,33 +665,9 @@ pub struct SimParams {
 /// The sim's bound on `/tf`'s period (s) when `publish_tf` is on.
 pub const SIM_TF_PERIOD_S: f64 = 0.02;
 
-/// Defaults of the sim (Table 4's initial position).
+/// Defaults of the sim: the schema's ([`param_schema::SIM`]; Table 4's initial position).
 pub fn sim_defaults() -> ParamMap {
-    let mut m = ParamMap::new();
-    m.insert("rate_hz".into(), ParamValue::Double(1000.0));
-    m.insert("substeps".into(), ParamValue::Integer(1));
-    m.insert("model".into(), ParamValue::String("physical".into()));
-    m.insert(
-        "initial_position".into(),
-        ParamValue::DoubleArray(vec![30f64.to_radians(), 0.1, 0.5]),
-    );
-    m.insert("command_timeout".into(), ParamValue::Double(0.25));
-    m.insert("timeout_action".into(), ParamValue::String("brake".into()));
-    m.insert("brake_rate".into(), ParamValue::Double(30.0));
-    m.insert("end_stops".into(), ParamValue::Bool(true));
-    m.insert("noise.position_std".into(), ParamValue::DoubleArray(vec![0.0; 3]));
-    m.insert("noise.velocity_std".into(), ParamValue::DoubleArray(vec![0.0; 3]));
-    m.insert("noise.seed".into(), ParamValue::Integer(0));
-    m.insert("payload_kg".into(), ParamValue::Double(0.0));
-    m.insert("use_sim_time".into(), ParamValue::Bool(false));
-    m.insert("lockstep".into(), ParamValue::Bool(true));
-    m.insert("diagnostics_period".into(), ParamValue::Double(1.0));
-    m.insert("disturbance.effort".into(), ParamValue::DoubleArray(vec![0.0; 3]));
-    m.insert("disturbance.start".into(), ParamValue::Double(0.0));
-    m.insert("publish_tf".into(), ParamValue::Bool(true));
-    m.insert("command_interface".into(), ParamValue::String("joint_state".into()));
-    m.insert("joints".into(), ParamValue::StringArray(Vec::new()));
-    m
+    param_schema::SIM.defaults(&ParamMap::new())
 }
 
 impl SimParams {
@@ -812,132 +763,14 @@ pub fn shipped_path(rel: &str) -> PathBuf {
 }
 
 /// `(description, additional constraints)` of a controller parameter, for
-/// `describe_parameters` (`ros2 param describe`).
+/// `describe_parameters` (`ros2 param describe`): the schema's.
 pub fn controller_description(name: &str) -> Option<(&'static str, &'static str)> {
-    const THETA: &str = "8 doubles, one per model parameter: j_a_kg_m2, h_kg_m, mu_kg, m_lift_kg, m_rad_kg, \
-                         bias_theta1_n_m, bias_d2_n, bias_d3_n";
-    Some(match name {
-        "rate_hz" => ("control loop rate (Hz)", "finite, > 0, <= 20000; read-only"),
-        "state_timeout" => ("joint states older than this stop commanding (s)", "finite, > 0"),
-        "use_sim_time" => ("step once per joint state, on plant time (/clock)", "read-only"),
-        "model" => ("the controller's model of the arm: physical, paper or a model file", "read-only"),
-        "joint_names" => ("the three joint names (model order)", "3 distinct non-empty names; read-only"),
-        "saturate" => ("clamp the effort to the model's actuator limits", ""),
-        "gains_file" => (
-            "a gain file (ROS 2 parameter YAML, any mode) to load now (and on SIGHUP)",
-            "empty = none",
-        ),
-        "realtime.priority" => ("SCHED_FIFO priority of the loop thread", "0 (off) or 1..=99; read-only"),
-        "realtime.cpu" => ("CPU to pin the loop thread to", "-1 = none; read-only"),
-        "realtime.mlockall" => ("lock the process' memory", "read-only"),
-        "diagnostics_period" => ("period of the /diagnostics status (s)", "finite, > 0"),
-        "state_publish_every" => (
-            "publish controller_state, fuzzy_state and adaptive_state every N commands",
-            "1..=10000",
-        ),
-        "phase_lock.enabled" => ("lock the loop's phase to the states' arrival (wall clock)", "read-only"),
-        "phase_lock.offset" => ("wanted delay from a state to the cycle using it (s)", "-1 = automatic, else [0, T/2); read-only"),
-        "publish_tf" => (
-            "publish /tf (the URDF's link transforms of each answered state, and the reference as tool0_setpoint, at most every 20 ms) and robot_description (transient local)",
-            "read-only",
-        ),
-        "command_interface" => (
-            "message type on joint_commands: joint_state (sensor_msgs/JointState, name + effort) or float64_multi_array \
-             (std_msgs/Float64MultiArray in the order of joints, as ros2_control's JointGroupEffortController reads on \
-             <controller>/commands: remap joint_commands there)",
-            "joint_state or float64_multi_array; read-only",
-        ),
-        "joints" => (
-            "order of a float64_multi_array command's entries (ros2_control's joints list); empty = joint_names' order",
-            "empty or each of joint_names once; read-only",
-        ),
-        "mode" => (
-            "control law: pd, fuzzy_pd, fuzzy_pid (fuzzy PD + integral), robust (fuzzy PD + boundary-layer robust term), \
-             adaptive (Slotine-Li, estimates published on rpp_controller/adaptive_state), fuzzy_direct (fuzzy PD + gravity, no inverse dynamics)",
-            "switching at run time is bumpless into fuzzy_pid, robust, adaptive and fuzzy_direct",
-        ),
-        "pd.kp" => ("pd: K_P per joint (1/s^2)", "3 doubles, finite, >= 0"),
-        "pd.kd" => ("pd: K_D per joint (1/s)", "3 doubles, finite, >= 0"),
-        "fuzzy_pd.kp_base" => ("fuzzy_pd, fuzzy_pid, robust: K_P base per joint (1/s^2)", "3 doubles, finite, >= 0"),
-        "fuzzy_pd.kp_reg" => ("fuzzy_pd, fuzzy_pid, robust: K_P regulation part (x dW1) (1/s^2)", "3 doubles, finite, >= 0"),
-        "fuzzy_pd.kd_base" => ("fuzzy_pd, fuzzy_pid, robust: K_D base per joint (1/s)", "3 doubles, finite, >= 0"),
-        "fuzzy_pd.kd_reg" => ("fuzzy_pd, fuzzy_pid, robust: K_D regulation part (x dW2) (1/s)", "3 doubles, finite, >= 0"),
-        "fuzzy_pid.ki" => (
-            "fuzzy_pid: K_I per joint (1/s^3), a = ddq_d - K_P e - K_D de - K_I integral(e)",
-            "3 doubles, finite, >= 0 (stable for K_I < K_D K_P)",
-        ),
-        "fuzzy_pid.integral_limit" => ("fuzzy_pid: |integral(e)| limit per joint (rad*s, m*s)", "3 doubles, finite, >= 0"),
-        "robust.lambda" => ("robust: Lambda of sigma = de + Lambda e (1/s)", "3 doubles, finite, > 0"),
-        "robust.boundary_layer" => ("robust: boundary-layer half-width phi on sigma (rad/s, m/s)", "3 doubles, finite, > 0"),
-        "robust.margin" => ("robust: reaching margin eta beyond the bounds (rad/s^2, m/s^2)", "3 doubles, finite, >= 0"),
-        "robust.theta_min" => ("robust: lower bounds on the true model parameters theta", THETA),
-        "robust.theta_max" => ("robust: upper bounds on the true model parameters theta", THETA),
-        "adaptive.lambda" => ("adaptive: Lambda of s = de + Lambda e (1/s)", "3 doubles, finite, > 0"),
-        "adaptive.kd" => ("adaptive: K_D on s (N*m*s/rad, N*s/m, N*s/m)", "3 doubles, finite, > 0"),
-        "adaptive.gamma" => (
-            "adaptive: adaptation gains Gamma (diagonal; 0 freezes an estimate); the estimates start at the model's theta",
-            THETA,
-        ),
-        "adaptive.theta_min" => ("adaptive: lower bounds of the projection box on the estimates", THETA),
-        "adaptive.theta_max" => ("adaptive: upper bounds of the projection box on the estimates", THETA),
-        "fuzzy_direct.kp_base" => ("fuzzy_direct: K_P base per joint (N*m/rad, N/m, N/m)", "3 doubles, finite, >= 0"),
-        "fuzzy_direct.kp_reg" => ("fuzzy_direct: K_P regulation part (x dW1)", "3 doubles, finite, >= 0"),
-        "fuzzy_direct.kd_base" => ("fuzzy_direct: K_D base per joint (N*m*s/rad, N*s/m, N*s/m)", "3 doubles, finite, >= 0"),
-        "fuzzy_direct.kd_reg" => ("fuzzy_direct: K_D regulation part (x dW2)", "3 doubles, finite, >= 0"),
-        "fuzzy.error_scale" => ("fuzzy scheduler: error normalisation E per joint (rad, m, m)", "3 doubles, finite, > 0"),
-        "fuzzy.rate_scale" => ("fuzzy scheduler: error-rate normalisation per joint (rad/s, m/s, m/s)", "3 doubles, finite, > 0"),
-        "fuzzy.dw2_input" => ("fuzzy scheduler: input of dW2", "error or error_rate"),
-        "fuzzy.width" => ("fuzzy scheduler: breakpoint of the sets on the normalised axis", "finite, > 0"),
-        "fuzzy.outer" => ("fuzzy scheduler: rule output of NL and PL", "finite"),
-        "fuzzy.centre" => ("fuzzy scheduler: rule output of Z", "finite"),
-        _ => return None,
-    })
+    param_schema::CONTROLLER
+        .get(name)
+        .map(|p| (p.description, p.constraints))
 }
 
 /// `(description, additional constraints)` of an `rpp_sim` parameter (all read-only).
 pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
-    Some(match name {
-        "rate_hz" => ("plant integration and publishing rate (Hz)", "finite, > 0"),
-        "substeps" => ("RK4 substeps per period", "1..=1000"),
-        "model" => ("the plant's model: physical, paper or a model file", ""),
-        "joint_names" => ("the three joint names (model order)", "3 distinct non-empty names"),
-        "initial_position" => (
-            "initial joint positions (rad, m, m)",
-            "3 doubles within the joint limits",
-        ),
-        "command_timeout" => ("commands older than this trigger timeout_action (s)", "finite, > 0"),
-        "timeout_action" => ("what the plant feels without commands", "brake or zero_effort"),
-        "brake_rate" => ("viscous brake rate of timeout_action brake (1/s)", "finite, > 0"),
-        "end_stops" => ("stop the prismatic joints at their limits", ""),
-        "noise.position_std" => ("measurement noise std per joint (rad, m, m)", "3 doubles, finite, >= 0"),
-        "noise.velocity_std" => (
-            "measurement noise std per joint (rad/s, m/s, m/s)",
-            "3 doubles, finite, >= 0",
-        ),
-        "noise.seed" => ("seed of the measurement noise", ">= 0"),
-        "payload_kg" => ("point payload at the tool (kg)", "finite, >= 0"),
-        "use_sim_time" => ("stamp with plant time and publish /clock", ""),
-        "lockstep" => ("with use_sim_time: step only when the last state was answered", ""),
-        "diagnostics_period" => ("period of the /diagnostics status (s)", "finite, > 0"),
-        "disturbance.effort" => (
-            "constant generalized force added to the actuators' effort (after their limits) (N*m, N, N)",
-            "3 doubles, finite",
-        ),
-        "disturbance.start" => ("plant time from which disturbance.effort acts (s)", "finite, >= 0"),
-        "publish_tf" => (
-            "publish /tf (the URDF's link transforms of the published state, at most every 20 ms) and robot_description (transient local)",
-            "",
-        ),
-        "command_interface" => (
-            "message type read on joint_commands: joint_state (sensor_msgs/JointState, efforts matched by name) or \
-             float64_multi_array (std_msgs/Float64MultiArray in the order of joints, as ros2_control's \
-             JointGroupEffortController takes on <controller>/commands: remap joint_commands there)",
-            "joint_state or float64_multi_array (not with lockstep in simulated time: no stamp)",
-        ),
-        "joints" => (
-            "order of a float64_multi_array command's entries (ros2_control's joints list); empty = joint_names' order",
-            "empty or each of joint_names once",
-        ),
-        _ => return None,
-    })
+    param_schema::SIM.get(name).map(|p| (p.description, p.constraints))
 }

@@ -1,0 +1,144 @@
+//! The controller's `/diagnostics` status and the refusals it reports.
+
+use std::collections::VecDeque;
+use std::sync::atomic::Ordering::Relaxed;
+
+use tracing::warn;
+
+use super::rt_loop::Shared;
+use crate::node::log_throttle::LogThrottle;
+use crate::ros::msgs::{self as m, DiagnosticArray, DiagnosticStatus, KeyValue};
+use crate::ros::node_params::ControllerParams;
+use crate::rt::clock::{now_ns, wall_time};
+
+/// Refusals kept for diagnostics (all counted; identical ones logged at most once a second).
+pub(super) struct Rejections {
+    count: u64,
+    recent: VecDeque<String>,
+    log: LogThrottle,
+}
+
+impl Default for Rejections {
+    fn default() -> Self {
+        Self {
+            count: 0,
+            recent: VecDeque::new(),
+            log: LogThrottle::new(1.0),
+        }
+    }
+}
+
+impl Rejections {
+    pub fn push(&mut self, what: String) {
+        let what = crate::ros::setpoint::truncate(&what, 512);
+        if let Some(skipped) = self.log.admit(&what, now_ns()) {
+            warn!("refused: {}", LogThrottle::line(&what, skipped));
+        }
+        self.count += 1;
+        if self.recent.len() == 8 {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(what);
+    }
+}
+
+fn kv(k: &str, v: impl ToString) -> KeyValue {
+    KeyValue {
+        key: k.to_string(),
+        value: v.to_string(),
+    }
+}
+
+pub(super) fn diagnostics(
+    shared: &Shared,
+    fqn: &str,
+    p: &ControllerParams,
+    rej: &Rejections,
+    mode: &str,
+) -> DiagnosticArray {
+    let s = shared.stats.snapshot();
+    let stale = shared.stale.load(Relaxed);
+    let (level, message) = if stale {
+        (
+            DiagnosticStatus::WARN,
+            "no fresh joint state: not commanding".to_string(),
+        )
+    } else if s.missed_cycles > 0 && s.missed_cycles * 1000 > s.cycles {
+        (DiagnosticStatus::WARN, "missing more than 0.1 % of cycles".to_string())
+    } else {
+        (DiagnosticStatus::OK, "running".to_string())
+    };
+    let mut values = vec![
+        kv("mode", mode),
+        kv("rate_hz", p.rate_hz),
+        kv("watchdog", if stale { "stale" } else { "ok" }),
+        kv("state_timeout_s", p.state_timeout_s),
+        kv("cycles", s.cycles),
+        kv("missed_cycles", s.missed_cycles),
+        kv("stale_cycles", s.stale_cycles),
+        kv("saturated_cycles", s.saturated_cycles),
+        kv("outgoing_dropped", s.outgoing_dropped),
+        kv("commands_sent", shared.commands_sent.load(Relaxed)),
+        kv("stale_events", shared.stale_events.load(Relaxed)),
+        kv("resume_events", shared.resume_events.load(Relaxed)),
+        kv("older_states_discarded", shared.older_states.load(Relaxed)),
+        kv("jitter_p50_us", format!("{:.2}", s.jitter.p50_us)),
+        kv("jitter_p99_us", format!("{:.2}", s.jitter.p99_us)),
+        kv("jitter_max_us", format!("{:.2}", s.jitter.max_us)),
+        kv("compute_p50_us", format!("{:.2}", s.compute.p50_us)),
+        kv("compute_p99_us", format!("{:.2}", s.compute.p99_us)),
+        kv("latency_p50_us", format!("{:.2}", s.latency.p50_us)),
+        kv("latency_p99_us", format!("{:.2}", s.latency.p99_us)),
+        kv("latency_max_us", format!("{:.2}", s.latency.max_us)),
+        kv("phase_lock", if p.phase_lock && !p.use_sim_time { "on" } else { "off" }),
+        kv(
+            "phase_error_us",
+            format!("{:.1}", shared.phase_error_ns.load(Relaxed) as f64 * 1e-3),
+        ),
+        kv("rejected_inputs", rej.count),
+    ];
+    for (i, n) in p.joint_names.iter().enumerate() {
+        values.push(kv(
+            &format!("iae_{n}"),
+            format!("{:?}", f64::from_bits(shared.iae_bits[i].load(Relaxed))),
+        ));
+    }
+    if mode == "adaptive" {
+        adaptive_values(shared, &mut values);
+    }
+    if let Some(last) = rej.recent.back() {
+        values.push(kv("last_rejection", last));
+    }
+    let (sec, nanosec) = wall_time();
+    DiagnosticArray {
+        header: m::Header {
+            stamp: m::Time { sec, nanosec },
+            frame_id: String::new(),
+        },
+        status: vec![DiagnosticStatus {
+            level,
+            name: format!("{fqn}: control loop"),
+            message,
+            hardware_id: "rpp_arm".into(),
+            values,
+        }],
+    }
+}
+
+/// One key per adaptive estimate, and which of them sit on a bound of the box.
+fn adaptive_values(shared: &Shared, values: &mut Vec<KeyValue>) {
+    if let Some((_, est)) = shared.estimates.read() {
+        // one key per estimated parameter, and which of them sit on a bound of the box
+        let mut at_bound = Vec::new();
+        for k in 0..est.names.len() {
+            values.push(kv(
+                &format!("adaptive.{}", est.names[k]),
+                format!("{:?}", est.values[k]),
+            ));
+            if est.values[k] <= est.lower[k] || est.values[k] >= est.upper[k] {
+                at_bound.push(est.names[k]);
+            }
+        }
+        values.push(kv("adaptive.at_bound", at_bound.join(",")));
+    }
+}

@@ -1,0 +1,328 @@
+//! The `rpp_controller` daemon: ROS I/O on a tokio current-thread runtime, the fixed-rate
+//! loop on its own thread ([`rt_loop`]), publishing on a third ([`publisher`]). Hand-offs
+//! never block the loop: inputs arrive through [`Slot`](crate::rt::handoff::Slot)s the
+//! loop only `try_lock`s, outputs leave through a bounded channel the loop only
+//! `try_send`s to. Start-up is a sequence of named steps ([`main`]): parse, build the node
+//! (parameters from the schema, through a [`ParamStore`]), create the topics, start the
+//! threads, run the I/O loop ([`io`]), shut down.
+
+mod diagnostics;
+mod io;
+mod publisher;
+mod rt_loop;
+
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::{Arc, Mutex};
+
+use anyhow::Result;
+use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue, Subscription};
+use tracing::info;
+
+use self::publisher::{CommandPublisher, Publishers};
+use self::rt_loop::{LoopTiming, Outgoing, Shared};
+use super::loop_core::LoopCore;
+use super::params::{self as node_params, NodeParams};
+use crate::control::Controller;
+use crate::gains::ParamMap;
+use crate::node::NodeStart;
+use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
+use crate::ros::msgs::{DiagnosticArray, JointState, JointTrajectory, StringMsg, TfMessage};
+use crate::ros::node_params::{self as np, CommandInterface, ControllerParams};
+use crate::ros::param_schema::CONTROLLER;
+use crate::ros::param_store::ParamStore;
+use crate::rt::clock::set_min_timer_slack;
+use crate::rt::phase::PhaseLock;
+use crate::rt::realtime;
+
+/// Validate a parameter change against the whole set (returns the new map and view);
+/// the error is the reason `set_parameters` gives, naming the parameter. The node's
+/// [`ParamStore`] runs the same validation.
+pub fn candidate(
+    current: &ParamMap,
+    name: &str,
+    value: &ParameterValue,
+    fqn: &str,
+) -> Result<(ParamMap, ControllerParams), String> {
+    let Some(v) = np::from_ros(value) else {
+        return Err(format!("`{name}`: unsupported value type"));
+    };
+    controller_store(current.clone(), fqn)
+        .map_err(|e| e.to_string())?
+        .validate(name, &v)
+}
+
+/// The controller's parameter store over `map`.
+fn controller_store(map: ParamMap, fqn: &str) -> Result<ParamStore<ControllerParams>, np::NodeParamError> {
+    ParamStore::new(
+        &CONTROLLER,
+        fqn,
+        map,
+        ControllerParams::from_map,
+        Some(np::expand_gains_file),
+    )
+}
+
+/// Step 1: the node's name and its start-up parameters (defaults < files < `-p`).
+fn parse(argv: Vec<String>) -> Result<NodeStart<ControllerParams>> {
+    let start = NodeStart::from_argv_completed(
+        argv,
+        "rpp_controller",
+        np::controller_defaults(),
+        np::complete_controller_params,
+        ControllerParams::from_map,
+    )?;
+    start.warn_unknown(&CONTROLLER);
+    Ok(start)
+}
+
+fn log_start(start: &NodeStart<ControllerParams>, domain: u16) {
+    let p = &start.params;
+    let phase = if p.phase_lock && !p.use_sim_time {
+        format!("{:.1} µs after each state", p.phase_lock_offset_s * 1e6)
+    } else {
+        "off".to_string()
+    };
+    info!(
+        "{}: domain {domain}, mode {}, rate {} Hz, model {}, sim time {}, phase lock {phase}",
+        start.fqn,
+        p.mode(),
+        p.rate_hz,
+        p.model_spec,
+        p.use_sim_time
+    );
+}
+
+/// Step 2: the node, its parameters declared from the store, and the parameter services.
+fn build_node(
+    ctx: &Context,
+    start: &NodeStart<ControllerParams>,
+) -> Result<(
+    Node,
+    NodeParams<ControllerParams>,
+    crate::ros::param_services::ParameterServices,
+)> {
+    let store = controller_store(start.map.clone(), &start.fqn)?;
+    let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
+    let (opts, params) = node_params::attach(opts, store);
+    let mut node = ctx.new_node(NodeName::new(&start.ns, &start.name)?, opts)?;
+    let services = node_params::services(&mut node, &CONTROLLER)?;
+    Ok((node, params, services))
+}
+
+/// What the I/O side reads and the diagnostics it writes.
+struct Topics {
+    states: Subscription<JointState>,
+    trajectories: Subscription<JointTrajectory>,
+    diagnostics: ros2_client::Publisher<DiagnosticArray>,
+    /// Kept alive: `robot_description` (transient local) when `publish_tf`.
+    _description: Option<ros2_client::Publisher<StringMsg>>,
+}
+
+/// Step 3: every topic, with the QoS each needs; the publisher thread's share.
+fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result<(Topics, Publishers)> {
+    let (p, name) = (&start.params, &start.name);
+    let resolve = |t: &str| start.args.resolve_topic(t, &start.ns);
+    // in simulated time every state must be answered (lockstep), so the stream is reliable
+    let state_qos = if p.use_sim_time {
+        qos_reliable_subscription(10)
+    } else {
+        qos_stream_subscription(10)
+    };
+    let t_states = topic(node, &resolve("joint_states"), "sensor_msgs", "JointState", &state_qos)?;
+    let (cmd_pkg, cmd_type) = match p.command_interface {
+        CommandInterface::JointState => ("sensor_msgs", "JointState"),
+        CommandInterface::Float64MultiArray => ("std_msgs", "Float64MultiArray"),
+    };
+    let t_cmd = topic(node, &resolve("joint_commands"), cmd_pkg, cmd_type, &qos_publisher(10))?;
+    let traj_qos = qos_reliable_subscription(10);
+    let t_traj = topic(
+        node,
+        &resolve(&format!("{name}/joint_trajectory")),
+        "trajectory_msgs",
+        "JointTrajectory",
+        &traj_qos,
+    )?;
+    let t_cs = topic(
+        node,
+        &resolve(&format!("{name}/controller_state")),
+        "control_msgs",
+        "JointTrajectoryControllerState",
+        &qos_publisher(10),
+    )?;
+    let t_fz = topic(
+        node,
+        &resolve(&format!("{name}/fuzzy_state")),
+        "rpp_msgs",
+        "FuzzyPdState",
+        &qos_publisher(10),
+    )?;
+    let t_ad = topic(
+        node,
+        &resolve(&format!("{name}/adaptive_state")),
+        "rpp_msgs",
+        "AdaptiveState",
+        &qos_publisher(10),
+    )?;
+    let t_diag = topic(
+        node,
+        &resolve("/diagnostics"),
+        "diagnostic_msgs",
+        "DiagnosticArray",
+        &qos_publisher(10),
+    )?;
+    let (tf, description) = if p.publish_tf {
+        let (tf, d) = create_tf(node, start)?;
+        (Some(tf), Some(d))
+    } else {
+        (None, None)
+    };
+    let pubs = Publishers {
+        command: match p.command_interface {
+            CommandInterface::JointState => CommandPublisher::JointState(node.create_publisher(&t_cmd, None)?),
+            CommandInterface::Float64MultiArray => {
+                CommandPublisher::Array(node.create_publisher(&t_cmd, None)?, p.command_order)
+            }
+        },
+        state: node.create_publisher(&t_cs, None)?,
+        fuzzy: node.create_publisher(&t_fz, None)?,
+        adaptive: node.create_publisher(&t_ad, None)?,
+        tf,
+    };
+    let topics = Topics {
+        states: node.create_subscription::<JointState>(&t_states, None)?,
+        trajectories: node.create_subscription::<JointTrajectory>(&t_traj, None)?,
+        diagnostics: node.create_publisher::<DiagnosticArray>(&t_diag, None)?,
+        _description: description,
+    };
+    Ok((topics, pubs))
+}
+
+/// `/tf` and `robot_description` (transient local: a late RViz still gets the URDF).
+type TfPublisher = (ros2_client::Publisher<TfMessage>, f64, i64);
+
+fn create_tf(
+    node: &mut Node,
+    start: &NodeStart<ControllerParams>,
+) -> Result<(TfPublisher, ros2_client::Publisher<StringMsg>)> {
+    let p = &start.params;
+    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+    let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
+    let t_desc = topic(
+        node,
+        &start.args.resolve_topic("robot_description", &start.ns),
+        "std_msgs",
+        "String",
+        &desc_qos,
+    )?;
+    let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
+    let _ = pub_desc.publish(StringMsg {
+        data: crate::model::urdf::to_urdf(&p.model),
+    });
+    let tf = node.create_publisher::<TfMessage>(&t_tf, None)?;
+    let period_ns = (np::SIM_TF_PERIOD_S * 1e9) as i64;
+    Ok(((tf, p.model.base_height_m, period_ns), pub_desc))
+}
+
+/// The loop and publisher threads, and the I/O side's ends of their channels.
+struct Threads {
+    control: std::thread::JoinHandle<()>,
+    publisher: std::thread::JoinHandle<()>,
+    /// A token per accepted state: drives the loop in simulated time, wakes a cycle
+    /// waiting for a late state in wall-clock time.
+    notify: SyncSender<()>,
+    /// The mode the state topics name (changed by the I/O side).
+    mode: Arc<Mutex<String>>,
+    /// What applying `realtime.*` could not do (logged by the I/O side).
+    rt_warnings: Arc<Mutex<Vec<String>>>,
+}
+
+/// Step 4: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher thread
+/// one priority below it (it blocks between commands, so it cannot starve ordinary threads).
+fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
+    let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
+    let (out_tx, out_rx) = sync_channel::<Outgoing>(256);
+    let (notify, notify_rx) = sync_channel::<()>(1);
+    let mode = Arc::new(Mutex::new(p.mode().to_string()));
+    let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
+    let timing = LoopTiming {
+        rate_hz: p.rate_hz,
+        sim_time: p.use_sim_time,
+        every: p.state_publish_every,
+        phase: p.phase_lock.then(|| {
+            PhaseLock::new(
+                (1e9 / p.rate_hz).round() as i64,
+                (p.phase_lock_offset_s * 1e9).round() as i64,
+            )
+        }),
+        grace_ns: LoopTiming::grace_for(p.rate_hz),
+    };
+    let (sh, rtw) = (shared.clone(), rt_warnings.clone());
+    let (prio, cpu, lock) = (p.realtime_priority, p.realtime_cpu, p.realtime_mlockall);
+    let control = std::thread::Builder::new()
+        .name("rpp_control_loop".into())
+        .spawn(move || {
+            set_min_timer_slack();
+            let w = realtime::apply(prio, cpu, lock);
+            if let Ok(mut g) = rtw.lock() {
+                *g = w;
+            }
+            rt_loop::run_loop(sh, core, timing, out_tx, notify_rx)
+        })?;
+    let publisher = spawn_publisher(shared, p, pubs, mode.clone(), out_rx)?;
+    Ok(Threads {
+        control,
+        publisher,
+        notify,
+        mode,
+        rt_warnings,
+    })
+}
+
+fn spawn_publisher(
+    shared: &Arc<Shared>,
+    p: &ControllerParams,
+    pubs: Publishers,
+    mode: Arc<Mutex<String>>,
+    out_rx: Receiver<Outgoing>,
+) -> Result<std::thread::JoinHandle<()>> {
+    let (shared, names) = (shared.clone(), p.joint_names.clone());
+    let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
+        .iter()
+        .copied()
+        .collect();
+    // a refusal of the priority was already reported for the loop
+    let pub_priority = p.realtime_priority - 1;
+    Ok(std::thread::Builder::new()
+        .name("rpp_publisher".into())
+        .spawn(move || {
+            if pub_priority > 0 {
+                let _ = realtime::apply(pub_priority, -1, false);
+            }
+            publisher::run_publisher(shared, pubs, names, mode, initial_theta, out_rx)
+        })?)
+}
+
+/// Step 6: stop the threads and print the loop's figures.
+fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
+    shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = threads.control.join();
+    let _ = threads.publisher.join();
+    let line = shared.stats.snapshot().summary_line(rate_hz);
+    info!("{fqn}: {line}");
+    println!("{fqn}: {line}");
+}
+
+/// Run the daemon with the process arguments (`--ros-args …` as ros2 run/launch pass them).
+pub fn main(argv: Vec<String>) -> Result<()> {
+    let start = parse(argv)?;
+    let (ctx, domain) = make_context()?;
+    log_start(&start, domain);
+    let (mut node, params, services) = build_node(&ctx, &start)?;
+    let (topics, pubs) = create_topics(&mut node, &start)?;
+    let shared = Arc::new(Shared::new());
+    let threads = start_threads(&shared, &start.params, pubs)?;
+    let mut io = io::Io::new(shared.clone(), &start, &threads, params);
+    let result = io.run(node, services, topics);
+    shut_down(&shared, threads, &start.fqn, io.params().rate_hz);
+    result
+}

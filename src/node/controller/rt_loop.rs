@@ -1,0 +1,262 @@
+//! The controller's fixed-rate loop thread: wait for the cycle (absolute deadlines on the
+//! wall clock, or one step per new joint state in simulated time), run [`LoopCore::cycle`],
+//! hand the command to the publisher thread. Allocates nothing and never blocks on I/O:
+//! inputs come through [`Slot`](crate::rt::handoff::Slot)s it only `try_lock`s, outputs
+//! leave through a bounded channel it only `try_send`s to.
+
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use crate::control::{Command, ControllerConfig, Estimates, Reference};
+use crate::node::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
+use crate::ros::setpoint::StateSample;
+use crate::rt::clock::{now_ns, sleep_until_ns};
+use crate::rt::handoff::Slot;
+use crate::rt::phase::PhaseLock;
+use crate::rt::stats::LoopStats;
+
+/// What the loop hands to the publisher thread.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Outgoing {
+    pub state: StateSample,
+    pub reference: Reference,
+    pub command: Command,
+    pub with_state_topics: bool,
+    /// The adaptive mode's estimates after this step (on state-topic steps only).
+    pub estimates: Option<Estimates>,
+}
+
+/// Shared between the I/O side, the loop and the publisher thread.
+pub(super) struct Shared {
+    pub state: Slot<StateSample>,
+    pub setpoint: Slot<SetpointCmd>,
+    pub config: Slot<(ControllerConfig, f64)>,
+    pub stats: LoopStats,
+    pub shutdown: AtomicBool,
+    pub stale: AtomicBool,
+    pub stale_events: AtomicU64,
+    pub resume_events: AtomicU64,
+    pub older_states: AtomicU64,
+    pub commands_sent: AtomicU64,
+    /// The phase lock's last error (ns; > 0: the cycle came later than wanted after the state).
+    pub phase_error_ns: AtomicI64,
+    /// The setpoint the loop applied last (read by the IAE monitor).
+    pub activation: Slot<Activation>,
+    /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
+    pub iae_bits: [AtomicU64; 3],
+    /// The adaptive mode's newest published estimates (written by the publisher thread).
+    pub estimates: Slot<Estimates>,
+}
+
+impl Shared {
+    pub fn new() -> Self {
+        Self {
+            state: Slot::new(),
+            setpoint: Slot::new(),
+            config: Slot::new(),
+            stats: LoopStats::default(),
+            shutdown: AtomicBool::new(false),
+            stale: AtomicBool::new(true),
+            stale_events: AtomicU64::new(0),
+            resume_events: AtomicU64::new(0),
+            older_states: AtomicU64::new(0),
+            commands_sent: AtomicU64::new(0),
+            phase_error_ns: AtomicI64::new(0),
+            activation: Slot::new(),
+            iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
+            estimates: Slot::new(),
+        }
+    }
+}
+
+/// How the loop is clocked.
+pub(super) struct LoopTiming {
+    pub rate_hz: f64,
+    /// One step per new joint state instead of the timer.
+    pub sim_time: bool,
+    /// controller_state/fuzzy_state every N commands.
+    pub every: u32,
+    /// Phase lock to the states' arrival (wall-clock mode only).
+    pub phase: Option<PhaseLock>,
+    /// Wall-clock mode: how long a cycle whose state has not come yet waits for it (ns),
+    /// woken by the I/O side as it arrives (a quarter period, at most 250 µs).
+    pub grace_ns: i64,
+}
+
+impl LoopTiming {
+    /// The grace of a rate: min(T/4, 250 µs).
+    pub fn grace_for(rate_hz: f64) -> i64 {
+        ((0.25e9 / rate_hz) as i64).min(250_000)
+    }
+}
+
+/// The loop's own state between cycles.
+struct RtLoop {
+    shared: Arc<Shared>,
+    core: LoopCore,
+    timing: LoopTiming,
+    out: SyncSender<Outgoing>,
+    /// A token per accepted state (from the I/O side).
+    notify: Receiver<()>,
+    period_ns: i64,
+    seen: (u64, u64, u64),
+    next: i64,
+    events: CycleEvents,
+    k: u64,
+    last_stamp: Option<i64>,
+    activation_sent: u64,
+}
+
+/// Run the loop until `shared.shutdown`.
+pub(super) fn run_loop(
+    shared: Arc<Shared>,
+    core: LoopCore,
+    timing: LoopTiming,
+    out: SyncSender<Outgoing>,
+    notify: Receiver<()>,
+) {
+    let period_ns = (1e9 / timing.rate_hz).round() as i64;
+    let mut l = RtLoop {
+        shared,
+        core,
+        timing,
+        out,
+        notify,
+        period_ns,
+        seen: (0, 0, 0),
+        next: now_ns() + period_ns,
+        events: CycleEvents::default(),
+        k: 0,
+        last_stamp: None,
+        activation_sent: 0,
+    };
+    while !l.shared.shutdown.load(Relaxed) {
+        let t_start = if l.timing.sim_time {
+            match l.notify.recv_timeout(Duration::from_millis(50)) {
+                Ok(()) => now_ns(),
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        } else {
+            l.wait_for_deadline()
+        };
+        l.cycle(t_start);
+        l.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
+    }
+}
+
+impl RtLoop {
+    /// Sleep to the next absolute deadline, count lateness and missed periods; then take
+    /// the state as it arrives: when this period's state is a little late, wait for it
+    /// (woken by the I/O side) up to the grace rather than answer it a period later.
+    /// Returns the cycle's start (monotonic ns).
+    fn wait_for_deadline(&mut self) -> i64 {
+        sleep_until_ns(self.next);
+        let t_wake = now_ns();
+        let late = t_wake - self.next;
+        self.shared.stats.jitter.record(late.unsigned_abs());
+        if late > self.period_ns {
+            let missed = late / self.period_ns;
+            self.shared.stats.missed_cycles.fetch_add(missed as u64, Relaxed);
+            self.next += missed * self.period_ns;
+        }
+        self.next += self.period_ns;
+        let limit = t_wake + self.timing.grace_ns;
+        while !self.shared.state.has_newer(self.seen.0) {
+            let left = limit - now_ns();
+            if left <= 0 || self.notify.recv_timeout(Duration::from_nanos(left as u64)).is_err() {
+                break;
+            }
+        }
+        now_ns()
+    }
+
+    /// One control step from the newest inputs.
+    fn cycle(&mut self, t_start: i64) {
+        let shared = &self.shared;
+        if let Some((s, (cfg, timeout))) = shared.config.try_read_newer(self.seen.2) {
+            self.seen.2 = s;
+            self.core.apply_config(cfg);
+            self.core.set_state_timeout(timeout);
+        }
+        let st = shared.state.try_read_newer(self.seen.0).map(|(s, v)| {
+            self.seen.0 = s;
+            v
+        });
+        let sp = shared.setpoint.try_read_newer(self.seen.1).map(|(s, v)| {
+            self.seen.1 = s;
+            v
+        });
+        if let (Some(pl), Some(s), false) = (self.timing.phase.as_mut(), st.as_ref(), self.timing.sim_time) {
+            self.next += pl.correction(t_start - s.recv_ns);
+            shared.phase_error_ns.store(pl.last_error_ns(), Relaxed);
+        }
+        let step_dt = match (self.timing.sim_time, st, self.last_stamp) {
+            (true, Some(s), Some(l)) if s.stamp_ns > l => (s.stamp_ns - l) as f64 * 1e-9,
+            _ => self.period_ns as f64 * 1e-9,
+        };
+        let out = self.core.cycle(t_start, step_dt, st, sp, &mut self.events);
+        self.count_events();
+        self.emit(out);
+    }
+
+    fn count_events(&mut self) {
+        let (shared, events) = (&self.shared, &self.events);
+        if events.older_state {
+            shared.older_states.fetch_add(1, Relaxed);
+        }
+        if events.became_stale {
+            shared.stale_events.fetch_add(1, Relaxed);
+            shared.stale.store(true, Relaxed);
+        }
+        if events.resumed {
+            shared.resume_events.fetch_add(1, Relaxed);
+            shared.stale.store(false, Relaxed);
+        }
+        shared.stats.cycles.fetch_add(1, Relaxed);
+        if let Some(a) = self.core.activation() {
+            if a.seq > self.activation_sent && shared.activation.try_write(a) {
+                self.activation_sent = a.seq;
+            }
+        }
+    }
+
+    /// Hand a command to the publisher thread (dropped and counted when its queue is full).
+    fn emit(&mut self, out: CycleOutput) {
+        let stats = &self.shared.stats;
+        match out {
+            CycleOutput::Stale => {
+                stats.stale_cycles.fetch_add(1, Relaxed);
+            }
+            CycleOutput::Command {
+                state,
+                reference,
+                command,
+            } => {
+                self.last_stamp = Some(state.stamp_ns);
+                if command.saturated.iter().any(|s| *s) {
+                    stats.saturated_cycles.fetch_add(1, Relaxed);
+                }
+                self.k += 1;
+                let with_state_topics = self.k % self.timing.every as u64 == 0;
+                let o = Outgoing {
+                    state,
+                    reference,
+                    command,
+                    with_state_topics,
+                    // a Copy of fixed-size arrays: no allocation in the loop
+                    estimates: if with_state_topics {
+                        self.core.controller().estimates()
+                    } else {
+                        None
+                    },
+                };
+                if let Err(TrySendError::Full(_)) = self.out.try_send(o) {
+                    stats.outgoing_dropped.fetch_add(1, Relaxed);
+                }
+            }
+        }
+    }
+}
