@@ -38,12 +38,21 @@ fn schema_matches_defaults(schema: &Schema, defaults: &ParamMap) {
         let spec = schema
             .get(k)
             .unwrap_or_else(|| panic!("{}: default {k} is not in the schema", schema.node));
-        assert!(spec.kind.accepts(v), "{}: {k} = {v:?} is not a {}", schema.node, spec.kind.name());
+        assert!(
+            spec.kind.accepts(v),
+            "{}: {k} = {v:?} is not a {}",
+            schema.node,
+            spec.kind.name()
+        );
     }
     for p in schema.params {
         let declared = defaults.contains_key(p.name);
         let absent = matches!(p.default, ParamDefault::Absent(_));
-        assert_eq!(declared, !absent, "{}: {} declared {declared}, absent {absent}", schema.node, p.name);
+        assert_eq!(
+            declared, !absent,
+            "{}: {} declared {declared}, absent {absent}",
+            schema.node, p.name
+        );
         assert!(!p.description.is_empty(), "{} has no description", p.name);
     }
     let mut names: Vec<_> = schema.params.iter().map(|p| p.name).collect();
@@ -58,7 +67,10 @@ fn schemas_and_defaults_agree() {
     schema_matches_defaults(&SIM, &sim_defaults());
     // the constants of the schema are the values the modes were tuned and tested with
     let d = controller_defaults();
-    assert_eq!(d["fuzzy_direct.kd_base"], ParamValue::DoubleArray(vec![30.0, 150.0, 80.0]));
+    assert_eq!(
+        d["fuzzy_direct.kd_base"],
+        ParamValue::DoubleArray(vec![30.0, 150.0, 80.0])
+    );
     assert_eq!(d["mode"], ParamValue::String("fuzzy_pd".into()));
     assert_eq!(
         sim_defaults()["initial_position"],
@@ -82,7 +94,8 @@ fn readme_tables_are_the_schemas() {
     let mut readme = std::fs::read_to_string(&path).unwrap();
     let bless = std::env::var_os("RPP_BLESS").is_some();
     for schema in [&CONTROLLER, &SIM] {
-        let (a, b) = readme_table(&readme, schema.node).unwrap_or_else(|| panic!("README has no table for {}", schema.node));
+        let (a, b) =
+            readme_table(&readme, schema.node).unwrap_or_else(|| panic!("README has no table for {}", schema.node));
         let want = schema.markdown_table();
         if bless {
             readme.replace_range(a..b, &want);
@@ -114,7 +127,10 @@ fn declarations_are_taken_once_then_read_only_is_refused() {
     let e = s.propose("rate_hz", &ParamValue::Double(1000.0)).unwrap_err();
     assert!(e.contains("rate_hz") && e.contains("read-only"), "{e}");
     let e = s.propose("no_such", &ParamValue::Double(1.0)).unwrap_err();
-    assert!(e.contains("no_such") && e.contains("not a parameter of rpp_controller"), "{e}");
+    assert!(
+        e.contains("no_such") && e.contains("not a parameter of rpp_controller"),
+        "{e}"
+    );
     let e = s.propose("state_timeout", &ParamValue::String("x".into())).unwrap_err();
     assert!(e.contains("state_timeout") && e.contains("must be a double"), "{e}");
 }
@@ -162,9 +178,15 @@ fn a_gain_file_brings_its_values_to_mirror_back_once() {
     assert_eq!(a.view.mode(), "pd");
     let mirror: ParamMap = a.mirror.iter().cloned().collect();
     assert_eq!(mirror.get("mode"), Some(&ParamValue::String("pd".into())));
-    assert_eq!(mirror.get("pd.kp"), Some(&ParamValue::DoubleArray(vec![100.0, 110.0, 120.0])));
+    assert_eq!(
+        mirror.get("pd.kp"),
+        Some(&ParamValue::DoubleArray(vec![100.0, 110.0, 120.0]))
+    );
     assert!(!mirror.contains_key("gains_file"), "the set value is not mirrored");
-    assert!(!mirror.contains_key("state_timeout"), "unchanged values are not mirrored");
+    assert!(
+        !mirror.contains_key("state_timeout"),
+        "unchanged values are not mirrored"
+    );
     // the write-backs are taken as they are, once each
     for (k, v) in &a.mirror {
         s.propose(k, v).unwrap();
@@ -175,7 +197,11 @@ fn a_gain_file_brings_its_values_to_mirror_back_once() {
     s.propose("pd.kp", &kp).unwrap();
     assert!(s.commit("pd.kp", &kp).is_some());
     // a broken file is refused naming it, and the set stays
-    std::fs::write(&f, "rpp_controller:\n  ros__parameters:\n    mode: pd\n    pd:\n      kp: [1.0]\n").unwrap();
+    std::fs::write(
+        &f,
+        "rpp_controller:\n  ros__parameters:\n    mode: pd\n    pd:\n      kp: [1.0]\n",
+    )
+    .unwrap();
     let before = s.map().clone();
     let e = s.propose("gains_file", &path).unwrap_err();
     assert!(e.contains("pd.kp"), "{e}");
@@ -193,18 +219,61 @@ fn the_sim_refuses_every_change_but_takes_its_declarations() {
     for p in SIM.params {
         let v = s.map().get(p.name).cloned().unwrap_or(ParamValue::StringArray(vec![]));
         let e = s.propose(p.name, &v).unwrap_err();
-        assert!(e.contains(p.name) && e.contains("read-only") && e.contains("rpp_sim"), "{e}");
+        assert!(
+            e.contains(p.name) && e.contains("read-only") && e.contains("rpp_sim"),
+            "{e}"
+        );
     }
 }
 
 #[test]
 fn the_tables_show_types_defaults_and_read_only() {
     let t = CONTROLLER.markdown_table();
-    assert!(t.contains("| `rate_hz` | double | 1000.0 | control loop rate (Hz); finite, > 0, <= 20000 (read-only) |"), "{t}");
+    assert!(
+        t.contains("| `rate_hz` | double | 1000.0 | control loop rate (Hz); finite, > 0, <= 20000 (read-only) |"),
+        "{t}"
+    );
     assert!(t.contains("| `fuzzy_pid.ki` | double array | [1000]×3 |"), "{t}");
     assert!(t.contains("| `adaptive.kd` | double array | [60, 250, 150] |"), "{t}");
     assert!(t.contains("| `gains_file` | string | `\"\"` |"), "{t}");
     // a | inside a cell is escaped
     assert!(t.contains("\\|∫e\\|"), "{t}");
     assert_eq!(t.lines().count(), CONTROLLER.params.len() + 2);
+}
+
+#[test]
+fn state_grace_and_spin_are_bounded_by_the_period() {
+    let with = |pairs: &[(&str, ParamValue)]| {
+        let mut m = controller_defaults();
+        for (k, v) in pairs {
+            m.insert(k.to_string(), v.clone());
+        }
+        ControllerParams::from_map(&m)
+    };
+    let p = with(&[]).unwrap();
+    assert_eq!((p.state_grace_s, p.realtime_spin_s), (0.0, 0.0));
+    // automatic grace: min(250 µs, T/4)
+    let g = |rate: f64| {
+        with(&[
+            ("rate_hz", ParamValue::Double(rate)),
+            ("state_grace", ParamValue::Double(-1.0)),
+        ])
+    };
+    assert_eq!(g(1000.0).unwrap().state_grace_s, 2.5e-4);
+    assert_eq!(g(5000.0).unwrap().state_grace_s, 5e-5);
+    for (name, v) in [
+        ("state_grace", 6e-4),
+        ("state_grace", -0.5),
+        ("realtime.spin", 5e-4),
+        ("realtime.spin", f64::NAN),
+    ] {
+        let e = with(&[(name, ParamValue::Double(v))]).unwrap_err().to_string();
+        assert!(e.contains(name) && e.contains("half the period"), "{e}");
+    }
+    assert_eq!(
+        with(&[("realtime.spin", ParamValue::Double(3e-5))])
+            .unwrap()
+            .realtime_spin_s,
+        3e-5
+    );
 }

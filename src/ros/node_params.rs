@@ -394,6 +394,11 @@ pub struct ControllerParams {
     pub realtime_priority: i32,
     pub realtime_cpu: i32,
     pub realtime_mlockall: bool,
+    /// Busy-wait this long before each deadline instead of sleeping through it (s; 0 = off).
+    pub realtime_spin_s: f64,
+    /// How long a wall-clock cycle whose state has not arrived by its deadline waits for it
+    /// (s; the parameter's -1 = automatic: min(T/4, 250 µs); 0 = off).
+    pub state_grace_s: f64,
     pub diagnostics_period_s: f64,
     pub state_publish_every: u32,
     /// Lock the loop's phase to the joint states' arrival (wall-clock mode only).
@@ -580,6 +585,30 @@ impl ControllerParams {
                 ),
             ));
         };
+        let grace = get_f64(map, "state_grace")?;
+        let state_grace_s = if grace == -1.0 {
+            2.5e-4_f64.min(0.25 / rate_hz)
+        } else if grace.is_finite() && grace >= 0.0 && grace < 0.5 / rate_hz {
+            grace
+        } else {
+            return Err(invalid(
+                "state_grace",
+                format!(
+                    "{grace} s must be -1 (automatic) or in [0, half the period = {} s)",
+                    0.5 / rate_hz
+                ),
+            ));
+        };
+        let realtime_spin_s = get_f64(map, "realtime.spin")?;
+        if !(realtime_spin_s.is_finite() && realtime_spin_s >= 0.0 && realtime_spin_s < 0.5 / rate_hz) {
+            return Err(invalid(
+                "realtime.spin",
+                format!(
+                    "{realtime_spin_s} s must be in [0, half the period = {} s)",
+                    0.5 / rate_hz
+                ),
+            ));
+        }
         let command_interface = command_interface(map)?;
         let command_order = command_order(map, &joint_names)?;
         Ok(Self {
@@ -596,6 +625,8 @@ impl ControllerParams {
             realtime_priority: realtime_priority as i32,
             realtime_cpu: get_i64(map, "realtime.cpu")?.clamp(-1, 4096) as i32,
             realtime_mlockall: get_bool(map, "realtime.mlockall")?,
+            realtime_spin_s,
+            state_grace_s,
             diagnostics_period_s,
             state_publish_every: every as u32,
             phase_lock: get_bool(map, "phase_lock.enabled")?,

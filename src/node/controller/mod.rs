@@ -254,7 +254,8 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
                 (p.phase_lock_offset_s * 1e9).round() as i64,
             )
         }),
-        grace_ns: LoopTiming::grace_for(p.rate_hz),
+        grace_ns: (p.state_grace_s * 1e9).round() as i64,
+        spin_ns: (p.realtime_spin_s * 1e9).round() as i64,
     };
     let (sh, rtw) = (shared.clone(), rt_warnings.clone());
     let (prio, cpu, lock) = (p.realtime_priority, p.realtime_cpu, p.realtime_mlockall);

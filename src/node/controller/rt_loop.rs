@@ -81,15 +81,10 @@ pub(super) struct LoopTiming {
     /// Phase lock to the states' arrival (wall-clock mode only).
     pub phase: Option<PhaseLock>,
     /// Wall-clock mode: how long a cycle whose state has not come yet waits for it (ns),
-    /// woken by the I/O side as it arrives (a quarter period, at most 250 µs).
+    /// woken by the I/O side as it arrives (`state_grace`; 0 = answer what is there).
     pub grace_ns: i64,
-}
-
-impl LoopTiming {
-    /// The grace of a rate: min(T/4, 250 µs).
-    pub fn grace_for(rate_hz: f64) -> i64 {
-        ((0.25e9 / rate_hz) as i64).min(250_000)
-    }
+    /// Wall-clock mode: wake this long before each deadline and spin to it (ns; 0 = sleep).
+    pub spin_ns: i64,
 }
 
 /// The loop's own state between cycles.
@@ -148,12 +143,19 @@ pub(super) fn run_loop(
 }
 
 impl RtLoop {
-    /// Sleep to the next absolute deadline, count lateness and missed periods; then take
+    /// Sleep to the next absolute deadline (or to `spin_ns` before it, then spin), count lateness and missed periods; then take
     /// the state as it arrives: when this period's state is a little late, wait for it
     /// (woken by the I/O side) up to the grace rather than answer it a period later.
     /// Returns the cycle's start (monotonic ns).
     fn wait_for_deadline(&mut self) -> i64 {
-        sleep_until_ns(self.next);
+        if self.timing.spin_ns > 0 {
+            sleep_until_ns(self.next - self.timing.spin_ns);
+            while now_ns() < self.next {
+                std::hint::spin_loop();
+            }
+        } else {
+            sleep_until_ns(self.next);
+        }
         let t_wake = now_ns();
         let late = t_wake - self.next;
         self.shared.stats.jitter.record(late.unsigned_abs());
@@ -164,7 +166,7 @@ impl RtLoop {
         }
         self.next += self.period_ns;
         let limit = t_wake + self.timing.grace_ns;
-        while !self.shared.state.has_newer(self.seen.0) {
+        while self.timing.grace_ns > 0 && !self.shared.state.has_newer(self.seen.0) {
             let left = limit - now_ns();
             if left <= 0 || self.notify.recv_timeout(Duration::from_nanos(left as u64)).is_err() {
                 break;
