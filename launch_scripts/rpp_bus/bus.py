@@ -483,7 +483,12 @@ class _CycloneBackend:
     def _poll(self) -> int:
         n = 0
         for r, cls, deliver in list(self.readers):
-            for _ in range(1000):                    # bounded: at most 64k samples a call
+            # bounded: at most 64k samples and about 50 ms per reader a call, so a reader with
+            # a backlog larger than this process can decode never holds the caller for long
+            until = time.monotonic() + 0.05
+            for _ in range(1000):
+                if time.monotonic() > until:
+                    break
                 samples = r.take(N=64)
                 if not samples:
                     break

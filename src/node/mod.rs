@@ -7,6 +7,49 @@ pub mod loop_core;
 pub mod params;
 pub mod sim;
 
+/// A `KeyValue` of a diagnostic status.
+pub(crate) fn kv(k: &str, v: impl ToString) -> crate::ros::msgs::KeyValue {
+    crate::ros::msgs::KeyValue {
+        key: k.to_string(),
+        value: v.to_string(),
+    }
+}
+
+/// A `/diagnostics` message of one status, stamped with the wall clock.
+pub(crate) fn diagnostic_array(status: crate::ros::msgs::DiagnosticStatus) -> crate::ros::msgs::DiagnosticArray {
+    use crate::ros::msgs as m;
+    let (sec, nanosec) = crate::rt::clock::wall_time();
+    m::DiagnosticArray {
+        header: m::Header {
+            stamp: m::Time { sec, nanosec },
+            frame_id: String::new(),
+        },
+        status: vec![status],
+    }
+}
+
+/// A `/tf` publisher and `robot_description` on `description_topic` (transient local,
+/// published once: a late RViz still gets the URDF of `model`).
+pub(crate) fn create_tf_and_description(
+    node: &mut ros2_client::Node,
+    description_topic: &str,
+    model: &crate::model::ModelParams,
+) -> anyhow::Result<(
+    ros2_client::Publisher<crate::ros::msgs::TfMessage>,
+    ros2_client::Publisher<crate::ros::msgs::StringMsg>,
+)> {
+    use crate::ros::bus::{qos_publisher, topic};
+    use crate::ros::msgs::{StringMsg, TfMessage};
+    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+    let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
+    let t_desc = topic(node, description_topic, "std_msgs", "String", &desc_qos)?;
+    let description = node.create_publisher::<StringMsg>(&t_desc, None)?;
+    let _ = description.publish(StringMsg {
+        data: crate::model::urdf::to_urdf(model),
+    });
+    Ok((node.create_publisher::<TfMessage>(&t_tf, None)?, description))
+}
+
 /// `tracing` to stderr, filtered by `RUST_LOG` (default `info`, with the DDS stack's
 /// chatter at `warn`).
 pub fn init_logging() {

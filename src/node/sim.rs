@@ -15,13 +15,14 @@ use nalgebra::Vector3;
 use ros2_client::{Context, Node, NodeName, NodeOptions, Subscription};
 use tracing::{info, warn};
 
+use super::kv;
 use super::log_throttle::LogThrottle;
 use super::params::{self as node_params, NodeParams, ParamEvent};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
 use crate::ros::msgs::{
-    self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, KeyValue, StringMsg, TfMessage,
+    self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, StringMsg, TfMessage,
 };
 use crate::ros::node_params::{self as np, CommandInterface, SimParams, TimeoutAction};
 use crate::ros::param_schema::SIM;
@@ -156,13 +157,6 @@ impl Shared {
             rejected: AtomicU64::new(0),
             last_rejection: Mutex::new(String::new()),
         }
-    }
-}
-
-fn kv(k: &str, v: impl ToString) -> KeyValue {
-    KeyValue {
-        key: k.to_string(),
-        value: v.to_string(),
     }
 }
 
@@ -412,25 +406,18 @@ fn diagnostics(shared: &Shared, p: &SimParams, fqn: &str, elapsed_s: f64) -> Dia
             values.push(kv("last_rejection", g.clone()));
         }
     }
-    let (sec, nanosec) = wall_time();
     let (level, message) = if timed_out {
         (DiagnosticStatus::WARN, "no fresh command: braking".to_string())
     } else {
         (DiagnosticStatus::OK, "running".to_string())
     };
-    DiagnosticArray {
-        header: m::Header {
-            stamp: m::Time { sec, nanosec },
-            frame_id: String::new(),
-        },
-        status: vec![DiagnosticStatus {
-            level,
-            name: format!("{fqn}: plant"),
-            message,
-            hardware_id: "rpp_arm_sim".into(),
-            values,
-        }],
-    }
+    super::diagnostic_array(DiagnosticStatus {
+        level,
+        name: format!("{fqn}: plant"),
+        message,
+        hardware_id: "rpp_arm_sim".into(),
+        values,
+    })
 }
 
 /// Step 1: the node's name and its start-up parameters.
@@ -545,27 +532,16 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
 
 /// `/tf` and `robot_description` (transient local: a late RViz still gets the URDF).
 fn create_tf(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(TfPub, ros2_client::Publisher<StringMsg>)> {
-    let p = &start.params;
-    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
-    let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
-    let t_desc = topic(
-        node,
-        &start.args.resolve_topic("robot_description", &start.ns),
-        "std_msgs",
-        "String",
-        &desc_qos,
-    )?;
-    let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
-    let _ = pub_desc.publish(StringMsg {
-        data: crate::model::urdf::to_urdf(&p.model),
-    });
+    let m = &start.params.model;
+    let topic = start.args.resolve_topic("robot_description", &start.ns);
+    let (publisher, description) = super::create_tf_and_description(node, &topic, m)?;
     let tf = TfPub {
-        publisher: node.create_publisher::<TfMessage>(&t_tf, None)?,
-        base_height_m: p.model.base_height_m,
+        publisher,
+        base_height_m: m.base_height_m,
         period_ns: (np::SIM_TF_PERIOD_S * 1e9) as i64,
         next_ns: std::cell::Cell::new(0),
     };
-    Ok((tf, pub_desc))
+    Ok((tf, description))
 }
 
 /// Step 4: the plant loop's thread; returns it and, in lockstep, the token sender that

@@ -267,7 +267,9 @@ def test_four_arms_isolated(spawn, rust_bin, local_bus):
     run_s = dur(15.0, 60.0)
     arms = sorted(ARM_TARGETS)
     ns = {k: f"/arm{k}" for k in arms}
-    params = {"diagnostics_period": 0.2, "state_publish_every": 20}
+    # four real-time loops (SCHED_FIFO 50, the default) and their publisher threads on this
+    # 2-core machine would starve this test's own Python peers; isolation is the point here
+    params = {"diagnostics_period": 0.2, "state_publish_every": 20, "realtime.priority": 0}
     ctrls, sims = {}, {}
     for k in arms:
         ctrls[k] = spawn(ros_cmd(rust_bin("rpp_controller"), "-r", f"__ns:={ns[k]}",

@@ -6,10 +6,11 @@ use std::sync::atomic::Ordering::Relaxed;
 use tracing::warn;
 
 use super::rt_loop::Shared;
+use crate::node::kv;
 use crate::node::log_throttle::LogThrottle;
-use crate::ros::msgs::{self as m, DiagnosticArray, DiagnosticStatus, KeyValue};
+use crate::ros::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use crate::ros::node_params::ControllerParams;
-use crate::rt::clock::{now_ns, wall_time};
+use crate::rt::clock::now_ns;
 
 /// Refusals kept for diagnostics (all counted; identical ones logged at most once a second).
 pub(super) struct Rejections {
@@ -39,13 +40,6 @@ impl Rejections {
             self.recent.pop_front();
         }
         self.recent.push_back(what);
-    }
-}
-
-fn kv(k: &str, v: impl ToString) -> KeyValue {
-    KeyValue {
-        key: k.to_string(),
-        value: v.to_string(),
     }
 }
 
@@ -109,20 +103,13 @@ pub(super) fn diagnostics(
     if let Some(last) = rej.recent.back() {
         values.push(kv("last_rejection", last));
     }
-    let (sec, nanosec) = wall_time();
-    DiagnosticArray {
-        header: m::Header {
-            stamp: m::Time { sec, nanosec },
-            frame_id: String::new(),
-        },
-        status: vec![DiagnosticStatus {
-            level,
-            name: format!("{fqn}: control loop"),
-            message,
-            hardware_id: "rpp_arm".into(),
-            values,
-        }],
-    }
+    crate::node::diagnostic_array(DiagnosticStatus {
+        level,
+        name: format!("{fqn}: control loop"),
+        message,
+        hardware_id: "rpp_arm".into(),
+        values,
+    })
 }
 
 /// One key per adaptive estimate, and which of them sit on a bound of the box.

@@ -204,23 +204,11 @@ fn create_tf(
     node: &mut Node,
     start: &NodeStart<ControllerParams>,
 ) -> Result<(TfPublisher, ros2_client::Publisher<StringMsg>)> {
-    let p = &start.params;
-    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
-    let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
-    let t_desc = topic(
-        node,
-        &start.args.resolve_topic("robot_description", &start.ns),
-        "std_msgs",
-        "String",
-        &desc_qos,
-    )?;
-    let pub_desc = node.create_publisher::<StringMsg>(&t_desc, None)?;
-    let _ = pub_desc.publish(StringMsg {
-        data: crate::model::urdf::to_urdf(&p.model),
-    });
-    let tf = node.create_publisher::<TfMessage>(&t_tf, None)?;
+    let m = &start.params.model;
+    let topic = start.args.resolve_topic("robot_description", &start.ns);
+    let (tf, description) = super::create_tf_and_description(node, &topic, m)?;
     let period_ns = (np::SIM_TF_PERIOD_S * 1e9) as i64;
-    Ok(((tf, p.model.base_height_m, period_ns), pub_desc))
+    Ok(((tf, m.base_height_m, period_ns), description))
 }
 
 /// The loop and publisher threads, and the I/O side's ends of their channels.
