@@ -22,6 +22,7 @@ available (``nft`` is the Debian package nftables; tests/run_all.sh installs it 
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -201,11 +202,20 @@ def test_two_hosts_settle_cut_and_loss(hosts, spawn, rust_bin, ros_env, tmp_path
     q = list(zip(*(js.col("position", j) for j in JOINTS)))
     figures = {}
     # the three setpoints as the controller's side logged them (the step, then one per loss phase)
+    # (a one-shot setpoint whose sender exits right after the controller matched it can miss a
+    # recorder that had not yet discovered the sender: then the sender's own time is used)
     sp = [s.log_ns * 1e-9 for s in run.setpoints]
-    assert len(sp) == 3, f"{len(sp)} setpoints in the bag"
-    marks["step"] = sp[0]
-    for (pct, ph), t_sp in zip(sorted(phases.items()), sp[1:]):
-        phases[pct] = (t_sp,) + ph[1:]
+    assert sp, "no setpoint in the bag"
+    sent = [marks["step"]] + [phases[pct][0] for pct in sorted(phases)]
+
+    def logged(k):
+        after = sent[k - 1] if k else -math.inf
+        c = [x for x in sp if after < x <= sent[k] + 0.5]
+        return c[-1] if c else sent[k]
+    figures["setpoints_in_bag"] = len(sp)
+    marks["step"] = logged(0)
+    for k, pct in enumerate(sorted(phases), start=1):
+        phases[pct] = (logged(k),) + phases[pct][1:]
     # 1. Table 4's step settles across the link
     st = _settle_time([x for x in t if x < marks["cut"]], q, TARGET, marks["step"])
     figures["settling_s"] = st
