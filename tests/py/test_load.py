@@ -347,9 +347,12 @@ def test_four_arms_isolated(spawn, rust_bin, local_bus):
     for k in arms:
         if k == 3:
             assert after[3].values["watchdog"] == "stale"
-            # commands until state_timeout (0.5 s) after the last state, counted from a status up
-            # to one diagnostics period (0.2 s) before the kill
-            assert stats[3]["commands_after_kill"] <= (0.5 + 0.2 + 0.3) * 1000, stats[3]
+            # commands until state_timeout (0.5 s) after the last state, counted from the status
+            # taken before the kill: that one was stamped `lead` s before the kill (one
+            # diagnostics period, more when this loaded test's peer drained it late)
+            lead = max(0.0, t_kill_wall - before[3].stamp)
+            stats[3]["status_lead_s"] = round(lead, 3)
+            assert stats[3]["commands_after_kill"] <= (lead + 0.5 + 0.3) * 1000, stats[3]
             assert d_stale.stamp - t_kill_wall <= 0.5 + 0.2 + 0.3, "arm3 stale too late"
             assert not late3, f"arm3 answered {len(late3)} states stamped after its sim was killed"
             # (a command computed just before the stale cycle may still be in the publisher's

@@ -109,9 +109,16 @@ ACCEPTED = ("ok", "slow-discovery")
 
 
 def _discovery_miss(a: ru.Attempt) -> bool:
-    """Exited normally but did not see the node / its topics within the spin time."""
+    """Exited normally but did not see the node / its topics within the spin time
+    (``param``: "Node not found"; ``topic echo``: "Could not determine the type for the passed
+    topic" after "does not appear to be published yet" — one Fast DDS run in the netns of a
+    full CI run printed that for /joint_states, which the sim publishes at 1 kHz)."""
     r = a.results[-1]
-    return (a.outcome == "bad-output" or (a.outcome == "rc=1" and "Node not found" in r.output))
+    return (a.outcome == "bad-output"
+            or (a.outcome == "rc=1" and any(m in r.output for m in DISCOVERY_MISS_TEXT)))
+
+
+DISCOVERY_MISS_TEXT = ("Node not found", "Could not determine the type for the passed topic")
 
 
 def _with_retry(run_once: Callable[[str], ru.Attempt]) -> ru.Attempt:
