@@ -3,7 +3,8 @@
 on loopback, for `--seconds` at each rate in `--rates`, then a lockstep run.
 
 Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute time,
-state->command latency p50/p99, controller peak RSS (VmHWM), and for lockstep the
+state->command latency p50/p99 (from each state to the first command computed from it; cycles
+that found no new state and held the last one: "held %"), controller peak RSS (VmHWM), and for lockstep the
 real-time factor (plant time / wall time).
 
 With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
@@ -72,7 +73,7 @@ def floors_mean(a, b):
 SUMMARY = re.compile(
     r"loop summary: (\d+) cycles at ([\d.]+) Hz, missed (\d+) \(([\d.]+) %\), stale (\d+), saturated (\d+), dropped (\d+); "
     r"jitter p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs; compute p50 ([\d.]+) µs p99 ([\d.]+) µs; "
-    r"latency p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs")
+    r"latency p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs(?:; held (\d+) \(([\d.]+) %\))?")
 
 
 def vm_hwm_kb(pid):
@@ -223,10 +224,10 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         if rec_line:
             res.update({f"recorder_{k}": int(v) for k, v in re.findall(r"(received|written|dropped): (\d+)", rec_line)})
     if m:
-        g = [float(x) for x in m.groups()]
+        g = [float(x) if x is not None else float("nan") for x in m.groups()]
         res.update(cycles=int(g[0]), missed=int(g[2]), missed_pct=g[3], stale=int(g[4]), jitter_p50_us=g[7], jitter_p99_us=g[8],
                    jitter_max_us=g[9], compute_p50_us=g[10], compute_p99_us=g[11], latency_p50_us=g[12], latency_p99_us=g[13],
-                   latency_max_us=g[14])
+                   latency_max_us=g[14], held_pct=g[16])
     sm = re.search(r"stopped after (\d+) steps \(([\d.]+) s of plant time\)", out_sim)
     if sm:
         res["plant_time_s"] = float(sm.group(2))
@@ -306,7 +307,7 @@ def bench(a, bin_dir):
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
     print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
           f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
-          f"{'RT factor':>9}")
+          f"{'RT factor':>9} {'held %':>7}")
     for r in results:
         f = r.get("floor", {})
         fp99 = f.get("lateness_p99_us", float("nan"))
@@ -314,7 +315,8 @@ def bench(a, bin_dir):
         print(f"{'lockstep' if r['sim_time'] else 'wall':>9} {r['rate_hz']:>6} {r.get('cycles', 0):>8} {r.get('missed_pct', 0):>9.3f} "
               f"{f.get('missed_pct', float('nan')):>8.3f} {r.get('jitter_p99_us', 0):>11.1f} {fp99:>9.1f} {ratio:>6.2f} "
               f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
-              f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f}")
+              f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f} "
+              f"{r.get('held_pct', float('nan')):>7.3f}")
     if pairs:
         print()
         print(f"{'recorder':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "

@@ -276,7 +276,8 @@ fn every_mode_allocates_nothing_including_switches_and_resets() {
 #[test]
 fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
     use rpp_control::control::Estimates;
-    use std::sync::mpsc::{sync_channel, TrySendError};
+    // the node's hand-off to its publisher thread (rt::ring::Ring, as rt_loop uses it)
+    use rpp_control::rt::ring::Ring;
     let p = ModelParams::preset("physical").unwrap();
     let d = p.dynamics();
     let cfg = ControllerConfig {
@@ -296,7 +297,7 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
         command: rpp_control::control::Command,
         estimates: Option<Estimates>,
     }
-    let (tx, rx) = sync_channel::<Out>(256);
+    let ring = Ring::<Out>::new(256);
     let mut core = LoopCore::new(Controller::new(cfg).unwrap(), 0.2, false);
     let plant = Plant::new(d.with_payload(1.0), p.limits(), 1);
     let s = Scenario::table4();
@@ -328,10 +329,8 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
             } else {
                 None
             };
-            match tx.try_send(Out { command, estimates }) {
-                Ok(()) => sent += 1,
-                Err(TrySendError::Full(_)) => {}
-                Err(TrySendError::Disconnected(_)) => unreachable!(),
+            if ring.push(Out { command, estimates }) {
+                sent += 1;
             }
         }
         if ev.resumed {
@@ -339,7 +338,7 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
         }
         if k % 200 == 0 {
             // the publisher side (not counted as the loop's, but allocation-free too)
-            while rx.try_recv().is_ok() {}
+            while ring.pop().is_some() {}
         }
     }
     let n = allocations() - before;

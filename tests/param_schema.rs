@@ -250,9 +250,13 @@ fn state_grace_and_spin_are_bounded_by_the_period() {
         }
         ControllerParams::from_map(&m)
     };
+    // default: automatic grace min(250 µs, T/4), no spin
     let p = with(&[]).unwrap();
-    assert_eq!((p.state_grace_s, p.realtime_spin_s), (0.0, 0.0));
-    // automatic grace: min(250 µs, T/4)
+    assert_eq!((p.state_grace_s, p.realtime_spin_s), (2.5e-4, 0.0));
+    assert_eq!(
+        with(&[("state_grace", ParamValue::Double(0.0))]).unwrap().state_grace_s,
+        0.0
+    );
     let g = |rate: f64| {
         with(&[
             ("rate_hz", ParamValue::Double(rate)),

@@ -7,4 +7,5 @@ pub mod floor;
 pub mod handoff;
 pub mod phase;
 pub mod realtime;
+pub mod ring;
 pub mod stats;

@@ -95,11 +95,16 @@ pub struct LoopStats {
     pub saturated_cycles: AtomicU64,
     /// Outgoing messages dropped because the publisher queue was full.
     pub outgoing_dropped: AtomicU64,
+    /// Cycles that answered the same state as the command before them (no new state by
+    /// the deadline and `state_grace`): the command holds on to the last state. Not in
+    /// `latency`.
+    pub held_cycles: AtomicU64,
     /// |wake-up − deadline|.
     pub jitter: Histogram,
     /// Compute time of one cycle (read inputs … hand off the command).
     pub compute: Histogram,
-    /// State received → command handed to DDS.
+    /// State received → the first command computed from it handed to DDS (a held cycle's
+    /// repeat is counted in `held_cycles` instead).
     pub latency: Histogram,
 }
 
@@ -111,6 +116,7 @@ impl Default for LoopStats {
             stale_cycles: AtomicU64::new(0),
             saturated_cycles: AtomicU64::new(0),
             outgoing_dropped: AtomicU64::new(0),
+            held_cycles: AtomicU64::new(0),
             jitter: Histogram::new(2000, 1_000),
             compute: Histogram::new(2000, 1_000),
             latency: Histogram::new(2000, 5_000),
@@ -126,6 +132,7 @@ pub struct LoopStatsSnapshot {
     pub stale_cycles: u64,
     pub saturated_cycles: u64,
     pub outgoing_dropped: u64,
+    pub held_cycles: u64,
     pub jitter: HistogramSummary,
     pub compute: HistogramSummary,
     pub latency: HistogramSummary,
@@ -139,6 +146,7 @@ impl LoopStats {
             stale_cycles: self.stale_cycles.load(Relaxed),
             saturated_cycles: self.saturated_cycles.load(Relaxed),
             outgoing_dropped: self.outgoing_dropped.load(Relaxed),
+            held_cycles: self.held_cycles.load(Relaxed),
             jitter: self.jitter.summary(),
             compute: self.compute.summary(),
             latency: self.latency.summary(),
@@ -150,7 +158,7 @@ impl LoopStatsSnapshot {
     /// One line for the log at exit.
     pub fn summary_line(&self, rate_hz: f64) -> String {
         format!(
-            "loop summary: {} cycles at {rate_hz} Hz, missed {} ({:.3} %), stale {}, saturated {}, dropped {}; jitter p50 {:.1} µs p99 {:.1} µs max {:.1} µs; compute p50 {:.1} µs p99 {:.1} µs; latency p50 {:.1} µs p99 {:.1} µs max {:.1} µs",
+            "loop summary: {} cycles at {rate_hz} Hz, missed {} ({:.3} %), stale {}, saturated {}, dropped {}; jitter p50 {:.1} µs p99 {:.1} µs max {:.1} µs; compute p50 {:.1} µs p99 {:.1} µs; latency p50 {:.1} µs p99 {:.1} µs max {:.1} µs; held {} ({:.3} %)",
             self.cycles,
             self.missed_cycles,
             if self.cycles > 0 { 100.0 * self.missed_cycles as f64 / self.cycles as f64 } else { 0.0 },
@@ -164,7 +172,9 @@ impl LoopStatsSnapshot {
             self.compute.p99_us,
             self.latency.p50_us,
             self.latency.p99_us,
-            self.latency.max_us
+            self.latency.max_us,
+            self.held_cycles,
+            if self.cycles > 0 { 100.0 * self.held_cycles as f64 / self.cycles as f64 } else { 0.0 },
         )
     }
 }

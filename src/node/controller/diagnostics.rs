@@ -70,6 +70,7 @@ pub(super) fn diagnostics(
         kv("cycles", s.cycles),
         kv("missed_cycles", s.missed_cycles),
         kv("stale_cycles", s.stale_cycles),
+        kv("held_cycles", s.held_cycles),
         kv("saturated_cycles", s.saturated_cycles),
         kv("outgoing_dropped", s.outgoing_dropped),
         kv("commands_sent", shared.commands_sent.load(Relaxed)),

@@ -152,7 +152,11 @@ impl Io {
         self.last_stamp = Some(s.stamp_ns);
         self.last_accept_ns = s.recv_ns;
         self.shared.state.write(s);
-        let _ = self.notify.try_send(());
+        if self.params.use_sim_time {
+            let _ = self.notify.try_send(());
+        } else {
+            self.shared.state_arrived();
+        }
         if fresh {
             self.iae.on_state(s.stamp_ns, &s.position);
             let v = self.iae.iae();

@@ -11,7 +11,7 @@ mod io;
 mod publisher;
 mod rt_loop;
 
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::{Arc, Mutex};
 
 use anyhow::Result;
@@ -19,7 +19,7 @@ use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue, Subscrip
 use tracing::info;
 
 use self::publisher::{CommandPublisher, Publishers};
-use self::rt_loop::{LoopTiming, Outgoing, Shared};
+use self::rt_loop::{LoopTiming, Shared};
 use super::loop_core::LoopCore;
 use super::params::{self as node_params, NodeParams};
 use crate::control::Controller;
@@ -228,7 +228,6 @@ struct Threads {
 /// one priority below it (it blocks between commands, so it cannot starve ordinary threads).
 fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
     let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
-    let (out_tx, out_rx) = sync_channel::<Outgoing>(256);
     let (notify, notify_rx) = sync_channel::<()>(1);
     let mode = Arc::new(Mutex::new(p.mode().to_string()));
     let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
@@ -255,9 +254,9 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             if let Ok(mut g) = rtw.lock() {
                 *g = w;
             }
-            rt_loop::run_loop(sh, core, timing, out_tx, notify_rx)
+            rt_loop::run_loop(sh, core, timing, notify_rx)
         })?;
-    let publisher = spawn_publisher(shared, p, pubs, mode.clone(), out_rx)?;
+    let publisher = spawn_publisher(shared, p, pubs, mode.clone())?;
     Ok(Threads {
         control,
         publisher,
@@ -272,8 +271,12 @@ fn spawn_publisher(
     p: &ControllerParams,
     pubs: Publishers,
     mode: Arc<Mutex<String>>,
-    out_rx: Receiver<Outgoing>,
 ) -> Result<std::thread::JoinHandle<()>> {
+    let wake = if p.use_sim_time {
+        publisher::Wake::Unpark
+    } else {
+        publisher::Wake::Deadline
+    };
     let (shared, names) = (shared.clone(), p.joint_names.clone());
     let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
         .iter()
@@ -287,7 +290,7 @@ fn spawn_publisher(
             if pub_priority > 0 {
                 let _ = realtime::apply(pub_priority, -1, false);
             }
-            publisher::run_publisher(shared, pubs, names, mode, initial_theta, out_rx)
+            publisher::run_publisher(shared, pubs, names, mode, initial_theta, wake)
         })?)
 }
 

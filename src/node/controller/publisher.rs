@@ -2,18 +2,50 @@
 //! on the bus (`joint_commands` in the type `command_interface` names, `/tf` when
 //! `publish_tf`), and every `state_publish_every` commands the state topics
 //! (`controller_state`, `fuzzy_state`, `adaptive_state`). Runs one SCHED_FIFO priority
-//! below the loop; it blocks only between commands.
+//! below the loop; it sleeps between commands.
+//!
+//! How it finds the commands ([`Wake`]): on the wall clock the loop wakes nobody, so this
+//! thread sleeps to each cycle's deadline (`Shared::next_cycle_ns`, which the loop stores
+//! before it sleeps) plus [`HANDOFF_NS`], takes what the loop pushed, and while the loop is
+//! behind (the deadline passed and nothing came) looks again every [`POLL_NS`]. A command
+//! waits for it ≈ `HANDOFF_NS` − (the loop's wake-up lateness + its compute). In simulated
+//! time the loop unparks it after each push.
 
 use std::sync::atomic::Ordering::Relaxed;
-use std::sync::mpsc::Receiver;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use super::rt_loop::{Outgoing, Shared};
 use crate::ros::msgs::{
     self as m, AdaptiveState, Float64MultiArray, FuzzyPdState, JointState, JointTrajectoryControllerState,
     JointTrajectoryPoint, TfMessage,
 };
-use crate::rt::clock::now_ns;
+use crate::rt::clock::{now_ns, sleep_until_ns};
+
+/// Wall clock: how long after a cycle's deadline the publisher looks for its command (ns).
+pub(super) const HANDOFF_NS: i64 = 20_000;
+/// Wall clock: how often it looks again while the loop is behind (ns).
+pub(super) const POLL_NS: i64 = 20_000;
+/// The longest it sleeps at once (a stopped loop, shutdown) (ns).
+const MAX_SLEEP_NS: i64 = 50_000_000;
+
+/// How the publisher learns that a command is there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Wake {
+    /// Sleep to the loop's next deadline + [`HANDOFF_NS`] (the loop never wakes it).
+    Deadline,
+    /// Parked; the loop unparks it after each push (simulated time).
+    Unpark,
+}
+
+/// When to look next (monotonic ns), `now` after a pass that found nothing to publish:
+/// the loop's next deadline + `HANDOFF_NS` if that is still ahead, else (the loop is late)
+/// `now + POLL_NS`; never more than `MAX_SLEEP_NS` ahead. Pure.
+pub(super) fn next_look_ns(now: i64, next_cycle_ns: i64) -> i64 {
+    let at = next_cycle_ns + HANDOFF_NS;
+    let at = if at > now { at } else { now + POLL_NS };
+    at.min(now + MAX_SLEEP_NS)
+}
 
 /// `joint_commands` as `command_interface` says.
 pub(super) enum CommandPublisher {
@@ -60,11 +92,22 @@ pub(super) fn run_publisher(
     names: [String; 3],
     mode: Arc<Mutex<String>>,
     initial_theta: Vec<f64>,
-    rx: Receiver<Outgoing>,
+    wake: Wake,
 ) {
+    let _ = shared.publisher_thread.set(std::thread::current());
     let names: Vec<String> = names.to_vec();
     let mut next_tf_ns = 0i64;
-    while let Ok(o) = rx.recv() {
+    loop {
+        let Some(o) = shared.outgoing.pop() else {
+            if shared.shutdown.load(Relaxed) && shared.outgoing.is_empty() {
+                break;
+            }
+            match wake {
+                Wake::Unpark => std::thread::park_timeout(Duration::from_millis(50)),
+                Wake::Deadline => sleep_until_ns(next_look_ns(now_ns(), shared.next_cycle_ns.load(Relaxed))),
+            }
+            continue;
+        };
         let header = m::Header {
             stamp: m::Time::from_nanos(o.state.stamp_ns),
             frame_id: String::new(),
@@ -77,7 +120,9 @@ pub(super) fn run_publisher(
         } else {
             shared.commands_sent.fetch_add(1, Relaxed);
         }
-        shared.stats.latency.record((now_ns() - o.state.recv_ns).max(0) as u64);
+        if o.fresh_state {
+            shared.stats.latency.record((now_ns() - o.state.recv_ns).max(0) as u64);
+        }
         if !o.with_state_topics {
             continue;
         }
@@ -167,4 +212,22 @@ fn publish_state_topics(
         effort_unsaturated: v(&o.command.effort_unsaturated),
     };
     let _ = pubs.fuzzy.publish(fz);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn looks_just_after_the_next_deadline_and_polls_while_the_loop_is_late() {
+        let t = 1_000_000_000i64;
+        // the loop sleeps to t + 600 µs: look 20 µs after that
+        assert_eq!(next_look_ns(t, t + 600_000), t + 600_000 + HANDOFF_NS);
+        // its deadline passed 5 µs ago and nothing came (the loop woke late): poll
+        assert_eq!(next_look_ns(t, t - 5_000 - HANDOFF_NS + 1), t + POLL_NS);
+        assert_eq!(next_look_ns(t, t - 1_000_000), t + POLL_NS);
+        // a loop that has not announced a deadline yet (0) or one far ahead: bounded sleep
+        assert_eq!(next_look_ns(t, 0), t + POLL_NS);
+        assert_eq!(next_look_ns(t, t + 10_000_000_000), t + MAX_SLEEP_NS);
+    }
 }

@@ -2,11 +2,15 @@
 //! wall clock, or one step per new joint state in simulated time), run [`LoopCore::cycle`],
 //! hand the command to the publisher thread. Allocates nothing and never blocks on I/O:
 //! inputs come through [`Slot`](crate::rt::handoff::Slot)s it only `try_lock`s, outputs
-//! leave through a bounded channel it only `try_send`s to.
+//! leave through a [`Ring`] it only `push`es to. On the wall clock the loop wakes nobody
+//! (the publisher thread finds each command on its own schedule, just after the cycle's
+//! deadline, which the loop announces in `next_cycle_ns`); in simulated time it unparks the
+//! publisher, as lockstep speed is one round trip per step.
 
-use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed, Ordering::SeqCst};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::{Arc, OnceLock};
+use std::thread::Thread;
 use std::time::Duration;
 
 use crate::control::{Command, ControllerConfig, Estimates, Reference};
@@ -15,7 +19,11 @@ use crate::ros::setpoint::StateSample;
 use crate::rt::clock::{now_ns, sleep_until_ns};
 use crate::rt::handoff::Slot;
 use crate::rt::phase::PhaseLock;
+use crate::rt::ring::Ring;
 use crate::rt::stats::LoopStats;
+
+/// How many commands may wait for the publisher thread (256 periods: 0.26 s at 1 kHz).
+pub(super) const OUTGOING_CAPACITY: usize = 256;
 
 /// What the loop hands to the publisher thread.
 #[derive(Clone, Copy, Debug)]
@@ -24,6 +32,8 @@ pub(super) struct Outgoing {
     pub reference: Reference,
     pub command: Command,
     pub with_state_topics: bool,
+    /// The first command computed from this state (a held cycle's repeat: false).
+    pub fresh_state: bool,
     /// The adaptive mode's estimates after this step (on state-topic steps only).
     pub estimates: Option<Estimates>,
 }
@@ -48,6 +58,14 @@ pub(super) struct Shared {
     pub iae_bits: [AtomicU64; 3],
     /// The adaptive mode's newest published estimates (written by the publisher thread).
     pub estimates: Slot<Estimates>,
+    /// Commands on their way to the publisher thread.
+    pub outgoing: Ring<Outgoing>,
+    /// Wall clock: the deadline the loop sleeps to next (monotonic ns), for the publisher.
+    pub next_cycle_ns: AtomicI64,
+    /// The loop waits (parked) for a late state (`state_grace`): the I/O side unparks it.
+    pub waiting_for_state: AtomicBool,
+    pub loop_thread: OnceLock<Thread>,
+    pub publisher_thread: OnceLock<Thread>,
 }
 
 impl Shared {
@@ -67,6 +85,20 @@ impl Shared {
             activation: Slot::new(),
             iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
             estimates: Slot::new(),
+            outgoing: Ring::new(OUTGOING_CAPACITY),
+            next_cycle_ns: AtomicI64::new(0),
+            waiting_for_state: AtomicBool::new(false),
+            loop_thread: OnceLock::new(),
+            publisher_thread: OnceLock::new(),
+        }
+    }
+
+    /// I/O side, after each accepted state: wake a cycle that waits for it.
+    pub fn state_arrived(&self) {
+        if self.waiting_for_state.load(SeqCst) {
+            if let Some(t) = self.loop_thread.get() {
+                t.unpark();
+            }
         }
     }
 }
@@ -81,7 +113,8 @@ pub(super) struct LoopTiming {
     /// Phase lock to the states' arrival (wall-clock mode only).
     pub phase: Option<PhaseLock>,
     /// Wall-clock mode: how long a cycle whose state has not come yet waits for it (ns),
-    /// woken by the I/O side as it arrives (`state_grace`; 0 = answer what is there).
+    /// parked and unparked by the I/O side as it arrives (`state_grace`; 0 = answer what is
+    /// there).
     pub grace_ns: i64,
     /// Wall-clock mode: wake this long before each deadline and spin to it (ns; 0 = sleep).
     pub spin_ns: i64,
@@ -92,8 +125,7 @@ struct RtLoop {
     shared: Arc<Shared>,
     core: LoopCore,
     timing: LoopTiming,
-    out: SyncSender<Outgoing>,
-    /// A token per accepted state (from the I/O side).
+    /// A token per accepted state (from the I/O side; simulated time).
     notify: Receiver<()>,
     period_ns: i64,
     seen: (u64, u64, u64),
@@ -105,19 +137,13 @@ struct RtLoop {
 }
 
 /// Run the loop until `shared.shutdown`.
-pub(super) fn run_loop(
-    shared: Arc<Shared>,
-    core: LoopCore,
-    timing: LoopTiming,
-    out: SyncSender<Outgoing>,
-    notify: Receiver<()>,
-) {
+pub(super) fn run_loop(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, notify: Receiver<()>) {
+    let _ = shared.loop_thread.set(std::thread::current());
     let period_ns = (1e9 / timing.rate_hz).round() as i64;
     let mut l = RtLoop {
         shared,
         core,
         timing,
-        out,
         notify,
         period_ns,
         seen: (0, 0, 0),
@@ -148,6 +174,7 @@ impl RtLoop {
     /// (woken by the I/O side) up to the grace rather than answer it a period later.
     /// Returns the cycle's start (monotonic ns).
     fn wait_for_deadline(&mut self) -> i64 {
+        self.shared.next_cycle_ns.store(self.next, Relaxed);
         if self.timing.spin_ns > 0 {
             sleep_until_ns(self.next - self.timing.spin_ns);
             while now_ns() < self.next {
@@ -165,14 +192,25 @@ impl RtLoop {
             self.next += missed * self.period_ns;
         }
         self.next += self.period_ns;
-        let limit = t_wake + self.timing.grace_ns;
-        while self.timing.grace_ns > 0 && !self.shared.state.has_newer(self.seen.0) {
-            let left = limit - now_ns();
-            if left <= 0 || self.notify.recv_timeout(Duration::from_nanos(left as u64)).is_err() {
-                break;
-            }
+        if self.timing.grace_ns > 0 {
+            self.grace(t_wake + self.timing.grace_ns);
         }
         now_ns()
+    }
+
+    /// Wait (parked: no spinning) until a state newer than the last one is in, or `limit`.
+    fn grace(&mut self, limit: i64) {
+        let shared = &self.shared;
+        shared.waiting_for_state.store(true, SeqCst);
+        // (an unpark between this check and the park makes the park return at once)
+        while !shared.state.has_newer(self.seen.0) {
+            let left = limit - now_ns();
+            if left <= 0 {
+                break;
+            }
+            std::thread::park_timeout(Duration::from_nanos(left as u64));
+        }
+        shared.waiting_for_state.store(false, SeqCst);
     }
 
     /// One control step from the newest inputs.
@@ -225,7 +263,8 @@ impl RtLoop {
         }
     }
 
-    /// Hand a command to the publisher thread (dropped and counted when its queue is full).
+    /// Hand a command to the publisher thread (dropped and counted when its queue is full;
+    /// in simulated time the publisher is unparked, on the wall clock it polls).
     fn emit(&mut self, out: CycleOutput) {
         let stats = &self.shared.stats;
         match out {
@@ -237,6 +276,10 @@ impl RtLoop {
                 reference,
                 command,
             } => {
+                let fresh_state = self.last_stamp != Some(state.stamp_ns);
+                if !fresh_state {
+                    stats.held_cycles.fetch_add(1, Relaxed);
+                }
                 self.last_stamp = Some(state.stamp_ns);
                 if command.saturated.iter().any(|s| *s) {
                     stats.saturated_cycles.fetch_add(1, Relaxed);
@@ -248,6 +291,7 @@ impl RtLoop {
                     reference,
                     command,
                     with_state_topics,
+                    fresh_state,
                     // a Copy of fixed-size arrays: no allocation in the loop
                     estimates: if with_state_topics {
                         self.core.controller().estimates()
@@ -255,8 +299,12 @@ impl RtLoop {
                         None
                     },
                 };
-                if let Err(TrySendError::Full(_)) = self.out.try_send(o) {
+                if !self.shared.outgoing.push(o) {
                     stats.outgoing_dropped.fetch_add(1, Relaxed);
+                } else if self.timing.sim_time {
+                    if let Some(t) = self.shared.publisher_thread.get() {
+                        t.unpark();
+                    }
                 }
             }
         }
