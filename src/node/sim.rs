@@ -5,7 +5,6 @@
 //! reproduces the offline episode sample for sample.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -258,41 +257,6 @@ impl PlantLoop {
         publish_state(&self.pubs, &self.names, x, effort, stamp);
     }
 
-    /// Simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step.
-    fn run_lockstep(mut self, rx: Receiver<()>) {
-        let mut x = PlantState::new(self.p.initial_position, Vector3::zeros());
-        let (mut k, mut seen, mut applied) = (0i64, 0u64, Vector3::zeros());
-        // the measurement of state k, kept so a repeat sends exactly the same sample
-        let mut measured = self.measure(&x);
-        self.publish(&measured, &applied, m::Time::from_nanos(0));
-        while !self.shared.shutdown.load(Relaxed) {
-            let stamp_k = k * self.period_ns;
-            let cmd = self.shared.command.try_read_newer(seen).map(|(s, c)| {
-                seen = s;
-                c
-            });
-            match cmd {
-                Some(c) if c.stamp_ns == stamp_k => {
-                    applied = self.clamp(c.effort);
-                    x = self.step(&x, &applied, k);
-                    k += 1;
-                    measured = self.measure(&x);
-                    self.publish(&measured, &applied, m::Time::from_nanos(k * self.period_ns));
-                }
-                Some(_) => {} // a command for another state: ignore
-                None => match rx.recv_timeout(Duration::from_millis(50)) {
-                    Ok(()) => {}
-                    Err(RecvTimeoutError::Timeout) => {
-                        // nobody answered (discovery not done, or controller down): say it again
-                        self.shared.lockstep_retries.fetch_add(1, Relaxed);
-                        self.publish(&measured, &applied, m::Time::from_nanos(stamp_k));
-                    }
-                    Err(RecvTimeoutError::Disconnected) => break,
-                },
-            }
-        }
-    }
-
     /// Wall clock (or simulated time without lockstep: free-running, stamps = plant time).
     fn run_free(mut self) {
         let mut x = PlantState::new(self.p.initial_position, Vector3::zeros());
@@ -359,6 +323,70 @@ impl PlantLoop {
 
 /// The sim's `/diagnostics` status; the command's age is also judged here (read time and
 /// the wall stamp of the state it answers), so a status sent right after a stall is right.
+/// Simulated time, lockstep: state k (stamp k·dt) out, wait for its command, step. Stepped
+/// by the I/O thread as each command comes in ([`Lockstep::on_command`]), no plant thread:
+/// lockstep speed is one round trip per step, and each thread hop is a wake-up in it.
+struct Lockstep {
+    pl: PlantLoop,
+    x: PlantState,
+    k: i64,
+    applied: Vector3<f64>,
+    /// The measurement of state k, kept so a repeat sends exactly the same sample.
+    measured: PlantState,
+    /// `k` at the last [`Lockstep::on_tick`].
+    k_at_tick: i64,
+}
+
+impl Lockstep {
+    /// State 0 out.
+    fn start(mut pl: PlantLoop) -> Self {
+        let x = PlantState::new(pl.p.initial_position, Vector3::zeros());
+        let measured = pl.measure(&x);
+        let applied = Vector3::zeros();
+        pl.publish(&measured, &applied, m::Time::from_nanos(0));
+        Self {
+            pl,
+            x,
+            k: 0,
+            applied,
+            measured,
+            k_at_tick: 0,
+        }
+    }
+
+    /// A validated command: when it answers state k, step and send state k + 1 (a command
+    /// for another state is ignored).
+    fn on_command(&mut self, c: CommandSample) {
+        let pl = &mut self.pl;
+        if c.stamp_ns != self.k * pl.period_ns {
+            return;
+        }
+        self.applied = pl.clamp(c.effort);
+        self.x = pl.step(&self.x, &self.applied, self.k);
+        self.k += 1;
+        self.measured = pl.measure(&self.x);
+        pl.publish(
+            &self.measured,
+            &self.applied,
+            m::Time::from_nanos(self.k * pl.period_ns),
+        );
+    }
+
+    /// Every [`LOCKSTEP_RETRY`]: when no step was taken since the last tick, nobody answered
+    /// (discovery not done, or the controller is down): say state k again.
+    fn on_tick(&mut self) {
+        if self.k == self.k_at_tick {
+            self.pl.shared.lockstep_retries.fetch_add(1, Relaxed);
+            let stamp = m::Time::from_nanos(self.k * self.pl.period_ns);
+            self.pl.publish(&self.measured, &self.applied, stamp);
+        }
+        self.k_at_tick = self.k;
+    }
+}
+
+/// How long lockstep waits for an answer before it sends the state again.
+const LOCKSTEP_RETRY: Duration = Duration::from_millis(50);
+
 fn diagnostics(shared: &Shared, p: &SimParams, fqn: &str, elapsed_s: f64) -> DiagnosticArray {
     let lockstep = p.use_sim_time && p.lockstep;
     let steps = shared.steps.load(Relaxed);
@@ -544,13 +572,9 @@ fn create_tf(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(TfPub, ro
     Ok((tf, description))
 }
 
-/// Step 4: the plant loop's thread; returns it and, in lockstep, the token sender that
-/// wakes it per accepted command.
-fn start_thread(
-    shared: &Arc<Shared>,
-    p: &SimParams,
-    pubs: SimPubs,
-) -> Result<(std::thread::JoinHandle<()>, Option<SyncSender<()>>)> {
+/// Step 4: the plant loop's thread (wall clock, or simulated time without lockstep), or in
+/// lockstep the plant the I/O thread steps per command.
+fn start_thread(shared: &Arc<Shared>, p: &SimParams, pubs: SimPubs) -> Result<PlantRun> {
     let mut plant = Plant::new(
         p.model.dynamics().with_payload(p.payload_kg),
         p.model.limits(),
@@ -558,20 +582,20 @@ fn start_thread(
     );
     plant.end_stops = p.end_stops;
     let pl = PlantLoop::new(shared.clone(), p.clone(), plant, pubs);
-    let (notify, rx) = if p.use_sim_time && p.lockstep {
-        let (t, r) = sync_channel::<()>(1);
-        (Some(t), Some(r))
-    } else {
-        (None, None)
-    };
+    if p.use_sim_time && p.lockstep {
+        return Ok(PlantRun::Lockstep(Box::new(Lockstep::start(pl))));
+    }
     let handle = std::thread::Builder::new().name("rpp_sim_loop".into()).spawn(move || {
         set_min_timer_slack();
-        match rx {
-            Some(rx) => pl.run_lockstep(rx),
-            None => pl.run_free(),
-        }
+        pl.run_free()
     })?;
-    Ok((handle, notify))
+    Ok(PlantRun::Thread(handle))
+}
+
+/// What step 4 started: the plant thread, or the plant the I/O thread steps (lockstep).
+enum PlantRun {
+    Thread(std::thread::JoinHandle<()>),
+    Lockstep(Box<Lockstep>),
 }
 
 /// A stream of the commands, each validated as it arrives: `Ok(command)` or `Err(reason)`.
@@ -597,7 +621,8 @@ fn command_stream<'a>(sub: &'a CommandSubscription, p: &SimParams) -> Commands<'
 /// The sim's I/O side.
 struct Io {
     shared: Arc<Shared>,
-    notify: Option<SyncSender<()>>,
+    /// Lockstep: the plant, stepped here.
+    lockstep: Option<Box<Lockstep>>,
     log_throttle: LogThrottle,
     node_params: NodeParams<SimParams>,
 }
@@ -607,12 +632,12 @@ impl Io {
     /// refused command, so `/diagnostics` shows it) and logged at most once a second.
     fn on_command(&mut self, r: Result<CommandSample, String>) {
         match r {
-            Ok(c) => {
-                self.shared.command.write(c);
-                if let Some(t) = self.notify.as_ref() {
-                    let _ = t.try_send(());
+            Ok(c) => match self.lockstep.as_mut() {
+                Some(l) => l.on_command(c),
+                None => {
+                    self.shared.command.write(c);
                 }
-            }
+            },
             Err(e) => self.refuse(e),
         }
     }
@@ -658,6 +683,7 @@ fn run(
         let mut cmds = command_stream(&topics.commands, p);
         let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
         let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
+        let mut retry_tick = tokio::time::interval(LOCKSTEP_RETRY);
         use tokio::signal::unix::{signal, SignalKind};
         let mut sigint = signal(SignalKind::interrupt())?;
         let mut sigterm = signal(SignalKind::terminate())?;
@@ -666,6 +692,11 @@ fn run(
                 _ = sigint.recv() => break,
                 _ = sigterm.recv() => break,
                 Some(r) = cmds.next() => io.on_command(r),
+                _ = retry_tick.tick(), if io.lockstep.is_some() => {
+                    if let Some(l) = io.lockstep.as_mut() {
+                        l.on_tick();
+                    }
+                }
                 _ = svc_tick.tick() => io.on_service_tick(&node, &services),
                 _ = diag_tick.tick() => {
                     let elapsed = (now_ns() - t0) as f64 * 1e-9;
@@ -685,17 +716,22 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let (mut node, node_params, services) = build_node(&ctx, &start)?;
     let (topics, pubs) = create_topics(&mut node, &start)?;
     let shared = Arc::new(Shared::new());
-    let (loop_thread, notify) = start_thread(&shared, &start.params, pubs)?;
+    let (loop_thread, lockstep) = match start_thread(&shared, &start.params, pubs)? {
+        PlantRun::Thread(h) => (Some(h), None),
+        PlantRun::Lockstep(l) => (None, Some(l)),
+    };
     let io = Io {
         shared: shared.clone(),
-        notify,
+        lockstep,
         log_throttle: LogThrottle::new(1.0),
         node_params,
     };
     let result = run(io, node, services, topics, &start);
     // step 6: stop the loop, say how far the plant got
     shared.shutdown.store(true, Relaxed);
-    let _ = loop_thread.join();
+    if let Some(h) = loop_thread {
+        let _ = h.join();
+    }
     let steps = shared.steps.load(Relaxed);
     println!(
         "{}: stopped after {steps} steps ({:.3} s of plant time)",

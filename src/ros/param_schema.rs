@@ -260,7 +260,7 @@ pub static CONTROLLER: Schema = Schema {
             "a gain file (ROS 2 parameter YAML of any mode, as `rpp_tune` writes) to load now; SIGHUP reloads it",
             "empty = none"),
         spec("realtime.priority", K::Integer, Value(C::Integer(50)), true,
-            "SCHED_FIFO priority of the loop thread (the publisher thread runs one below); as `ros2_control_node`, 50 is tried and, when not permitted, the node runs on with one warning",
+            "SCHED_FIFO priority of the loop thread (the publisher thread runs one below); as `ros2_control_node`, 50 is tried and, when not permitted, the node runs on with one warning; wall clock only: with `use_sim_time` the I/O thread steps the loop per state and publishes (lockstep), and `realtime.*` do not apply",
             "0 (the default scheduler) or 1..=99"),
         spec("realtime.cpu", K::Integer, Value(C::Integer(-1)), true, "CPU to pin the loop thread to", "-1 = none"),
         spec("realtime.mlockall", K::Bool, Value(C::Bool(false)), true,

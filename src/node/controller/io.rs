@@ -4,7 +4,6 @@
 //! second) and leaves the loop running on its last good state.
 
 use std::sync::atomic::Ordering::Relaxed;
-use std::sync::mpsc::SyncSender;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -14,7 +13,7 @@ use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
 use super::diagnostics::{diagnostics, Rejections};
-use super::rt_loop::Shared;
+use super::rt_loop::{RtLoop, Shared};
 use super::{Threads, Topics};
 use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;
@@ -34,7 +33,8 @@ pub(super) struct Io {
     /// The validated parameters the node runs with now.
     params: ControllerParams,
     node_params: NodeParams<ControllerParams>,
-    notify: SyncSender<()>,
+    /// Simulated time: the loop, stepped here as each state comes in.
+    inline: Option<RtLoop>,
     mode: Arc<Mutex<String>>,
     rt_warnings: Arc<Mutex<Vec<String>>>,
     rejections: Rejections,
@@ -49,7 +49,7 @@ impl Io {
     pub fn new(
         shared: Arc<Shared>,
         start: &NodeStart<ControllerParams>,
-        threads: &Threads,
+        threads: &mut Threads,
         node_params: NodeParams<ControllerParams>,
     ) -> Self {
         Self {
@@ -57,7 +57,7 @@ impl Io {
             fqn: start.fqn.clone(),
             params: start.params.clone(),
             node_params,
-            notify: threads.notify.clone(),
+            inline: threads.inline.take(),
             mode: threads.mode.clone(),
             rt_warnings: threads.rt_warnings.clone(),
             rejections: Rejections::default(),
@@ -152,10 +152,9 @@ impl Io {
         self.last_stamp = Some(s.stamp_ns);
         self.last_accept_ns = s.recv_ns;
         self.shared.state.write(s);
-        if self.params.use_sim_time {
-            let _ = self.notify.try_send(());
-        } else {
-            self.shared.state_arrived();
+        match self.inline.as_mut() {
+            Some(l) => l.step_now(),
+            None => self.shared.state_arrived(),
         }
         if fresh {
             self.iae.on_state(s.stamp_ns, &s.position);

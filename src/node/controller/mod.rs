@@ -11,15 +11,14 @@ mod io;
 mod publisher;
 mod rt_loop;
 
-use std::sync::mpsc::{sync_channel, SyncSender};
 use std::sync::{Arc, Mutex};
 
 use anyhow::Result;
 use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue, Subscription};
 use tracing::info;
 
-use self::publisher::{CommandPublisher, Publishers};
-use self::rt_loop::{LoopTiming, Shared};
+use self::publisher::{CommandPublisher, Publishers, Publishing};
+use self::rt_loop::{LoopTiming, RtLoop, Shared};
 use super::loop_core::LoopCore;
 use super::params::{self as node_params, NodeParams};
 use crate::control::Controller;
@@ -211,24 +210,26 @@ fn create_tf(
     Ok(((tf, m.base_height_m, period_ns), description))
 }
 
-/// The loop and publisher threads, and the I/O side's ends of their channels.
+/// The loop and publisher threads (wall clock), or the loop the I/O thread steps (simulated
+/// time), and what the I/O side shares with them.
 struct Threads {
-    control: std::thread::JoinHandle<()>,
-    publisher: std::thread::JoinHandle<()>,
-    /// A token per accepted state: drives the loop in simulated time, wakes a cycle
-    /// waiting for a late state in wall-clock time.
-    notify: SyncSender<()>,
+    /// Wall clock: the loop thread and the publisher thread.
+    control: Option<(std::thread::JoinHandle<()>, std::thread::JoinHandle<()>)>,
+    /// Simulated time: the loop, stepped by the I/O thread per state (taken by `Io`).
+    inline: Option<RtLoop>,
     /// The mode the state topics name (changed by the I/O side).
     mode: Arc<Mutex<String>>,
     /// What applying `realtime.*` could not do (logged by the I/O side).
     rt_warnings: Arc<Mutex<Vec<String>>>,
 }
 
-/// Step 4: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher thread
-/// one priority below it (it blocks between commands, so it cannot starve ordinary threads).
+/// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
+/// thread one priority below it (it sleeps between commands, so it cannot starve ordinary
+/// threads). Simulated time: no threads; the I/O thread steps the loop as each state comes
+/// in and publishes the command itself (lockstep has no deadline; each thread hop is a
+/// wake-up in every round trip), so `realtime.*` do not apply there.
 fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
     let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
-    let (notify, notify_rx) = sync_channel::<()>(1);
     let mode = Arc::new(Mutex::new(p.mode().to_string()));
     let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
     let timing = LoopTiming {
@@ -244,7 +245,23 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         grace_ns: (p.state_grace_s * 1e9).round() as i64,
         spin_ns: (p.realtime_spin_s * 1e9).round() as i64,
     };
-    let (sh, rtw) = (shared.clone(), rt_warnings.clone());
+    let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
+        .iter()
+        .copied()
+        .collect();
+    let publishing = Publishing::new(shared.clone(), pubs, p.joint_names.clone(), mode.clone(), initial_theta);
+    let mut threads = Threads {
+        control: None,
+        inline: None,
+        mode,
+        rt_warnings,
+    };
+    if p.use_sim_time {
+        threads.inline = Some(RtLoop::new(shared.clone(), core, timing, Some(publishing)));
+        return Ok(threads);
+    }
+    let rt_loop = RtLoop::new(shared.clone(), core, timing, None);
+    let rtw = threads.rt_warnings.clone();
     let (prio, cpu, lock) = (p.realtime_priority, p.realtime_cpu, p.realtime_mlockall);
     let control = std::thread::Builder::new()
         .name("rpp_control_loop".into())
@@ -254,34 +271,13 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             if let Ok(mut g) = rtw.lock() {
                 *g = w;
             }
-            rt_loop::run_loop(sh, core, timing, notify_rx)
+            rt_loop.run()
         })?;
-    let publisher = spawn_publisher(shared, p, pubs, mode.clone())?;
-    Ok(Threads {
-        control,
-        publisher,
-        notify,
-        mode,
-        rt_warnings,
-    })
+    threads.control = Some((control, spawn_publisher(p, publishing)?));
+    Ok(threads)
 }
 
-fn spawn_publisher(
-    shared: &Arc<Shared>,
-    p: &ControllerParams,
-    pubs: Publishers,
-    mode: Arc<Mutex<String>>,
-) -> Result<std::thread::JoinHandle<()>> {
-    let wake = if p.use_sim_time {
-        publisher::Wake::Unpark
-    } else {
-        publisher::Wake::Deadline
-    };
-    let (shared, names) = (shared.clone(), p.joint_names.clone());
-    let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
-        .iter()
-        .copied()
-        .collect();
+fn spawn_publisher(p: &ControllerParams, publishing: Publishing) -> Result<std::thread::JoinHandle<()>> {
     // a refusal of the priority was already reported for the loop
     let pub_priority = p.realtime_priority - 1;
     Ok(std::thread::Builder::new()
@@ -290,15 +286,17 @@ fn spawn_publisher(
             if pub_priority > 0 {
                 let _ = realtime::apply(pub_priority, -1, false);
             }
-            publisher::run_publisher(shared, pubs, names, mode, initial_theta, wake)
+            publisher::run_publisher(publishing)
         })?)
 }
 
 /// Step 6: stop the threads and print the loop's figures.
 fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
     shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
-    let _ = threads.control.join();
-    let _ = threads.publisher.join();
+    if let Some((control, publisher)) = threads.control {
+        let _ = control.join();
+        let _ = publisher.join();
+    }
     let line = shared.stats.snapshot().summary_line(rate_hz);
     info!("{fqn}: {line}");
     println!("{fqn}: {line}");
@@ -312,8 +310,8 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let (mut node, params, services) = build_node(&ctx, &start)?;
     let (topics, pubs) = create_topics(&mut node, &start)?;
     let shared = Arc::new(Shared::new());
-    let threads = start_threads(&shared, &start.params, pubs)?;
-    let mut io = io::Io::new(shared.clone(), &start, &threads, params);
+    let mut threads = start_threads(&shared, &start.params, pubs)?;
+    let mut io = io::Io::new(shared.clone(), &start, &mut threads, params);
     let result = io.run(node, services, topics);
     shut_down(&shared, threads, &start.fqn, io.params().rate_hz);
     result

@@ -5,15 +5,19 @@
 //! below the loop; it sleeps between commands.
 //!
 //! How it finds the commands ([`Wake`]): on the wall clock the loop wakes nobody, so this
-//! thread sleeps to each cycle's deadline (`Shared::next_cycle_ns`, which the loop stores
-//! before it sleeps) plus [`HANDOFF_NS`], takes what the loop pushed, and while the loop is
-//! behind (the deadline passed and nothing came) looks again every [`POLL_NS`]. A command
-//! waits for it ≈ `HANDOFF_NS` − (the loop's wake-up lateness + its compute). In simulated
-//! time the loop unparks it after each push.
+//! thread sleeps to each cycle's deadline plus [`HANDOFF_NS`] and takes what the loop
+//! pushed. `Shared::next_cycle_ns` is the deadline the loop sleeps to, or once a cycle's
+//! command is computed, the next one. When the publisher wakes after a deadline whose
+//! command is not there yet (the loop woke late, or waits for a late state), it parks with
+//! `Shared::publisher_waiting` set, and that one push unparks it: the loop makes a wake-up
+//! syscall only in a cycle that is late anyway. A command waits ≈ `HANDOFF_NS` − (the
+//! loop's wake-up lateness + its compute) on time. In simulated
+//! time there is no publisher thread: the loop thread publishes each step itself through the
+//! same [`Publishing`] (lockstep has no deadline to protect, and one thread hop less per
+//! round trip is what lockstep speed is made of), as the sim's plant thread does.
 
-use std::sync::atomic::Ordering::Relaxed;
+use std::sync::atomic::Ordering::{Relaxed, SeqCst};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
 use super::rt_loop::{Outgoing, Shared};
 use crate::ros::msgs::{
@@ -24,27 +28,27 @@ use crate::rt::clock::{now_ns, sleep_until_ns};
 
 /// Wall clock: how long after a cycle's deadline the publisher looks for its command (ns).
 pub(super) const HANDOFF_NS: i64 = 20_000;
-/// Wall clock: how often it looks again while the loop is behind (ns).
-pub(super) const POLL_NS: i64 = 20_000;
-/// The longest it sleeps at once (a stopped loop, shutdown) (ns).
+/// The longest it sleeps or parks at once (a stopped loop, shutdown) (ns).
 const MAX_SLEEP_NS: i64 = 50_000_000;
 
-/// How the publisher learns that a command is there.
+/// What the publisher does after a pass that found nothing to publish.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(super) enum Wake {
-    /// Sleep to the loop's next deadline + [`HANDOFF_NS`] (the loop never wakes it).
-    Deadline,
-    /// Parked; the loop unparks it after each push (simulated time).
-    Unpark,
+pub(super) enum Idle {
+    /// Sleep to this time (monotonic ns): the next deadline + `HANDOFF_NS`.
+    SleepUntil(i64),
+    /// That time has passed and nothing came: park until the loop's push unparks it
+    /// (at most `MAX_SLEEP_NS`).
+    Park,
 }
 
-/// When to look next (monotonic ns), `now` after a pass that found nothing to publish:
-/// the loop's next deadline + `HANDOFF_NS` if that is still ahead, else (the loop is late)
-/// `now + POLL_NS`; never more than `MAX_SLEEP_NS` ahead. Pure.
-pub(super) fn next_look_ns(now: i64, next_cycle_ns: i64) -> i64 {
+/// [`Idle`] at `now` given the loop's `next_cycle_ns`. Pure.
+pub(super) fn idle(now: i64, next_cycle_ns: i64) -> Idle {
     let at = next_cycle_ns + HANDOFF_NS;
-    let at = if at > now { at } else { now + POLL_NS };
-    at.min(now + MAX_SLEEP_NS)
+    if at > now {
+        Idle::SleepUntil(at.min(now + MAX_SLEEP_NS))
+    } else {
+        Idle::Park
+    }
 }
 
 /// `joint_commands` as `command_interface` says.
@@ -86,36 +90,47 @@ pub(super) struct Publishers {
     pub tf: Option<(ros2_client::Publisher<TfMessage>, f64, i64)>,
 }
 
-pub(super) fn run_publisher(
+/// Everything publishing one command needs: owned by the publisher thread (wall clock) or
+/// by the loop thread (simulated time).
+pub(super) struct Publishing {
     shared: Arc<Shared>,
     pubs: Publishers,
-    names: [String; 3],
+    names: Vec<String>,
     mode: Arc<Mutex<String>>,
     initial_theta: Vec<f64>,
-    wake: Wake,
-) {
-    let _ = shared.publisher_thread.set(std::thread::current());
-    let names: Vec<String> = names.to_vec();
-    let mut next_tf_ns = 0i64;
-    loop {
-        let Some(o) = shared.outgoing.pop() else {
-            if shared.shutdown.load(Relaxed) && shared.outgoing.is_empty() {
-                break;
-            }
-            match wake {
-                Wake::Unpark => std::thread::park_timeout(Duration::from_millis(50)),
-                Wake::Deadline => sleep_until_ns(next_look_ns(now_ns(), shared.next_cycle_ns.load(Relaxed))),
-            }
-            continue;
-        };
+    next_tf_ns: i64,
+}
+
+impl Publishing {
+    pub fn new(
+        shared: Arc<Shared>,
+        pubs: Publishers,
+        names: [String; 3],
+        mode: Arc<Mutex<String>>,
+        initial_theta: Vec<f64>,
+    ) -> Self {
+        Self {
+            shared,
+            pubs,
+            names: names.to_vec(),
+            mode,
+            initial_theta,
+            next_tf_ns: 0,
+        }
+    }
+
+    /// Put one command on the bus (`/tf` at most every period), count it, record its
+    /// latency (first command of its state only); on state-topic steps the state topics.
+    pub fn publish(&mut self, o: &Outgoing) {
+        let shared = &self.shared;
         let header = m::Header {
             stamp: m::Time::from_nanos(o.state.stamp_ns),
             frame_id: String::new(),
         };
-        if let Some(tf) = &pubs.tf {
-            publish_tf(tf, &mut next_tf_ns, &o, &header);
+        if let Some(tf) = &self.pubs.tf {
+            publish_tf(tf, &mut self.next_tf_ns, o, &header);
         }
-        if !pubs.command.publish(&header, &names, &o.command.effort) {
+        if !self.pubs.command.publish(&header, &self.names, &o.command.effort) {
             shared.stats.outgoing_dropped.fetch_add(1, Relaxed);
         } else {
             shared.commands_sent.fetch_add(1, Relaxed);
@@ -123,10 +138,36 @@ pub(super) fn run_publisher(
         if o.fresh_state {
             shared.stats.latency.record((now_ns() - o.state.recv_ns).max(0) as u64);
         }
-        if !o.with_state_topics {
-            continue;
+        if o.with_state_topics {
+            let (pubs, names) = (&self.pubs, &self.names);
+            publish_state_topics(shared, pubs, names, &self.mode, &self.initial_theta, o, header);
         }
-        publish_state_topics(&shared, &pubs, &names, &mode, &initial_theta, &o, header);
+    }
+}
+
+/// The publisher thread (wall clock): each command the loop pushed, found just after its
+/// cycle's deadline (see the module's text), until shutdown.
+pub(super) fn run_publisher(mut p: Publishing) {
+    let shared = p.shared.clone();
+    let _ = shared.publisher_thread.set(std::thread::current());
+    loop {
+        match shared.outgoing.pop() {
+            Some(o) => p.publish(&o),
+            None if shared.shutdown.load(Relaxed) => break,
+            None => match idle(now_ns(), shared.next_cycle_ns.load(SeqCst)) {
+                Idle::SleepUntil(t) => sleep_until_ns(t),
+                Idle::Park => {
+                    // (Dekker: either the loop sees the flag after its push, or this sees
+                    // the pushed command; an unpark before the park makes it return at once)
+                    shared.publisher_waiting.store(true, SeqCst);
+                    std::sync::atomic::fence(SeqCst);
+                    if shared.outgoing.is_empty() && !shared.shutdown.load(Relaxed) {
+                        std::thread::park_timeout(std::time::Duration::from_nanos(MAX_SLEEP_NS as u64));
+                    }
+                    shared.publisher_waiting.store(false, SeqCst);
+                }
+            },
+        }
     }
 }
 
@@ -219,15 +260,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn looks_just_after_the_next_deadline_and_polls_while_the_loop_is_late() {
+    fn looks_just_after_the_next_deadline_and_parks_while_the_loop_is_late() {
         let t = 1_000_000_000i64;
         // the loop sleeps to t + 600 µs: look 20 µs after that
-        assert_eq!(next_look_ns(t, t + 600_000), t + 600_000 + HANDOFF_NS);
-        // its deadline passed 5 µs ago and nothing came (the loop woke late): poll
-        assert_eq!(next_look_ns(t, t - 5_000 - HANDOFF_NS + 1), t + POLL_NS);
-        assert_eq!(next_look_ns(t, t - 1_000_000), t + POLL_NS);
-        // a loop that has not announced a deadline yet (0) or one far ahead: bounded sleep
-        assert_eq!(next_look_ns(t, 0), t + POLL_NS);
-        assert_eq!(next_look_ns(t, t + 10_000_000_000), t + MAX_SLEEP_NS);
+        assert_eq!(idle(t, t + 600_000), Idle::SleepUntil(t + 600_000 + HANDOFF_NS));
+        assert_eq!(idle(t, t - HANDOFF_NS + 1), Idle::SleepUntil(t + 1));
+        // deadline + 20 µs has passed and nothing came (the loop woke late, or waits for
+        // a late state): park until its push
+        assert_eq!(idle(t, t - HANDOFF_NS), Idle::Park);
+        assert_eq!(idle(t, t - 1_000_000), Idle::Park);
+        // a loop that has not announced a deadline yet (0); one far ahead: bounded sleep
+        assert_eq!(idle(t, 0), Idle::Park);
+        assert_eq!(idle(t, t + 10_000_000_000), Idle::SleepUntil(t + MAX_SLEEP_NS));
     }
 }

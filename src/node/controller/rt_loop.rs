@@ -1,18 +1,21 @@
-//! The controller's fixed-rate loop thread: wait for the cycle (absolute deadlines on the
-//! wall clock, or one step per new joint state in simulated time), run [`LoopCore::cycle`],
-//! hand the command to the publisher thread. Allocates nothing and never blocks on I/O:
+//! The controller's loop: on the wall clock a fixed-rate thread (absolute deadlines) that runs
+//! [`LoopCore::cycle`] and hands the command to the publisher thread; in simulated time
+//! (lockstep) one step per new joint state, run by the I/O thread as the state comes in
+//! ([`RtLoop::step_now`]), which publishes the command itself. Allocates nothing and never blocks on I/O:
 //! inputs come through [`Slot`](crate::rt::handoff::Slot)s it only `try_lock`s, outputs
 //! leave through a [`Ring`] it only `push`es to. On the wall clock the loop wakes nobody
 //! (the publisher thread finds each command on its own schedule, just after the cycle's
-//! deadline, which the loop announces in `next_cycle_ns`); in simulated time it unparks the
-//! publisher, as lockstep speed is one round trip per step.
+//! deadline, which the loop announces in `next_cycle_ns`). In simulated time there is no
+//! deadline to protect and lockstep speed is one round trip per step, made of thread hops:
+//! state → I/O thread → loop thread → publisher thread → bus was three hops on the
+//! controller's side, now it is one.
 
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed, Ordering::SeqCst};
-use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, OnceLock};
 use std::thread::Thread;
 use std::time::Duration;
 
+use super::publisher::Publishing;
 use crate::control::{Command, ControllerConfig, Estimates, Reference};
 use crate::node::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use crate::ros::setpoint::StateSample;
@@ -60,12 +63,16 @@ pub(super) struct Shared {
     pub estimates: Slot<Estimates>,
     /// Commands on their way to the publisher thread.
     pub outgoing: Ring<Outgoing>,
-    /// Wall clock: the deadline the loop sleeps to next (monotonic ns), for the publisher.
+    /// Wall clock, for the publisher: the deadline the loop sleeps to (monotonic ns), or
+    /// once that cycle's command is computed, the next one.
     pub next_cycle_ns: AtomicI64,
+    /// The publisher thread is parked until the next push (it found a deadline passed
+    /// and no command): the loop unparks it.
+    pub publisher_waiting: AtomicBool,
+    pub publisher_thread: OnceLock<Thread>,
     /// The loop waits (parked) for a late state (`state_grace`): the I/O side unparks it.
     pub waiting_for_state: AtomicBool,
     pub loop_thread: OnceLock<Thread>,
-    pub publisher_thread: OnceLock<Thread>,
 }
 
 impl Shared {
@@ -87,9 +94,10 @@ impl Shared {
             estimates: Slot::new(),
             outgoing: Ring::new(OUTGOING_CAPACITY),
             next_cycle_ns: AtomicI64::new(0),
+            publisher_waiting: AtomicBool::new(false),
+            publisher_thread: OnceLock::new(),
             waiting_for_state: AtomicBool::new(false),
             loop_thread: OnceLock::new(),
-            publisher_thread: OnceLock::new(),
         }
     }
 
@@ -106,7 +114,7 @@ impl Shared {
 /// How the loop is clocked.
 pub(super) struct LoopTiming {
     pub rate_hz: f64,
-    /// One step per new joint state instead of the timer.
+    /// One step per new joint state (run by the I/O thread) instead of the timer.
     pub sim_time: bool,
     /// controller_state/fuzzy_state every N commands.
     pub every: u32,
@@ -121,12 +129,14 @@ pub(super) struct LoopTiming {
 }
 
 /// The loop's own state between cycles.
-struct RtLoop {
+pub(super) struct RtLoop {
     shared: Arc<Shared>,
     core: LoopCore,
     timing: LoopTiming,
-    /// A token per accepted state (from the I/O side; simulated time).
-    notify: Receiver<()>,
+    /// Simulated time: the loop publishes itself (no publisher thread).
+    direct: Option<Publishing>,
+    /// Simulated time: this step's command, published after its compute time is taken.
+    pending: Option<Outgoing>,
     period_ns: i64,
     seen: (u64, u64, u64),
     next: i64,
@@ -136,45 +146,53 @@ struct RtLoop {
     activation_sent: u64,
 }
 
-/// Run the loop until `shared.shutdown`.
-pub(super) fn run_loop(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, notify: Receiver<()>) {
-    let _ = shared.loop_thread.set(std::thread::current());
-    let period_ns = (1e9 / timing.rate_hz).round() as i64;
-    let mut l = RtLoop {
-        shared,
-        core,
-        timing,
-        notify,
-        period_ns,
-        seen: (0, 0, 0),
-        next: now_ns() + period_ns,
-        events: CycleEvents::default(),
-        k: 0,
-        last_stamp: None,
-        activation_sent: 0,
-    };
-    while !l.shared.shutdown.load(Relaxed) {
-        let t_start = if l.timing.sim_time {
-            match l.notify.recv_timeout(Duration::from_millis(50)) {
-                Ok(()) => now_ns(),
-                Err(RecvTimeoutError::Timeout) => continue,
-                Err(RecvTimeoutError::Disconnected) => break,
-            }
-        } else {
-            l.wait_for_deadline()
-        };
-        l.cycle(t_start);
-        l.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
-    }
-}
-
 impl RtLoop {
+    /// `direct`: simulated time, publish from the stepping thread (no publisher thread).
+    pub fn new(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, direct: Option<Publishing>) -> Self {
+        let period_ns = (1e9 / timing.rate_hz).round() as i64;
+        Self {
+            shared,
+            core,
+            timing,
+            direct,
+            pending: None,
+            period_ns,
+            seen: (0, 0, 0),
+            next: now_ns() + period_ns,
+            events: CycleEvents::default(),
+            k: 0,
+            last_stamp: None,
+            activation_sent: 0,
+        }
+    }
+
+    /// Wall clock: run the loop on this thread until `shared.shutdown`.
+    pub fn run(mut self) {
+        let _ = self.shared.loop_thread.set(std::thread::current());
+        while !self.shared.shutdown.load(Relaxed) {
+            let t_start = self.wait_for_deadline();
+            self.cycle(t_start);
+            self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
+        }
+    }
+
+    /// Simulated time: one step for the state the I/O side has just stored (its command
+    /// is published before this returns).
+    pub fn step_now(&mut self) {
+        let t_start = now_ns();
+        self.cycle(t_start);
+        self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
+        if let (Some(p), Some(o)) = (self.direct.as_mut(), self.pending.take()) {
+            p.publish(&o);
+        }
+    }
+
     /// Sleep to the next absolute deadline (or to `spin_ns` before it, then spin), count lateness and missed periods; then take
     /// the state as it arrives: when this period's state is a little late, wait for it
     /// (woken by the I/O side) up to the grace rather than answer it a period later.
     /// Returns the cycle's start (monotonic ns).
     fn wait_for_deadline(&mut self) -> i64 {
-        self.shared.next_cycle_ns.store(self.next, Relaxed);
+        self.shared.next_cycle_ns.store(self.next, SeqCst);
         if self.timing.spin_ns > 0 {
             sleep_until_ns(self.next - self.timing.spin_ns);
             while now_ns() < self.next {
@@ -263,8 +281,8 @@ impl RtLoop {
         }
     }
 
-    /// Hand a command to the publisher thread (dropped and counted when its queue is full;
-    /// in simulated time the publisher is unparked, on the wall clock it polls).
+    /// Hand a command to the publisher thread (dropped and counted when its queue is full),
+    /// or in simulated time publish it here.
     fn emit(&mut self, out: CycleOutput) {
         let stats = &self.shared.stats;
         match out {
@@ -299,9 +317,22 @@ impl RtLoop {
                         None
                     },
                 };
+                if self.direct.is_some() {
+                    self.pending = Some(o);
+                    return;
+                }
                 if !self.shared.outgoing.push(o) {
                     stats.outgoing_dropped.fetch_add(1, Relaxed);
-                } else if self.timing.sim_time {
+                    return;
+                }
+                // this cycle is done: the publisher's next look is after the next deadline
+                // (stored after the push: a publisher that reads it finds the command; one
+                // that read the old deadline parks, and is unparked just below)
+                self.shared.next_cycle_ns.store(self.next, SeqCst);
+                // (a full fence between the stores and the flag's load: no store→load
+                // reordering, so a parked publisher is never missed)
+                std::sync::atomic::fence(SeqCst);
+                if self.shared.publisher_waiting.load(SeqCst) {
                     if let Some(t) = self.shared.publisher_thread.get() {
                         t.unpark();
                     }
