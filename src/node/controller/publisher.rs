@@ -4,17 +4,17 @@
 //! (`controller_state`, `fuzzy_state`, `adaptive_state`). Runs one SCHED_FIFO priority
 //! below the loop; it sleeps between commands.
 //!
-//! How it finds the commands ([`Wake`]): on the wall clock the loop wakes nobody, so this
+//! How it finds the commands ([`idle`]): the loop does not wake it on time, so this
 //! thread sleeps to each cycle's deadline plus [`HANDOFF_NS`] and takes what the loop
 //! pushed. `Shared::next_cycle_ns` is the deadline the loop sleeps to, or once a cycle's
 //! command is computed, the next one. When the publisher wakes after a deadline whose
 //! command is not there yet (the loop woke late, or waits for a late state), it parks with
 //! `Shared::publisher_waiting` set, and that one push unparks it: the loop makes a wake-up
 //! syscall only in a cycle that is late anyway. A command waits ≈ `HANDOFF_NS` − (the
-//! loop's wake-up lateness + its compute) on time. In simulated
-//! time there is no publisher thread: the loop thread publishes each step itself through the
-//! same [`Publishing`] (lockstep has no deadline to protect, and one thread hop less per
-//! round trip is what lockstep speed is made of), as the sim's plant thread does.
+//! loop's wake-up lateness + its compute) on time. In simulated time there is no publisher
+//! thread: the I/O thread steps the loop per state and publishes through the same
+//! [`Publishing`] (lockstep has no deadline to protect, and each thread hop is a wake-up in
+//! every round trip), as the sim's I/O thread steps its plant.
 
 use std::sync::atomic::Ordering::{Relaxed, SeqCst};
 use std::sync::{Arc, Mutex};

@@ -1,11 +1,12 @@
 //! The controller's loop: on the wall clock a fixed-rate thread (absolute deadlines) that runs
 //! [`LoopCore::cycle`] and hands the command to the publisher thread; in simulated time
 //! (lockstep) one step per new joint state, run by the I/O thread as the state comes in
-//! ([`RtLoop::step_now`]), which publishes the command itself. Allocates nothing and never blocks on I/O:
-//! inputs come through [`Slot`](crate::rt::handoff::Slot)s it only `try_lock`s, outputs
-//! leave through a [`Ring`] it only `push`es to. On the wall clock the loop wakes nobody
-//! (the publisher thread finds each command on its own schedule, just after the cycle's
-//! deadline, which the loop announces in `next_cycle_ns`). In simulated time there is no
+//! ([`RtLoop::step_now`]), which publishes the command itself. On the wall clock it allocates
+//! nothing and never blocks on I/O: inputs come through [`Slot`](crate::rt::handoff::Slot)s
+//! it only `try_lock`s, outputs leave through a [`Ring`] it only `push`es to. An on-time
+//! cycle wakes nobody (the publisher thread finds each command on its own schedule, just
+//! after the cycle's deadline, which the loop announces in `next_cycle_ns`); only a late
+//! cycle unparks a publisher that is waiting for it. In simulated time there is no
 //! deadline to protect and lockstep speed is one round trip per step, made of thread hops:
 //! state → I/O thread → loop thread → publisher thread → bus was three hops on the
 //! controller's side, now it is one.
