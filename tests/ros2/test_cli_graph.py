@@ -314,11 +314,19 @@ def _probe_and_info(g: Graph, topics: Dict[str, str], raw: List[str], env=None) 
                     and ("rpp_probe" not in nodes or not nodes - {"rpp_probe"} or bool(nodes & UNATTRIBUTED)))
         with ThreadPoolExecutor(max_workers=PARALLEL) as ex:
             infos = dict(zip(topics, ex.map(first, topics)))
+        batch = {t: (round(r.seconds, 1), r.outcome()) for t, r in infos.items()}
         # misses are retried one at a time with the long spin: five Fast DDS CLI processes
         # starting at once on two cores can each take longer than the short spin to hear
-        # every participant's graph data (seen for rclpy's own probe as well as for ours)
-        for t in [t for t, r in infos.items() if missed(r)]:
+        # every participant's graph data (seen for rclpy's own probe as well as for ours).
+        # So is a run of the batch that did not finish within CLI_TIMEOUT: in one CI run two
+        # of five printed their full output and were still running at 15 s (the batch takes
+        # 6.2 s median here on an idle machine, 5.0 s with a bare rclpy publisher instead of
+        # our nodes); alone it has RETRY_TIMEOUT, and a second timeout fails the test.
+        retried = {}
+        for t in [t for t, r in infos.items() if missed(r) or r.timed_out]:
             infos[t] = ros.run(_cli("topic", "info", "-v", t, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT, env=env)
+            retried[t] = (round(infos[t].seconds, 1), infos[t].outcome())
+        ru.EXTRA_REPORT.append(f"{ros.cfg.id}: topic info -v batch (s, outcome) {batch}; retried alone {retried}")
         done.touch()
         ru.wait_until(lambda: probe.poll() is not None, 30, "the rclpy probe to finish")
     finally:
