@@ -10,7 +10,7 @@
 # or an already sourced Jazzy (ROS_DISTRO=jazzy, ros2 on
 # PATH). Without one it prints "SKIP: ..." and exits 0. Nodes: target/release, else
 # target/debug ($RPP_ROS2_PROFILE=debug|release: that profile only). Knobs:
-# RPP_ROS2_REPEAT (runs per CLI command and configuration, default 10; 20 adds ~4 min),
+# RPP_ROS2_REPEAT (runs per CLI command and configuration, default 5; RPP_ROS2_FULL=1: 20),
 # RPP_ROS2_PARALLEL (CLI processes at once, 5), RPP_ROS2_SPIN_TIME (2 s),
 # RPP_ROS2_CLI_TIMEOUT (15 s), RPP_ROS2_COLCON_WS (reuse a built workspace),
 # RPP_ROS2_REPORT (where the JSON tallies go).

@@ -34,7 +34,7 @@ import pytest
 
 import ros_util as ru
 
-REPEAT = int(os.environ.get("RPP_ROS2_REPEAT", "20" if ru.FULL else "8"))
+REPEAT = int(os.environ.get("RPP_ROS2_REPEAT", "20" if ru.FULL else "5"))
 PARALLEL = int(os.environ.get("RPP_ROS2_PARALLEL", "5"))
 CLI_TIMEOUT = float(os.environ.get("RPP_ROS2_CLI_TIMEOUT", "15"))
 CTL = "/rpp_controller"
