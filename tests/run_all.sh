@@ -21,9 +21,13 @@ if ! command -v nft >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "
 fi
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
-echo "== cargo clippy --all-targets -- -D warnings"
-cargo clippy --workspace --all-targets -- -D warnings
-echo "== cargo test"
+echo "== cargo clippy + cargo test: every target built once, through clippy-driver (-D warnings)"
+# tests/clippy_rustc.sh: the workspace's crates compile through clippy-driver, so this build
+# lints every target (as `cargo clippy --workspace --all-targets -- -D warnings`) and is the
+# one the tests below run; exported so every later cargo call (the bins, the colcon
+# workspace) reuses it instead of rebuilding the workspace's crates
+export RUSTC_WORKSPACE_WRAPPER="$PWD/tests/clippy_rustc.sh"
+cargo test --workspace --all-targets --no-run
 # With a ROS 2 Jazzy beside the checkout, tests/type_hashes.rs also checks our type hashes
 # against every type description it installed (share/*/msg|srv/*.json): only its
 # AMENT_PREFIX_PATH is passed on, the rest of the ROS environment stays out of the tests.
