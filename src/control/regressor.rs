@@ -22,9 +22,9 @@
 //!
 //! and, with rows θ1, d2, d3 (zeros left out):
 //!
-//! * Y[0] = (a1, 2 d3 a1 + w, d3² a1 + d3 w, 0, 0, 1, 0, 0),  w = ḋ3 v1 + θ̇1 v3
-//! * Y[1] = (0, 0, 0, a2 + g, 0, 0, 1, 0)
-//! * Y[2] = (0, −θ̇1 v1, −d3 θ̇1 v1, 0, a3, 0, 0, 1)
+//! * Y\[0\] = (a1, 2 d3 a1 + w, d3² a1 + d3 w, 0, 0, 1, 0, 0),  w = ḋ3 v1 + θ̇1 v3
+//! * Y\[1\] = (0, 0, 0, a2 + g, 0, 0, 1, 0)
+//! * Y\[2\] = (0, −θ̇1 v1, −d3 θ̇1 v1, 0, a3, 0, 0, 1)
 //!
 //! These are the base (identifiable) parameters of both formulations: `physical` maps
 //! links to (J0, μ, c3, m_lift, m_rad) and the `paper` one has c3 = 0 (so h = 0, J_a = J0 =

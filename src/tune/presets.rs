@@ -149,7 +149,7 @@ pub struct TuneSettings {
 
 impl TuneSettings {
     /// The paper's set-up: `paper` model (eqs. 7–9), Table 4's step (T = 5 s, dt = 1 ms),
-    /// OF = ∫(|e_θ1| [deg] + |e_d2| + |e_d3|) dt, no actuator limits, PSO with NP = 10,
+    /// OF = ∫(|e_θ1| \[deg\] + |e_d2| + |e_d3|) dt, no actuator limits, PSO with NP = 10,
     /// MI = 100, C1 = C2 = 2, w = 1 and positions clamped to the bounds. The paper gives no
     /// bounds; Table 5's values sit on 50 (P) and 10–12 (D), so P gains get [1, 50] and D
     /// gains [1, 15], the same range for PD and for each part of fuzzy PD.

@@ -1,10 +1,13 @@
 //! The `rpp_controller` daemon: ROS I/O on a tokio current-thread runtime, the fixed-rate
-//! loop on its own thread ([`rt_loop`]), publishing on a third ([`publisher`]). Hand-offs
+//! loop on its own thread (`rt_loop`), publishing on a third (`publisher`). Hand-offs
 //! never block the loop: inputs arrive through [`Slot`](crate::rt::handoff::Slot)s the
-//! loop only `try_lock`s, outputs leave through a bounded channel the loop only
-//! `try_send`s to. Start-up is a sequence of named steps ([`main`]): parse, build the node
-//! (parameters from the schema, through a [`ParamStore`]), create the topics, start the
-//! threads, run the I/O loop ([`io`]), shut down.
+//! loop only `try_lock`s, commands leave through a lock-free
+//! [`Ring`](crate::rt::ring::Ring) the publisher drains after each cycle's deadline. In
+//! simulated time (`use_sim_time`) there is no loop or publisher thread: the I/O thread
+//! steps the loop once per accepted state and publishes the command itself. Start-up is a
+//! sequence of named steps ([`main`]): parse, build the node (parameters from the schema,
+//! through a [`ParamStore`]), create the topics, start the threads, run the I/O loop
+//! (`io`), shut down.
 
 mod diagnostics;
 mod io;
