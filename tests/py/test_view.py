@@ -405,28 +405,56 @@ def stamp_ns_d(st: dict) -> int:
     return int(st["sec"]) * 1_000_000_000 + int(st["nanosec"])
 
 
-def rate(client: FoxgloveClient, sid: int, seconds: float) -> float:
-    n = 0
+def js_stamps(client: FoxgloveClient, sid: int, seconds: float) -> List[int]:
+    """Header stamps (ns) of the JointState messages of subscription ``sid`` over ``seconds``."""
+    out = []
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         f = client.recv(max(0.0, end - time.monotonic()))
         if f and f[0] == "data" and f[1] == sid:
-            n += 1
-    return n / seconds
+            sec, nsec = struct.unpack_from("<iI", f[3], 4)
+            out.append(sec * 1_000_000_000 + nsec)
+    return out
 
 
-def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin, ros_env):
+def coverage(relayed: List[int], published: List[int]) -> Tuple[float, int]:
+    """Share of the DDS-received stamps within the relayed stamps' span that were relayed."""
+    lo, hi = min(relayed), max(relayed)
+    ref = {s for s in published if lo <= s <= hi}
+    return (len(ref & set(relayed)) / len(ref) if ref else 0.0), len(ref)
+
+
+def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin, ros_env, local_bus):
     start_nodes(spawn, rust_bin)
     view, url = start_view(spawn, rust_bin, ros_env, free_port(), "--client-queue", "256")
+    # the reference: what the sim published, as a DDS reader beside the relay received it
+    # (its history holds every sample of the test; read out after each window, so it
+    # takes no CPU from the client while that is measured). What the relay passes to the
+    # good client is judged against it, not against a wall-clock rate: on this 2-core VM
+    # the sim itself publishes at 700/s in a bad phase, which says nothing about the relay.
+    peer = Peer(local_bus("view_ref"))
+    peer.listen("js", "joint_states", JS, depth=30000)
     good = FoxgloveClient(url)
     topics = ["/joint_states", "/joint_commands", "/rpp_controller/controller_state"]
     stalled = vanish = None
+
+    def published(upto: int) -> List[int]:
+        """The reference's stamps, read until it has one at or past ``upto`` (bounded)."""
+        end = time.monotonic() + 10
+        while time.monotonic() < end:
+            peer.bus.spin_once(0.1)
+            if peer.rec["js"] and stamp_ns(peer.rec["js"][-1][1].header.stamp) >= upto:
+                break
+        return [stamp_ns(m.header.stamp) for _, m in peer.rec["js"]]
+
     try:
         good.wait_topics(topics, 15)
         sid = good.subscribe("/joint_states")
         good.collect(sid, 50, 10)
-        before = rate(good, sid, 2.0)
+        got = js_stamps(good, sid, 2.0)
+        before = len(got) / 2.0
         assert before > 500, f"joint_states at {before}/s before any other client"
+        cov_before, n_before = coverage(got, published(max(got)))
 
         # a client that subscribes to everything and then stops reading
         stalled = FoxgloveClient(url, max_queue=1, rcvbuf=4096)
@@ -441,8 +469,14 @@ def test_stalled_and_vanished_clients_do_not_slow_others(spawn, rust_bin, ros_en
         vanish.ws.socket.shutdown(socket.SHUT_RDWR)
         vanish.ws.socket.close()
 
-        during = rate(good, sid, 4.0)
-        assert during > 0.8 * before, f"joint_states at {during}/s with a stalled client, {before}/s before"
+        got = js_stamps(good, sid, 4.0)
+        during = len(got) / 4.0
+        cov, n_ref = coverage(got, published(max(got)))
+        figures = (f"the good client got {cov:.1%} of the {n_ref} joint_states the reference reader got "
+                   f"in its span with a stalled client ({during}/s), {cov_before:.1%} of {n_before} "
+                   f"before ({before}/s)")
+        assert cov > 0.8 and n_ref > 1000, figures
+        print(figures)
         # the relay said it dropped for the stalled client
         end = time.monotonic() + 30
         while "full" not in view.stderr() and time.monotonic() < end:
