@@ -37,8 +37,8 @@ pytest.importorskip("cyclonedds")
 from fault_util import (next_domain_id, EffortGuard, FaultPeer, cs_settled, ctrl_diag, dur, feedback, figures,  # noqa: E402
                         final_checks, missed_pct, reference, rss_kb, sim_diag, traj_pub, wait_cs_settled,
                         wait_running)
-from node_util import (CS, JOINTS, JT, TARGET, TOL, assert_alive, param_client,  # noqa: E402
-                       ros_cmd, stamp_s, trajectory, with_env)
+from node_util import (CS, FZ, JOINTS, JT, TARGET, TOL, assert_alive, param_client,  # noqa: E402
+                       ros_cmd, stamp_ns, stamp_s, trajectory, with_env)
 
 @pytest.fixture
 def domain_id():
@@ -99,6 +99,42 @@ def _settled_at(spawn, rust_bin, local_bus, name, reference_pair=False, ctrl_par
 
 
 # ----------------------------------------------------------------------------------------
+
+def test_reliable_subscribers_do_not_grow_the_controller(spawn, rust_bin, local_bus):
+    """A reliable reader of the 1 kHz state topics (a recorder, rpp_view) must not make the
+    controller hold seconds of history: the writers are KeepLast(10). Before RustDDS patch 9
+    (third_party/README.md) acknowledged samples were dropped only every 6 s: RSS 16 → 40 MB
+    within 15 s of `rpp_view` subscribing."""
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"diagnostics_period": 0.2}), name="rpp_controller")
+    spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
+    peer = FaultPeer(local_bus("rss"))
+    peer.listen_diagnostics()
+    wait_running(peer)
+    rss_alone = rss_kb(ctrl.pid)[0]
+    got = {"cs": [], "fz": []}
+    for key, topic, t in (("cs", "rpp_controller/controller_state", CS), ("fz", "rpp_controller/fuzzy_state", FZ)):
+        peer.bus.subscription(topic, t, lambda m, k=key: got[k].append(stamp_ns(m.header.stamp)),
+                              reliable=True, depth=1000)
+    peer.wait(lambda: len(got["cs"]) > 500 and len(got["fz"]) > 500, 15.0, "the reliable readers get data")
+    peer.spin(2.0)
+
+    def last_status():
+        return [d for d in peer.diags if d.name == ctrl_diag()][-1]
+    rss0, d0, n0 = rss_kb(ctrl.pid)[0], last_status(), {k: len(v) for k, v in got.items()}
+    peer.spin(10.0)
+    rss1, d1 = rss_kb(ctrl.pid)[0], last_status()
+    n = {k: len(v) - n0[k] for k, v in got.items()}
+    sent = d1.num("commands_sent") - d0.num("commands_sent")  # state topics go with every command
+    figures("reliable subscribers", rss_alone_kb=rss_alone, rss_at_start_kb=rss0, rss_after_10s_kb=rss1,
+            commands_sent=sent, controller_state_received=n["cs"], fuzzy_state_received=n["fz"])
+    assert rss1 - rss0 < 4 * 1024, f"controller RSS {rss0} → {rss1} kB in 10 s with two reliable readers"
+    assert rss1 - rss_alone < 8 * 1024, f"controller RSS {rss_alone} kB alone, {rss1} kB with two reliable readers"
+    # still reliable: every sample published in the window came (the statuses that bound
+    # the count are up to one diagnostics period older than the window's ends)
+    for k in ("cs", "fz"):
+        assert sent > 5000 and abs(n[k] / sent - 1) < 0.06, f"{k}: {n[k]} samples received, {sent} commands sent"
+    assert_alive(ctrl)
+
 
 def test_setpoint_flood(spawn, rust_bin, local_bus):
     ctrl, sim, peer, guard, pub = _settled_at(spawn, rust_bin, local_bus, "load_setpoints", reference_pair=True,
