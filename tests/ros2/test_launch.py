@@ -44,6 +44,26 @@ def _stop_launch(ros: ru.RosEnv, launch: ru.Proc) -> Dict[str, object]:
     return {"members": members, "seconds": took, "left_in_group": left, "tagged_left": tagged, "rc": launch.poll()}
 
 
+# What each node prints last when it stops normally (after its threads have joined).
+_STOP_LINE = {"rpp_sim": r"stopped after \d+ steps", "rpp_controller": r"loop summary: \d+ cycles"}
+
+
+def _exit_status_lost(out: str, node: str) -> bool:
+    """Python 3.11's asyncio (Jazzy's launch runs on it) can lose a child's exit status: when a
+    child exits, the transport's ``close()`` calls ``Popen.poll()``, which may reap it before
+    the ThreadedChildWatcher's ``waitpid`` does; the watcher then logs "Unknown child process
+    pid P, will report returncode 255" and launch reports exit code 255. Seen once in 4 launch
+    runs of a CI run, with the node's own clean stop line printed. True only for exactly that:
+    launch's line for this node's pid, the node's stop line, and no ERROR/panic from the node."""
+    m = re.search(rf"\[{node}-\d+\]: process started with pid \[(\d+)\]", out)
+    if not m or f"Unknown child process pid {m.group(1)}, will report returncode 255" not in out:
+        return False
+    own = [line for line in out.splitlines() if line.startswith(f"[{node}-")]
+    if not any(re.search(_STOP_LINE[node], line) for line in own):
+        return False
+    return not any(" ERROR " in line or "panicked" in line for line in own)
+
+
 def _check_launch_run(ros: ru.RosEnv, launch: ru.Proc) -> None:
     ru.wait_for_nodes(ros, procs=(launch,), timeout=40)
     names = " ".join(cmd for _, cmd in ru.group_members(launch.pid))
@@ -56,8 +76,13 @@ def _check_launch_run(ros: ru.RosEnv, launch: ru.Proc) -> None:
     if res["left_in_group"] or res["tagged_left"]:
         problems.append(f"left over: group {res['left_in_group']}, tagged pids {res['tagged_left']}")
     for n in ("rpp_sim", "rpp_controller"):
-        if not re.search(rf"\[{n}-\d+\]: process has finished cleanly", out):
-            problems.append(f"{n} did not finish cleanly")
+        if re.search(rf"\[{n}-\d+\]: process has finished cleanly", out):
+            continue
+        if _exit_status_lost(out, n):
+            ru.EXTRA_REPORT.append(f"{ros.cfg.id}: launch lost {n}'s exit status (asyncio child-watcher race); "
+                                   f"{n} itself stopped normally")
+            continue
+        problems.append(f"{n} did not finish cleanly")
     ru.EXTRA_REPORT.append(f"{ros.cfg.id}: ros2 launch stopped in {res['seconds']:.1f} s (launch rc {res['rc']})")
     assert not problems, f"{problems} [{ros.describe()}]\n{launch.log(8000)}"
 
