@@ -45,6 +45,8 @@ STATE_TOPIC = "joint_states"
 CSTATE_TOPIC = "rpp_controller/controller_state"
 DEFAULT_TOL = 0.002
 POST_MATCH_DELAY_S = 0.25
+# --no-watch: how long to wait for the subscribers' acknowledgment at most (s)
+ACK_TIMEOUT_S = 10.0
 
 _NUM_RE = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(deg|rad|mm|m)?\s*$")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -150,7 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--match-timeout", type=float, default=None, metavar="S",
                    help="how long to wait for the controller's subscription (default min(5, timeout))")
     p.add_argument("--no-watch", action="store_true",
-                   help="publish and exit without watching joint_states")
+                   help="publish, wait until the controller's subscription acknowledged the setpoint "
+                        "(at most min(timeout, 10) s; exit 1 if it did not), and exit without watching "
+                        "joint_states")
     p.add_argument("--backend", choices=("auto", "rclpy", "cyclonedds"), default=None,
                    help="bus backend (default auto: rclpy if importable, else cyclonedds; or $RPP_BUS_BACKEND)")
     p.add_argument("--domain-id", type=int, default=None, help="DDS domain (default $ROS_DOMAIN_ID or 0)")
@@ -318,9 +322,14 @@ def main(argv=None) -> int:
         pub.publish(msg)
         result["sent"] = True
         if a.no_watch:
-            bus.spin_for(0.3)            # give the reliable writer time to deliver
+            # the writer must live until the controller has the sample: one lost on the wire
+            # (a lossy link) is repaired only while it exists
+            ack_s = min(a.timeout, ACK_TIMEOUT_S)
+            result["acknowledged"] = pub.wait_for_acked(ack_s)
+            if not result["acknowledged"]:
+                result["error"] = f"the setpoint was not acknowledged by {pub.topic}'s subscriber within {ack_s} s"
             print(json.dumps(result), flush=True)
-            return 0
+            return 0 if result["acknowledged"] else 1
 
         deadline = t_send + a.timeout
         while time.monotonic() < deadline and not watch.settled:

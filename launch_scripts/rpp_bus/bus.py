@@ -327,6 +327,12 @@ class Publisher:
     def matched_count(self) -> int:
         return self.bus._backend.matched(self._handle)
 
+    def wait_for_acked(self, timeout: float) -> bool:
+        """Block until every matched reliable subscriber acknowledged what was published
+        (True), or ``timeout`` s passed (False). Before closing a bus right after a publish:
+        a reliable sample lost on the wire is repaired only while the writer exists."""
+        return self.bus._backend.wait_acked(self._handle, max(0.0, timeout))
+
     def __repr__(self):
         return f"Publisher({self.topic}, {self.type_name}, {self.qos})"
 
@@ -474,6 +480,9 @@ class _CycloneBackend:
             return ent.get_publication_matched_status().current_count
         return ent.get_subscription_matched_status().current_count
 
+    def wait_acked(self, handle, timeout: float) -> bool:
+        return bool(handle[0].wait_for_acks(int(timeout * 1e9)))
+
     def publish(self, handle, msg) -> None:
         w, cls = handle
         if not isinstance(msg, cls):
@@ -577,6 +586,10 @@ class _RclpyBackend:
         if hasattr(ent, "get_publisher_count"):
             return ent.get_publisher_count()
         return self.node.count_publishers(fqn)
+
+    def wait_acked(self, handle, timeout: float) -> bool:
+        from rclpy.duration import Duration
+        return bool(handle[1].wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9))))
 
     def publish(self, handle, msg) -> None:
         handle[1].publish(msg)

@@ -398,7 +398,14 @@ def test_four_arms_isolated(spawn, rust_bin, local_bus):
                 "arm3 commanded while stale"
         else:
             assert after[k].values["watchdog"] == "ok", (k, after[k].values)
-            assert stats[k]["commands_after_kill"] > 1000, (k, stats[k])
+            # the kill did not slow it: its command rate after the kill against its own rate
+            # between the setpoint and the kill (on a saturated CI machine ten processes share
+            # two cores and a loop commands as fast as its sim sends states: 240/s was seen)
+            g0 = diag.diag_at(ctrl_diag(ns[k]), t_go_wall, before=False)
+            rate_before = (before[k].num("commands_sent") - g0.num("commands_sent")) / (before[k].stamp - g0.stamp)
+            rate_after = stats[k]["commands_after_kill"] / (after[k].stamp - before[k].stamp)
+            stats[k].update(commands_per_s_before=round(rate_before), commands_per_s_after=round(rate_after))
+            assert rate_after > 0.5 * rate_before and rate_after > 100, (k, stats[k])
             assert stats[k]["final_err"] < TOL, (k, stats[k])
             assert after[k].num("stale_events") == before[k].num("stale_events"), (k, "went stale")
         # each arm's sim only ever heard its own controller
