@@ -19,7 +19,7 @@ use super::log_throttle::LogThrottle;
 use super::params::{self as node_params, NodeParams, ParamEvent};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
-use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
+use crate::ros::bus::{make_context, qos_publisher, qos_stream_subscription, topic};
 use crate::ros::msgs::{
     self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, StringMsg, TfMessage,
 };
@@ -505,11 +505,8 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
         "JointState",
         &qos_publisher(10),
     )?;
-    let cmd_qos = if p.use_sim_time && p.lockstep {
-        qos_reliable_subscription(10)
-    } else {
-        qos_stream_subscription(10)
-    };
+    // best-effort in lockstep too: an unanswered state is resent every 50 ms (`LOCKSTEP_RETRY`)
+    let cmd_qos = qos_stream_subscription(10);
     let commands = match p.command_interface {
         CommandInterface::JointState => {
             let t = topic(node, &resolve("joint_commands"), "sensor_msgs", "JointState", &cmd_qos)?;

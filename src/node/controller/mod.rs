@@ -124,12 +124,10 @@ struct Topics {
 fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result<(Topics, Publishers)> {
     let (p, name) = (&start.params, &start.name);
     let resolve = |t: &str| start.args.resolve_topic(t, &start.ns);
-    // in simulated time every state must be answered (lockstep), so the stream is reliable
-    let state_qos = if p.use_sim_time {
-        qos_reliable_subscription(10)
-    } else {
-        qos_stream_subscription(10)
-    };
+    // best-effort in simulated time too: a lost state or command in lockstep is recovered by
+    // the sim's 50 ms resend (a reliable reader's repair waits for the 100 ms heartbeat), and
+    // the ACKNACK per sample cost 13–42 % of the lockstep rate (README Speed)
+    let state_qos = qos_stream_subscription(10);
     let t_states = topic(node, &resolve("joint_states"), "sensor_msgs", "JointState", &state_qos)?;
     let (cmd_pkg, cmd_type) = match p.command_interface {
         CommandInterface::JointState => ("sensor_msgs", "JointState"),
