@@ -23,12 +23,14 @@ with one Foxglove WebSocket client (tests/py/test_view.py's) subscribed to the s
 topics and reading everything; also the relay's CPU and the client's message rate.
 
 The floor: before and after each wall-clock run, `rpp_floor` (the controller's absolute-deadline
-loop with nothing in it, same rate and priority) runs for `--floor-seconds`; every figure is
-printed beside the floor's (the mean of the two) and as a ratio. `--load N` runs N CPU-bound
+loop with nothing in it, same rate and priority) runs for `--floor-seconds` (default: half of
+`--seconds` each, so the floor is exposed as long as the run to this VM's rare multi-ms stalls,
+which decide the missed-cycle figures); every figure is printed beside the floor's (the mean of
+the two) and as a ratio. `--load N` runs N CPU-bound
 processes (`yes > /dev/null`) at normal priority during all of it, floors included.
 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
-       [--floor-seconds 5] [--load 0]
+       [--floor-seconds SECONDS/2] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
        [--json out.json]
 """
@@ -249,12 +251,15 @@ def main():
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra controller parameter for every run (repeatable)")
-    ap.add_argument("--floor-seconds", type=float, default=5.0,
-                    help="rpp_floor before and after each wall-clock run (0 = no floor)")
+    ap.add_argument("--floor-seconds", type=float, default=None,
+                    help="rpp_floor before and after each wall-clock run (0 = no floor; default: half of "
+                         "--seconds each, so the floor is measured as long as the run)")
     ap.add_argument("--load", type=int, default=0, help="CPU-bound processes at normal priority during the bench")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
     a = ap.parse_args()
+    if a.floor_seconds is None:
+        a.floor_seconds = a.seconds / 2
     bin_dir = Path(a.bin_dir)
     hogs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL, start_new_session=True) for _ in range(a.load)]
     try:

@@ -114,10 +114,10 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
         "not finite",
     );
     bad("mode", ParamValue::String("pid".into()), "unknown mode");
-    // the phase lock is on by default, 100 µs after the state (automatic: at most T/4);
+    // the phase lock is on by default, 70 µs after the state (automatic: at most T/4);
     // an explicit offset must stay below T/2
     assert!(p.phase_lock);
-    assert_eq!(p.phase_lock_offset_s, 1e-4);
+    assert_eq!(p.phase_lock_offset_s, 7e-5);
     for (rate, want) in [(5000.0, 5e-5), (20_000.0, 1.25e-5)] {
         let mut map = controller_defaults();
         map.insert("rate_hz".into(), ParamValue::Double(rate));

@@ -404,7 +404,7 @@ pub struct ControllerParams {
     /// Lock the loop's phase to the joint states' arrival (wall-clock mode only).
     pub phase_lock: bool,
     /// Wanted delay from a state's arrival to the cycle that uses it, s (in [0, T/2));
-    /// the parameter's -1 (automatic) gives min(100 µs, T/4).
+    /// the parameter's -1 (automatic) gives min(70 µs, T/4).
     pub phase_lock_offset_s: f64,
     /// The message type of the commands on `joint_commands`.
     pub command_interface: CommandInterface,
@@ -570,10 +570,11 @@ impl ControllerParams {
         if !(1..=10_000).contains(&every) {
             return Err(invalid("state_publish_every", "must be in 1..=10000"));
         }
-        // -1 = automatic: 100 µs, at most a quarter period (25 µs at 10 kHz)
+        // -1 = automatic: 70 µs, at most a quarter period (25 µs at 10 kHz); a state later
+        // than that is waited for by `state_grace`
         let offset = get_f64(map, "phase_lock.offset")?;
         let phase_lock_offset_s = if offset == -1.0 {
-            1e-4_f64.min(0.25 / rate_hz)
+            7e-5_f64.min(0.25 / rate_hz)
         } else if offset.is_finite() && offset >= 0.0 && offset < 0.5 / rate_hz {
             offset
         } else {
@@ -599,16 +600,22 @@ impl ControllerParams {
                 ),
             ));
         };
-        let realtime_spin_s = get_f64(map, "realtime.spin")?;
-        if !(realtime_spin_s.is_finite() && realtime_spin_s >= 0.0 && realtime_spin_s < 0.5 / rate_hz) {
+        // -1 = automatic: 20 µs, at most a twentieth of the period (10 µs at 5 kHz), so the
+        // spin costs at most 5 % of a core
+        let spin = get_f64(map, "realtime.spin")?;
+        let realtime_spin_s = if spin == -1.0 {
+            2e-5_f64.min(0.05 / rate_hz)
+        } else if spin.is_finite() && spin >= 0.0 && spin < 0.5 / rate_hz {
+            spin
+        } else {
             return Err(invalid(
                 "realtime.spin",
                 format!(
-                    "{realtime_spin_s} s must be in [0, half the period = {} s)",
+                    "{spin} s must be -1 (automatic) or in [0, half the period = {} s)",
                     0.5 / rate_hz
                 ),
             ));
-        }
+        };
         let command_interface = command_interface(map)?;
         let command_order = command_order(map, &joint_names)?;
         Ok(Self {
