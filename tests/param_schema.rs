@@ -253,11 +253,7 @@ fn state_grace_and_spin_are_bounded_by_the_period() {
     // default: automatic grace min(250 µs, T/4), automatic spin min(20 µs, T/20)
     let p = with(&[]).unwrap();
     assert_eq!((p.state_grace_s, p.realtime_spin_s), (2.5e-4, 2e-5));
-    let spin_at = |rate: f64| {
-        with(&[("rate_hz", ParamValue::Double(rate))])
-            .unwrap()
-            .realtime_spin_s
-    };
+    let spin_at = |rate: f64| with(&[("rate_hz", ParamValue::Double(rate))]).unwrap().realtime_spin_s;
     assert_eq!((spin_at(2000.0), spin_at(5000.0), spin_at(10000.0)), (2e-5, 1e-5, 5e-6));
     assert_eq!(
         with(&[("realtime.spin", ParamValue::Double(0.0))])

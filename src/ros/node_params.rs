@@ -34,6 +34,25 @@ pub enum NodeParamError {
     },
 }
 
+/// A duration within a period (s): `-1` picks `automatic`, anything else must be in
+/// [0, T/2) for T = 1 / `rate_hz`.
+fn sub_period(map: &ParamMap, name: &str, automatic: f64, rate_hz: f64) -> Result<f64, NodeParamError> {
+    let v = get_f64(map, name)?;
+    if v == -1.0 {
+        Ok(automatic)
+    } else if v.is_finite() && v >= 0.0 && v < 0.5 / rate_hz {
+        Ok(v)
+    } else {
+        Err(invalid(
+            name,
+            format!(
+                "{v} s must be -1 (automatic) or in [0, half the period = {} s)",
+                0.5 / rate_hz
+            ),
+        ))
+    }
+}
+
 fn invalid(param: &str, problem: impl Into<String>) -> NodeParamError {
     NodeParamError::Invalid {
         param: param.to_string(),
@@ -572,50 +591,10 @@ impl ControllerParams {
         }
         // -1 = automatic: 70 µs, at most a quarter period (25 µs at 10 kHz); a state later
         // than that is waited for by `state_grace`
-        let offset = get_f64(map, "phase_lock.offset")?;
-        let phase_lock_offset_s = if offset == -1.0 {
-            7e-5_f64.min(0.25 / rate_hz)
-        } else if offset.is_finite() && offset >= 0.0 && offset < 0.5 / rate_hz {
-            offset
-        } else {
-            return Err(invalid(
-                "phase_lock.offset",
-                format!(
-                    "{offset} s must be -1 (automatic) or in [0, half the period = {} s)",
-                    0.5 / rate_hz
-                ),
-            ));
-        };
-        let grace = get_f64(map, "state_grace")?;
-        let state_grace_s = if grace == -1.0 {
-            2.5e-4_f64.min(0.25 / rate_hz)
-        } else if grace.is_finite() && grace >= 0.0 && grace < 0.5 / rate_hz {
-            grace
-        } else {
-            return Err(invalid(
-                "state_grace",
-                format!(
-                    "{grace} s must be -1 (automatic) or in [0, half the period = {} s)",
-                    0.5 / rate_hz
-                ),
-            ));
-        };
-        // -1 = automatic: 20 µs, at most a twentieth of the period (10 µs at 5 kHz), so the
-        // spin costs at most 5 % of a core
-        let spin = get_f64(map, "realtime.spin")?;
-        let realtime_spin_s = if spin == -1.0 {
-            2e-5_f64.min(0.05 / rate_hz)
-        } else if spin.is_finite() && spin >= 0.0 && spin < 0.5 / rate_hz {
-            spin
-        } else {
-            return Err(invalid(
-                "realtime.spin",
-                format!(
-                    "{spin} s must be -1 (automatic) or in [0, half the period = {} s)",
-                    0.5 / rate_hz
-                ),
-            ));
-        };
+        let phase_lock_offset_s = sub_period(map, "phase_lock.offset", 7e-5_f64.min(0.25 / rate_hz), rate_hz)?;
+        let state_grace_s = sub_period(map, "state_grace", 2.5e-4_f64.min(0.25 / rate_hz), rate_hz)?;
+        // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
+        let realtime_spin_s = sub_period(map, "realtime.spin", 2e-5_f64.min(0.05 / rate_hz), rate_hz)?;
         let command_interface = command_interface(map)?;
         let command_order = command_order(map, &joint_names)?;
         Ok(Self {
