@@ -447,11 +447,15 @@ def _run_retry(ros: ru.RosEnv, *args: str, seen: Optional[Callable[[ru.CliResult
     """One CLI run; a discovery miss ("Node not found" / "Unable to find node", or
     ``seen(result)`` false) is retried once with the longer spin."""
     r = ros.run(_cli(*args), timeout=CLI_TIMEOUT)
-    missed = ("Node not found" in r.output or "Unable to find node" in r.output
-              or (seen is not None and not seen(r)))
-    if missed and not r.timed_out and not r.crash:
+    if _node_missed(r) or (seen is not None and not seen(r) and not r.timed_out and not r.crash):
         r = ros.run(_cli(*args, spin=SPIN_RETRY), timeout=RETRY_TIMEOUT)
     return r
+
+
+def _node_missed(r: ru.CliResult) -> bool:
+    """The CLI ran, exited normally and did not find the node (a discovery miss)."""
+    return (("Node not found" in r.output or "Unable to find node" in r.output)
+            and not r.timed_out and not r.crash)
 
 
 def _get(ros: ru.RosEnv, name: str) -> ru.CliResult:
@@ -479,6 +483,13 @@ def test_param_refused(graph):
     problems = []
     with ThreadPoolExecutor(max_workers=len(cases)) as ex:     # independent refusals: at once
         results = list(ex.map(lambda c: _run_retry(ros, "param", "set", CTL, c[0], c[1]), cases))
+    for i, (name, value, _) in enumerate(cases):
+        # four Fast DDS CLIs starting at once on 2 cores can miss the node in both spins (see
+        # test_cli_robust); such a case runs once more alone: the refusal is what is tested here
+        if _node_missed(results[i]):
+            ru.EXTRA_REPORT.append(f"{ros.cfg.id}: param set {name} {value}: node not found with "
+                                   f"{len(cases)} CLIs at once; run again alone")
+            results[i] = _run_retry(ros, "param", "set", CTL, name, value)
     for (name, value, pattern), r in zip(cases, results):
         if r.timed_out or not re.search(pattern, r.output):
             problems.append(f"set {name} {value}: expected /{pattern}/\n{r.describe()}")
