@@ -139,10 +139,6 @@ def _env(ros_env):
     return env
 
 
-RECORDED = ("joint_states", "joint_commands", "rpp_controller/controller_state", "rpp_controller/fuzzy_state",
-            "/diagnostics")
-
-
 def _in(ns, cmd):
     return ["ip", "netns", "exec", ns, *[str(c) for c in cmd]]
 
@@ -172,11 +168,7 @@ def _settle_time(t, q, target, t0, tol=TOL):
 def test_two_hosts_settle_cut_and_loss(hosts, spawn, rust_bin, ros_env, tmp_path):
     env = _env(ros_env)
     bag = tmp_path / "bag"
-    # not rpp_controller/joint_trajectory: send_setpoint.py publishes once a subscriber has
-    # matched, and the recorder's reliable reader could be the one it saw while the
-    # controller's was still being discovered over the lossy link (a CI run: the recorder got
-    # all 3 setpoints, the controller 2)
-    rec = spawn(_in(hosts.ctl, [rust_bin("rpp_record"), *RECORDED, "-o", bag]), name="rpp_record", env=env)
+    rec = spawn(_in(hosts.ctl, [rust_bin("rpp_record"), "-o", bag]), name="rpp_record", env=env)
     ctl = spawn(_in(hosts.ctl, ros_cmd(rust_bin("rpp_controller"), params={"diagnostics_period": 0.1})),
                 name="rpp_controller", env=env)
     sim = spawn(_in(hosts.plant, ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.1})),
