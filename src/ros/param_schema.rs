@@ -266,7 +266,7 @@ pub static CONTROLLER: Schema = Schema {
         spec("realtime.mlockall", K::Bool, Value(C::Bool(false)), true,
             "lock the process' memory (a warning when not permitted)", ""),
         spec("realtime.spin", K::Double, Value(C::Double(-1.0)), true,
-            "busy-wait this long before each deadline instead of sleeping through it (s): the loop wakes early and spins to the deadline, trading up to spin/T of a core for less wake-up lateness (wall clock only; see README Speed)",
+            "busy-wait this long before each deadline instead of sleeping through it (s): the loop wakes early and spins to the deadline, trading up to spin/T of a core for less wake-up lateness (wall clock, and only while the loop runs SCHED_FIFO; see README Speed)",
             "-1 = automatic: min(20 µs, T/20), 0 = off, else [0, T/2)"),
         spec("diagnostics_period", K::Double, Value(C::Double(1.0)), false, "period of the `/diagnostics` status (s)", "finite, > 0"),
         spec("state_publish_every", K::Integer, Value(C::Integer(1)), false,

@@ -244,7 +244,12 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             )
         }),
         grace_ns: (p.state_grace_s * 1e9).round() as i64,
-        spin_ns: (p.realtime_spin_s * 1e9).round() as i64,
+        // a spin only pays under SCHED_FIFO; at the default scheduler it takes CPU from others
+        spin_ns: if p.realtime_priority > 0 {
+            (p.realtime_spin_s * 1e9).round() as i64
+        } else {
+            0
+        },
     };
     let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
         .iter()
@@ -261,7 +266,7 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         threads.inline = Some(RtLoop::new(shared.clone(), core, timing, Some(publishing)));
         return Ok(threads);
     }
-    let rt_loop = RtLoop::new(shared.clone(), core, timing, None);
+    let mut rt_loop = RtLoop::new(shared.clone(), core, timing, None);
     let rtw = threads.rt_warnings.clone();
     let (prio, cpu, lock) = (p.realtime_priority, p.realtime_cpu, p.realtime_mlockall);
     let control = std::thread::Builder::new()
@@ -269,6 +274,9 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         .spawn(move || {
             set_min_timer_slack();
             let w = realtime::apply(prio, cpu, lock);
+            if w.iter().any(|m| m.starts_with("realtime.priority")) {
+                rt_loop.stop_spinning(); // SCHED_FIFO refused: no spin either
+            }
             if let Ok(mut g) = rtw.lock() {
                 *g = w;
             }
