@@ -177,13 +177,13 @@ impl RtLoop {
         }
     }
 
-    /// Simulated time: one step for the state the I/O side has just stored (its command
-    /// is published before this returns).
     /// No spin before the deadlines (the loop is not running SCHED_FIFO).
     pub fn stop_spinning(&mut self) {
         self.timing.spin_ns = 0;
     }
 
+    /// Simulated time: one step for the state the I/O side has just stored (its command
+    /// is published before this returns).
     pub fn step_now(&mut self) {
         let t_start = now_ns();
         self.cycle(t_start);
