@@ -2,7 +2,8 @@
 """Send a setpoint (a trajectory_msgs/JointTrajectory) to the rpp_controller and watch it settle.
 
 Publishes to ``rpp_controller/joint_trajectory`` under ``--ns`` once the controller's
-subscription has matched, then watches ``joint_states`` (and
+own subscription has matched (the one in the participant that publishes
+``rpp_controller/controller_state``; any subscriber after ``--match-timeout``), then watches ``joint_states`` (and
 ``rpp_controller/controller_state`` when published) until every named joint has stayed
 within tolerance for ``--settle-time``, or ``--timeout``. Prints one JSON line:
 
@@ -298,8 +299,8 @@ def main(argv=None) -> int:
 
     try:
         states = bus.subscription(STATE_TOPIC, "sensor_msgs/msg/JointState", state_q, reliable=False, depth=100)
-        bus.subscription(CSTATE_TOPIC, "control_msgs/msg/JointTrajectoryControllerState", on_cstate,
-                         reliable=False, depth=10)
+        cstates = bus.subscription(CSTATE_TOPIC, "control_msgs/msg/JointTrajectoryControllerState",
+                                   on_cstate, reliable=False, depth=10)
         pub = bus.publisher(TRAJ_TOPIC, "trajectory_msgs/msg/JointTrajectory", reliable=True, depth=10)
         msg = bus.make("trajectory_msgs/msg/JointTrajectory", **trajectory_fields(a))
         result.update(topic=pub.topic, backend=bus.backend, target=a.target, tolerance=a.tol)
@@ -309,6 +310,16 @@ def main(argv=None) -> int:
             result["error"] = f"no subscriber matched {pub.topic} within {a.match_timeout} s (is rpp_controller running, same ROS_DOMAIN_ID/namespace?)"
             print(json.dumps(result), flush=True)
             return 1
+        # the first reader matched may be another's (a recorder's): a volatile sample sent
+        # before the controller's own reader matched never reaches it. The controller is the
+        # participant that publishes controller_state; wait for its reader. (Without one, e.g.
+        # another node on the topic, send to what matched once --match-timeout is over.)
+        left = max(0.0, a.match_timeout - (time.monotonic() - t_start))
+        result["controller_matched"] = bus.wait_for_same_participant(pub, cstates, left)
+        if not result["controller_matched"]:
+            print(f"send_setpoint: warning: no subscriber of {pub.topic} belongs to the node publishing "
+                  f"{cstates.topic} within {a.match_timeout} s; sending to the "
+                  f"{pub.matched_count()} subscriber(s) matched", file=sys.stderr, flush=True)
         if not a.no_watch:
             bus.wait_for_matched(states, max(0.0, a.match_timeout - (time.monotonic() - t_start)))
         # our side sees the match first; give the controller's reader a moment to match our

@@ -483,6 +483,25 @@ class _CycloneBackend:
     def wait_acked(self, handle, timeout: float) -> bool:
         return bool(handle[0].wait_for_acks(int(timeout * 1e9)))
 
+    def matched_participants(self, handle) -> set:
+        """The participant GUIDs (uuid.UUID) of the endpoints ``handle`` has matched. (Read
+        from the matched endpoints' data: Cyclone's built-in DCPSPublication reader crashes
+        this binding, 11.0.1, on read.)"""
+        ent = handle[0]
+        out = set()
+        if hasattr(ent, "get_matched_subscriptions"):
+            hs, data = ent.get_matched_subscriptions(), ent.get_matched_subscription_data
+        else:
+            hs, data = ent.get_matched_publications(), ent.get_matched_publication_data
+        for h in hs:
+            try:
+                d = data(h)
+            except Exception:         # unmatched between the two calls
+                continue
+            if d is not None:
+                out.add(d.participant_key)
+        return out
+
     def publish(self, handle, msg) -> None:
         w, cls = handle
         if not isinstance(msg, cls):
@@ -590,6 +609,20 @@ class _RclpyBackend:
     def wait_acked(self, handle, timeout: float) -> bool:
         from rclpy.duration import Duration
         return bool(handle[1].wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9))))
+
+    def matched_participants(self, handle) -> set:
+        """rclpy does not list an endpoint's matched peers, only their count: the graph's
+        endpoints on the topic (their GIDs' 12-byte GUID prefixes: the participant) are
+        returned once the endpoint has matched as many as the graph lists, else none."""
+        kind, ent, fqn = handle
+        if kind == "pub":
+            infos = self.node.get_subscriptions_info_by_topic(fqn)
+        else:
+            infos = self.node.get_publishers_info_by_topic(fqn)
+        peers = [bytes(i.endpoint_gid)[:12] for i in infos]
+        if not peers or self.matched(handle) < len(peers):
+            return set()
+        return set(peers)
 
     def publish(self, handle, msg) -> None:
         handle[1].publish(msg)
@@ -703,6 +736,21 @@ class Bus:
         deadline = time.monotonic() + max(0.0, timeout)
         while True:
             if endpoint.matched_count() >= count:
+                return True
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self.spin_once(min(0.02, remaining))
+
+    def wait_for_same_participant(self, a: Union[Publisher, Subscription],
+                                  b: Union[Publisher, Subscription], timeout: float) -> bool:
+        """Spin until ``a`` and ``b`` have matched endpoints of one same participant, or
+        ``timeout`` s (False). E.g. a setpoint publisher and a controller_state subscription:
+        True once the writer has matched the reader *of the node that publishes the state*,
+        not just any reader of the topic (a recorder's)."""
+        deadline = time.monotonic() + max(0.0, timeout)
+        while True:
+            if self._backend.matched_participants(a._handle) & self._backend.matched_participants(b._handle):
                 return True
             remaining = deadline - time.monotonic()
             if remaining <= 0:

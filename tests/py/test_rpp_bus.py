@@ -398,6 +398,8 @@ class FakeArm:
         self.extra = extra
         self.sub = bus.subscription("rpp_controller/joint_trajectory", JT, self.inbox, reliable=True, depth=10)
         self.pub = bus.publisher("joint_states", JS, reliable=True, depth=10)
+        # as rpp_controller does: send_setpoint knows the controller's reader by this writer
+        self.cstate = bus.publisher("rpp_controller/controller_state", CS, reliable=True, depth=10)
         self.published = 0
 
     def step(self):
@@ -435,6 +437,77 @@ def _last_json(text):
     lines = [l for l in text.strip().splitlines() if l.startswith("{")]
     assert lines, f"no JSON line in output: {text!r}"
     return json.loads(lines[-1])
+
+
+RECORDER_STANDIN = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from rpp_bus import Bus
+b = Bus("recorder_standin", "/arm", backend="cyclonedds")
+got = []
+b.subscription("rpp_controller/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", got,
+               reliable=True, depth=10)
+print("ready", flush=True)
+deadline = time.monotonic() + 60
+while time.monotonic() < deadline:
+    b.spin_once(0.05)
+    if got:
+        print("received", len(got), flush=True)
+        got.clear()
+"""
+
+
+def test_send_setpoint_waits_for_the_controllers_own_reader(local_bus, spawn):
+    """A recorder's reader matches first (another process); the controller comes 1.5 s later.
+    The setpoint is volatile: sent on the first match (as before this test), the controller
+    never gets it. send_setpoint must wait for the reader in the participant that publishes
+    controller_state, and then both get it."""
+    rec = spawn([sys.executable, "-c", RECORDER_STANDIN, str(LAUNCH_SCRIPTS)], name="recorder_standin")
+    deadline = time.monotonic() + 15
+    while "ready" not in rec.stdout() and time.monotonic() < deadline:
+        assert rec.popen.poll() is None, rec.log()
+        time.sleep(0.05)
+    proc = spawn([sys.executable, str(SEND), "--ns", "/arm", "--joints", "theta1=0.1,d2=0.5,d3=1.0",
+                  "--no-watch", "--match-timeout", "10", "--timeout", "15"], name="send_setpoint")
+    # the old behaviour had sent to the recorder by now (its start, first match + 0.25 s)
+    deadline = time.monotonic() + 2.5
+    while "received" not in rec.stdout() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    arm = FakeArm(local_bus("fake_arm", "/arm"), ["theta1", "d2", "d3"], {"theta1": 0.0, "d2": 0.0, "d3": 0.0})
+    rc = arm.run_until_exit(proc, 30)
+    for _ in range(50):                   # what is still in flight
+        arm.step()
+        time.sleep(0.01)
+    assert rc == 0, proc.log()
+    out = _last_json(proc.stdout())
+    assert out["controller_matched"] is True and out["acknowledged"] is True, out
+    assert len(arm.received) == 1, (len(arm.received), proc.log())
+    assert list(arm.received[0].points[0].positions) == [0.1, 0.5, 1.0]
+    deadline = time.monotonic() + 10
+    while "received 1" not in rec.stdout() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "received 1" in rec.stdout(), rec.log()
+
+
+def test_send_setpoint_without_a_controller_state_writer_sends_after_the_match_timeout(local_bus, spawn):
+    """A subscriber that is not an rpp_controller (no controller_state writer) still gets the
+    setpoint, after --match-timeout, with a warning that says why it waited."""
+    bus = local_bus("other", "/arm")
+    got = []
+    bus.subscription("rpp_controller/joint_trajectory", JT, got, reliable=True, depth=10)
+    t0 = time.monotonic()
+    proc = spawn([sys.executable, str(SEND), "--ns", "/arm", "--joints", "theta1=0.1",
+                  "--no-watch", "--match-timeout", "2", "--timeout", "15"], name="send_setpoint")
+    deadline = time.monotonic() + 30
+    while proc.popen.poll() is None and time.monotonic() < deadline:
+        bus.spin_once(0.05)
+    bus.spin_for(0.2)
+    assert proc.popen.returncode == 0, proc.log()
+    out = _last_json(proc.stdout())
+    assert out["controller_matched"] is False and out["acknowledged"] is True, out
+    assert "no subscriber of /arm/rpp_controller/joint_trajectory belongs to the node publishing" in proc.stderr()
+    assert len(got) == 1
+    assert time.monotonic() - t0 >= 2.0
 
 
 @pytest.mark.parametrize("stamps", [True, False], ids=["plant_time", "wall_time"])
