@@ -26,11 +26,14 @@ The floor: before and after each wall-clock run, `rpp_floor` (the controller's a
 loop with nothing in it, same rate and priority) runs for `--floor-seconds` (default: half of
 `--seconds` each, so the floor is exposed as long as the run to this VM's rare multi-ms stalls,
 which decide the missed-cycle figures); every figure is printed beside the floor's (the mean of
-the two) and as a ratio. `--load N` runs N CPU-bound
+the two) and as a ratio. With `--floor-during`, one more `rpp_floor` runs beside the
+controller for its whole life ('floor∥'): a stall of the whole VM then lands in both at once,
+so the missed cycles can be compared in the same seconds (its lateness includes what the nodes
+do to it, so the lateness ratio stays against the floors before and after). `--load N` runs N CPU-bound
 processes (`yes > /dev/null`) at normal priority during all of it, floors included.
 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
-       [--floor-seconds SECONDS/2] [--load 0]
+       [--floor-seconds SECONDS/2] [--floor-during] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
        [--json out.json]
 """
@@ -155,7 +158,8 @@ class ViewClient:
                 self.proc.wait(5)
 
 
-def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False):
+def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False,
+        floor_during=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn,rustdds=off,ros2_client=off")
     rec = rec_dir = rec_log = None
@@ -169,6 +173,11 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
     common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
     ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+    # the floor beside the controller, for as long as the controller's statistics run (its
+    # whole life): a stall of the whole VM hits both at the same moment
+    fl = subprocess.Popen([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds + 1.0),
+                           "--priority", str(priority)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          start_new_session=True) if floor_during and not sim_time else None
     time.sleep(1.0)
     if sim_time:
         # the setpoint first, then the plant (lockstep starts with the first state)
@@ -197,6 +206,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             os.killpg(p.pid, signal.SIGINT)
         out_ctl = ctl.communicate(timeout=10)[0]
         out_sim = sim.communicate(timeout=10)[0]
+        out_fl = fl.communicate(timeout=30)[0] if fl else ""
         rec_line = None
         if viewer:
             viewer.close()
@@ -207,7 +217,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             lines = [ln for ln in rec_log.read().splitlines() if ln.startswith("rpp_record:")]
             rec_line = lines[-1] if lines else None
     finally:
-        for p in (ctl, sim, rec):
+        for p in (ctl, sim, rec, fl):
             if p is not None and p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5)
@@ -230,6 +240,13 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         res.update(cycles=int(g[0]), missed=int(g[2]), missed_pct=g[3], stale=int(g[4]), jitter_p50_us=g[7], jitter_p99_us=g[8],
                    jitter_max_us=g[9], compute_p50_us=g[10], compute_p99_us=g[11], latency_p50_us=g[12], latency_p99_us=g[13],
                    latency_max_us=g[14], held_pct=g[16])
+    fm = FLOOR.search(out_fl) if fl else None
+    if fm:
+        g = [float(x) for x in fm.groups()]
+        res["floor_during"] = {"missed_pct": g[3], "lateness_p50_us": g[4], "lateness_p99_us": g[5],
+                               "lateness_max_us": g[7]}
+    elif fl:
+        print(f"rpp_floor (during) failed: {out_fl}", file=sys.stderr)
     sm = re.search(r"stopped after (\d+) steps \(([\d.]+) s of plant time\)", out_sim)
     if sm:
         res["plant_time_s"] = float(sm.group(2))
@@ -254,6 +271,10 @@ def main():
     ap.add_argument("--floor-seconds", type=float, default=None,
                     help="rpp_floor before and after each wall-clock run (0 = no floor; default: half of "
                          "--seconds each, so the floor is measured as long as the run)")
+    ap.add_argument("--floor-during", action="store_true",
+                    help="also run rpp_floor beside the controller during each wall-clock run (same rate and "
+                         "priority, the controller's whole life): missed cycles from stalls of the whole VM then "
+                         "show in both; its figures are printed as 'floor∥'")
     ap.add_argument("--load", type=int, default=0, help="CPU-bound processes at normal priority during the bench")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
@@ -285,7 +306,8 @@ def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
     results = []
     for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
-        results.append(with_floor(a, bin_dir, r, lambda: run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra)))
+        results.append(with_floor(a, bin_dir, r, lambda: run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra,
+                                                              floor_during=a.floor_during)))
         print(json.dumps(results[-1]), flush=True)
     if a.lockstep_seconds > 0:
         results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
@@ -312,7 +334,7 @@ def bench(a, bin_dir):
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
     print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
           f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
-          f"{'RT factor':>9} {'held %':>7}")
+          f"{'RT factor':>9} {'held %':>7}" + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
     for r in results:
         f = r.get("floor", {})
         fp99 = f.get("lateness_p99_us", float("nan"))
@@ -321,7 +343,9 @@ def bench(a, bin_dir):
               f"{f.get('missed_pct', float('nan')):>8.3f} {r.get('jitter_p99_us', 0):>11.1f} {fp99:>9.1f} {ratio:>6.2f} "
               f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f} "
-              f"{r.get('held_pct', float('nan')):>7.3f}")
+              f"{r.get('held_pct', float('nan')):>7.3f}"
+              + (f" {r.get('floor_during', {}).get('missed_pct', float('nan')):>9.3f}"
+                 f" {r.get('floor_during', {}).get('lateness_p99_us', float('nan')):>10.1f}" if a.floor_during else ""))
     if pairs:
         print()
         print(f"{'recorder':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
