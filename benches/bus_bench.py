@@ -29,11 +29,13 @@ which decide the missed-cycle figures); every figure is printed beside the floor
 the two) and as a ratio. With `--floor-during`, one more `rpp_floor` runs beside the
 controller for its whole life ('floor∥'): a stall of the whole VM then lands in both at once,
 so the missed cycles can be compared in the same seconds (its lateness includes what the nodes
-do to it, so the lateness ratio stays against the floors before and after). `--load N` runs N CPU-bound
+do to it, so the lateness ratio stays against the floors before and after). `--repeats N`
+runs each rate N times (floor, run, floor, run, ..., floor) and adds a row of medians: one
+stall in one run, the controller's or a floor's, then moves neither side. `--load N` runs N CPU-bound
 processes (`yes > /dev/null`) at normal priority during all of it, floors included.
 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
-       [--floor-seconds SECONDS/2] [--floor-during] [--load 0]
+       [--floor-seconds SECONDS/2] [--floor-during] [--repeats 1] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
        [--json out.json]
 """
@@ -275,6 +277,9 @@ def main():
                     help="also run rpp_floor beside the controller during each wall-clock run (same rate and "
                          "priority, the controller's whole life): missed cycles from stalls of the whole VM then "
                          "show in both; its figures are printed as 'floor∥'")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="runs at each rate (and lockstep), floors shared between neighbours; with more than one "
+                         "a 'median' row per rate gives the medians of the runs and of all their floors")
     ap.add_argument("--load", type=int, default=0, help="CPU-bound processes at normal priority during the bench")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--json")
@@ -291,27 +296,53 @@ def main():
             h.wait(5)
 
 
-def with_floor(a, bin_dir, rate, fn):
-    """fn() between two floors at `rate`: its result with "floor" (mean), "floor_before/after"."""
-    f0 = floor(bin_dir, rate, a.floor_seconds, a.priority)
-    res = fn()
-    f1 = floor(bin_dir, rate, a.floor_seconds, a.priority)
-    if f0 and f1:
-        res.update(floor=floors_mean(f0, f1), floor_before=f0, floor_after=f1)
-    res["load"] = a.load
-    return res
+def med_dict(ds):
+    """Per key, the median over the dicts that have it (numbers only)."""
+    keys = {k for d in ds for k, v in d.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    return {k: statistics.median(d[k] for d in ds if k in d) for k in sorted(keys)}
+
+
+def median_row(runs, floors):
+    """The medians of `runs` (and of every floor around them) as one more row."""
+    row = med_dict(runs)
+    row.update(rate_hz=runs[0]["rate_hz"], sim_time=runs[0]["sim_time"], median_of=len(runs))
+    fl = [f for f in floors if f]
+    if fl:
+        row["floor"] = med_dict(fl)
+    during = [r["floor_during"] for r in runs if r.get("floor_during")]
+    if during:
+        row["floor_during"] = med_dict(during)
+    return row
+
+
+def rate_runs(a, bin_dir, rate, domain, extra):
+    """`--repeats` wall-clock runs at `rate`, each between two floors (floor, run, floor, run, floor:
+    a floor serves the runs on both sides), and, with more than one, their medians."""
+    floors = [floor(bin_dir, rate, a.floor_seconds, a.priority)]
+    runs = []
+    for _ in range(a.repeats):
+        res = run(bin_dir, rate, a.seconds, a.priority, False, domain, extra, floor_during=a.floor_during)
+        floors.append(floor(bin_dir, rate, a.floor_seconds, a.priority))
+        f0, f1 = floors[-2], floors[-1]
+        if f0 and f1:
+            res.update(floor=floors_mean(f0, f1), floor_before=f0, floor_after=f1)
+        res["load"] = a.load
+        runs.append(res)
+        print(json.dumps(res), flush=True)
+    return runs + ([median_row(runs, floors)] if len(runs) > 1 else [])
 
 
 def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
     results = []
     for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
-        results.append(with_floor(a, bin_dir, r, lambda: run(bin_dir, r, a.seconds, a.priority, False, 150 + i, extra,
-                                                              floor_during=a.floor_during)))
-        print(json.dumps(results[-1]), flush=True)
+        results += rate_runs(a, bin_dir, r, 150 + i, extra)
     if a.lockstep_seconds > 0:
-        results.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
-        print(json.dumps(results[-1]), flush=True)
+        steps = []
+        for _ in range(a.repeats):
+            steps.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
+            print(json.dumps(steps[-1]), flush=True)
+        results += steps + ([median_row(steps, [])] if len(steps) > 1 else [])
     pairs = []
     for i in range(a.recorder_pairs):
         for rec in (False, True):
@@ -332,14 +363,15 @@ def bench(a, bin_dir):
     results += pairs + views + phase
     print()
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
-    print(f"{'mode':>9} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
+    print(f"{'mode':>15} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
           f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
           f"{'RT factor':>9} {'held %':>7}" + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
     for r in results:
         f = r.get("floor", {})
         fp99 = f.get("lateness_p99_us", float("nan"))
         ratio = r.get("jitter_p99_us", 0) / fp99 if fp99 and fp99 == fp99 else float("nan")
-        print(f"{'lockstep' if r['sim_time'] else 'wall':>9} {r['rate_hz']:>6} {r.get('cycles', 0):>8} {r.get('missed_pct', 0):>9.3f} "
+        mode = ("median " if r.get("median_of") else "") + ("lockstep" if r["sim_time"] else "wall")
+        print(f"{mode:>15} {r['rate_hz']:>6} {r.get('cycles', 0):>8.0f} {r.get('missed_pct', 0):>9.3f} "
               f"{f.get('missed_pct', float('nan')):>8.3f} {r.get('jitter_p99_us', 0):>11.1f} {fp99:>9.1f} {ratio:>6.2f} "
               f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f} "

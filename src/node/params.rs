@@ -82,6 +82,22 @@ pub fn services(
     })))
 }
 
+/// Start-up step 2 of both nodes: the node (with `/rosout`), its parameters declared from
+/// `store`, the parameter services described from `store`'s schema.
+pub fn build_node<P: Clone + Send + 'static>(
+    ctx: &ros2_client::Context,
+    ns: &str,
+    name: &str,
+    store: ParamStore<P>,
+) -> anyhow::Result<(Node, NodeParams<P>, ParameterServices)> {
+    let schema = store.schema();
+    let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
+    let (opts, params) = attach(opts, store);
+    let mut node = ctx.new_node(ros2_client::NodeName::new(ns, name)?, opts)?;
+    let services = services(&mut node, schema)?;
+    Ok((node, params, services))
+}
+
 impl<P: Clone> NodeParams<P> {
     /// The next change or refusal, if any (never blocks). An applied change's other values
     /// (a gain file's) are written back first, so `ros2 param get` shows them.

@@ -11,7 +11,7 @@ use std::time::Duration;
 use anyhow::Result;
 use futures::StreamExt;
 use nalgebra::Vector3;
-use ros2_client::{Context, Node, NodeName, NodeOptions, Subscription};
+use ros2_client::{Context, Node, Subscription};
 use tracing::{info, warn};
 
 use super::kv;
@@ -473,11 +473,7 @@ fn log_start(start: &NodeStart<SimParams>, domain: u16) {
 /// Step 2: the node, its (read-only) parameters declared from the store, the services.
 fn build_node(ctx: &Context, start: &NodeStart<SimParams>) -> Result<(Node, NodeParams<SimParams>, ParameterServices)> {
     let store = ParamStore::new(&SIM, &start.fqn, start.map.clone(), SimParams::from_map, None)?;
-    let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
-    let (opts, params) = node_params::attach(opts, store);
-    let mut node = ctx.new_node(NodeName::new(&start.ns, &start.name)?, opts)?;
-    let services = node_params::services(&mut node, &SIM)?;
-    Ok((node, params, services))
+    node_params::build_node(ctx, &start.ns, &start.name, store)
 }
 
 /// The sim's subscriptions and diagnostics (the loop thread's publishers are [`SimPubs`]).

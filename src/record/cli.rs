@@ -165,10 +165,10 @@ fn run(argv: Vec<String>) -> Result<i32> {
     Ok(0)
 }
 
-/// Entry point of the `rpp_record` binary; returns the exit code.
-pub fn main() -> i32 {
-    // The DDS stack's chatter is off unless RUST_LOG names it: RustDDS logs from its
-    // event-loop thread, and a flood of warnings into a slow stderr would stall reception.
+/// `tracing` to stderr for the tools (`rpp_record`, `rpp_view`), filtered by `RUST_LOG`
+/// (default `info`). The DDS stack's chatter is off unless RUST_LOG names it: RustDDS logs
+/// from its event-loop thread, and a flood of warnings into a slow stderr would stall reception.
+pub fn init_logging() {
     let env = std::env::var("RUST_LOG").unwrap_or_default();
     let mut spec = if env.trim().is_empty() {
         "info".to_string()
@@ -188,6 +188,11 @@ pub fn main() -> i32 {
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_env_filter(filter)
         .try_init();
+}
+
+/// Entry point of the `rpp_record` binary; returns the exit code.
+pub fn main() -> i32 {
+    init_logging();
     match run(std::env::args().collect()) {
         Ok(code) => code,
         Err(e) => {

@@ -295,6 +295,60 @@ struct ReaderSlot {
     received: u64,
 }
 
+/// The ROS topics (DDS name `rt/…` without the `rt`) that discovered writers publish, each
+/// with every writer's (DDS type name, offered QoS).
+pub fn discovered_ros_topics(participant: &DomainParticipant) -> BTreeMap<String, Vec<(String, QosPolicies)>> {
+    let mut by_topic: BTreeMap<String, Vec<(String, QosPolicies)>> = BTreeMap::new();
+    for w in &participant.discovered_writers() {
+        let d = &w.publication_topic_data;
+        if let Some(ros) = d.topic_name.strip_prefix("rt") {
+            if ros.starts_with('/') {
+                by_topic
+                    .entry(ros.to_string())
+                    .or_default()
+                    .push((d.type_name.clone(), d.qos()));
+            }
+        }
+    }
+    by_topic
+}
+
+/// The type to subscribe `name` with, and the offers of that type: the expected type when
+/// there is one (refused when the publishers offer another known type), else the one
+/// discovered. `Err`: why not, for the log (`tool` and `what`: "rpp_record", "recorded").
+pub fn choose_type(
+    name: &str,
+    expected: Option<&'static MessageInfo>,
+    offers: &[(String, QosPolicies)],
+    tool: &str,
+    what: &str,
+) -> Result<(&'static MessageInfo, Vec<QosPolicies>), String> {
+    let discovered = offers.iter().find_map(|(t, _)| message_for_dds_type(t));
+    let info = match (expected, discovered) {
+        (Some(e), Some(d)) if e.ros_type() != d.ros_type() => {
+            return Err(format!(
+                "{name}: published as {} but expected {}: not {what}",
+                d.ros_type(),
+                e.ros_type()
+            ))
+        }
+        (Some(e), _) => e,
+        (None, Some(d)) => d,
+        (None, None) => {
+            return Err(format!(
+                "{name}: type {} is not known to {tool}: not {what}",
+                offers.first().map(|o| o.0.as_str()).unwrap_or("?")
+            ))
+        }
+    };
+    let matching = offers
+        .iter()
+        .filter(|(t, _)| *t == info.dds_type_name())
+        .map(|(_, q)| q.clone())
+        .collect();
+    Ok((info, matching))
+}
+
 /// The known message whose DDS type name is `dds_type`.
 pub fn message_for_dds_type(dds_type: &str) -> Option<&'static MessageInfo> {
     ALL_MESSAGES.iter().find(|m| m.dds_type_name() == dds_type)
@@ -381,19 +435,7 @@ impl Shared {
 
     /// Look at discovery: add `-a` topics, subscribe wanted topics that have publishers.
     fn poll_discovery(&mut self) {
-        let writers = self.participant.discovered_writers();
-        let mut by_topic: BTreeMap<String, Vec<(String, QosPolicies)>> = BTreeMap::new();
-        for w in &writers {
-            let d = &w.publication_topic_data;
-            if let Some(ros) = d.topic_name.strip_prefix("rt") {
-                if ros.starts_with('/') {
-                    by_topic
-                        .entry(ros.to_string())
-                        .or_default()
-                        .push((d.type_name.clone(), d.qos()));
-                }
-            }
-        }
+        let by_topic = discovered_ros_topics(&self.participant);
         if self.all {
             let known: HashSet<String> = self.wanted.iter().map(|w| w.name.clone()).collect();
             for (name, offers) in &by_topic {
@@ -418,39 +460,16 @@ impl Shared {
                 continue;
             };
             let w = &mut self.wanted[i];
-            let discovered = offers.iter().find_map(|(t, _)| message_for_dds_type(t));
-            let info = match (w.expected, discovered) {
-                (Some(e), Some(d)) if e.ros_type() != d.ros_type() => {
+            let (info, matching) = match choose_type(&w.name, w.expected, offers, "rpp_record", "recorded") {
+                Ok(x) => x,
+                Err(why) => {
                     if !w.warned {
-                        warn!(
-                            "{}: published as {} but expected {}: not recorded",
-                            w.name,
-                            d.ros_type(),
-                            e.ros_type()
-                        );
-                        w.warned = true;
-                    }
-                    continue;
-                }
-                (Some(e), _) => e,
-                (None, Some(d)) => d,
-                (None, None) => {
-                    if !w.warned {
-                        warn!(
-                            "{}: type {} is not known to rpp_record: not recorded",
-                            w.name,
-                            offers.first().map(|o| o.0.as_str()).unwrap_or("?")
-                        );
+                        warn!("{why}");
                         w.warned = true;
                     }
                     continue;
                 }
             };
-            let matching: Vec<QosPolicies> = offers
-                .iter()
-                .filter(|(t, _)| *t == info.dds_type_name())
-                .map(|(_, q)| q.clone())
-                .collect();
             let name = w.name.clone();
             match self.subscribe(&name, info, &matching) {
                 Ok(()) => self.wanted[i].subscribed = true,

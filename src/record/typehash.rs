@@ -107,6 +107,15 @@ pub fn parse_field_type(text: &str) -> Option<FieldType> {
     })
 }
 
+/// One field of a type description, as rosidl's JSON has it (REP-2011).
+pub fn field_json(name: &str, ft: &FieldType, out: &mut String) {
+    let _ = write!(
+        out,
+        "{{\"name\": \"{name}\", \"type\": {{\"type_id\": {}, \"capacity\": {}, \"string_capacity\": {}, \"nested_type_name\": \"{}\"}}}}",
+        ft.type_id, ft.capacity, ft.string_capacity, ft.nested_type_name
+    );
+}
+
 fn individual_json(info: &MessageInfo, out: &mut String, deps: &mut Vec<String>) -> Result<(), TypeHashError> {
     let ty = info.ros_type();
     let _ = write!(out, "{{\"type_name\": \"{ty}\", \"fields\": [");
@@ -119,11 +128,7 @@ fn individual_json(info: &MessageInfo, out: &mut String, deps: &mut Vec<String>)
         if i > 0 {
             out.push_str(", ");
         }
-        let _ = write!(
-            out,
-            "{{\"name\": \"{name}\", \"type\": {{\"type_id\": {}, \"capacity\": {}, \"string_capacity\": {}, \"nested_type_name\": \"{}\"}}}}",
-            ft.type_id, ft.capacity, ft.string_capacity, ft.nested_type_name
-        );
+        field_json(name, &ft, out);
         if !ft.nested_type_name.is_empty() {
             deps.push(ft.nested_type_name);
         }

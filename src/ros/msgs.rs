@@ -168,6 +168,47 @@ fn join_nanos(sec: i32, nanosec: u32) -> i64 {
     sec as i64 * NANOS_PER_SEC + nanosec as i64
 }
 
+/// What `Time` and `Duration` share: both are seconds + nanoseconds, `nanosec < 1e9`.
+macro_rules! sec_nanosec_impl {
+    ($t:ident) => {
+        impl $t {
+            pub const ZERO: $t = $t { sec: 0, nanosec: 0 };
+
+            /// From parts; `nanosec ≥ 1e9` carries into `sec` (saturating).
+            pub fn new(sec: i32, nanosec: u32) -> Self {
+                let (sec, nanosec) = split_nanos(join_nanos(sec, nanosec));
+                Self { sec, nanosec }
+            }
+
+            /// From (fractional) seconds, rounded to the nearest nanosecond. Negative values
+            /// floor (−1.7 → `{-2, 3e8}`); NaN → 0; ±∞ and values outside the i32 range saturate.
+            pub fn from_secs_f64(secs: f64) -> Self {
+                let (sec, nanosec) = split_secs_f64(secs);
+                Self { sec, nanosec }
+            }
+
+            /// Seconds as f64 (exact to ~0.5 µs at today's epoch times).
+            pub fn to_secs_f64(&self) -> f64 {
+                self.sec as f64 + self.nanosec as f64 * 1e-9
+            }
+
+            /// From signed nanoseconds (saturating outside the i32 seconds range).
+            pub fn from_nanos(nanos: i64) -> Self {
+                let (sec, nanosec) = split_nanos(nanos);
+                Self { sec, nanosec }
+            }
+
+            /// Signed nanoseconds (never overflows).
+            pub fn to_nanos(&self) -> i64 {
+                join_nanos(self.sec, self.nanosec)
+            }
+        }
+    };
+}
+
+sec_nanosec_impl!(Time);
+sec_nanosec_impl!(Duration);
+
 /// `builtin_interfaces/Time`: ROS time as seconds + nanoseconds. The time −1.7 s is
 /// `{sec: -2, nanosec: 300_000_000}`.
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
@@ -177,37 +218,6 @@ pub struct Time {
 }
 
 impl Time {
-    pub const ZERO: Time = Time { sec: 0, nanosec: 0 };
-
-    /// A time from parts; `nanosec ≥ 1e9` carries into `sec` (saturating).
-    pub fn new(sec: i32, nanosec: u32) -> Self {
-        let (sec, nanosec) = split_nanos(join_nanos(sec, nanosec));
-        Self { sec, nanosec }
-    }
-
-    /// From (fractional) seconds, rounded to the nearest nanosecond. Negative values
-    /// floor (−1.7 → `{-2, 3e8}`); NaN → 0; ±∞ and values outside the i32 range saturate.
-    pub fn from_secs_f64(secs: f64) -> Self {
-        let (sec, nanosec) = split_secs_f64(secs);
-        Self { sec, nanosec }
-    }
-
-    /// Seconds as f64 (exact to ~0.5 µs at today's epoch times).
-    pub fn to_secs_f64(&self) -> f64 {
-        self.sec as f64 + self.nanosec as f64 * 1e-9
-    }
-
-    /// From signed nanoseconds (saturating outside the i32 seconds range).
-    pub fn from_nanos(nanos: i64) -> Self {
-        let (sec, nanosec) = split_nanos(nanos);
-        Self { sec, nanosec }
-    }
-
-    /// Signed nanoseconds (never overflows).
-    pub fn to_nanos(&self) -> i64 {
-        join_nanos(self.sec, self.nanosec)
-    }
-
     /// From a wall-clock instant (seconds since the Unix epoch; saturating).
     pub fn from_system_time(t: std::time::SystemTime) -> Self {
         match t.duration_since(std::time::UNIX_EPOCH) {
@@ -231,37 +241,6 @@ pub struct Duration {
 }
 
 impl Duration {
-    pub const ZERO: Duration = Duration { sec: 0, nanosec: 0 };
-
-    /// A duration from parts; `nanosec ≥ 1e9` carries into `sec` (saturating).
-    pub fn new(sec: i32, nanosec: u32) -> Self {
-        let (sec, nanosec) = split_nanos(join_nanos(sec, nanosec));
-        Self { sec, nanosec }
-    }
-
-    /// From (fractional) seconds, rounded to the nearest nanosecond. Negative values
-    /// floor (−1.7 → `{-2, 3e8}`); NaN → 0; ±∞ and values outside the i32 range saturate.
-    pub fn from_secs_f64(secs: f64) -> Self {
-        let (sec, nanosec) = split_secs_f64(secs);
-        Self { sec, nanosec }
-    }
-
-    /// Seconds as f64.
-    pub fn to_secs_f64(&self) -> f64 {
-        self.sec as f64 + self.nanosec as f64 * 1e-9
-    }
-
-    /// From signed nanoseconds (saturating outside the i32 seconds range).
-    pub fn from_nanos(nanos: i64) -> Self {
-        let (sec, nanosec) = split_nanos(nanos);
-        Self { sec, nanosec }
-    }
-
-    /// Signed nanoseconds (never overflows).
-    pub fn to_nanos(&self) -> i64 {
-        join_nanos(self.sec, self.nanosec)
-    }
-
     /// From a `std::time::Duration` (saturating at `i32::MAX` seconds).
     pub fn from_std(d: std::time::Duration) -> Self {
         Self::from_nanos(i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))

@@ -88,6 +88,11 @@ impl<P: Clone> ParamStore<P> {
         &self.view
     }
 
+    /// The node's schema.
+    pub fn schema(&self) -> &'static Schema {
+        self.schema
+    }
+
     /// The schema's entry of `name` (for `describe_parameters`).
     pub fn describe(&self, name: &str) -> Option<&'static ParamSpec> {
         self.schema.get(name)

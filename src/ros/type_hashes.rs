@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 
 use sha2::{Digest, Sha256};
 
-use crate::record::typehash::{parse_field_type, type_hash as message_type_hash, FieldType, TypeHashError};
+use crate::record::typehash::{field_json, parse_field_type, type_hash as message_type_hash, FieldType, TypeHashError};
 use crate::ros::msgs::ALL_MESSAGES;
 
 /// `(package, name, .msg text)` of the messages hashed from their text here.
@@ -266,11 +266,7 @@ fn individual_json(ty: &str, fields: &Fields, out: &mut String) {
         if i > 0 {
             out.push_str(", ");
         }
-        let _ = write!(
-            out,
-            "{{\"name\": \"{name}\", \"type\": {{\"type_id\": {}, \"capacity\": {}, \"string_capacity\": {}, \"nested_type_name\": \"{}\"}}}}",
-            ft.type_id, ft.capacity, ft.string_capacity, ft.nested_type_name
-        );
+        field_json(name, ft, out);
     }
     out.push_str("]}");
 }

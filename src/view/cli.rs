@@ -93,26 +93,7 @@ fn run(argv: Vec<String>) -> Result<i32> {
 
 /// Entry point of the `rpp_view` binary; returns the exit code.
 pub fn main() -> i32 {
-    // as rpp_record: the DDS stack's chatter is off unless RUST_LOG names it
-    let env = std::env::var("RUST_LOG").unwrap_or_default();
-    let mut spec = if env.trim().is_empty() {
-        "info".to_string()
-    } else {
-        env.clone()
-    };
-    if !env.contains("rustdds") {
-        spec.push_str(",rustdds=off");
-    }
-    if !env.contains("ros2_client") {
-        spec.push_str(",ros2_client=error");
-    }
-    let filter = tracing_subscriber::EnvFilter::try_new(&spec)
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=error"));
-    let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .with_env_filter(filter)
-        .try_init();
+    crate::record::cli::init_logging();
     match std::panic::catch_unwind(|| run(std::env::args().collect())) {
         Ok(Ok(code)) => code,
         Ok(Err(e)) => {

@@ -26,7 +26,6 @@
 //!   costs one atomic load.
 
 use std::cell::RefCell;
-use std::collections::BTreeMap;
 use std::rc::Rc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
@@ -43,7 +42,8 @@ use tracing::{info, warn};
 use super::tf;
 use crate::model::{urdf, ModelParams};
 use crate::record::recorder::{
-    message_for_dds_type, reader_qos, resolve_wanted, timestamp_ns, RawAdapter, RawSample, RECEIVE_COALESCING,
+    choose_type, discovered_ros_topics, message_for_dds_type, reader_qos, resolve_wanted, timestamp_ns, RawAdapter,
+    RawSample, RECEIVE_COALESCING,
 };
 use crate::record::schema::ros2msg_schema;
 use crate::ros::args::RosArgs;
@@ -302,19 +302,7 @@ impl Relay {
     }
 
     fn poll_discovery(&mut self) {
-        let writers = self.participant.discovered_writers();
-        let mut by_topic: BTreeMap<String, Vec<(String, QosPolicies)>> = BTreeMap::new();
-        for w in &writers {
-            let d = &w.publication_topic_data;
-            if let Some(ros) = d.topic_name.strip_prefix("rt") {
-                if ros.starts_with('/') {
-                    by_topic
-                        .entry(ros.to_string())
-                        .or_default()
-                        .push((d.type_name.clone(), d.qos()));
-                }
-            }
-        }
+        let by_topic = discovered_ros_topics(&self.participant);
         if self.all {
             for (name, offers) in &by_topic {
                 // the view serves /tf and robot_description itself
@@ -343,35 +331,14 @@ impl Relay {
                 continue;
             };
             let w = &mut self.wanted[i];
-            let discovered = offers.iter().find_map(|(t, _)| message_for_dds_type(t));
-            let info = match (w.expected, discovered) {
-                (Some(e), Some(d)) if e.ros_type() != d.ros_type() => {
-                    warn!(
-                        "{}: published as {} but expected {}: not relayed",
-                        w.name,
-                        d.ros_type(),
-                        e.ros_type()
-                    );
-                    w.warned = true;
-                    continue;
-                }
-                (Some(e), _) => e,
-                (None, Some(d)) => d,
-                (None, None) => {
-                    warn!(
-                        "{}: type {} is not known to rpp_view: not relayed",
-                        w.name,
-                        offers.first().map(|o| o.0.as_str()).unwrap_or("?")
-                    );
+            let (info, matching) = match choose_type(&w.name, w.expected, offers, "rpp_view", "relayed") {
+                Ok(x) => x,
+                Err(why) => {
+                    warn!("{why}");
                     w.warned = true;
                     continue;
                 }
             };
-            let matching: Vec<QosPolicies> = offers
-                .iter()
-                .filter(|(t, _)| *t == info.dds_type_name())
-                .map(|(_, q)| q.clone())
-                .collect();
             let (name, relay) = (w.name.clone(), w.relay);
             match self.subscribe(&name, info, &matching, relay) {
                 Ok(()) => self.wanted[i].subscribed = true,

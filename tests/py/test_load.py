@@ -114,7 +114,7 @@ def test_reliable_subscribers_do_not_grow_the_controller(spawn, rust_bin, local_
     got = {"cs": [], "fz": []}
     for key, topic, t in (("cs", "rpp_controller/controller_state", CS), ("fz", "rpp_controller/fuzzy_state", FZ)):
         peer.bus.subscription(topic, t, lambda m, k=key: got[k].append(stamp_ns(m.header.stamp)),
-                              reliable=True, depth=1000)
+                              reliable=True, depth=5000)
     peer.wait(lambda: len(got["cs"]) > 500 and len(got["fz"]) > 500, 15.0, "the reliable readers get data")
     peer.spin(2.0)
 
@@ -123,10 +123,19 @@ def test_reliable_subscribers_do_not_grow_the_controller(spawn, rust_bin, local_
     rss0, d0, n0 = rss_kb(ctrl.pid)[0], last_status(), {k: len(v) for k, v in got.items()}
     peer.spin(10.0)
     rss1, d1 = rss_kb(ctrl.pid)[0], last_status()
-    n = {k: len(v) - n0[k] for k, v in got.items()}
+    # counted by stamp (the state each sample answers) between the two statuses, once this
+    # Python peer has decoded past the window: it decodes little more than the 2 x 1 kHz, and on a
+    # busy 2-core machine falls seconds behind (CI: 8393 of 9928 controller_state samples taken
+    # by the window's end, all 10015 fuzzy_state ones); the readers' 5000-deep histories hold
+    # 5 s of such a backlog (with 20000-deep ones this peer fell 10 s behind here: deeper is slower)
+    lo, hi = int(d0.stamp * 1e9), int(d1.stamp * 1e9)
+    peer.wait(lambda: all(v and v[-1] > hi for v in got.values()), 30.0, "the readers decoded past the window")
+    n = {k: sum(1 for x in v if lo < x <= hi) for k, v in got.items()}
+    n_taken = {k: len(v) - n0[k] for k, v in got.items()}
     sent = d1.num("commands_sent") - d0.num("commands_sent")  # state topics go with every command
     figures("reliable subscribers", rss_alone_kb=rss_alone, rss_at_start_kb=rss0, rss_after_10s_kb=rss1,
-            commands_sent=sent, controller_state_received=n["cs"], fuzzy_state_received=n["fz"])
+            commands_sent=sent, controller_state_received=n["cs"], fuzzy_state_received=n["fz"],
+            taken_by_window_end=n_taken)
     assert rss1 - rss0 < 4 * 1024, f"controller RSS {rss0} → {rss1} kB in 10 s with two reliable readers"
     assert rss1 - rss_alone < 8 * 1024, f"controller RSS {rss_alone} kB alone, {rss1} kB with two reliable readers"
     # still reliable: every sample published in the window came (the statuses that bound

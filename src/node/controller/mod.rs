@@ -17,7 +17,7 @@ mod rt_loop;
 use std::sync::{Arc, Mutex};
 
 use anyhow::Result;
-use ros2_client::{Context, Node, NodeName, NodeOptions, ParameterValue, Subscription};
+use ros2_client::{Context, Node, ParameterValue, Subscription};
 use tracing::info;
 
 use self::publisher::{CommandPublisher, Publishers, Publishing};
@@ -104,11 +104,7 @@ fn build_node(
     crate::ros::param_services::ParameterServices,
 )> {
     let store = controller_store(start.map.clone(), &start.fqn)?;
-    let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
-    let (opts, params) = node_params::attach(opts, store);
-    let mut node = ctx.new_node(NodeName::new(&start.ns, &start.name)?, opts)?;
-    let services = node_params::services(&mut node, &CONTROLLER)?;
-    Ok((node, params, services))
+    node_params::build_node(ctx, &start.ns, &start.name, store)
 }
 
 /// What the I/O side reads and the diagnostics it writes.
