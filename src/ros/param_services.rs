@@ -100,8 +100,12 @@ pub const VENDOR_EPROSIMA_FAST_DDS: [u8; 2] = [0x01, 0x0F];
 /// RTPS vendor id of RustDDS (what `ros2-client` speaks).
 pub const VENDOR_RUSTDDS: [u8; 2] = [0x01, 0x12];
 
-/// Longest a request waits for its requester's reply reader to be matched.
-pub const REPLY_READER_WAIT: Duration = Duration::from_millis(500);
+/// Longest a request waits for its requester's reply reader to be matched. Only a request
+/// whose requester is not matched yet waits at all; the requester waits for the reply
+/// anyway. (500 ms until a fresh-clone CI run, with a build beside it, had two of five
+/// parallel `ros2 param dump` runs under Fast DDS hang silently for their 15 s: a reply
+/// written before the match is one way to get that.)
+pub const REPLY_READER_WAIT: Duration = Duration::from_secs(2);
 
 /// Size of the Cyclone request/reply header: `u64` guid + `i64` sequence number.
 const CYCLONE_HEADER_LEN: usize = 16;
