@@ -3,9 +3,10 @@
 
 Publishes to ``rpp_controller/joint_trajectory`` under ``--ns`` once the controller's
 own subscription has matched (the one in the participant that publishes
-``rpp_controller/controller_state``; any subscriber after ``--match-timeout``), then watches ``joint_states`` (and
-``rpp_controller/controller_state`` when published) until every named joint has stayed
-within tolerance for ``--settle-time``, or ``--timeout``. Prints one JSON line:
+``rpp_controller/controller_state``; any subscriber after ``--match-timeout``), then
+watches ``joint_states`` (and ``rpp_controller/controller_state`` when published) until
+every named joint has stayed within tolerance for ``--settle-time``, or ``--timeout``.
+Prints one JSON line:
 
   {"settled": true, "final_error": {"theta1": 1e-5, ...}, "settling_time_s": 1.23,
    "iae": {"theta1": 0.04, ...}, "samples": 812, ...}
