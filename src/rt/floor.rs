@@ -63,12 +63,9 @@ pub fn run(rate_hz: f64, duration_s: f64, stop: &AtomicBool) -> FloorStats {
         let late = now_ns() - next;
         lateness.record(late.unsigned_abs());
         cycles += 1;
-        if late > period_ns {
-            let m = late / period_ns;
-            missed += m as u64;
-            next += m * period_ns;
-        }
-        next += period_ns;
+        let (m, skip) = missed_beats(late, next, end, period_ns);
+        missed += m;
+        next += skip + period_ns;
     }
     FloorStats {
         rate_hz,
@@ -78,9 +75,36 @@ pub fn run(rate_hz: f64, duration_s: f64, stop: &AtomicBool) -> FloorStats {
     }
 }
 
+/// A wake-up `late` ns after the deadline `next`: the later deadlines that passed meanwhile
+/// (`late / period`, skipped: the return's second value, in ns) and of those the ones before
+/// `end`, which count as missed (the first value): a stall at the end of the run must not
+/// count beats after it.
+fn missed_beats(late: i64, next: i64, end: i64, period: i64) -> (u64, i64) {
+    if late <= period {
+        return (0, 0);
+    }
+    let passed = late / period;
+    let in_run = ((end - next - 1) / period).max(0);
+    (passed.min(in_run) as u64, passed * period)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn missed_beats_counts_only_deadlines_of_the_run() {
+        let t = 1_000_000;
+        // on time, or late by up to a period: nothing passed
+        assert_eq!(missed_beats(0, 10 * t, 100 * t, t), (0, 0));
+        assert_eq!(missed_beats(t, 10 * t, 100 * t, t), (0, 0));
+        // 3.5 periods late mid-run: 3 deadlines passed, all in the run
+        assert_eq!(missed_beats(7 * t / 2, 10 * t, 100 * t, t), (3, 3 * t));
+        // 6.2 periods late at deadline 197 of a run ending at 200: 6 passed, 2 before the end
+        assert_eq!(missed_beats(62 * t / 10, 197 * t, 200 * t, t), (2, 6 * t));
+        // the last deadline before the end: none left to miss
+        assert_eq!(missed_beats(5 * t, 199 * t, 200 * t, t), (0, 5 * t));
+    }
 
     #[test]
     fn counts_every_deadline_of_the_run() {
