@@ -65,9 +65,16 @@ def floor(bin_dir, rate, seconds, priority):
         return {}
     r = subprocess.run([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds), "--priority",
                         str(priority)], capture_output=True, text=True, timeout=seconds + 30)
-    m = FLOOR.search(r.stdout)
-    if not m:
+    f = parse_floor(r.stdout)
+    if not f:
         print(f"rpp_floor failed: {r.stdout} {r.stderr}", file=sys.stderr)
+    return f
+
+
+def parse_floor(text):
+    """rpp_floor's summary line: {missed_pct, lateness_p50_us, lateness_p99_us, lateness_max_us} (or {})."""
+    m = FLOOR.search(text)
+    if not m:
         return {}
     g = [float(x) for x in m.groups()]
     return {"missed_pct": g[3], "lateness_p50_us": g[4], "lateness_p99_us": g[5], "lateness_max_us": g[7]}
@@ -242,13 +249,10 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         res.update(cycles=int(g[0]), missed=int(g[2]), missed_pct=g[3], stale=int(g[4]), jitter_p50_us=g[7], jitter_p99_us=g[8],
                    jitter_max_us=g[9], compute_p50_us=g[10], compute_p99_us=g[11], latency_p50_us=g[12], latency_p99_us=g[13],
                    latency_max_us=g[14], held_pct=g[16])
-    fm = FLOOR.search(out_fl) if fl else None
-    if fm:
-        g = [float(x) for x in fm.groups()]
-        res["floor_during"] = {"missed_pct": g[3], "lateness_p50_us": g[4], "lateness_p99_us": g[5],
-                               "lateness_max_us": g[7]}
-    elif fl:
-        print(f"rpp_floor (during) failed: {out_fl}", file=sys.stderr)
+    if fl:
+        res["floor_during"] = parse_floor(out_fl)
+        if not res["floor_during"]:
+            print(f"rpp_floor (during) failed: {out_fl}", file=sys.stderr)
     sm = re.search(r"stopped after (\d+) steps \(([\d.]+) s of plant time\)", out_sim)
     if sm:
         res["plant_time_s"] = float(sm.group(2))
