@@ -30,6 +30,8 @@ pub enum CycleOutput {
     },
     /// No fresh state: nothing is commanded.
     Stale,
+    /// The node is not active (lifecycle): no law runs, nothing is commanded.
+    Inactive,
 }
 
 /// Events worth reporting (counted by the caller).
@@ -58,6 +60,8 @@ pub struct LoopCore {
     sim_time: bool,
     /// The last setpoint the loop applied (for the IAE monitor on the I/O side).
     activation: Option<Activation>,
+    /// Lifecycle: the law runs only while active.
+    active: bool,
 }
 
 /// A setpoint the loop applied: on the state stamped `stamp_ns`, towards `target`.
@@ -81,7 +85,24 @@ impl LoopCore {
             state_timeout_ns: (state_timeout_s * 1e9) as i64,
             sim_time,
             activation: None,
+            active: true,
         }
+    }
+
+    /// Lifecycle activation. While inactive no law runs and setpoints are dropped; on
+    /// activation the loop holds the *measured* position of the next fresh state (no jump,
+    /// as ros2_control's joint_trajectory_controller does) with the modes' state fresh.
+    pub fn set_active(&mut self, active: bool) {
+        if active && !self.active {
+            self.hold_pending = true;
+            self.pending = None;
+            self.controller.reset();
+        }
+        self.active = active;
+    }
+
+    pub fn is_active(&self) -> bool {
+        self.active
     }
 
     /// The last setpoint applied (not the automatic holds on resume).
@@ -120,6 +141,9 @@ impl LoopCore {
         *events = CycleEvents::default();
         if let Some(s) = new_state {
             self.take_state(s, events);
+        }
+        if !self.active {
+            return CycleOutput::Inactive;
         }
         if let Some(sp) = new_setpoint {
             self.pending = Some(sp);

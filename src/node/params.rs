@@ -128,6 +128,14 @@ impl<P: Clone> NodeParams<P> {
         }
     }
 
+    /// The current set read again, its files included ([`ParamStore::revalidate`]).
+    pub fn revalidate(&self, name: &str) -> Result<P, String> {
+        self.store
+            .lock()
+            .map_err(|_| "internal error: parameter store poisoned".to_string())?
+            .revalidate(name)
+    }
+
     /// A value of the current set.
     pub fn get(&self, name: &str) -> Option<crate::gains::ParamValue> {
         self.store.lock().ok().and_then(|g| g.map().get(name).cloned())

@@ -9,7 +9,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::Result;
-use futures::StreamExt;
 use nalgebra::Vector3;
 use ros2_client::{Context, Node, Subscription};
 use tracing::{info, warn};
@@ -17,6 +16,7 @@ use tracing::{info, warn};
 use super::kv;
 use super::log_throttle::LogThrottle;
 use super::params::{self as node_params, NodeParams, ParamEvent};
+use super::shell::{self, Lifecycle, Managed, Signal, Signals};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::ros::bus::{make_context, qos_publisher, qos_stream_subscription, topic};
@@ -134,6 +134,11 @@ pub fn timeout_force(plant: &Plant, action: TimeoutAction, brake_rate: f64, x: &
 struct Shared {
     command: Slot<CommandSample>,
     shutdown: AtomicBool,
+    /// Lifecycle: commands are applied only while active; inactive, the plant feels its
+    /// `timeout_action` (and in simulated time its clock stops).
+    active: AtomicBool,
+    /// Commands that arrived while inactive (ignored).
+    ignored_inactive: AtomicU64,
     timed_out: AtomicBool,
     timeouts: AtomicU64,
     steps: AtomicU64,
@@ -148,6 +153,8 @@ impl Shared {
         Self {
             command: Slot::new(),
             shutdown: AtomicBool::new(false),
+            active: AtomicBool::new(false),
+            ignored_inactive: AtomicU64::new(0),
             timed_out: AtomicBool::new(true),
             timeouts: AtomicU64::new(0),
             steps: AtomicU64::new(0),
@@ -276,9 +283,17 @@ impl PlantLoop {
                 seen = s;
                 last = Some(c);
             }
-            let force = self.force(now, last, &x);
-            x = self.step(&x, &force, k);
-            k += 1;
+            let active = self.shared.active.load(Relaxed);
+            let force = if active {
+                self.force(now, last, &x)
+            } else {
+                timeout_force(&self.plant, self.p.timeout_action, self.p.brake_rate, &x)
+            };
+            // inactive in simulated time: the plant's clock stops (the state is repeated)
+            if active || !self.p.use_sim_time {
+                x = self.step(&x, &force, k);
+                k += 1;
+            }
             let stamp = if self.p.use_sim_time {
                 m::Time::from_nanos(k * self.period_ns)
             } else {
@@ -411,7 +426,10 @@ fn diagnostics(shared: &Shared, p: &SimParams, fqn: &str, elapsed_s: f64) -> Dia
     } else {
         "ok".into()
     };
+    let active = shared.active.load(Relaxed);
     let mut values = vec![
+        kv("lifecycle", if active { "active" } else { "inactive" }),
+        kv("commands_ignored_inactive", shared.ignored_inactive.load(Relaxed)),
         kv("rate_hz", p.rate_hz),
         kv("mode", mode),
         kv("steps", steps),
@@ -434,7 +452,12 @@ fn diagnostics(shared: &Shared, p: &SimParams, fqn: &str, elapsed_s: f64) -> Dia
             values.push(kv("last_rejection", g.clone()));
         }
     }
-    let (level, message) = if timed_out {
+    let (level, message) = if !active {
+        (
+            DiagnosticStatus::OK,
+            format!("inactive: commands ignored, {}", p.timeout_action.name()),
+        )
+    } else if timed_out {
         (DiagnosticStatus::WARN, "no fresh command: braking".to_string())
     } else {
         (DiagnosticStatus::OK, "running".to_string())
@@ -591,40 +614,54 @@ enum PlantRun {
     Lockstep(Box<Lockstep>),
 }
 
-/// A stream of the commands, each validated as it arrives: `Ok(command)` or `Err(reason)`.
-type Commands<'a> = std::pin::Pin<Box<dyn futures::Stream<Item = Result<CommandSample, String>> + 'a>>;
-
-fn command_stream<'a>(sub: &'a CommandSubscription, p: &SimParams) -> Commands<'a> {
-    let (names, order) = (p.joint_names.clone(), p.command_order);
+/// The next command, validated as it arrives: `Ok(command)` or `Err(reason)`; never when
+/// not configured (no subscription).
+async fn next_command(sub: Option<&CommandSubscription>, p: &SimParams) -> Result<CommandSample, String> {
+    let undecodable = |e| format!("joint_commands: undecodable message: {e:?}");
     match sub {
-        CommandSubscription::JointState(s) => Box::pin(s.async_stream().map(move |r| match r {
-            Ok((msg, _)) => command_from_msg(&msg, &names, now_ns()),
-            Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
-        })),
-        CommandSubscription::Array(s) => Box::pin(s.async_stream().map(move |r| match r {
+        None => std::future::pending().await,
+        Some(CommandSubscription::JointState(s)) => match s.async_take().await {
+            Ok((msg, _)) => command_from_msg(&msg, &p.joint_names, now_ns()),
+            Err(e) => Err(undecodable(e)),
+        },
+        Some(CommandSubscription::Array(s)) => match s.async_take().await {
             Ok((msg, _)) => {
                 let (sec, nsec) = wall_time();
-                command_from_array(&msg, &names, &order, now_ns(), sec as i64 * 1_000_000_000 + nsec as i64)
+                let wall_ns = sec as i64 * 1_000_000_000 + nsec as i64;
+                command_from_array(&msg, &p.joint_names, &p.command_order, now_ns(), wall_ns)
             }
-            Err(e) => Err(format!("joint_commands: undecodable message: {e:?}")),
-        })),
+            Err(e) => Err(undecodable(e)),
+        },
     }
+}
+
+/// What `configure` created: the topics and the plant thread (none in lockstep).
+struct Running {
+    topics: Topics,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 /// The sim's I/O side.
 struct Io {
+    start: NodeStart<SimParams>,
     shared: Arc<Shared>,
+    running: Option<Running>,
     /// Lockstep: the plant, stepped here.
     lockstep: Option<Box<Lockstep>>,
     log_throttle: LogThrottle,
     node_params: NodeParams<SimParams>,
+    t0: i64,
 }
 
 impl Io {
-    /// A validated command to the loop; a refusal counted (an undecodable message like a
-    /// refused command, so `/diagnostics` shows it) and logged at most once a second.
+    /// A validated command to the loop (ignored and counted while inactive); a refusal
+    /// counted (an undecodable message like a refused command, so `/diagnostics` shows
+    /// it) and logged at most once a second.
     fn on_command(&mut self, r: Result<CommandSample, String>) {
         match r {
+            Ok(_) if !self.shared.active.load(Relaxed) => {
+                self.shared.ignored_inactive.fetch_add(1, Relaxed);
+            }
             Ok(c) => match self.lockstep.as_mut() {
                 Some(l) => l.on_command(c),
                 None => {
@@ -654,82 +691,127 @@ impl Io {
             }
         }
     }
+
+    fn publish_diagnostics(&self) {
+        if let Some(r) = &self.running {
+            let elapsed = (now_ns() - self.t0) as f64 * 1e-9;
+            let _ =
+                r.topics
+                    .diagnostics
+                    .publish(diagnostics(&self.shared, &self.start.params, &self.start.fqn, elapsed));
+        }
+    }
 }
 
-/// Step 5: the I/O loop until SIGINT or SIGTERM.
-fn run(
-    mut io: Io,
-    mut node: Node,
-    services: ParameterServices,
-    topics: Topics,
-    start: &NodeStart<SimParams>,
-) -> Result<()> {
-    let p = &start.params;
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    let local = tokio::task::LocalSet::new();
-    let t0 = now_ns();
+impl Managed for Io {
+    /// The parameters read again (the model file too), the topics, the plant (state 0 out
+    /// in lockstep; the plant thread otherwise), inactive: commands ignored.
+    fn configure(&mut self, node: &mut Node) -> std::result::Result<(), String> {
+        self.start.params = self.node_params.revalidate("model")?;
+        let (topics, pubs) = create_topics(node, &self.start).map_err(|e| format!("creating the topics: {e}"))?;
+        self.shared.shutdown.store(false, Relaxed);
+        self.shared.active.store(false, Relaxed);
+        let thread = match start_thread(&self.shared, &self.start.params, pubs)
+            .map_err(|e| format!("starting the plant: {e}"))?
+        {
+            PlantRun::Thread(h) => Some(h),
+            PlantRun::Lockstep(l) => {
+                self.lockstep = Some(l);
+                None
+            }
+        };
+        self.running = Some(Running { topics, thread });
+        Ok(())
+    }
+
+    fn activate(&mut self) -> std::result::Result<(), String> {
+        self.shared.active.store(true, Relaxed);
+        self.publish_diagnostics();
+        Ok(())
+    }
+
+    fn deactivate(&mut self) -> std::result::Result<(), String> {
+        self.shared.active.store(false, Relaxed);
+        self.publish_diagnostics();
+        Ok(())
+    }
+
+    /// Stop the plant, say how far it got, drop the topics.
+    fn cleanup(&mut self) -> std::result::Result<(), String> {
+        self.shared.shutdown.store(true, Relaxed);
+        self.lockstep = None;
+        if let Some(h) = self.running.take().and_then(|r| r.thread) {
+            let _ = h.join();
+        }
+        let steps = self.shared.steps.load(Relaxed);
+        println!(
+            "{}: stopped after {steps} steps ({:.3} s of plant time)",
+            self.start.fqn,
+            steps as f64 / self.start.params.rate_hz
+        );
+        Ok(())
+    }
+}
+
+/// Step 5: the I/O loop until SIGINT or SIGTERM (or a lifecycle shutdown); with
+/// `lifecycle.autostart` it configures and activates first, and on the way out it shuts
+/// down from whatever state it is in.
+fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
+    let (rt, local) = shell::runtime()?;
     local.block_on(&rt, async {
-        let spinner = node.spinner()?;
-        tokio::task::spawn_local(async move {
-            let _ = spinner.spin().await;
-        });
-        let mut cmds = command_stream(&topics.commands, p);
+        shell::spin(&mut node)?;
+        let mut lifecycle = Lifecycle::new(&mut node)?;
+        if io.start.params.autostart && !lifecycle.autostart(io, &mut node) {
+            warn!(
+                "{}: autostart did not reach active; waiting for lifecycle requests",
+                io.start.fqn
+            );
+        }
+        let p = io.start.params.clone();
         let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
         let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
         let mut retry_tick = tokio::time::interval(LOCKSTEP_RETRY);
-        use tokio::signal::unix::{signal, SignalKind};
-        let mut sigint = signal(SignalKind::interrupt())?;
-        let mut sigterm = signal(SignalKind::terminate())?;
+        let mut signals = Signals::new()?;
         loop {
+            let commands = io.running.as_ref().map(|r| &r.topics.commands);
             tokio::select! {
-                _ = sigint.recv() => break,
-                _ = sigterm.recv() => break,
-                Some(r) = cmds.next() => io.on_command(r),
+                s = signals.next() => if s == Signal::Stop { break },
+                r = next_command(commands, &p) => io.on_command(r),
                 _ = retry_tick.tick(), if io.lockstep.is_some() => {
                     if let Some(l) = io.lockstep.as_mut() {
                         l.on_tick();
                     }
                 }
-                _ = svc_tick.tick() => io.on_service_tick(&node, &services),
-                _ = diag_tick.tick() => {
-                    let elapsed = (now_ns() - t0) as f64 * 1e-9;
-                    let _ = topics.diagnostics.publish(diagnostics(&io.shared, p, &start.fqn, elapsed));
+                _ = svc_tick.tick() => {
+                    io.on_service_tick(&node, &services);
+                    lifecycle.poll(io, &mut node);
+                    if lifecycle.state() == crate::ros::lifecycle::State::Finalized {
+                        break;
+                    }
                 }
+                _ = diag_tick.tick() => io.publish_diagnostics(),
             }
         }
+        lifecycle.shutdown(io, &mut node);
         Ok(())
     })
 }
 
-/// Run the sim node with the process arguments.
+/// Run the sim node with the process arguments. A managed node: it starts unconfigured
+/// and, with `lifecycle.autostart` (the default), configures and activates itself.
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
     let (ctx, domain) = make_context()?;
     log_start(&start, domain);
-    let (mut node, node_params, services) = build_node(&ctx, &start)?;
-    let (topics, pubs) = create_topics(&mut node, &start)?;
-    let shared = Arc::new(Shared::new());
-    let (loop_thread, lockstep) = match start_thread(&shared, &start.params, pubs)? {
-        PlantRun::Thread(h) => (Some(h), None),
-        PlantRun::Lockstep(l) => (None, Some(l)),
-    };
-    let io = Io {
-        shared: shared.clone(),
-        lockstep,
+    let (node, node_params, services) = build_node(&ctx, &start)?;
+    let mut io = Io {
+        start,
+        shared: Arc::new(Shared::new()),
+        running: None,
+        lockstep: None,
         log_throttle: LogThrottle::new(1.0),
         node_params,
+        t0: now_ns(),
     };
-    let result = run(io, node, services, topics, &start);
-    // step 6: stop the loop, say how far the plant got
-    shared.shutdown.store(true, Relaxed);
-    if let Some(h) = loop_thread {
-        let _ = h.join();
-    }
-    let steps = shared.steps.load(Relaxed);
-    println!(
-        "{}: stopped after {steps} steps ({:.3} s of plant time)",
-        start.fqn,
-        steps as f64 / start.params.rate_hz
-    );
-    result
+    run(&mut io, node, services)
 }

@@ -2,10 +2,13 @@
 
 pub mod args;
 pub mod bus;
+pub mod lifecycle;
+pub mod lifecycle_services;
 pub mod msgs;
 pub mod node_params;
 pub mod param_schema;
 pub mod param_services;
 pub mod param_store;
+pub mod services;
 pub mod setpoint;
 pub mod type_hashes;

@@ -776,6 +776,117 @@ ros_message! {
 }
 
 // ---------------------------------------------------------------------------------------
+// lifecycle_msgs
+// ---------------------------------------------------------------------------------------
+
+/// `lifecycle_msgs/State`: a lifecycle state's id and label (see [`crate::node::lifecycle`]).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
+pub struct LifecycleState {
+    pub id: u8,
+    pub label: String,
+}
+
+ros_message! {
+    LifecycleState, "lifecycle_msgs", "State", "ros2_std/lifecycle_msgs/msg/State.msg",
+    fields: [("id", "uint8"), ("label", "string")],
+    constants: [
+        ("uint8", "PRIMARY_STATE_UNKNOWN", "0"),
+        ("uint8", "PRIMARY_STATE_UNCONFIGURED", "1"),
+        ("uint8", "PRIMARY_STATE_INACTIVE", "2"),
+        ("uint8", "PRIMARY_STATE_ACTIVE", "3"),
+        ("uint8", "PRIMARY_STATE_FINALIZED", "4"),
+        ("uint8", "TRANSITION_STATE_CONFIGURING", "10"),
+        ("uint8", "TRANSITION_STATE_CLEANINGUP", "11"),
+        ("uint8", "TRANSITION_STATE_SHUTTINGDOWN", "12"),
+        ("uint8", "TRANSITION_STATE_ACTIVATING", "13"),
+        ("uint8", "TRANSITION_STATE_DEACTIVATING", "14"),
+        ("uint8", "TRANSITION_STATE_ERRORPROCESSING", "15"),
+    ]
+}
+
+/// `lifecycle_msgs/Transition`: a lifecycle transition's id and label.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
+pub struct LifecycleTransition {
+    pub id: u8,
+    pub label: String,
+}
+
+ros_message! {
+    LifecycleTransition, "lifecycle_msgs", "Transition", "ros2_std/lifecycle_msgs/msg/Transition.msg",
+    fields: [("id", "uint8"), ("label", "string")],
+    constants: [
+        ("uint8", "TRANSITION_CREATE", "0"),
+        ("uint8", "TRANSITION_CONFIGURE", "1"),
+        ("uint8", "TRANSITION_CLEANUP", "2"),
+        ("uint8", "TRANSITION_ACTIVATE", "3"),
+        ("uint8", "TRANSITION_DEACTIVATE", "4"),
+        ("uint8", "TRANSITION_UNCONFIGURED_SHUTDOWN", "5"),
+        ("uint8", "TRANSITION_INACTIVE_SHUTDOWN", "6"),
+        ("uint8", "TRANSITION_ACTIVE_SHUTDOWN", "7"),
+        ("uint8", "TRANSITION_DESTROY", "8"),
+        ("uint8", "TRANSITION_ON_CONFIGURE_SUCCESS", "10"),
+        ("uint8", "TRANSITION_ON_CONFIGURE_FAILURE", "11"),
+        ("uint8", "TRANSITION_ON_CONFIGURE_ERROR", "12"),
+        ("uint8", "TRANSITION_ON_CLEANUP_SUCCESS", "20"),
+        ("uint8", "TRANSITION_ON_CLEANUP_FAILURE", "21"),
+        ("uint8", "TRANSITION_ON_CLEANUP_ERROR", "22"),
+        ("uint8", "TRANSITION_ON_ACTIVATE_SUCCESS", "30"),
+        ("uint8", "TRANSITION_ON_ACTIVATE_FAILURE", "31"),
+        ("uint8", "TRANSITION_ON_ACTIVATE_ERROR", "32"),
+        ("uint8", "TRANSITION_ON_DEACTIVATE_SUCCESS", "40"),
+        ("uint8", "TRANSITION_ON_DEACTIVATE_FAILURE", "41"),
+        ("uint8", "TRANSITION_ON_DEACTIVATE_ERROR", "42"),
+        ("uint8", "TRANSITION_ON_SHUTDOWN_SUCCESS", "50"),
+        ("uint8", "TRANSITION_ON_SHUTDOWN_FAILURE", "51"),
+        ("uint8", "TRANSITION_ON_SHUTDOWN_ERROR", "52"),
+        ("uint8", "TRANSITION_ON_ERROR_SUCCESS", "60"),
+        ("uint8", "TRANSITION_ON_ERROR_FAILURE", "61"),
+        ("uint8", "TRANSITION_ON_ERROR_ERROR", "62"),
+        ("uint8", "TRANSITION_CALLBACK_SUCCESS", "97"),
+        ("uint8", "TRANSITION_CALLBACK_FAILURE", "98"),
+        ("uint8", "TRANSITION_CALLBACK_ERROR", "99"),
+    ]
+}
+
+/// `lifecycle_msgs/TransitionDescription`: a transition with its start and goal states.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
+pub struct TransitionDescription {
+    pub transition: LifecycleTransition,
+    pub start_state: LifecycleState,
+    pub goal_state: LifecycleState,
+}
+
+ros_message! {
+    TransitionDescription, "lifecycle_msgs", "TransitionDescription",
+    "ros2_std/lifecycle_msgs/msg/TransitionDescription.msg",
+    fields: [
+        ("transition", "lifecycle_msgs/Transition"),
+        ("start_state", "lifecycle_msgs/State"),
+        ("goal_state", "lifecycle_msgs/State"),
+    ]
+}
+
+/// `lifecycle_msgs/TransitionEvent`, published on `~/transition_event` at each state
+/// change; `timestamp` in ns.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
+pub struct TransitionEvent {
+    pub timestamp: u64,
+    pub transition: LifecycleTransition,
+    pub start_state: LifecycleState,
+    pub goal_state: LifecycleState,
+}
+
+ros_message! {
+    TransitionEvent, "lifecycle_msgs", "TransitionEvent", "ros2_std/lifecycle_msgs/msg/TransitionEvent.msg",
+    fields: [
+        ("timestamp", "uint64"),
+        ("transition", "lifecycle_msgs/Transition"),
+        ("start_state", "lifecycle_msgs/State"),
+        ("goal_state", "lifecycle_msgs/State"),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
 // Registry and rosbag2 schema text
 // ---------------------------------------------------------------------------------------
 
@@ -806,6 +917,10 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
     <DiagnosticArray as RosMessage>::TYPE_INFO,
     <FuzzyPdState as RosMessage>::TYPE_INFO,
     <AdaptiveState as RosMessage>::TYPE_INFO,
+    <LifecycleState as RosMessage>::TYPE_INFO,
+    <LifecycleTransition as RosMessage>::TYPE_INFO,
+    <TransitionDescription as RosMessage>::TYPE_INFO,
+    <TransitionEvent as RosMessage>::TYPE_INFO,
 ];
 
 /// Look a type up by `pkg/msg/Name` or `pkg/Name`.
@@ -954,3 +1069,4 @@ impl ros2_client::Message for AdaptiveState {}
 impl ros2_client::Message for TransformStamped {}
 impl ros2_client::Message for TfMessage {}
 impl ros2_client::Message for StringMsg {}
+impl ros2_client::Message for TransitionEvent {}

@@ -434,6 +434,8 @@ pub struct ControllerParams {
     /// its reference as frame `tool0_setpoint`, at most every [`SIM_TF_PERIOD_S`]) and
     /// `robot_description` (transient local) of its model.
     pub publish_tf: bool,
+    /// Configure and activate at start (`lifecycle.autostart`); false: wait unconfigured.
+    pub autostart: bool,
 }
 
 /// Defaults of the controller: the schema's ([`param_schema::CONTROLLER`]), with the gains
@@ -618,6 +620,7 @@ impl ControllerParams {
             phase_lock: get_bool(map, "phase_lock.enabled")?,
             phase_lock_offset_s,
             publish_tf: get_bool(map, "publish_tf")?,
+            autostart: get_bool(map, "lifecycle.autostart")?,
         })
     }
 
@@ -677,6 +680,8 @@ pub struct SimParams {
     /// Publish `/tf` (the URDF's link transforms of each published state, at most every
     /// [`SIM_TF_PERIOD_S`]) and `robot_description` (transient local).
     pub publish_tf: bool,
+    /// Configure and activate at start (`lifecycle.autostart`); false: wait unconfigured.
+    pub autostart: bool,
 }
 
 /// The sim's bound on `/tf`'s period (s) when `publish_tf` is on.
@@ -770,6 +775,7 @@ impl SimParams {
             disturbance_effort,
             disturbance_start_s,
             publish_tf: get_bool(map, "publish_tf")?,
+            autostart: get_bool(map, "lifecycle.autostart")?,
         })
     }
 }

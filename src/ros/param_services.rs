@@ -1,64 +1,13 @@
-//! ROS 2 parameter services served in both request/reply mappings of the Jazzy RMWs.
+//! The ROS 2 parameter services, served in both request/reply mappings of the Jazzy RMWs
+//! (the raw endpoints and the mapping rules: [`super::services`]).
 //!
 //! `ros2-client` serves a node's parameter services only in Fast DDS's request mapping
 //! (`ServiceMapping::Enhanced`, hard-coded in `Node::spinner`), so `ros2 param` hangs
 //! under `rmw_cyclonedds_cpp`. [`ParameterServices`] serves the six services
 //! (`get_parameters`, `get_parameter_types`, `set_parameters`,
 //! `set_parameters_atomically`, `list_parameters`, `describe_parameters`) of a node
-//! created with `NodeOptions::start_parameter_services(false)`, and answers every request
-//! in the mapping it came in (see `shared/design/bus.md`, "ros2 param under both Jazzy
-//! RMWs"):
-//!
-//! * **Cyclone** (`rmw_cyclonedds_cpp`): the payload is a 16-byte header (`u64` client
-//!   guid = the client's request-writer instance handle, `i64` sequence number) followed
-//!   by the CDR body; the reply echoes both before the reply body.
-//! * **Enhanced** (`rmw_fastrtps_cpp`, RTI Connext, `ros2-client`): no header; the reply
-//!   names the request in the `related_sample_identity` inline QoS.
-//!
-//! # Telling the mappings apart
-//!
-//! A request is read in the mapping of the RTPS vendor that sent it: Eclipse Cyclone DDS
-//! (vendor id `01.10`) → Cyclone mapping; every other vendor (eProsima Fast DDS `01.0F`,
-//! RustDDS `01.12`, Connext, ...) → Enhanced mapping. The vendor id is read from the
-//! request writer's GUID as RustDDS hands it over with every sample
-//! (`DeserializedCacheChange::writer_guid`, taken from the RTPS message header, not from
-//! the payload or an inline QoS the client chose): DDSI-RTPS 2.3+ (§8.2.4.2)
-//! requires the first two bytes of a participant's GUID prefix to be its vendor id, and
-//! Cyclone, Fast DDS and RustDDS all do so (checked with the Python `cyclonedds` 11 peer:
-//! prefix `01 10 ...`). The SPDP `vendorId` itself is not reachable through the public
-//! API: RustDDS reports it only in `DomainParticipantStatusEvent::ParticipantDiscovered`
-//! on the participant's single status queue, which `ros2-client`'s `Spinner` drains (and
-//! whose matching events it needs), and its discovery database is private.
-//!
-//! Decoding is strict: the body must decode as the service's request type and consume
-//! the whole payload (up to 3 bytes of CDR end padding). A request that does not decode
-//! in its mapping is dropped with a `tracing::warn!` and never acted on, so a misread
-//! `set_parameters` cannot change a parameter. (So a non-Cyclone client speaking the
-//! Cyclone mapping, e.g. `ros2-client` with `ServiceMapping::Cyclone`, is not served: its
-//! header makes the request fail the strict Enhanced decode.)
-//!
-//! # Design
-//!
-//! Raw RustDDS endpoints, one request reader and one reply writer per service, with byte
-//! payloads — not two `ros2-client` `Server`s per service: a `Server` decodes in its own
-//! mapping before its caller sees anything, exposes the sender only as an `RmwRequestId`
-//! (for Enhanced that is the client-chosen `related_sample_identity`, for Cyclone it is
-//! half rebuilt from the payload), and two servers on one name means two readers each
-//! receiving, and trying to decode, every request. With one raw reader each request is
-//! read once, classified by the transport-level writer GUID, decoded once in the right
-//! mapping, and answered through a writer that serves both mappings (a Cyclone client
-//! ignores replies whose header guid is not its own, a Fast DDS client those whose
-//! `related_sample_identity` is not its own; Cyclone replies also carry
-//! `related_sample_identity`, as `ros2-client` does, so its Enhanced clients skip them).
-//!
-//! A request is held back (at most [`REPLY_READER_WAIT`]) until the reply writer has
-//! *matched* a reply reader of the requester's participant (its `PublicationMatched`
-//! status), so that the volatile reply is not written before it can be delivered — the
-//! race `rmw_cyclonedds` and `rmw_fastrtps` themselves guard against in
-//! `rmw_send_response`. Discovery alone is not enough: the discovery database learns of
-//! the reader before the writer's event loop has added it as a matched reader proxy, and
-//! a reply written in between reaches nobody (seen as a hung `ros2 param get` under
-//! Cyclone with default discovery, 1 in 72 runs, before this check).
+//! created with `NodeOptions::start_parameter_services(false)`, each request answered in
+//! the mapping it came in.
 //!
 //! Parameter reads and writes go through the node's own parameter API
 //! (`Node::get_parameter`, `Node::set_parameter` — which runs
@@ -70,76 +19,28 @@
 //! pre-check, otherwise a refusal during the apply phase is rolled back.
 //!
 //! Limitation: these endpoints are created on the node's DDS participant, not through
-//! `ros2-client`'s node bookkeeping, so `ros2 node info` does not list the six services
-//! (`ros2 param`, `ros2 service list/call` find them through DDS discovery).
+//! `ros2-client`'s node bookkeeping; they are listed in the node's `ros_discovery_info`,
+//! so `ros2 param`, `ros2 service list/call` and the graph find them.
 
-use std::collections::{BTreeSet, VecDeque};
-use std::convert::Infallible;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::collections::BTreeSet;
+use std::sync::Arc;
 
-use ros2_client::dds::rustdds::{
-    self, no_key, policy, DomainParticipant, QosPolicies, QosPolicyBuilder, RTPSEntity, RepresentationIdentifier,
-    SampleIdentity, SequenceNumber, Timestamp, TopicDescription, TopicKind, WriteOptionsBuilder, GUID,
-};
 use ros2_client::parameters::{raw, ParameterDescriptor};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
     SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
 };
-use ros2_client::{MessageTypeName, Name, Node, ParameterValue, QosProfile};
-use serde::de::DeserializeOwned;
-use serde::Serialize;
+use ros2_client::{Node, ParameterValue};
 
-/// RTPS vendor id of Eclipse Cyclone DDS.
-pub const VENDOR_ECLIPSE_CYCLONE_DDS: [u8; 2] = [0x01, 0x10];
-/// RTPS vendor id of eProsima Fast DDS.
-pub const VENDOR_EPROSIMA_FAST_DDS: [u8; 2] = [0x01, 0x0F];
-/// RTPS vendor id of RustDDS (what `ros2-client` speaks).
-pub const VENDOR_RUSTDDS: [u8; 2] = [0x01, 0x12];
-
-/// Longest a request waits for its requester's reply reader to be matched. Only a request
-/// whose requester is not matched yet waits at all; the requester waits for the reply
-/// anyway. (500 ms until a fresh-clone CI run, with a build beside it, had two of five
-/// parallel `ros2 param dump` runs under Fast DDS hang silently for their 15 s: a reply
-/// written before the match is one way to get that.)
-pub const REPLY_READER_WAIT: Duration = Duration::from_secs(2);
-
-/// Size of the Cyclone request/reply header: `u64` guid + `i64` sequence number.
-const CYCLONE_HEADER_LEN: usize = 16;
-/// CDR end padding a sender may leave after the last field.
-const MAX_END_PADDING: usize = 3;
-/// Samples taken from one reader per [`ParameterServices::poll`] call.
-const MAX_TAKE_PER_POLL: usize = 64;
-/// Requests held back waiting for their reply reader, at most.
-const MAX_PENDING: usize = 256;
-/// QoS history depth of the request readers and reply writers
-/// (`rmw_qos_profile_services_default`: reliable, volatile, keep last 10).
-const SERVICE_HISTORY_DEPTH: i32 = 10;
-/// Longest a reply write may block on a full reliable send window.
-const REPLY_MAX_BLOCKING: Duration = Duration::from_millis(10);
+use super::services::{decode_exact, encode, DualServices, Request, ServiceSpec};
+pub use super::services::{
+    mapping_for_vendor, vendor_of, RequestMapping, REPLY_READER_WAIT, VENDOR_ECLIPSE_CYCLONE_DDS,
+    VENDOR_EPROSIMA_FAST_DDS, VENDOR_RUSTDDS,
+};
 
 /// Errors creating the parameter services.
-#[derive(Debug, thiserror::Error)]
-pub enum ParamServiceError {
-    /// A DDS topic, reader or writer could not be created.
-    #[error("cannot create {what}: {reason}")]
-    Create {
-        /// What was being created.
-        what: String,
-        /// The DDS error.
-        reason: String,
-    },
-}
-
-fn create_err(what: impl Into<String>, reason: impl std::fmt::Display) -> ParamServiceError {
-    ParamServiceError::Create {
-        what: what.into(),
-        reason: reason.to_string(),
-    }
-}
+pub type ParamServiceError = super::services::ServiceError;
 
 /// A parameter check: `Ok(())` accepts `value` for parameter `name`, `Err(reason)`
 /// refuses it. The same shape as `NodeOptions::parameter_validator`.
@@ -176,31 +77,6 @@ pub type NodeValidator = Box<dyn Fn(&str, &ParameterValue) -> Result<(), String>
 pub fn node_validator(check: &ParameterCheck) -> NodeValidator {
     let check = Arc::clone(check);
     Box::new(move |name, value| check(name, value))
-}
-
-/// Request/reply mapping of a service request.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum RequestMapping {
-    /// `rmw_cyclonedds_cpp`: 16-byte header in the payload.
-    Cyclone,
-    /// `rmw_fastrtps_cpp` / RPC over DDS "enhanced": `related_sample_identity` inline QoS.
-    Enhanced,
-}
-
-/// The RTPS vendor id carried in the first two bytes of a GUID (prefix).
-pub fn vendor_of(guid: GUID) -> [u8; 2] {
-    let bytes = guid.to_bytes();
-    [bytes[0], bytes[1]]
-}
-
-/// The mapping in which a request written by `writer` is read: Cyclone for the Eclipse
-/// Cyclone DDS vendor id, Enhanced for every other vendor.
-pub fn mapping_for_vendor(vendor: [u8; 2]) -> RequestMapping {
-    if vendor == VENDOR_ECLIPSE_CYCLONE_DDS {
-        RequestMapping::Cyclone
-    } else {
-        RequestMapping::Enhanced
-    }
 }
 
 /// `ListParameters` with rclcpp's semantics (`NodeParameters::list_parameters`).
@@ -242,69 +118,7 @@ pub fn list_parameters_result(names: &[String], prefixes: &[String], depth: u64)
     result
 }
 
-// ---------------------------------------------------------------------------------------
-// Raw byte payloads for RustDDS.
-
-/// A received request payload, undecoded.
-struct RawSample {
-    bytes: Vec<u8>,
-    encoding: RepresentationIdentifier,
-}
-
-struct RawDeserializer;
-
-#[derive(Clone)]
-struct RawDecoder;
-
-impl no_key::DeserializerAdapter<RawSample> for RawDeserializer {
-    type Error = Infallible;
-    type Decoded = RawSample;
-
-    fn supported_encodings() -> &'static [RepresentationIdentifier] {
-        &[RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE]
-    }
-
-    fn transform_decoded(decoded: RawSample) -> RawSample {
-        decoded
-    }
-}
-
-impl no_key::DefaultDecoder<RawSample> for RawDeserializer {
-    type Decoder = RawDecoder;
-    const DECODER: RawDecoder = RawDecoder;
-}
-
-impl<'de> no_key::Decode<'de, RawSample> for RawDecoder {
-    type Error = Infallible;
-
-    fn decode_bytes(self, input_bytes: &'de [u8], encoding: RepresentationIdentifier) -> Result<RawSample, Infallible> {
-        Ok(RawSample {
-            bytes: input_bytes.to_vec(),
-            encoding,
-        })
-    }
-}
-
-/// An encoded reply payload (always CDR little endian).
-struct RawReply(rustdds::bytes::Bytes);
-
-struct RawSerializer;
-
-impl no_key::SerializerAdapter<RawReply> for RawSerializer {
-    type Error = Infallible;
-
-    fn output_encoding() -> RepresentationIdentifier {
-        RepresentationIdentifier::CDR_LE
-    }
-
-    fn to_bytes(value: &RawReply) -> Result<rustdds::bytes::Bytes, Infallible> {
-        Ok(value.0.clone())
-    }
-}
-
-// ---------------------------------------------------------------------------------------
-
-/// The six parameter services.
+/// The six parameter services, in the order of [`SPECS`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Service {
     GetParameters,
@@ -315,106 +129,38 @@ enum Service {
     DescribeParameters,
 }
 
-impl Service {
-    const ALL: [Service; 6] = [
-        Service::GetParameters,
-        Service::GetParameterTypes,
-        Service::SetParameters,
-        Service::SetParametersAtomically,
-        Service::ListParameters,
-        Service::DescribeParameters,
-    ];
-
-    /// Service base name under the node.
-    fn name(self) -> &'static str {
-        match self {
-            Service::GetParameters => "get_parameters",
-            Service::GetParameterTypes => "get_parameter_types",
-            Service::SetParameters => "set_parameters",
-            Service::SetParametersAtomically => "set_parameters_atomically",
-            Service::ListParameters => "list_parameters",
-            Service::DescribeParameters => "describe_parameters",
-        }
-    }
-
-    /// `rcl_interfaces/srv` type name.
-    fn type_name(self) -> &'static str {
-        match self {
-            Service::GetParameters => "GetParameters",
-            Service::GetParameterTypes => "GetParameterTypes",
-            Service::SetParameters => "SetParameters",
-            Service::SetParametersAtomically => "SetParametersAtomically",
-            Service::ListParameters => "ListParameters",
-            Service::DescribeParameters => "DescribeParameters",
-        }
+const fn spec(name: &'static str, ty: &'static str) -> ServiceSpec {
+    ServiceSpec {
+        name,
+        pkg: "rcl_interfaces",
+        ty,
     }
 }
 
-/// Request reader and reply writer of one service.
-struct Endpoint {
-    service: Service,
-    /// `<node fqn>/<service>`, for logs.
-    full_name: String,
-    reader: no_key::SimpleDataReader<RawSample, RawDeserializer>,
-    writer: no_key::DataWriter<RawReply, RawSerializer>,
-    /// Remote readers the reply writer is matched with (from its status events).
-    matched: Mutex<BTreeSet<GUID>>,
-}
+/// `~/<name>` and `rcl_interfaces/srv/<Type>` of each parameter service.
+const SPECS: [ServiceSpec; 6] = [
+    spec("get_parameters", "GetParameters"),
+    spec("get_parameter_types", "GetParameterTypes"),
+    spec("set_parameters", "SetParameters"),
+    spec("set_parameters_atomically", "SetParametersAtomically"),
+    spec("list_parameters", "ListParameters"),
+    spec("describe_parameters", "DescribeParameters"),
+];
 
-impl Endpoint {
-    /// Apply the reply writer's pending `PublicationMatched` events to `matched`.
-    fn update_matched(&self) {
-        use ros2_client::dds::rustdds::StatusEvented as _;
-        let mut matched = self.matched.lock().unwrap_or_else(|e| e.into_inner());
-        while let Some(status) = self.writer.try_recv_status() {
-            if let rustdds::dds::statusevents::DataWriterStatus::PublicationMatched { current, reader, .. } = status {
-                if current.count_change() > 0 {
-                    matched.insert(reader);
-                } else if current.count_change() < 0 {
-                    matched.remove(&reader);
-                }
-            }
-        }
-    }
-
-    /// Whether the reply writer is matched with a reader of `requester`'s participant.
-    fn matched_with(&self, requester: GUID) -> bool {
-        let matched = self.matched.lock().unwrap_or_else(|e| e.into_inner());
-        matched.iter().any(|g| g.prefix == requester.prefix)
-    }
-}
-
-/// A request taken from DDS, not answered yet.
-struct Pending {
-    endpoint: usize,
-    writer_guid: GUID,
-    sequence_number: SequenceNumber,
-    related: Option<SampleIdentity>,
-    sample: RawSample,
-    received: Instant,
-}
-
-/// How a request is to be answered.
-enum ReplyTo {
-    Cyclone {
-        guid: u64,
-        seq: i64,
-        identity: SampleIdentity,
-    },
-    Enhanced {
-        identity: SampleIdentity,
-    },
-}
+const SERVICES: [Service; 6] = [
+    Service::GetParameters,
+    Service::GetParameterTypes,
+    Service::SetParameters,
+    Service::SetParametersAtomically,
+    Service::ListParameters,
+    Service::DescribeParameters,
+];
 
 /// The parameter services of one node, in both request mappings. See the module docs.
 pub struct ParameterServices {
-    participant: DomainParticipant,
-    endpoints: Vec<Endpoint>,
-    pending: Mutex<VecDeque<Pending>>,
+    core: DualServices,
     validator: Option<ParameterCheck>,
     describer: Option<ParameterDescriber>,
-    dropped: AtomicU64,
-    answered: AtomicU64,
 }
 
 impl ParameterServices {
@@ -423,76 +169,11 @@ impl ParameterServices {
     /// `rcl_interfaces::srv::dds_::<Type>_Request_` / `_Response_`), each serving both the
     /// Cyclone and the Enhanced mapping. Create the node with
     /// `NodeOptions::start_parameter_services(false)`.
-    ///
-    /// The endpoints are listed in the node's `ros_discovery_info` (vendored ros2-client's
-    /// `register_external_endpoints`), so the graph attributes them to the node.
     pub fn new(node: &mut Node) -> Result<Self, ParamServiceError> {
-        let participant = node_participant(node)?;
-        let fqn = node.fully_qualified_name();
-        let qos = service_qos();
-        let subscriber = participant
-            .create_subscriber(&qos)
-            .map_err(|e| create_err("parameter service subscriber", e))?;
-        let publisher = participant
-            .create_publisher(&qos)
-            .map_err(|e| create_err("parameter service publisher", e))?;
-        let mut endpoints = Vec::with_capacity(Service::ALL.len());
-        for service in Service::ALL {
-            let full_name = format!("{}/{}", fqn.trim_end_matches('/'), service.name());
-            let request_topic = format!("rq{full_name}Request");
-            let reply_topic = format!("rr{full_name}Reply");
-            let rq = participant
-                .create_topic(
-                    request_topic.clone(),
-                    format!("rcl_interfaces::srv::dds_::{}_Request_", service.type_name()),
-                    &qos,
-                    TopicKind::NoKey,
-                )
-                .map_err(|e| create_err(format!("topic {request_topic}"), e))?;
-            let rr = participant
-                .create_topic(
-                    reply_topic.clone(),
-                    format!("rcl_interfaces::srv::dds_::{}_Response_", service.type_name()),
-                    &qos,
-                    TopicKind::NoKey,
-                )
-                .map_err(|e| create_err(format!("topic {reply_topic}"), e))?;
-            let reader = subscriber
-                .create_simple_datareader_no_key::<RawSample, RawDeserializer>(&rq, Some(qos.clone()))
-                .map_err(|e| create_err(format!("reader on {request_topic}"), e))?;
-            let writer = publisher
-                .create_datawriter_no_key::<RawReply, RawSerializer>(&rr, Some(qos.clone()))
-                .map_err(|e| create_err(format!("writer on {reply_topic}"), e))?;
-            endpoints.push(Endpoint {
-                service,
-                full_name,
-                reader,
-                writer,
-                matched: Mutex::new(BTreeSet::new()),
-            });
-        }
-        // list them in the node's ros_discovery_info, so the ROS graph shows them as the node's
-        {
-            use ros2_client::dds::rustdds::RTPSEntity as _;
-            let readers: Vec<ros2_client::Gid> = endpoints
-                .iter()
-                .map(|e| ros2_client::Gid::from(e.reader.guid()))
-                .collect();
-            let writers: Vec<ros2_client::Gid> = endpoints
-                .iter()
-                .map(|e| ros2_client::Gid::from(e.writer.guid()))
-                .collect();
-            node.register_external_endpoints(&readers, &writers);
-        }
-        tracing::debug!(node = %fqn, "parameter services created (Cyclone + Enhanced mappings)");
         Ok(ParameterServices {
-            participant,
-            endpoints,
-            pending: Mutex::new(VecDeque::new()),
+            core: DualServices::new(node, &SPECS)?,
             validator: None,
             describer: None,
-            dropped: AtomicU64::new(0),
-            answered: AtomicU64::new(0),
         })
     }
 
@@ -512,194 +193,42 @@ impl ParameterServices {
         self
     }
 
-    /// Handle every pending request without blocking (a reply write waits at most
-    /// 10 ms on a full reliable send window) and return how many were answered. Call it
-    /// from the node's loop, e.g. every 10 ms, with the node the services were created
-    /// for.
+    /// Handle every pending request without blocking and return how many were answered.
+    /// Call it from the node's loop, e.g. every 10 ms, with the node the services were
+    /// created for.
     pub fn poll(&self, node: &Node) -> usize {
-        let mut pending = self.pending.lock().unwrap_or_else(|e| e.into_inner());
-        for (index, endpoint) in self.endpoints.iter().enumerate() {
-            endpoint.reader.drain_read_notifications();
-            for _ in 0..MAX_TAKE_PER_POLL {
-                match endpoint.reader.try_take_one() {
-                    Ok(None) => break,
-                    Ok(Some(dcc)) => {
-                        if pending.len() >= MAX_PENDING {
-                            self.drop_request(endpoint, dcc.writer_guid, "too many pending requests");
-                            continue;
-                        }
-                        let related = dcc.related_sample_identity();
-                        pending.push_back(Pending {
-                            endpoint: index,
-                            writer_guid: dcc.writer_guid,
-                            sequence_number: dcc.sequence_number,
-                            related,
-                            sample: dcc.into_value(),
-                            received: Instant::now(),
-                        });
-                    }
-                    Err(e) => {
-                        self.dropped.fetch_add(1, Ordering::Relaxed);
-                        tracing::warn!(
-                            service = %endpoint.full_name,
-                            "dropping an unreadable parameter service request: {e}"
-                        );
-                    }
-                }
-            }
-        }
-        if pending.is_empty() {
-            return 0;
-        }
-
-        let now = Instant::now();
-        for endpoint in &self.endpoints {
-            endpoint.update_matched();
-        }
-        let own_prefix = self.participant.guid().prefix;
-        // Requesters still waiting for their reply reader: their later requests wait too,
-        // so that each client's requests are handled in order.
-        let mut waiting: Vec<GUID> = Vec::new();
-        let mut answered = 0;
-        let mut kept = VecDeque::with_capacity(pending.len());
-        while let Some(request) = pending.pop_front() {
-            let endpoint = &self.endpoints[request.endpoint];
-            let requester = requester_guid(&request);
-            let blocked = waiting.iter().any(|g| g.prefix == requester.prefix);
-            let reader_known = requester.prefix == own_prefix || endpoint.matched_with(requester);
-            let expired = now.duration_since(request.received) >= REPLY_READER_WAIT;
-            if !expired && (blocked || !reader_known) {
-                if !blocked {
-                    waiting.push(requester);
-                }
-                kept.push_back(request);
-                continue;
-            }
-            if !reader_known {
-                tracing::debug!(
-                    service = %endpoint.full_name,
-                    "no reply reader of the requester matched yet; answering anyway"
-                );
-            }
-            let waited = now.duration_since(request.received);
-            if self.handle(node, endpoint, request, waited) {
-                answered += 1;
-            }
-        }
-        *pending = kept;
-        self.answered.fetch_add(answered as u64, Ordering::Relaxed);
-        answered
+        self.core.poll(&mut |r| self.dispatch(node, r))
     }
 
     /// Requests dropped so far (undecodable, wrong mapping, unreadable, overflow).
     pub fn dropped(&self) -> u64 {
-        self.dropped.load(Ordering::Relaxed)
+        self.core.dropped()
     }
 
     /// Requests answered so far.
     pub fn answered(&self) -> u64 {
-        self.answered.load(Ordering::Relaxed)
+        self.core.answered()
     }
 
-    fn drop_request(&self, endpoint: &Endpoint, writer: GUID, reason: &str) {
-        self.dropped.fetch_add(1, Ordering::Relaxed);
-        tracing::warn!(
-            service = %endpoint.full_name,
-            writer = ?writer,
-            vendor = %format_vendor(vendor_of(writer)),
-            "dropping parameter service request: {reason}"
-        );
-    }
-
-    /// Decode, act on and answer one request. Returns whether a reply was written.
-    fn handle(&self, node: &Node, endpoint: &Endpoint, request: Pending, waited: Duration) -> bool {
-        let vendor = vendor_of(request.writer_guid);
-        let mapping = mapping_for_vendor(vendor);
-        let RawSample { bytes, encoding } = &request.sample;
-        let (reply_to, body) = match mapping {
-            RequestMapping::Cyclone => {
-                if bytes.len() < CYCLONE_HEADER_LEN {
-                    self.drop_request(
-                        endpoint,
-                        request.writer_guid,
-                        &format!(
-                            "Cyclone-mapped request of {} bytes is shorter than its \
-                             {CYCLONE_HEADER_LEN}-byte header",
-                            bytes.len()
-                        ),
-                    );
-                    return false;
-                }
-                let (guid, seq) = read_cyclone_header(&bytes[..CYCLONE_HEADER_LEN], *encoding);
-                let identity = SampleIdentity {
-                    writer_guid: request.writer_guid,
-                    sequence_number: SequenceNumber::from(seq),
-                };
-                (ReplyTo::Cyclone { guid, seq, identity }, &bytes[CYCLONE_HEADER_LEN..])
+    /// Decode a request of its service's type, act on it, encode the reply.
+    fn dispatch(&self, node: &Node, r: Request<'_>) -> Result<Vec<u8>, String> {
+        let (body, enc) = (r.body, r.encoding);
+        match SERVICES[r.index] {
+            Service::GetParameters => {
+                decode_exact::<GetParametersRequest>(body, enc).and_then(|q| encode(&self.get_parameters(node, q)))
             }
-            RequestMapping::Enhanced => (
-                ReplyTo::Enhanced {
-                    identity: enhanced_identity(&request),
-                },
-                &bytes[..],
-            ),
-        };
-        tracing::debug!(
-            service = %endpoint.full_name,
-            writer = ?request.writer_guid,
-            vendor = %format_vendor(vendor),
-            ?mapping,
-            waited_ms = waited.as_millis() as u64,
-            "parameter service request"
-        );
-        let decoded = match endpoint.service {
-            Service::GetParameters => decode_exact::<GetParametersRequest>(body, *encoding)
-                .and_then(|r| encode(&self.get_parameters(node, r))),
-            Service::GetParameterTypes => decode_exact::<GetParameterTypesRequest>(body, *encoding)
-                .and_then(|r| encode(&self.get_parameter_types(node, r))),
-            Service::SetParameters => decode_exact::<SetParametersRequest>(body, *encoding)
-                .and_then(|r| encode(&self.set_parameters(node, r))),
-            Service::SetParametersAtomically => decode_exact::<SetParametersRequest>(body, *encoding)
-                .and_then(|r| encode(&self.set_parameters_atomically(node, r))),
-            Service::ListParameters => decode_exact::<ListParametersRequest>(body, *encoding)
-                .and_then(|r| encode(&self.list_parameters(node, r))),
-            Service::DescribeParameters => decode_exact::<DescribeParametersRequest>(body, *encoding)
-                .and_then(|r| encode(&self.describe_parameters(node, r))),
-        };
-        let reply_body = match decoded {
-            Ok(b) => b,
-            Err(reason) => {
-                self.drop_request(
-                    endpoint,
-                    request.writer_guid,
-                    &format!("does not decode in the {mapping:?} mapping: {reason}"),
-                );
-                return false;
+            Service::GetParameterTypes => decode_exact::<GetParameterTypesRequest>(body, enc)
+                .and_then(|q| encode(&self.get_parameter_types(node, q))),
+            Service::SetParameters => {
+                decode_exact::<SetParametersRequest>(body, enc).and_then(|q| encode(&self.set_parameters(node, q)))
             }
-        };
-        let (payload, identity) = match reply_to {
-            ReplyTo::Cyclone { guid, seq, identity } => {
-                let mut payload = Vec::with_capacity(CYCLONE_HEADER_LEN + reply_body.len());
-                payload.extend_from_slice(&guid.to_le_bytes());
-                payload.extend_from_slice(&seq.to_le_bytes());
-                payload.extend_from_slice(&reply_body);
-                (payload, identity)
+            Service::SetParametersAtomically => decode_exact::<SetParametersRequest>(body, enc)
+                .and_then(|q| encode(&self.set_parameters_atomically(node, q))),
+            Service::ListParameters => {
+                decode_exact::<ListParametersRequest>(body, enc).and_then(|q| encode(&self.list_parameters(node, q)))
             }
-            ReplyTo::Enhanced { identity } => (reply_body, identity),
-        };
-        let options = WriteOptionsBuilder::new()
-            .source_timestamp(Timestamp::now())
-            .related_sample_identity(identity)
-            .build();
-        match endpoint.writer.write_with_options(RawReply(payload.into()), options) {
-            Ok(_) => true,
-            Err(e) => {
-                tracing::warn!(
-                    service = %endpoint.full_name,
-                    "parameter service reply not sent: {e}"
-                );
-                false
-            }
+            Service::DescribeParameters => decode_exact::<DescribeParametersRequest>(body, enc)
+                .and_then(|q| encode(&self.describe_parameters(node, q))),
         }
     }
 
@@ -844,96 +373,6 @@ impl ParameterServices {
     }
 }
 
-/// The node's DDS participant, found through a topic the node already has
-/// (`rt/parameter_events`, same type and QoS), as `Node` does not expose its `Context`.
-fn node_participant(node: &Node) -> Result<DomainParticipant, ParamServiceError> {
-    let name =
-        Name::new("/", "parameter_events").map_err(|e| create_err("topic name /parameter_events", format!("{e:?}")))?;
-    let qos = QosProfile::from(&*ros2_client::builtin_topics::parameter_events::QOS);
-    let topic = node
-        .create_topic(&name, MessageTypeName::new("rcl_interfaces", "ParameterEvent"), &qos)
-        .map_err(|e| create_err("topic rt/parameter_events", e))?;
-    topic
-        .participant()
-        .ok_or_else(|| create_err("parameter services", "the node's DDS participant is gone"))
-}
-
-/// Reliable, volatile, keep last 10 (`rmw_qos_profile_services_default`).
-fn service_qos() -> QosPolicies {
-    QosPolicyBuilder::new()
-        .reliability(policy::Reliability::Reliable {
-            max_blocking_time: rustdds::Duration::from_std(REPLY_MAX_BLOCKING),
-        })
-        .durability(policy::Durability::Volatile)
-        .history(policy::History::KeepLast {
-            depth: SERVICE_HISTORY_DEPTH,
-        })
-        .build()
-}
-
-/// Who the reply is for: the client's reply reader if the request names it
-/// (`rmw_fastrtps_cpp` puts it in `related_sample_identity`), else the request writer.
-fn requester_guid(request: &Pending) -> GUID {
-    match request.related {
-        Some(r) if r.writer_guid != GUID::GUID_UNKNOWN => r.writer_guid,
-        _ => request.writer_guid,
-    }
-}
-
-/// The identity an Enhanced-mapping reply names in `related_sample_identity`, as
-/// `rmw_fastrtps_cpp` and `ros2-client` servers build it: the request's
-/// `related_sample_identity` where given, else the request sample's own identity.
-fn enhanced_identity(request: &Pending) -> SampleIdentity {
-    let own = SampleIdentity {
-        writer_guid: request.writer_guid,
-        sequence_number: request.sequence_number,
-    };
-    match request.related {
-        None => own,
-        Some(mut related) => {
-            if related.writer_guid == GUID::GUID_UNKNOWN {
-                related.writer_guid = own.writer_guid;
-            }
-            if related.sequence_number == SequenceNumber::UNKNOWN {
-                related.sequence_number = own.sequence_number;
-            }
-            related
-        }
-    }
-}
-
-/// `(guid, seq)` of a Cyclone header, in the request's byte order.
-fn read_cyclone_header(header: &[u8], encoding: RepresentationIdentifier) -> (u64, i64) {
-    let mut guid = [0u8; 8];
-    let mut seq = [0u8; 8];
-    guid.copy_from_slice(&header[..8]);
-    seq.copy_from_slice(&header[8..16]);
-    if encoding == RepresentationIdentifier::CDR_BE {
-        (u64::from_be_bytes(guid), i64::from_be_bytes(seq))
-    } else {
-        (u64::from_le_bytes(guid), i64::from_le_bytes(seq))
-    }
-}
-
-/// Decode `T` from the whole of `bytes` (up to [`MAX_END_PADDING`] bytes may follow).
-fn decode_exact<T: DeserializeOwned>(bytes: &[u8], encoding: RepresentationIdentifier) -> Result<T, String> {
-    let (value, used) =
-        rustdds::serialization::deserialize_from_cdr_with_rep_id::<T>(bytes, encoding).map_err(|e| e.to_string())?;
-    let rest = bytes.len().saturating_sub(used);
-    if rest > MAX_END_PADDING {
-        return Err(format!("{rest} bytes left over after the {used}-byte message"));
-    }
-    Ok(value)
-}
-
-/// CDR little-endian bytes of a reply body.
-fn encode<T: Serialize>(value: &T) -> Result<Vec<u8>, String> {
-    let mut buffer = Vec::new();
-    rustdds::serialization::to_writer_with_rep_id(&mut buffer, value, RepresentationIdentifier::CDR_LE)
-        .map_err(|e| format!("cannot encode the reply: {e}"))?;
-    Ok(buffer)
-}
-
 /// The value of a wire `ParameterValue`; an unknown type code is refused (ros2-client
 /// would read it as `NotSet`, which deletes the parameter).
 fn wire_value(name: &str, value: raw::ParameterValue) -> Result<ParameterValue, String> {
@@ -954,14 +393,4 @@ fn refuse_undeclare(node: &Node, name: &str, value: &ParameterValue) -> Result<(
         return Err(format!("Cannot undeclare statically typed parameter '{name}'."));
     }
     Ok(())
-}
-
-fn format_vendor(vendor: [u8; 2]) -> String {
-    let name = match vendor {
-        VENDOR_ECLIPSE_CYCLONE_DDS => " (Eclipse Cyclone DDS)",
-        VENDOR_EPROSIMA_FAST_DDS => " (eProsima Fast DDS)",
-        VENDOR_RUSTDDS => " (RustDDS)",
-        _ => "",
-    };
-    format!("{:02x}.{:02x}{name}", vendor[0], vendor[1])
 }

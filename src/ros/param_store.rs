@@ -111,6 +111,17 @@ impl<P: Clone> ParamStore<P> {
         Ok((map, view))
     }
 
+    /// The view the current set gives when read again — with the file `name` names (a
+    /// gain file) expanded afresh and every file the set names (model) loaded again —,
+    /// validated as a whole (a lifecycle `configure`). Changes nothing.
+    pub fn revalidate(&self, name: &str) -> Result<P, String> {
+        let mut map = self.map.clone();
+        if let (Some(expand), Some(value)) = (self.expand, self.map.get(name).cloned()) {
+            expand(&mut map, name, &value, &self.fqn)?;
+        }
+        (self.build)(&map).map_err(|e| e.to_string())
+    }
+
     /// The validator's half: an expected write is taken as it is; anything else is
     /// validated and, if good, held for [`ParamStore::commit`].
     pub fn propose(&mut self, name: &str, value: &ParamValue) -> Result<(), String> {

@@ -126,6 +126,26 @@ pub const SERVICES: &[(&str, &str, &str)] = &[
         "SetParametersAtomically",
         include_str!("../../msgs/ros2_std/rcl_interfaces/srv/SetParametersAtomically.srv"),
     ),
+    (
+        "lifecycle_msgs",
+        "ChangeState",
+        include_str!("../../msgs/ros2_std/lifecycle_msgs/srv/ChangeState.srv"),
+    ),
+    (
+        "lifecycle_msgs",
+        "GetAvailableStates",
+        include_str!("../../msgs/ros2_std/lifecycle_msgs/srv/GetAvailableStates.srv"),
+    ),
+    (
+        "lifecycle_msgs",
+        "GetAvailableTransitions",
+        include_str!("../../msgs/ros2_std/lifecycle_msgs/srv/GetAvailableTransitions.srv"),
+    ),
+    (
+        "lifecycle_msgs",
+        "GetState",
+        include_str!("../../msgs/ros2_std/lifecycle_msgs/srv/GetState.srv"),
+    ),
 ];
 
 type Fields = Vec<(String, FieldType)>;
@@ -232,7 +252,12 @@ fn descriptions() -> Result<BTreeMap<String, Fields>, TypeHashError> {
     }
     for (pkg, name, text) in SERVICES {
         let ty = format!("{pkg}/srv/{name}");
-        let (req, resp) = text.split_once("\n---").ok_or_else(|| TypeHashError::BadField {
+        // a request with no fields: the text starts with the separator
+        let split = text
+            .strip_prefix("---")
+            .map(|r| ("", r))
+            .or_else(|| text.split_once("\n---"));
+        let (req, resp) = split.ok_or_else(|| TypeHashError::BadField {
             ty: ty.clone(),
             field: String::new(),
             text: "no `---`".into(),

@@ -15,6 +15,8 @@ use crate::rt::clock::now_ns;
 /// Refusals kept for diagnostics (all counted; identical ones logged at most once a second).
 pub(super) struct Rejections {
     count: u64,
+    /// Trajectories dropped because the controller was not active (also in `count`).
+    pub dropped_inactive: u64,
     recent: VecDeque<String>,
     log: LogThrottle,
 }
@@ -23,6 +25,7 @@ impl Default for Rejections {
     fn default() -> Self {
         Self {
             count: 0,
+            dropped_inactive: 0,
             recent: VecDeque::new(),
             log: LogThrottle::new(1.0),
         }
@@ -52,7 +55,10 @@ pub(super) fn diagnostics(
 ) -> DiagnosticArray {
     let s = shared.stats.snapshot();
     let stale = shared.stale.load(Relaxed);
-    let (level, message) = if stale {
+    let active = shared.active.load(Relaxed);
+    let (level, message) = if !active {
+        (DiagnosticStatus::OK, "inactive: not commanding (lifecycle)".to_string())
+    } else if stale {
         (
             DiagnosticStatus::WARN,
             "no fresh joint state: not commanding".to_string(),
@@ -63,6 +69,9 @@ pub(super) fn diagnostics(
         (DiagnosticStatus::OK, "running".to_string())
     };
     let mut values = vec![
+        kv("lifecycle", if active { "active" } else { "inactive" }),
+        kv("inactive_cycles", shared.inactive_cycles.load(Relaxed)),
+        kv("trajectories_dropped_inactive", rej.dropped_inactive),
         kv("mode", mode),
         kv("rate_hz", p.rate_hz),
         kv("watchdog", if stale { "stale" } else { "ok" }),

@@ -4,21 +4,21 @@
 //! second) and leaves the loop running on its last good state.
 
 use std::sync::atomic::Ordering::Relaxed;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Result;
-use futures::StreamExt;
 use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
 use super::diagnostics::{diagnostics, Rejections};
 use super::rt_loop::{RtLoop, Shared};
-use super::{Threads, Topics};
+use super::{create_topics, shut_down, start_threads, Threads, Topics};
 use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;
 use crate::node::loop_core::SetpointCmd;
 use crate::node::params::{NodeParams, ParamEvent};
+use crate::node::shell::{self, Lifecycle, Managed, Signal, Signals};
 use crate::node::NodeStart;
 use crate::ros::msgs::{JointState, JointTrajectory};
 use crate::ros::node_params::ControllerParams;
@@ -26,17 +26,22 @@ use crate::ros::param_services::ParameterServices;
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
 use crate::rt::clock::now_ns;
 
+/// What `configure` created: the topics, the loop (and publisher) threads and what they
+/// share with the I/O side; dropped by `cleanup`.
+pub(super) struct Running {
+    shared: Arc<Shared>,
+    topics: Topics,
+    threads: Threads,
+}
+
 /// The I/O side's state.
 pub(super) struct Io {
-    shared: Arc<Shared>,
-    fqn: String,
-    /// The validated parameters the node runs with now.
-    params: ControllerParams,
+    /// Names and arguments; `start.params` are the validated parameters in force.
+    start: NodeStart<ControllerParams>,
     node_params: NodeParams<ControllerParams>,
+    running: Option<Running>,
     /// Simulated time: the loop, stepped here as each state comes in.
     inline: Option<RtLoop>,
-    mode: Arc<Mutex<String>>,
-    rt_warnings: Arc<Mutex<Vec<String>>>,
     rejections: Rejections,
     /// Stamp and receive time of the last accepted state.
     last_stamp: Option<i64>,
@@ -46,20 +51,12 @@ pub(super) struct Io {
 }
 
 impl Io {
-    pub fn new(
-        shared: Arc<Shared>,
-        start: &NodeStart<ControllerParams>,
-        threads: &mut Threads,
-        node_params: NodeParams<ControllerParams>,
-    ) -> Self {
+    pub fn new(start: NodeStart<ControllerParams>, node_params: NodeParams<ControllerParams>) -> Self {
         Self {
-            shared,
-            fqn: start.fqn.clone(),
-            params: start.params.clone(),
+            start,
             node_params,
-            inline: threads.inline.take(),
-            mode: threads.mode.clone(),
-            rt_warnings: threads.rt_warnings.clone(),
+            running: None,
+            inline: None,
             rejections: Rejections::default(),
             last_stamp: None,
             last_accept_ns: 0,
@@ -68,67 +65,24 @@ impl Io {
         }
     }
 
-    /// The parameters in force.
-    pub fn params(&self) -> &ControllerParams {
-        &self.params
-    }
-
-    /// Until SIGINT or SIGTERM; a last `/diagnostics` status on the way out.
-    pub fn run(&mut self, mut node: Node, services: ParameterServices, topics: Topics) -> Result<()> {
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-        let local = tokio::task::LocalSet::new();
-        local.block_on(&rt, async {
-            let spinner = node.spinner()?;
-            tokio::task::spawn_local(async move {
-                let _ = spinner.spin().await;
-            });
-            let mut states = Box::pin(topics.states.async_stream());
-            let mut trajs = Box::pin(topics.trajectories.async_stream());
-            let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(self.params.diagnostics_period_s));
-            let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
-            use tokio::signal::unix::{signal, SignalKind};
-            let mut sigint = signal(SignalKind::interrupt())?;
-            let mut sigterm = signal(SignalKind::terminate())?;
-            let mut sighup = signal(SignalKind::hangup())?;
-            for w in self.rt_warnings.lock().map(|g| g.clone()).unwrap_or_default() {
-                warn!("{w}");
-            }
-            loop {
-                tokio::select! {
-                    _ = sigint.recv() => break,
-                    _ = sigterm.recv() => break,
-                    _ = sighup.recv() => self.reload_gains(&node),
-                    Some(r) = states.next() => match r {
-                        Ok((msg, _)) => self.on_state(&msg),
-                        Err(e) => self.rejections.push(format!("joint_states: undecodable message: {e:?}")),
-                    },
-                    Some(r) = trajs.next() => match r {
-                        Ok((msg, _)) => self.on_trajectory(&msg),
-                        Err(e) => self.rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
-                    },
-                    _ = svc_tick.tick() => self.on_service_tick(&node, &services),
-                    _ = diag_tick.tick() => self.publish_diagnostics(&topics),
-                }
-            }
-            self.publish_diagnostics(&topics);
-            Ok(())
-        })
+    fn params(&self) -> &ControllerParams {
+        &self.start.params
     }
 
     /// A joint state: validated, then handed to the loop unless it is older than the last
     /// (in lockstep a repeat is answered again; after a silence an older stamp is a
     /// restarted plant clock).
     fn on_state(&mut self, msg: &JointState) {
-        let s = match state_from_msg(msg, &self.params.joint_names, now_ns()) {
+        let s = match state_from_msg(msg, &self.start.params.joint_names, now_ns()) {
             Ok(s) => s,
             Err(e) => return self.rejections.push(e),
         };
-        let sim = self.params.use_sim_time;
+        let sim = self.start.params.use_sim_time;
         // in lockstep the sim repeats a state it got no answer for: answer it again
         let repeat_ok = sim && self.last_stamp == Some(s.stamp_ns);
         // in simulated time, after a silence longer than state_timeout an older stamp is a
         // restarted plant clock, not a late sample: start over
-        let silent = sim && s.recv_ns - self.last_accept_ns > (self.params.state_timeout_s * 1e9) as i64;
+        let silent = sim && s.recv_ns - self.last_accept_ns > (self.start.params.state_timeout_s * 1e9) as i64;
         let last = self.last_stamp.unwrap_or_default();
         if silent && self.last_stamp.is_some_and(|l| s.stamp_ns < l) {
             info!(
@@ -137,7 +91,9 @@ impl Io {
             );
         }
         if !repeat_ok && !silent && self.last_stamp.is_some_and(|l| s.stamp_ns <= l) {
-            self.shared.older_states.fetch_add(1, Relaxed);
+            if let Some(r) = &self.running {
+                r.shared.older_states.fetch_add(1, Relaxed);
+            }
             self.rejections.push(format!(
                 "joint_states: stamp {} ns is not newer than the last accepted {last} ns (late, duplicated or out of order)",
                 s.stamp_ns
@@ -148,31 +104,45 @@ impl Io {
     }
 
     fn accept_state(&mut self, s: StateSample) {
+        let Some(shared) = self.running.as_ref().map(|r| r.shared.clone()) else {
+            return;
+        };
         let fresh = self.last_stamp != Some(s.stamp_ns);
         self.last_stamp = Some(s.stamp_ns);
         self.last_accept_ns = s.recv_ns;
-        self.shared.state.write(s);
+        shared.state.write(s);
         match self.inline.as_mut() {
             Some(l) => l.step_now(),
-            None => self.shared.state_arrived(),
+            None => shared.state_arrived(),
         }
         if fresh {
             self.iae.on_state(s.stamp_ns, &s.position);
             let v = self.iae.iae();
-            for (i, a) in self.shared.iae_bits.iter().enumerate() {
+            for (i, a) in shared.iae_bits.iter().enumerate() {
                 a.store(v[i].to_bits(), Relaxed);
             }
         }
     }
 
+    /// A setpoint: validated, then handed to the loop — only while active: an inactive
+    /// controller drops it (counted), it does not queue it.
     fn on_trajectory(&mut self, msg: &JointTrajectory) {
-        match trajectory_from_msg(msg, &self.params.joint_names, &self.params.model.limits()) {
+        let Some(shared) = self.running.as_ref().map(|r| r.shared.clone()) else {
+            return;
+        };
+        if !shared.active.load(std::sync::atomic::Ordering::SeqCst) {
+            self.rejections.dropped_inactive += 1;
+            return self
+                .rejections
+                .push("joint_trajectory: dropped: the controller is inactive (lifecycle)".into());
+        }
+        match trajectory_from_msg(msg, &self.start.params.joint_names, &self.start.params.model.limits()) {
             Ok(Some(t)) => {
-                self.shared.setpoint.write(SetpointCmd::Run(t));
+                shared.setpoint.write(SetpointCmd::Run(t));
                 info!("setpoint accepted: {} point(s)", msg.points.len());
             }
             Ok(None) => {
-                self.shared.setpoint.write(SetpointCmd::Hold);
+                shared.setpoint.write(SetpointCmd::Hold);
                 info!("empty setpoint: holding");
             }
             Err(e) => self.rejections.push(e),
@@ -196,9 +166,15 @@ impl Io {
 
     /// Every 5 ms: the IAE monitor's setpoint, the parameter services, applied changes.
     fn on_service_tick(&mut self, node: &Node, services: &ParameterServices) {
-        if let Some((s, a)) = self.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
-            self.seen_activation = s;
-            self.iae.on_activation(a);
+        if let Some(r) = &self.running {
+            if let Some((s, a)) = r.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
+                self.seen_activation = s;
+                self.iae.on_activation(a);
+            }
+            let warnings = r.threads.rt_warnings.lock().map(|mut g| std::mem::take(&mut *g));
+            for w in warnings.unwrap_or_default() {
+                warn!("{w}");
+            }
         }
         services.poll(node);
         while let Some(event) = self.node_params.next(node) {
@@ -212,21 +188,137 @@ impl Io {
     /// A fresh validated view: to the loop (controller and state timeout) and the I/O side.
     fn apply(&mut self, p: ControllerParams) {
         info!("parameters changed: mode {}, saturate {}", p.mode(), p.saturate);
-        if let Ok(mut g) = self.mode.lock() {
-            *g = p.mode().to_string();
+        if let Some(r) = &self.running {
+            if let Ok(mut g) = r.threads.mode.lock() {
+                *g = p.mode().to_string();
+            }
+            r.shared.config.write((p.controller, p.state_timeout_s));
         }
-        self.shared.config.write((p.controller, p.state_timeout_s));
-        self.params = p;
+        self.start.params = p;
     }
 
-    fn publish_diagnostics(&self, topics: &Topics) {
-        let md = self.mode.lock().map(|g| g.clone()).unwrap_or_default();
-        let _ = topics.diagnostics.publish(diagnostics(
-            &self.shared,
-            &self.fqn,
-            &self.params,
+    /// `/diagnostics` (configured only: an unconfigured node has no topics).
+    fn publish_diagnostics(&self) {
+        let Some(r) = &self.running else {
+            return;
+        };
+        let md = r.threads.mode.lock().map(|g| g.clone()).unwrap_or_default();
+        let _ = r.topics.diagnostics.publish(diagnostics(
+            &r.shared,
+            &self.start.fqn,
+            &self.start.params,
             &self.rejections,
             &md,
         ));
+    }
+}
+
+/// The I/O loop until SIGINT or SIGTERM (or a lifecycle shutdown): joint states,
+/// setpoints, parameter and lifecycle services, signals, the diagnostics timer. With
+/// `lifecycle.autostart` it configures and activates first; on the way out it shuts down
+/// from whatever state it is in (threads stopped, the loop's figures printed).
+pub(super) fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
+    let (rt, local) = shell::runtime()?;
+    local.block_on(&rt, async {
+        shell::spin(&mut node)?;
+        let mut lifecycle = Lifecycle::new(&mut node)?;
+        if io.params().autostart && !lifecycle.autostart(io, &mut node) {
+            warn!(
+                "{}: autostart did not reach active; waiting for lifecycle requests",
+                io.start.fqn
+            );
+        }
+        let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(io.params().diagnostics_period_s));
+        let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
+        let mut signals = Signals::new()?;
+        loop {
+            let (states, trajs) = match &io.running {
+                Some(r) => (Some(&r.topics.states), Some(&r.topics.trajectories)),
+                None => (None, None),
+            };
+            tokio::select! {
+                s = signals.next() => match s {
+                    Signal::Stop => break,
+                    Signal::Hangup => io.reload_gains(&node),
+                },
+                r = shell::next_message(states) => match r {
+                    Ok((msg, _)) => io.on_state(&msg),
+                    Err(e) => io.rejections.push(format!("joint_states: undecodable message: {e:?}")),
+                },
+                r = shell::next_message(trajs) => match r {
+                    Ok((msg, _)) => io.on_trajectory(&msg),
+                    Err(e) => io.rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
+                },
+                _ = svc_tick.tick() => {
+                    io.on_service_tick(&node, &services);
+                    lifecycle.poll(io, &mut node);
+                    if lifecycle.state() == crate::ros::lifecycle::State::Finalized {
+                        break;
+                    }
+                }
+                _ = diag_tick.tick() => io.publish_diagnostics(),
+            }
+        }
+        io.publish_diagnostics();
+        lifecycle.shutdown(io, &mut node);
+        Ok(())
+    })
+}
+
+impl Managed for Io {
+    /// The whole parameter set read again (the gain file and the model file too), then the
+    /// topics and the threads, in the inactive state (no command).
+    fn configure(&mut self, node: &mut Node) -> std::result::Result<(), String> {
+        let p = self.node_params.revalidate("gains_file")?;
+        if let Some(ParamValue::String(path)) = self
+            .node_params
+            .get("gains_file")
+            .filter(|v| v != &ParamValue::String(String::new()))
+        {
+            // the file's values into the parameters too (as SIGHUP), so `ros2 param get` shows them
+            node.set_parameter("gains_file", ros2_client::ParameterValue::String(path.clone()))
+                .map_err(|e| format!("gains_file {path}: {e}"))?;
+        }
+        self.start.params = p;
+        let (topics, pubs) = create_topics(node, &self.start).map_err(|e| format!("creating the topics: {e}"))?;
+        let shared = Arc::new(Shared::new());
+        let mut threads =
+            start_threads(&shared, &self.start.params, pubs).map_err(|e| format!("starting the loop: {e}"))?;
+        self.inline = threads.inline.take();
+        self.last_stamp = None;
+        self.last_accept_ns = 0;
+        self.iae = IaeMonitor::new();
+        self.seen_activation = 0;
+        self.running = Some(Running {
+            shared,
+            topics,
+            threads,
+        });
+        Ok(())
+    }
+
+    /// Commands from the next cycle, holding the measured position.
+    fn activate(&mut self) -> std::result::Result<(), String> {
+        let r = self.running.as_ref().ok_or("not configured")?;
+        r.shared.active.store(true, std::sync::atomic::Ordering::SeqCst);
+        self.publish_diagnostics();
+        Ok(())
+    }
+
+    /// No command from the next cycle.
+    fn deactivate(&mut self) -> std::result::Result<(), String> {
+        let r = self.running.as_ref().ok_or("not configured")?;
+        r.shared.active.store(false, std::sync::atomic::Ordering::SeqCst);
+        self.publish_diagnostics();
+        Ok(())
+    }
+
+    /// Stop the threads (their figures printed), drop the topics.
+    fn cleanup(&mut self) -> std::result::Result<(), String> {
+        self.inline = None;
+        if let Some(r) = self.running.take() {
+            shut_down(&r.shared, r.threads, &self.start.fqn, self.start.params.rate_hz);
+        }
+        Ok(())
     }
 }

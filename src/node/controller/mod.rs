@@ -6,8 +6,8 @@
 //! simulated time (`use_sim_time`) there is no loop or publisher thread: the I/O thread
 //! steps the loop once per accepted state and publishes the command itself. Start-up is a
 //! sequence of named steps ([`main`]): parse, build the node (parameters from the schema,
-//! through a [`ParamStore`]), create the topics, start the threads, run the I/O loop
-//! (`io`), shut down.
+//! through a [`ParamStore`]), run the I/O loop (`io`) — a managed node, whose lifecycle
+//! `configure` creates the topics and starts the threads and `cleanup` stops them.
 
 mod diagnostics;
 mod io;
@@ -295,7 +295,7 @@ fn spawn_publisher(p: &ControllerParams, publishing: Publishing) -> Result<std::
         })?)
 }
 
-/// Step 6: stop the threads and print the loop's figures.
+/// Stop the threads and print the loop's figures (cleanup, shutdown).
 fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
     shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
     if let Some((control, publisher)) = threads.control {
@@ -308,16 +308,14 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
 }
 
 /// Run the daemon with the process arguments (`--ros-args …` as ros2 run/launch pass them).
+/// A managed node: it starts unconfigured and, with `lifecycle.autostart` (the default),
+/// configures and activates itself; `configure` creates the topics and threads
+/// ([`io::Io`]'s [`Managed`](crate::node::shell::Managed) steps).
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
     let (ctx, domain) = make_context()?;
     log_start(&start, domain);
-    let (mut node, params, services) = build_node(&ctx, &start)?;
-    let (topics, pubs) = create_topics(&mut node, &start)?;
-    let shared = Arc::new(Shared::new());
-    let mut threads = start_threads(&shared, &start.params, pubs)?;
-    let mut io = io::Io::new(shared.clone(), &start, &mut threads, params);
-    let result = io.run(node, services, topics);
-    shut_down(&shared, threads, &start.fqn, io.params().rate_hz);
-    result
+    let (node, params, services) = build_node(&ctx, &start)?;
+    let mut io = io::Io::new(start, params);
+    io::run(&mut io, node, services)
 }

@@ -49,6 +49,10 @@ pub(super) struct Shared {
     pub config: Slot<(ControllerConfig, f64)>,
     pub stats: LoopStats,
     pub shutdown: AtomicBool,
+    /// Lifecycle: the loop runs its law and commands only while this is set.
+    pub active: AtomicBool,
+    /// Cycles run while inactive (no law, no command).
+    pub inactive_cycles: AtomicU64,
     pub stale: AtomicBool,
     pub stale_events: AtomicU64,
     pub resume_events: AtomicU64,
@@ -84,6 +88,8 @@ impl Shared {
             config: Slot::new(),
             stats: LoopStats::default(),
             shutdown: AtomicBool::new(false),
+            active: AtomicBool::new(false),
+            inactive_cycles: AtomicU64::new(0),
             stale: AtomicBool::new(true),
             stale_events: AtomicU64::new(0),
             resume_events: AtomicU64::new(0),
@@ -261,6 +267,7 @@ impl RtLoop {
             (true, Some(s), Some(l)) if s.stamp_ns > l => (s.stamp_ns - l) as f64 * 1e-9,
             _ => self.period_ns as f64 * 1e-9,
         };
+        self.core.set_active(shared.active.load(SeqCst));
         let out = self.core.cycle(t_start, step_dt, st, sp, &mut self.events);
         self.count_events();
         self.emit(out);
@@ -294,6 +301,9 @@ impl RtLoop {
         match out {
             CycleOutput::Stale => {
                 stats.stale_cycles.fetch_add(1, Relaxed);
+            }
+            CycleOutput::Inactive => {
+                self.shared.inactive_cycles.fetch_add(1, Relaxed);
             }
             CycleOutput::Command {
                 state,
