@@ -1,44 +1,33 @@
-//! Parameters of the controller modes that stay exact when the model is wrong (issue 9),
-//! with their validation. The laws themselves run in [`super::controller::Controller::update`];
-//! sign convention throughout: e = q − q_d, ė = q̇ − q̇_d, and the project's outer loop
-//! a_q = q̈_d − K_P e − K_D ė.
+//! Every gain type of the six control laws, with its validation. A leaf: it knows nothing of
+//! the laws (in [`super::laws`]) or of the controller that runs them; the formulas the gains
+//! enter and their units are in the law modules.
 //!
-//! * `fuzzy_pid` — fuzzy-PD computed torque plus integral action:
-//!   a = q̈_d − K̂_P e − K̂_D ė − K_I z,  z = ∫ e dt,  u = D̂ a + Ĉ q̇ + Ĝ.
-//!   (The issue's a = q̈_d + K̂_D ė + K̂_P e + K_I ∫e is the same law written with
-//!   e = q_d − q.) With an exact model the error obeys the linear third-order ODE
-//!   z⃛ + K_D z̈ + K_P ż + K_I z = 0 per joint. Anti-windup: z_i is not advanced when
-//!   joint i's actuator is saturated and the advance would push it further into the
-//!   limit (conditional integration), and |z_i| ≤ `integral_limit_i` (rad·s, m·s) always.
-//! * `robust` — fuzzy-PD computed torque plus a boundary-layer robust term (Spong-style,
-//!   per joint): u = D̂ a_nom + Ĉ q̇ + Ĝ + τ_r with a_nom = q̈_d − K̂_P e − K̂_D ė and
-//!   τ_r,i = −ρ_i sat(σ_i / φ_i),  σ = ė + Λ e,
-//!   ρ_i = Σ_k |Y_ik(q, q̇, q̇, a_nom)| Δθ_k + D̂_ii η_i,  Δθ_k = max(θ̂_k − θ_min,k, θ_max,k − θ̂_k),
-//!   θ̂ = the model's θ (biases 0). Since the dynamics are linear in θ, the true arm obeys
-//!   D q̈ = D a_nom + Δ + τ_r with Δ = Y(q, q̇, q̇, a_nom)(θ̂ − θ), so per joint
-//!   ë_i + K̂_D ė_i + K̂_P e_i = (Δ_i + τ_r,i) / D_ii and |Δ_i| ≤ ρ_i − D̂_ii η_i whenever θ
-//!   lies in the declared box: the bound needs no division by (1 − α) as Spong's general
-//!   one does (D is diagonal, the robust term reaches each joint through 1/D_ii > 0).
-//!   Outside the boundary layer σ_i (Δ_i + τ_r,i) ≤ −D̂_ii η_i |σ_i| (σ is Spong's Bᵀ P x for
-//!   a P > 0 when 0 < Λ < K_D and the gains are fixed; with scheduled gains this is a
-//!   design rule, not a proof). At rest inside the layer 0 = −D_ii K̂_P e_i + Δ_i − ρ_i Λ_i e_i / φ_i,
-//!   so |e_i| = |Δ_i| / (D_ii K̂_P,i + ρ_i Λ_i / φ_i) < φ_i / Λ_i: the ultimate bound.
-//! * `adaptive` — Slotine–Li adaptive inverse dynamics with the regressor of
-//!   [`super::regressor`]: q̇_r = q̇_d − Λ e, q̈_r = q̈_d − Λ ė, s = ė + Λ e,
-//!   u = Y(q, q̇, q̇_r, q̈_r) θ̂ − K_D s,  θ̂̇ = −Γ Yᵀ s, projected onto the box [θ_min, θ_max].
-//!   (The issue's u = Y θ̂ + K_D s holds for s = q̇_r − q̇; with s = ė + Λ e the damping
-//!   term is −K_D s.) V = ½ sᵀ D s + ½ θ̃ᵀ Γ⁻¹ θ̃ has V̇ = −sᵀ K_D s ≤ 0 (Ḋ − 2C skew), and the
-//!   projection only removes components that would increase θ̃ᵀ Γ⁻¹ θ̃ when θ is inside the
-//!   box. Under saturation the Lyapunov argument does not hold: a saturated joint's s_i does
-//!   not drive the estimates (its rows of Y are left out of Yᵀ s that step).
-//! * `fuzzy_direct` — fuzzy-scheduled PD with gravity compensation only, no inverse
-//!   dynamics: u = −K̂_P e − K̂_D ė + Ĝ(q) (gains in N·m/rad, N/m and N·m·s/rad, N·s/m).
+//! Sign convention throughout: e = q − q_d, ė = q̇ − q̇_d.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::controller::FuzzyPdGains;
-use super::regressor::{Theta, ThetaBounds, N_THETA, THETA_NAMES};
+use super::regressor::{self, Theta, ThetaBounds, THETA_NAMES};
+use crate::model::Dynamics;
+
+/// Every mode name, as `mode` parameters and gain files spell them.
+pub const MODE_NAMES: [&str; 6] = ["pd", "fuzzy_pd", "fuzzy_pid", "robust", "adaptive", "fuzzy_direct"];
+
+/// PD gains K_P (1/s²) and K_D (1/s) per joint.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PdGains {
+    pub kp: Vector3<f64>,
+    pub kd: Vector3<f64>,
+}
+
+/// Fuzzy-PD gains: base and regulation parts per joint.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FuzzyPdGains {
+    pub kp_base: Vector3<f64>,
+    pub kp_reg: Vector3<f64>,
+    pub kd_base: Vector3<f64>,
+    pub kd_reg: Vector3<f64>,
+}
 
 /// `fuzzy_pid`: the fuzzy-PD gains plus K_I (1/s³) and the integral limit (rad·s, m·s).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -81,13 +70,73 @@ pub struct AdaptiveGains {
     pub bounds: ThetaBounds,
 }
 
-/// The parameter estimates of the adaptive mode, for publishing.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Estimates {
-    pub names: [&'static str; N_THETA],
-    pub values: [f64; N_THETA],
-    pub lower: [f64; N_THETA],
-    pub upper: [f64; N_THETA],
+/// The gains of one mode (the variant is the mode).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[allow(clippy::large_enum_variant)] // Copy, handed to the real-time loop by value
+pub enum Gains {
+    Pd(PdGains),
+    FuzzyPd(FuzzyPdGains),
+    /// Fuzzy-PD computed torque plus integral action with anti-windup.
+    FuzzyPid(FuzzyPidGains),
+    /// Fuzzy-PD computed torque plus a boundary-layer robust term.
+    Robust(RobustGains),
+    /// Slotine–Li adaptive inverse dynamics.
+    Adaptive(AdaptiveGains),
+    /// Fuzzy-scheduled PD plus gravity compensation (gains in effort units).
+    FuzzyDirect(FuzzyPdGains),
+}
+
+impl Gains {
+    /// `pd`, `fuzzy_pd`, `fuzzy_pid`, `robust`, `adaptive` or `fuzzy_direct`.
+    pub fn mode_name(&self) -> &'static str {
+        match self {
+            Gains::Pd(_) => "pd",
+            Gains::FuzzyPd(_) => "fuzzy_pd",
+            Gains::FuzzyPid(_) => "fuzzy_pid",
+            Gains::Robust(_) => "robust",
+            Gains::Adaptive(_) => "adaptive",
+            Gains::FuzzyDirect(_) => "fuzzy_direct",
+        }
+    }
+
+    /// Every gain finite and ≥ 0 (and the new modes' parameters in range); the message
+    /// names the gain (the new modes name it as the gain file does, e.g. `fuzzy_pid.ki[1]`).
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |v: &Vector3<f64>, name: &str| check3(v, name, false);
+        match self {
+            Gains::Pd(g) => {
+                check(&g.kp, "kp")?;
+                check(&g.kd, "kd")
+            }
+            Gains::FuzzyPd(g) => {
+                check(&g.kp_base, "kp_base")?;
+                check(&g.kp_reg, "kp_reg")?;
+                check(&g.kd_base, "kd_base")?;
+                check(&g.kd_reg, "kd_reg")
+            }
+            Gains::FuzzyPid(g) => g.validate(),
+            Gains::Robust(g) => g.validate(),
+            Gains::Adaptive(g) => g.validate(),
+            Gains::FuzzyDirect(g) => check_fuzzy_pd(g, "fuzzy_direct"),
+        }
+    }
+
+    /// Checks that need the controller's model: the bounds of `robust` and `adaptive` must
+    /// contain the model's θ.
+    pub fn validate_with_model(&self, model: &Dynamics) -> Result<(), String> {
+        self.validate()?;
+        let theta = regressor::theta_of(model);
+        match self {
+            Gains::Robust(g) => g.robust.bounds.check_contains(&theta, "robust"),
+            Gains::Adaptive(g) => g.bounds.check_contains(&theta, "adaptive"),
+            _ => Ok(()),
+        }
+    }
+
+    /// Modes with the bumpless transfer (the four modes for a wrong model).
+    pub(crate) fn is_new_mode(&self) -> bool {
+        !matches!(self, Gains::Pd(_) | Gains::FuzzyPd(_))
+    }
 }
 
 pub(crate) fn check3(v: &Vector3<f64>, name: &str, positive: bool) -> Result<(), String> {
