@@ -118,6 +118,9 @@ fn run_step(m: &mut dyn Managed, node: &mut Node, state: State, step: Step, fqn:
     }
 }
 
+/// How long a finalized node keeps answering before it exits ([`Lifecycle::linger`]).
+pub const FINALIZED_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
+
 /// A node's lifecycle: its state machine and its lifecycle services.
 pub struct Lifecycle {
     machine: Machine,
@@ -162,6 +165,17 @@ impl Lifecycle {
             _ => return,
         };
         self.request(m, node, id);
+    }
+
+    /// Finalized: keep answering lifecycle requests for [`FINALIZED_LINGER`] (`get_state`
+    /// says `finalized`), so the reply to the `shutdown` request reaches its client before
+    /// the process and its DDS participant are gone (seen lost under Cyclone otherwise).
+    pub async fn linger(&mut self, m: &mut dyn Managed, node: &mut Node) {
+        let end = tokio::time::Instant::now() + FINALIZED_LINGER;
+        while tokio::time::Instant::now() < end {
+            tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+            self.poll(m, node);
+        }
     }
 
     /// Answer the pending lifecycle requests, running the steps they ask for.

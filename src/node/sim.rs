@@ -786,6 +786,7 @@ fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
                     io.on_service_tick(&node, &services);
                     lifecycle.poll(io, &mut node);
                     if lifecycle.state() == crate::ros::lifecycle::State::Finalized {
+                        lifecycle.linger(io, &mut node).await;
                         break;
                     }
                 }

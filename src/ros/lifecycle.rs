@@ -4,7 +4,10 @@
 //! Primary states: `unconfigured` (1), `inactive` (2), `active` (3), `finalized` (4);
 //! transition states: `configuring` (10), `cleaningup` (11), `shuttingdown` (12),
 //! `activating` (13), `deactivating` (14), `errorprocessing` (15); ids and labels as
-//! `lifecycle_msgs/msg/State` and `rcl_lifecycle/src/default_state_machine.c`.
+//! `lifecycle_msgs/msg/State` and Jazzy's `rcl_lifecycle` (`default_state_machine.c`:
+//! the three shutdown transitions, ids 5/6/7, are all labelled `shutdown`, and every
+//! outcome `transition_success` / `_failure` / `_error`; later releases renamed them).
+//! `tests/ros2/lifecycle_probe.py` compares the graph with rclpy's own lifecycle node.
 //!
 //! A transition requested from a primary state ([`Machine::begin`]) moves to its
 //! transition state; the node runs its step (configure, activate, ...) and reports the
@@ -119,30 +122,30 @@ use State as S;
 /// success / failure / error transitions, then error processing's.
 pub const TRANSITIONS: [Transition; 25] = [
     t(1, "configure", S::Unconfigured, S::Configuring),
-    t(10, "configure_success", S::Configuring, S::Inactive),
-    t(11, "configure_failure", S::Configuring, S::Unconfigured),
-    t(12, "configure_error", S::Configuring, S::ErrorProcessing),
+    t(10, "transition_success", S::Configuring, S::Inactive),
+    t(11, "transition_failure", S::Configuring, S::Unconfigured),
+    t(12, "transition_error", S::Configuring, S::ErrorProcessing),
     t(2, "cleanup", S::Inactive, S::CleaningUp),
-    t(20, "cleanup_success", S::CleaningUp, S::Unconfigured),
-    t(21, "cleanup_failure", S::CleaningUp, S::Inactive),
-    t(22, "cleanup_error", S::CleaningUp, S::ErrorProcessing),
+    t(20, "transition_success", S::CleaningUp, S::Unconfigured),
+    t(21, "transition_failure", S::CleaningUp, S::Inactive),
+    t(22, "transition_error", S::CleaningUp, S::ErrorProcessing),
     t(3, "activate", S::Inactive, S::Activating),
-    t(30, "activate_success", S::Activating, S::Active),
-    t(31, "activate_failure", S::Activating, S::Inactive),
-    t(32, "activate_error", S::Activating, S::ErrorProcessing),
+    t(30, "transition_success", S::Activating, S::Active),
+    t(31, "transition_failure", S::Activating, S::Inactive),
+    t(32, "transition_error", S::Activating, S::ErrorProcessing),
     t(4, "deactivate", S::Active, S::Deactivating),
-    t(40, "deactivate_success", S::Deactivating, S::Inactive),
-    t(41, "deactivate_failure", S::Deactivating, S::Active),
-    t(42, "deactivate_error", S::Deactivating, S::ErrorProcessing),
-    t(5, "unconfigured_shutdown", S::Unconfigured, S::ShuttingDown),
-    t(6, "inactive_shutdown", S::Inactive, S::ShuttingDown),
-    t(7, "active_shutdown", S::Active, S::ShuttingDown),
-    t(50, "shutdown_success", S::ShuttingDown, S::Finalized),
-    t(51, "shutdown_failure", S::ShuttingDown, S::Finalized),
-    t(52, "shutdown_error", S::ShuttingDown, S::ErrorProcessing),
-    t(60, "errorprocessing_success", S::ErrorProcessing, S::Unconfigured),
-    t(61, "errorprocessing_failure", S::ErrorProcessing, S::Finalized),
-    t(62, "errorprocessing_error", S::ErrorProcessing, S::Finalized),
+    t(40, "transition_success", S::Deactivating, S::Inactive),
+    t(41, "transition_failure", S::Deactivating, S::Active),
+    t(42, "transition_error", S::Deactivating, S::ErrorProcessing),
+    t(5, "shutdown", S::Unconfigured, S::ShuttingDown),
+    t(6, "shutdown", S::Inactive, S::ShuttingDown),
+    t(7, "shutdown", S::Active, S::ShuttingDown),
+    t(50, "transition_success", S::ShuttingDown, S::Finalized),
+    t(51, "transition_failure", S::ShuttingDown, S::Finalized),
+    t(52, "transition_error", S::ShuttingDown, S::ErrorProcessing),
+    t(60, "transition_success", S::ErrorProcessing, S::Unconfigured),
+    t(61, "transition_failure", S::ErrorProcessing, S::Finalized),
+    t(62, "transition_error", S::ErrorProcessing, S::Finalized),
 ];
 
 /// What a node's step for a transition may end with (`on_configure` & co. in rclcpp).
@@ -268,13 +271,13 @@ impl Machine {
         let pick = |suffix: &str| {
             TRANSITIONS
                 .iter()
-                .find(|t| t.start == via && t.label.ends_with(suffix))
+                .find(|t| t.start == via && t.label == suffix)
                 .copied()
         };
         let tr = match outcome {
-            Outcome::Success => pick("_success"),
-            Outcome::Failure => pick("_failure"),
-            Outcome::Error => pick("_error"),
+            Outcome::Success => pick("transition_success"),
+            Outcome::Failure => pick("transition_failure"),
+            Outcome::Error => pick("transition_error"),
         };
         if let Some(tr) = tr {
             self.go(tr, events);
@@ -340,14 +343,14 @@ mod tests {
         let (ok, ev) = walk(&mut m, id::CONFIGURE, Outcome::Failure);
         assert!(!ok);
         assert_eq!(m.state(), State::Unconfigured);
-        assert_eq!(ev[1].transition.label, "configure_failure");
+        assert_eq!(ev[1].transition.label, "transition_failure");
         walk(&mut m, id::CONFIGURE, Outcome::Success);
         let (ok, ev) = walk(&mut m, id::ACTIVATE, Outcome::Error);
         assert!(!ok);
         assert_eq!(
             ev.iter().map(|e| e.transition.id).collect::<Vec<_>>(),
             vec![3, 32, 60],
-            "activate, activate_error, errorprocessing_success"
+            "activate, its error, error processing's success"
         );
         assert_eq!(m.state(), State::Unconfigured);
     }
@@ -357,7 +360,7 @@ mod tests {
         let mut m = Machine::new();
         let mut ev = Vec::new();
         let e = m.begin(id::ACTIVATE, "", &mut ev).unwrap_err();
-        assert!(e.to_string().contains("configure, unconfigured_shutdown"), "{e}");
+        assert!(e.to_string().contains("configure, shutdown"), "{e}");
         assert!(m.begin(0, "deactivate", &mut ev).is_err());
         assert!(ev.is_empty());
         assert_eq!(m.state(), State::Unconfigured);
@@ -371,15 +374,11 @@ mod tests {
     }
 
     #[test]
-    fn shutdown_from_each_primary_state_has_its_own_id_and_label() {
+    fn shutdown_by_label_picks_the_id_of_the_current_state() {
         for (prep, sid, label) in [
-            (vec![], id::UNCONFIGURED_SHUTDOWN, "unconfigured_shutdown"),
-            (vec![id::CONFIGURE], id::INACTIVE_SHUTDOWN, "inactive_shutdown"),
-            (
-                vec![id::CONFIGURE, id::ACTIVATE],
-                id::ACTIVE_SHUTDOWN,
-                "active_shutdown",
-            ),
+            (vec![], id::UNCONFIGURED_SHUTDOWN, "shutdown"),
+            (vec![id::CONFIGURE], id::INACTIVE_SHUTDOWN, "shutdown"),
+            (vec![id::CONFIGURE, id::ACTIVATE], id::ACTIVE_SHUTDOWN, "shutdown"),
         ] {
             let mut m = Machine::new();
             for p in prep {
