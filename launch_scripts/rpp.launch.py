@@ -3,15 +3,21 @@
 Installed (colcon build; the file is share/rpp_control/launch/rpp.launch.py):
 
     ros2 launch rpp_control rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
-        [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [bin_dir:=]
+        [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [autostart:=true] [bin_dir:=]
 
 runs the package executables rpp_sim/rpp_sim and rpp_control/rpp_controller.
 
 From a checkout (no colcon needed, binaries from `cargo build --release`):
 
     ros2 launch launch_scripts/rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
-        [gains_file:=FILE] [publish_tf:=true] [rviz:=false]
+        [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [autostart:=true]
         [bin_dir:=${CARGO_TARGET_DIR:-target}/release]
+
+Both nodes are managed (lifecycle) nodes, started as launch_ros `LifecycleNode`s (launch sees
+their `transition_event`s and can send them `ChangeState` events). autostart:=true (default)
+passes `lifecycle.autostart:=true`: each node configures and activates itself. With
+autostart:=false they wait unconfigured for `ros2 lifecycle set /rpp_sim configure` (then
+activate; the same for /rpp_controller) or a lifecycle manager.
 
 publish_tf: rpp_sim's /tf and robot_description (the arm in RViz or Foxglove without
 rpp_view). rviz:=true also starts `rviz2 -d config/rpp.rviz` (robot model, link frames,
@@ -29,7 +35,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, LogInfo
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
@@ -72,13 +78,17 @@ def generate_launch_description():
         rviz_action = LogInfo(msg="rviz:=true: rviz2 is not installed here (not on PATH); the nodes run without it. "
                               "Open " + rviz_config + " in RViz on a machine that has it, or watch with rpp_view "
                               "and Foxglove.", condition=IfCondition(rviz))
-    sim_params = [{"use_sim_time": use_sim_time, "publish_tf": publish_tf}]
-    ctl_params = [{"use_sim_time": use_sim_time, "gains_file": gains}]
+    autostart = PythonExpression(["'", LaunchConfiguration("autostart"), "' == 'true'"])
+    sim_params = [{"use_sim_time": use_sim_time, "publish_tf": publish_tf, "lifecycle.autostart": autostart}]
+    ctl_params = [{"use_sim_time": use_sim_time, "gains_file": gains, "lifecycle.autostart": autostart}]
     return LaunchDescription([
         DeclareLaunchArgument("namespace", default_value="/"),
         DeclareLaunchArgument("use_sim_time", default_value="false"),
         DeclareLaunchArgument("publish_tf", default_value="true",
                               description="rpp_sim publishes /tf and robot_description (transient local)"),
+        DeclareLaunchArgument("autostart", default_value="true",
+                              description="the nodes configure and activate themselves; false: they wait "
+                              "unconfigured for `ros2 lifecycle set` or a lifecycle manager"),
         DeclareLaunchArgument("rviz", default_value="false",
                               description="also start rviz2 with config/rpp.rviz (where rviz2 is installed)"),
         rviz_action,
@@ -96,7 +106,7 @@ def generate_launch_description():
             description="directory holding rpp_sim and rpp_controller; empty: the installed package executables",
         ),
         # installed package executables (lib/rpp_sim/rpp_sim, lib/rpp_control/rpp_controller)
-        Node(
+        LifecycleNode(
             package="rpp_sim",
             executable="rpp_sim",
             name="rpp_sim",
@@ -105,7 +115,7 @@ def generate_launch_description():
             parameters=sim_params,
             condition=UnlessCondition(by_path),
         ),
-        Node(
+        LifecycleNode(
             package="rpp_control",
             executable="rpp_controller",
             name="rpp_controller",
@@ -115,7 +125,7 @@ def generate_launch_description():
             condition=UnlessCondition(by_path),
         ),
         # executables by path (a checkout's cargo build, or an explicit bin_dir)
-        Node(
+        LifecycleNode(
             executable=[bin_dir, "/rpp_sim"],
             name="rpp_sim",
             namespace=ns,
@@ -123,7 +133,7 @@ def generate_launch_description():
             parameters=sim_params,
             condition=IfCondition(by_path),
         ),
-        Node(
+        LifecycleNode(
             executable=[bin_dir, "/rpp_controller"],
             name="rpp_controller",
             namespace=ns,

@@ -4,6 +4,8 @@ LOCALHOST).
 * ``test_launch_by_path`` — ``ros2 launch launch_scripts/rpp.launch.py bin_dir:=DIR`` from
   the checkout: both nodes appear in ``ros2 node list``; SIGINT to the launch's process
   group stops everything within 10 s, both nodes "finished cleanly", nothing left over.
+* ``test_launch_autostart_false`` — the same with ``autostart:=false``: both LifecycleNodes
+  wait unconfigured until ``ros2 lifecycle set`` configures and activates them.
 * With the colcon workspace (``tests/colcon_ws.sh WS --profile debug``, built once per
   session; skipped when the script is absent) and ``source WS/install/setup.bash``:
   ``test_interface_show`` (``ros2 interface show rpp_msgs/msg/FuzzyPdState`` is our
@@ -100,6 +102,29 @@ def test_launch_by_path(cfg, open_config, bins, tmp_path):
         _check_launch_run(ros, launch)
         if no_rviz:
             assert "rviz2 is not installed here" in launch.output(), launch.log(4000)
+
+
+@pytest.mark.parametrize("cfg", ru.LOCALHOST_CONFIGS, ids=lambda c: c.id)
+def test_launch_autostart_false(cfg, open_config, bins, tmp_path):
+    """``ros2 launch ... autostart:=false``: both LifecycleNodes wait unconfigured (no
+    joint_states); ``ros2 lifecycle set`` configures and activates them; launch logs their
+    transitions; SIGINT stops everything as in ``test_launch_by_path``."""
+    bin_dir = bins["rpp_controller"].parent
+    with open_config(cfg, tmp_path) as ros:
+        launch = ros.spawn(["ros2", "launch", ru.LAUNCH_SCRIPTS / "rpp.launch.py", f"bin_dir:={bin_dir}",
+                            "autostart:=false"], name="ros2_launch_lc")
+        ru.wait_for_nodes(ros, procs=(launch,), timeout=40)
+        for n in ("/rpp_sim", "/rpp_controller"):
+            r = ros.ros2("lifecycle", "get", n, "--no-daemon", timeout=25)
+            assert r.stdout.strip() == "unconfigured [1]", f"{n}: {r.describe()}\n{launch.log()}"
+        for n in ("/rpp_sim", "/rpp_controller"):
+            for t in ("configure", "activate"):
+                r = ros.ros2("lifecycle", "set", n, t, "--no-daemon", timeout=25)
+                assert "Transitioning successful" in r.stdout, f"{n} {t}: {r.describe()}\n{launch.log()}"
+        r = ros.ros2("topic", "echo", "--once", "--no-daemon", "/joint_commands", "sensor_msgs/msg/JointState",
+                     timeout=25)
+        assert r.rc == 0 and "effort:" in r.stdout, f"no command after activation: {r.describe()}"
+        _check_launch_run(ros, launch)
 
 
 # ----------------------------------------------------------------------------------------
