@@ -20,6 +20,7 @@ pub mod qos;
 pub mod recorder;
 pub mod reindex;
 pub mod schema;
-pub mod typehash;
+/// (The RIHS01 type hashes live in the ROS edge, where the nodes announce them.)
+pub use crate::ros::typehash;
 pub mod writer;
 pub mod yaml;

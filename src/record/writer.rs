@@ -60,7 +60,7 @@ impl TopicDef {
         let ros_type = info.ros_type();
         Ok(Self {
             name: name.to_string(),
-            type_hash: super::typehash::type_hash(&ros_type)?,
+            type_hash: crate::ros::typehash::type_hash(&ros_type)?,
             schema_text: super::schema::ros2msg_schema(&ros_type)?,
             type_name: ros_type,
             offered_qos,

@@ -12,3 +12,4 @@ pub mod param_store;
 pub mod services;
 pub mod setpoint;
 pub mod type_hashes;
+pub mod typehash;

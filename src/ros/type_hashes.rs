@@ -9,7 +9,7 @@
 //! service endpoints announce under both RMWs, seen through the rclpy graph API).
 //!
 //! The hashes come from the vendored definitions under `msgs/` (one source of truth):
-//! messages known to [`crate::ros::msgs`] are hashed by [`crate::record::typehash`]; the
+//! messages known to [`crate::ros::msgs`] are hashed by [`super::typehash`]; the
 //! types only ros2-client's internals and the parameter services use (`rcl_interfaces`
 //! parameter types, `rmw_dds_common` discovery info, `service_msgs`) are parsed here from
 //! their `.msg`/`.srv` text. A service's description is the one `rosidl` synthesises:
@@ -22,7 +22,7 @@ use std::fmt::Write as _;
 
 use sha2::{Digest, Sha256};
 
-use crate::record::typehash::{field_json, parse_field_type, type_hash as message_type_hash, FieldType, TypeHashError};
+use super::typehash::{field_json, parse_field_type, type_hash as message_type_hash, FieldType, TypeHashError};
 use crate::ros::msgs::ALL_MESSAGES;
 
 /// `(package, name, .msg text)` of the messages hashed from their text here.

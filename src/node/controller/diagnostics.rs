@@ -5,7 +5,7 @@ use std::sync::atomic::Ordering::Relaxed;
 
 use tracing::warn;
 
-use super::rt_loop::Shared;
+use super::shared::Shared;
 use crate::node::kv;
 use crate::node::log_throttle::LogThrottle;
 use crate::ros::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};

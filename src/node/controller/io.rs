@@ -12,7 +12,8 @@ use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
 use super::diagnostics::{diagnostics, Rejections};
-use super::rt_loop::{RtLoop, Shared};
+use super::rt_loop::RtLoop;
+use super::shared::Shared;
 use super::{create_topics, shut_down, start_threads, Threads, Topics};
 use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;

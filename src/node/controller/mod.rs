@@ -13,6 +13,7 @@ mod diagnostics;
 mod io;
 mod publisher;
 mod rt_loop;
+mod shared;
 
 use std::sync::{Arc, Mutex};
 
@@ -21,7 +22,8 @@ use ros2_client::{Context, Node, ParameterValue, Subscription};
 use tracing::info;
 
 use self::publisher::{CommandPublisher, Publishers, Publishing};
-use self::rt_loop::{LoopTiming, RtLoop, Shared};
+use self::rt_loop::{LoopTiming, RtLoop};
+use self::shared::Shared;
 use super::loop_core::LoopCore;
 use super::params::{self as node_params, NodeParams};
 use crate::control::Controller;

@@ -19,7 +19,7 @@
 use std::sync::atomic::Ordering::{Relaxed, SeqCst};
 use std::sync::{Arc, Mutex};
 
-use super::rt_loop::{Outgoing, Shared};
+use super::shared::{Outgoing, Shared};
 use crate::ros::msgs::{
     self as m, AdaptiveState, Float64MultiArray, FuzzyPdState, JointState, JointTrajectoryControllerState,
     JointTrajectoryPoint, TfMessage,

@@ -11,112 +11,15 @@
 //! state → I/O thread → loop thread → publisher thread → bus was three hops on the
 //! controller's side, now it is one.
 
-use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::Relaxed, Ordering::SeqCst};
-use std::sync::{Arc, OnceLock};
-use std::thread::Thread;
+use std::sync::atomic::{Ordering::Relaxed, Ordering::SeqCst};
+use std::sync::Arc;
 use std::time::Duration;
 
 use super::publisher::Publishing;
-use crate::control::{Command, ControllerConfig, Estimates, Reference};
-use crate::node::loop_core::{Activation, CycleEvents, CycleOutput, LoopCore, SetpointCmd};
-use crate::ros::setpoint::StateSample;
+use super::shared::{Outgoing, Shared};
+use crate::node::loop_core::{CycleEvents, CycleOutput, LoopCore};
 use crate::rt::clock::{now_ns, sleep_until_ns};
-use crate::rt::handoff::Slot;
 use crate::rt::phase::PhaseLock;
-use crate::rt::ring::Ring;
-use crate::rt::stats::LoopStats;
-
-/// How many commands may wait for the publisher thread (256 periods: 0.26 s at 1 kHz).
-pub(super) const OUTGOING_CAPACITY: usize = 256;
-
-/// What the loop hands to the publisher thread.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Outgoing {
-    pub state: StateSample,
-    pub reference: Reference,
-    pub command: Command,
-    pub with_state_topics: bool,
-    /// The first command computed from this state (a held cycle's repeat: false).
-    pub fresh_state: bool,
-    /// The adaptive mode's estimates after this step (on state-topic steps only).
-    pub estimates: Option<Estimates>,
-}
-
-/// Shared between the I/O side, the loop and the publisher thread.
-pub(super) struct Shared {
-    pub state: Slot<StateSample>,
-    pub setpoint: Slot<SetpointCmd>,
-    pub config: Slot<(ControllerConfig, f64)>,
-    pub stats: LoopStats,
-    pub shutdown: AtomicBool,
-    /// Lifecycle: the loop runs its law and commands only while this is set.
-    pub active: AtomicBool,
-    /// Cycles run while inactive (no law, no command).
-    pub inactive_cycles: AtomicU64,
-    pub stale: AtomicBool,
-    pub stale_events: AtomicU64,
-    pub resume_events: AtomicU64,
-    pub older_states: AtomicU64,
-    pub commands_sent: AtomicU64,
-    /// The phase lock's last error (ns; > 0: the cycle came later than wanted after the state).
-    pub phase_error_ns: AtomicI64,
-    /// The setpoint the loop applied last (read by the IAE monitor).
-    pub activation: Slot<Activation>,
-    /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
-    pub iae_bits: [AtomicU64; 3],
-    /// The adaptive mode's newest published estimates (written by the publisher thread).
-    pub estimates: Slot<Estimates>,
-    /// Commands on their way to the publisher thread.
-    pub outgoing: Ring<Outgoing>,
-    /// Wall clock, for the publisher: the deadline the loop sleeps to (monotonic ns), or
-    /// once that cycle's command is computed, the next one.
-    pub next_cycle_ns: AtomicI64,
-    /// The publisher thread is parked until the next push (it found a deadline passed
-    /// and no command): the loop unparks it.
-    pub publisher_waiting: AtomicBool,
-    pub publisher_thread: OnceLock<Thread>,
-    /// The loop waits (parked) for a late state (`state_grace`): the I/O side unparks it.
-    pub waiting_for_state: AtomicBool,
-    pub loop_thread: OnceLock<Thread>,
-}
-
-impl Shared {
-    pub fn new() -> Self {
-        Self {
-            state: Slot::new(),
-            setpoint: Slot::new(),
-            config: Slot::new(),
-            stats: LoopStats::default(),
-            shutdown: AtomicBool::new(false),
-            active: AtomicBool::new(false),
-            inactive_cycles: AtomicU64::new(0),
-            stale: AtomicBool::new(true),
-            stale_events: AtomicU64::new(0),
-            resume_events: AtomicU64::new(0),
-            older_states: AtomicU64::new(0),
-            commands_sent: AtomicU64::new(0),
-            phase_error_ns: AtomicI64::new(0),
-            activation: Slot::new(),
-            iae_bits: [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)],
-            estimates: Slot::new(),
-            outgoing: Ring::new(OUTGOING_CAPACITY),
-            next_cycle_ns: AtomicI64::new(0),
-            publisher_waiting: AtomicBool::new(false),
-            publisher_thread: OnceLock::new(),
-            waiting_for_state: AtomicBool::new(false),
-            loop_thread: OnceLock::new(),
-        }
-    }
-
-    /// I/O side, after each accepted state: wake a cycle that waits for it.
-    pub fn state_arrived(&self) {
-        if self.waiting_for_state.load(SeqCst) {
-            if let Some(t) = self.loop_thread.get() {
-                t.unpark();
-            }
-        }
-    }
-}
 
 /// How the loop is clocked.
 pub(super) struct LoopTiming {
