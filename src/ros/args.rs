@@ -973,21 +973,7 @@ impl RosArgs {
             expected: "NAME:=VALUE",
         })?;
         let (target, name) = split_node_prefix(lhs);
-        if let Some(t) = target {
-            if t.is_empty() {
-                return Err(RosArgsError::EmptyName {
-                    flag: flag.into(),
-                    rule: rule.into(),
-                    what: "node name before `:`",
-                });
-            }
-            validate_node_name(t).map_err(|reason| RosArgsError::InvalidNodeName {
-                flag: flag.into(),
-                rule: rule.into(),
-                name: t.into(),
-                reason,
-            })?;
-        }
+        let target = Self::checked_target(flag, rule, target)?;
         if name.is_empty() {
             return Err(RosArgsError::EmptyName {
                 flag: flag.into(),
@@ -1007,12 +993,14 @@ impl RosArgs {
             reason,
         })?;
         Ok(Rule::Param {
-            target: target.map(str::to_string),
+            target,
             name: name.to_string(),
             value,
         })
     }
 
+    /// The rule after `-r` / `--remap` (`flag`): `[node:]FROM:=TO`, where FROM is
+    /// `__node` / `__name`, `__ns` or a topic/service name.
     fn parse_remap_rule(flag: &str, rule: &str) -> Result<Rule, RosArgsError> {
         let (lhs, rhs) = rule.split_once(":=").ok_or_else(|| RosArgsError::MissingSeparator {
             flag: flag.into(),
@@ -1020,6 +1008,17 @@ impl RosArgs {
             expected: "FROM:=TO",
         })?;
         let (target, from) = split_node_prefix(lhs);
+        let target = Self::checked_target(flag, rule, target)?;
+        match from {
+            "__node" | "__name" => Self::node_name_rule(flag, rule, target, rhs),
+            "__ns" => Self::namespace_rule(flag, rule, target, rhs),
+            _ => Self::name_remap_rule(flag, rule, target, from, rhs),
+        }
+    }
+
+    /// The `node:` prefix of a `-p` or `-r` rule, owned, once it is checked to be a valid
+    /// node name (`None`: the rule applies to every node).
+    fn checked_target(flag: &str, rule: &str, target: Option<&str>) -> Result<Option<String>, RosArgsError> {
         if let Some(t) = target {
             if t.is_empty() {
                 return Err(RosArgsError::EmptyName {
@@ -1035,77 +1034,88 @@ impl RosArgs {
                 reason,
             })?;
         }
-        let target = target.map(str::to_string);
-        match from {
-            "__node" | "__name" => {
-                validate_node_name(rhs).map_err(|reason| RosArgsError::InvalidNodeName {
-                    flag: flag.into(),
-                    rule: rule.into(),
-                    name: rhs.into(),
-                    reason,
-                })?;
-                Ok(Rule::NodeName {
-                    target,
-                    name: rhs.to_string(),
-                })
-            }
-            "__ns" => {
-                if rhs.is_empty() {
-                    return Err(RosArgsError::InvalidNamespace {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        namespace: rhs.into(),
-                        reason: "namespace is empty (use `/` for the root)".into(),
-                    });
-                }
-                let namespace = normalize_namespace(rhs).map_err(|reason| RosArgsError::InvalidNamespace {
-                    flag: flag.into(),
-                    rule: rule.into(),
-                    namespace: rhs.into(),
-                    reason,
-                })?;
-                Ok(Rule::Namespace { target, namespace })
-            }
-            _ => {
-                if from.is_empty() {
-                    return Err(RosArgsError::EmptyName {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        what: "name to remap (before `:=`)",
-                    });
-                }
-                if rhs.is_empty() {
-                    return Err(RosArgsError::EmptyName {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        what: "replacement name (after `:=`)",
-                    });
-                }
-                let bare_from = from
-                    .strip_prefix("rostopic://")
-                    .or_else(|| from.strip_prefix("rosservice://"))
-                    .unwrap_or(from);
-                if bare_from.starts_with("__") {
-                    return Err(RosArgsError::InvalidRemap {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        reason: format!("unknown special name `{bare_from}` (only __node, __name, __ns)"),
-                    });
-                }
-                for n in [bare_from, rhs] {
-                    check_name_text(n).map_err(|reason| RosArgsError::InvalidRemap {
-                        flag: flag.into(),
-                        rule: rule.into(),
-                        reason,
-                    })?;
-                }
-                Ok(Rule::Remap {
-                    target,
-                    from: from.to_string(),
-                    to: rhs.to_string(),
-                })
-            }
+        Ok(target.map(str::to_string))
+    }
+
+    /// `-r [node:]__node:=NAME` (or `__name`): rename the node to `rhs`.
+    fn node_name_rule(flag: &str, rule: &str, target: Option<String>, rhs: &str) -> Result<Rule, RosArgsError> {
+        validate_node_name(rhs).map_err(|reason| RosArgsError::InvalidNodeName {
+            flag: flag.into(),
+            rule: rule.into(),
+            name: rhs.into(),
+            reason,
+        })?;
+        Ok(Rule::NodeName {
+            target,
+            name: rhs.to_string(),
+        })
+    }
+
+    /// `-r [node:]__ns:=NS`: move the node to namespace `rhs` (normalised to absolute form).
+    fn namespace_rule(flag: &str, rule: &str, target: Option<String>, rhs: &str) -> Result<Rule, RosArgsError> {
+        if rhs.is_empty() {
+            return Err(RosArgsError::InvalidNamespace {
+                flag: flag.into(),
+                rule: rule.into(),
+                namespace: rhs.into(),
+                reason: "namespace is empty (use `/` for the root)".into(),
+            });
         }
+        let namespace = normalize_namespace(rhs).map_err(|reason| RosArgsError::InvalidNamespace {
+            flag: flag.into(),
+            rule: rule.into(),
+            namespace: rhs.into(),
+            reason,
+        })?;
+        Ok(Rule::Namespace { target, namespace })
+    }
+
+    /// `-r [node:]FROM:=TO`: remap the topic/service name `from` (which may carry a
+    /// `rostopic://` / `rosservice://` prefix, kept in the rule) to `rhs`.
+    fn name_remap_rule(
+        flag: &str,
+        rule: &str,
+        target: Option<String>,
+        from: &str,
+        rhs: &str,
+    ) -> Result<Rule, RosArgsError> {
+        if from.is_empty() {
+            return Err(RosArgsError::EmptyName {
+                flag: flag.into(),
+                rule: rule.into(),
+                what: "name to remap (before `:=`)",
+            });
+        }
+        if rhs.is_empty() {
+            return Err(RosArgsError::EmptyName {
+                flag: flag.into(),
+                rule: rule.into(),
+                what: "replacement name (after `:=`)",
+            });
+        }
+        let bare_from = from
+            .strip_prefix("rostopic://")
+            .or_else(|| from.strip_prefix("rosservice://"))
+            .unwrap_or(from);
+        if bare_from.starts_with("__") {
+            return Err(RosArgsError::InvalidRemap {
+                flag: flag.into(),
+                rule: rule.into(),
+                reason: format!("unknown special name `{bare_from}` (only __node, __name, __ns)"),
+            });
+        }
+        for n in [bare_from, rhs] {
+            check_name_text(n).map_err(|reason| RosArgsError::InvalidRemap {
+                flag: flag.into(),
+                rule: rule.into(),
+                reason,
+            })?;
+        }
+        Ok(Rule::Remap {
+            target,
+            from: from.to_string(),
+            to: rhs.to_string(),
+        })
     }
 
     fn parse_log_level(&mut self, flag: &str, value: &str) -> Result<(), RosArgsError> {

@@ -542,55 +542,94 @@ fn mode_gains(map: &ParamMap, model: &crate::model::Dynamics) -> Result<crate::g
     Ok(set)
 }
 
+/// `rate_hz` (Hz): finite, > 0 and at most the supported 20 kHz.
+fn controller_rate_hz(map: &ParamMap) -> Result<f64, NodeParamError> {
+    let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
+    if rate_hz > 20_000.0 {
+        return Err(invalid(
+            "rate_hz",
+            format!("{rate_hz} Hz is above the supported 20 kHz"),
+        ));
+    }
+    Ok(rate_hz)
+}
+
+/// A string `mode` names one of [`MODE_NAMES`] (any other value is left to [`mode_gains`]).
+fn check_mode_name(map: &ParamMap) -> Result<(), NodeParamError> {
+    match map.get("mode") {
+        Some(ParamValue::String(m)) if !MODE_NAMES.contains(&m.as_str()) => Err(invalid(
+            "mode",
+            format!("unknown mode `{m}` (one of {})", MODE_NAMES.join(", ")),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The gains of the inactive modes (all but `active`) present in `map` must be valid too:
+/// a later `mode` switch uses them.
+fn check_inactive_mode_gains(
+    map: &ParamMap,
+    active: &str,
+    model: &crate::model::Dynamics,
+) -> Result<(), NodeParamError> {
+    for (mode, key) in MODE_KEYS {
+        if mode != active && map.contains_key(key) {
+            let mut other = map.clone();
+            other.insert("mode".into(), ParamValue::String(mode.into()));
+            mode_gains(&other, model)?;
+        }
+    }
+    Ok(())
+}
+
+/// The controller's configuration: `model`'s dynamics, the gains of `mode` (those of the
+/// other modes present validated too) and, with `saturate`, `model`'s effort limits
+/// (N·m, N, N); refused unless a controller can be built from it.
+fn controller_config(map: &ParamMap, model: &ModelParams, saturate: bool) -> Result<ControllerConfig, NodeParamError> {
+    let dynamics = model.dynamics();
+    check_mode_name(map)?;
+    let set = mode_gains(map, &dynamics)?;
+    check_inactive_mode_gains(map, set.gains.mode_name(), &dynamics)?;
+    let controller = ControllerConfig {
+        model: dynamics,
+        gains: set.gains,
+        scheduler: set.scheduler,
+        effort_limit: saturate.then(|| model.limits().effort_max),
+    };
+    crate::control::Controller::new(controller).map_err(|e| invalid("gains", e.to_string()))?;
+    Ok(controller)
+}
+
+/// `realtime.priority`: 0 (the default scheduler) or a SCHED_FIFO priority in 1..=99.
+fn realtime_priority(map: &ParamMap) -> Result<i32, NodeParamError> {
+    let priority = get_i64(map, "realtime.priority")?;
+    if !(0..=99).contains(&priority) {
+        return Err(invalid("realtime.priority", "must be 0 (off) or 1..=99"));
+    }
+    Ok(priority as i32)
+}
+
+/// `state_publish_every`: publish the state topics every N commands, N in 1..=10000.
+fn state_publish_every(map: &ParamMap) -> Result<u32, NodeParamError> {
+    let every = get_i64(map, "state_publish_every")?;
+    if !(1..=10_000).contains(&every) {
+        return Err(invalid("state_publish_every", "must be in 1..=10000"));
+    }
+    Ok(every as u32)
+}
+
 impl ControllerParams {
     /// Typed, validated view of the controller's parameters.
     pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
-        let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
-        if rate_hz > 20_000.0 {
-            return Err(invalid(
-                "rate_hz",
-                format!("{rate_hz} Hz is above the supported 20 kHz"),
-            ));
-        }
+        let rate_hz = controller_rate_hz(map)?;
         let state_timeout_s = positive("state_timeout", get_f64(map, "state_timeout")?)?;
         let (model_spec, model) = load_model(map)?;
         let joint_names = joint_names(map, &model)?;
         let saturate = get_bool(map, "saturate")?;
-        let dynamics = model.dynamics();
-        match map.get("mode") {
-            Some(ParamValue::String(m)) if !MODE_NAMES.contains(&m.as_str()) => {
-                return Err(invalid(
-                    "mode",
-                    format!("unknown mode `{m}` (one of {})", MODE_NAMES.join(", ")),
-                ))
-            }
-            _ => {}
-        }
-        let set = mode_gains(map, &dynamics)?;
-        // the gains of the inactive modes must be valid too (a later `mode` switch uses them)
-        for (mode, key) in MODE_KEYS {
-            if mode != set.gains.mode_name() && map.contains_key(key) {
-                let mut other = map.clone();
-                other.insert("mode".into(), ParamValue::String(mode.into()));
-                mode_gains(&other, &dynamics)?;
-            }
-        }
-        let controller = ControllerConfig {
-            model: dynamics,
-            gains: set.gains,
-            scheduler: set.scheduler,
-            effort_limit: saturate.then(|| model.limits().effort_max),
-        };
-        crate::control::Controller::new(controller).map_err(|e| invalid("gains", e.to_string()))?;
-        let realtime_priority = get_i64(map, "realtime.priority")?;
-        if !(0..=99).contains(&realtime_priority) {
-            return Err(invalid("realtime.priority", "must be 0 (off) or 1..=99"));
-        }
+        let controller = controller_config(map, &model, saturate)?;
+        let realtime_priority = realtime_priority(map)?;
         let diagnostics_period_s = positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?;
-        let every = get_i64(map, "state_publish_every")?;
-        if !(1..=10_000).contains(&every) {
-            return Err(invalid("state_publish_every", "must be in 1..=10000"));
-        }
+        let state_publish_every = state_publish_every(map)?;
         // -1 = automatic: 70 µs, at most a quarter period (25 µs at 10 kHz); a state later
         // than that is waited for by `state_grace`
         let phase_lock_offset_s = sub_period(map, "phase_lock.offset", 7e-5_f64.min(0.25 / rate_hz), rate_hz)?;
@@ -610,13 +649,13 @@ impl ControllerParams {
             command_order,
             saturate,
             controller,
-            realtime_priority: realtime_priority as i32,
+            realtime_priority,
             realtime_cpu: get_i64(map, "realtime.cpu")?.clamp(-1, 4096) as i32,
             realtime_mlockall: get_bool(map, "realtime.mlockall")?,
             realtime_spin_s,
             state_grace_s,
             diagnostics_period_s,
-            state_publish_every: every as u32,
+            state_publish_every,
             phase_lock: get_bool(map, "phase_lock.enabled")?,
             phase_lock_offset_s,
             publish_tf: get_bool(map, "publish_tf")?,

@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::msgs::{JointState, JointTrajectory};
+use super::msgs::{Duration, JointState, JointTrajectory, JointTrajectoryPoint};
 use crate::control::trajectory::{Knot, Trajectory, MAX_POINTS};
 use crate::model::Limits;
 
@@ -72,90 +72,120 @@ pub fn trajectory_from_msg(
             msg.points.len()
         ));
     }
-    let n = msg.joint_names.len();
     let mut knots = Vec::with_capacity(msg.points.len());
     for (p, pt) in msg.points.iter().enumerate() {
-        if pt.positions.len() != n {
-            return Err(format!(
-                "setpoint point {p}: positions has {} values for {n} joint_names",
-                pt.positions.len()
-            ));
-        }
-        if !pt.velocities.is_empty() && pt.velocities.len() != n {
-            return Err(format!(
-                "setpoint point {p}: velocities has {} values for {n} joint_names (give none or one per joint)",
-                pt.velocities.len()
-            ));
-        }
-        if !pt.accelerations.is_empty() && pt.accelerations.len() != n {
-            return Err(format!(
-                "setpoint point {p}: accelerations has {} values for {n} joint_names",
-                pt.accelerations.len()
-            ));
-        }
-        if !pt.effort.is_empty() && pt.effort.len() != n {
-            return Err(format!(
-                "setpoint point {p}: effort has {} values for {n} joint_names",
-                pt.effort.len()
-            ));
-        }
-        let t = pt.time_from_start.sec as f64 + pt.time_from_start.nanosec as f64 * 1e-9;
-        if pt.time_from_start.sec < 0 || pt.time_from_start.nanosec >= 1_000_000_000 {
-            return Err(format!(
-                "setpoint point {p}: time_from_start ({}, {}) is not a valid non-negative duration",
-                pt.time_from_start.sec, pt.time_from_start.nanosec
-            ));
-        }
-        let mut position = Vector3::repeat(f64::NAN);
-        let mut velocity = Vector3::repeat(f64::NAN);
-        for (k, &i) in idx.iter().enumerate() {
-            let q = pt.positions[k];
-            if !q.is_finite() {
-                return Err(format!(
-                    "setpoint point {p}: position of `{}` = {q} is not finite",
-                    msg.joint_names[k]
-                ));
-            }
-            if q < limits.position_min[i] || q > limits.position_max[i] {
-                return Err(format!(
-                    "setpoint point {p}: `{}` = {q} is outside its limits [{}, {}]",
-                    msg.joint_names[k], limits.position_min[i], limits.position_max[i]
-                ));
-            }
-            position[i] = q;
-            if let Some(v) = pt.velocities.get(k) {
-                if !v.is_finite() {
-                    return Err(format!(
-                        "setpoint point {p}: velocity of `{}` = {v} is not finite",
-                        msg.joint_names[k]
-                    ));
-                }
-                if v.abs() > limits.velocity_max[i] {
-                    return Err(format!(
-                        "setpoint point {p}: velocity of `{}` = {v} exceeds its limit {}",
-                        msg.joint_names[k], limits.velocity_max[i]
-                    ));
-                }
-                velocity[i] = *v;
-            }
-            if let Some(a) = pt.accelerations.get(k) {
-                if !a.is_finite() {
-                    return Err(format!(
-                        "setpoint point {p}: acceleration of `{}` = {a} is not finite",
-                        msg.joint_names[k]
-                    ));
-                }
-            }
-        }
-        knots.push(Knot {
-            time_s: t,
-            position,
-            velocity,
-        });
+        knots.push(knot_from_point(p, pt, &msg.joint_names, &idx, limits)?);
     }
     Trajectory::from_points(&knots)
         .map(Some)
         .map_err(|e| format!("setpoint: {e}"))
+}
+
+/// Point `p` of a setpoint as a knot in model order (`idx[k]`: the model joint of
+/// `names[k]`); joints the message does not name stay NaN.
+fn knot_from_point(
+    p: usize,
+    pt: &JointTrajectoryPoint,
+    names: &[String],
+    idx: &[usize],
+    limits: &Limits,
+) -> Result<Knot, String> {
+    check_point_lengths(p, pt, names.len())?;
+    let time_s = time_from_start_s(p, &pt.time_from_start)?;
+    let mut position = Vector3::repeat(f64::NAN);
+    let mut velocity = Vector3::repeat(f64::NAN);
+    for (k, &i) in idx.iter().enumerate() {
+        let name = &names[k];
+        position[i] = checked_position(p, name, pt.positions[k], limits.position_min[i], limits.position_max[i])?;
+        if let Some(&v) = pt.velocities.get(k) {
+            velocity[i] = checked_velocity(p, name, v, limits.velocity_max[i])?;
+        }
+        if let Some(&a) = pt.accelerations.get(k) {
+            check_acceleration(p, name, a)?;
+        }
+    }
+    Ok(Knot {
+        time_s,
+        position,
+        velocity,
+    })
+}
+
+/// Point `p` has one position per joint name (`n`) and none or one velocity,
+/// acceleration and effort per joint name.
+fn check_point_lengths(p: usize, pt: &JointTrajectoryPoint, n: usize) -> Result<(), String> {
+    if pt.positions.len() != n {
+        return Err(format!(
+            "setpoint point {p}: positions has {} values for {n} joint_names",
+            pt.positions.len()
+        ));
+    }
+    if !pt.velocities.is_empty() && pt.velocities.len() != n {
+        return Err(format!(
+            "setpoint point {p}: velocities has {} values for {n} joint_names (give none or one per joint)",
+            pt.velocities.len()
+        ));
+    }
+    if !pt.accelerations.is_empty() && pt.accelerations.len() != n {
+        return Err(format!(
+            "setpoint point {p}: accelerations has {} values for {n} joint_names",
+            pt.accelerations.len()
+        ));
+    }
+    if !pt.effort.is_empty() && pt.effort.len() != n {
+        return Err(format!(
+            "setpoint point {p}: effort has {} values for {n} joint_names",
+            pt.effort.len()
+        ));
+    }
+    Ok(())
+}
+
+/// Point `p`'s `time_from_start` in s; it must be a valid non-negative duration.
+fn time_from_start_s(p: usize, d: &Duration) -> Result<f64, String> {
+    if d.sec < 0 || d.nanosec >= 1_000_000_000 {
+        return Err(format!(
+            "setpoint point {p}: time_from_start ({}, {}) is not a valid non-negative duration",
+            d.sec, d.nanosec
+        ));
+    }
+    Ok(d.sec as f64 + d.nanosec as f64 * 1e-9)
+}
+
+/// The position `q` of joint `name` in point `p` (m or rad): finite and within [min, max].
+fn checked_position(p: usize, name: &str, q: f64, min: f64, max: f64) -> Result<f64, String> {
+    if !q.is_finite() {
+        return Err(format!("setpoint point {p}: position of `{name}` = {q} is not finite"));
+    }
+    if q < min || q > max {
+        return Err(format!(
+            "setpoint point {p}: `{name}` = {q} is outside its limits [{min}, {max}]"
+        ));
+    }
+    Ok(q)
+}
+
+/// The velocity `v` of joint `name` in point `p` (m/s or rad/s): finite and |v| ≤ `max`.
+fn checked_velocity(p: usize, name: &str, v: f64, max: f64) -> Result<f64, String> {
+    if !v.is_finite() {
+        return Err(format!("setpoint point {p}: velocity of `{name}` = {v} is not finite"));
+    }
+    if v.abs() > max {
+        return Err(format!(
+            "setpoint point {p}: velocity of `{name}` = {v} exceeds its limit {max}"
+        ));
+    }
+    Ok(v)
+}
+
+/// The acceleration `a` of joint `name` in point `p` is finite (it is not used otherwise).
+fn check_acceleration(p: usize, name: &str, a: f64) -> Result<(), String> {
+    if !a.is_finite() {
+        return Err(format!(
+            "setpoint point {p}: acceleration of `{name}` = {a} is not finite"
+        ));
+    }
+    Ok(())
 }
 
 /// A validated joint state (model order).
