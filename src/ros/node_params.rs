@@ -731,69 +731,116 @@ pub fn sim_defaults() -> ParamMap {
     param_schema::SIM.defaults(&ParamMap::new())
 }
 
+/// `substeps`: integration steps per sim cycle, in 1..=1000.
+fn sim_substeps(map: &ParamMap) -> Result<u32, NodeParamError> {
+    let substeps = get_i64(map, "substeps")?;
+    if !(1..=1000).contains(&substeps) {
+        return Err(invalid("substeps", "must be in 1..=1000"));
+    }
+    Ok(substeps as u32)
+}
+
+/// `initial_position` (m or rad per joint): inside `model`'s joint limits.
+fn initial_position(map: &ParamMap, model: &ModelParams) -> Result<Vector3<f64>, NodeParamError> {
+    let initial_position = get_vec3(map, "initial_position")?;
+    if !model.limits().contains_position(&initial_position) {
+        return Err(invalid(
+            "initial_position",
+            format!("{initial_position:?} is outside the joint limits"),
+        ));
+    }
+    Ok(initial_position)
+}
+
+/// `timeout_action`: `brake` or `zero_effort`.
+fn timeout_action(map: &ParamMap) -> Result<TimeoutAction, NodeParamError> {
+    match get_str(map, "timeout_action")?.as_str() {
+        "brake" => Ok(TimeoutAction::Brake),
+        "zero_effort" => Ok(TimeoutAction::ZeroEffort),
+        other => Err(invalid(
+            "timeout_action",
+            format!("`{other}`: must be `brake` or `zero_effort`"),
+        )),
+    }
+}
+
+/// `name`: three standard deviations (one per joint), each >= 0.
+fn std_devs(map: &ParamMap, name: &str) -> Result<Vector3<f64>, NodeParamError> {
+    let v = get_vec3(map, name)?;
+    if v.iter().any(|x| *x < 0.0) {
+        return Err(invalid(name, "standard deviations must be >= 0"));
+    }
+    Ok(v)
+}
+
+/// `payload_kg` (kg): finite and >= 0.
+fn payload_kg(map: &ParamMap) -> Result<f64, NodeParamError> {
+    let payload_kg = get_f64(map, "payload_kg")?;
+    if !(payload_kg.is_finite() && payload_kg >= 0.0) {
+        return Err(invalid("payload_kg", "must be finite and >= 0"));
+    }
+    Ok(payload_kg)
+}
+
+/// `noise.seed`: >= 0.
+fn noise_seed(map: &ParamMap) -> Result<u64, NodeParamError> {
+    let seed = get_i64(map, "noise.seed")?;
+    if seed < 0 {
+        return Err(invalid("noise.seed", "must be >= 0"));
+    }
+    Ok(seed as u64)
+}
+
+/// `disturbance.start` (s of plant time): finite and >= 0.
+fn disturbance_start_s(map: &ParamMap) -> Result<f64, NodeParamError> {
+    let disturbance_start_s = get_f64(map, "disturbance.start")?;
+    if !(disturbance_start_s.is_finite() && disturbance_start_s >= 0.0) {
+        return Err(invalid(
+            "disturbance.start",
+            format!("{disturbance_start_s} s must be finite and >= 0"),
+        ));
+    }
+    Ok(disturbance_start_s)
+}
+
+/// Lockstep (`use_sim_time` with `lockstep`) needs stamped commands, which
+/// `float64_multi_array` does not carry.
+fn check_lockstep_commands(
+    command_interface: CommandInterface,
+    use_sim_time: bool,
+    lockstep: bool,
+) -> Result<(), NodeParamError> {
+    if command_interface == CommandInterface::Float64MultiArray && use_sim_time && lockstep {
+        return Err(invalid(
+            "command_interface",
+            "float64_multi_array commands carry no stamp, so lockstep (use_sim_time with lockstep) \
+             cannot tell which state they answer: use joint_state, or lockstep:=false",
+        ));
+    }
+    Ok(())
+}
+
 impl SimParams {
+    /// Typed, validated view of the sim's parameters.
     pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
         let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
-        let substeps = get_i64(map, "substeps")?;
-        if !(1..=1000).contains(&substeps) {
-            return Err(invalid("substeps", "must be in 1..=1000"));
-        }
+        let substeps = sim_substeps(map)?;
         let (model_spec, model) = load_model(map)?;
         let joint_names = joint_names(map, &model)?;
-        let initial_position = get_vec3(map, "initial_position")?;
-        if !model.limits().contains_position(&initial_position) {
-            return Err(invalid(
-                "initial_position",
-                format!("{initial_position:?} is outside the joint limits"),
-            ));
-        }
-        let timeout_action = match get_str(map, "timeout_action")?.as_str() {
-            "brake" => TimeoutAction::Brake,
-            "zero_effort" => TimeoutAction::ZeroEffort,
-            other => {
-                return Err(invalid(
-                    "timeout_action",
-                    format!("`{other}`: must be `brake` or `zero_effort`"),
-                ))
-            }
-        };
-        let nonneg3 = |name: &str| -> Result<Vector3<f64>, NodeParamError> {
-            let v = get_vec3(map, name)?;
-            if v.iter().any(|x| *x < 0.0) {
-                return Err(invalid(name, "standard deviations must be >= 0"));
-            }
-            Ok(v)
-        };
-        let payload_kg = get_f64(map, "payload_kg")?;
-        if !(payload_kg.is_finite() && payload_kg >= 0.0) {
-            return Err(invalid("payload_kg", "must be finite and >= 0"));
-        }
-        let seed = get_i64(map, "noise.seed")?;
-        if seed < 0 {
-            return Err(invalid("noise.seed", "must be >= 0"));
-        }
+        let initial_position = initial_position(map, &model)?;
+        let timeout_action = timeout_action(map)?;
+        let payload_kg = payload_kg(map)?;
+        let noise_seed = noise_seed(map)?;
         let disturbance_effort = get_vec3(map, "disturbance.effort")?;
-        let disturbance_start_s = get_f64(map, "disturbance.start")?;
-        if !(disturbance_start_s.is_finite() && disturbance_start_s >= 0.0) {
-            return Err(invalid(
-                "disturbance.start",
-                format!("{disturbance_start_s} s must be finite and >= 0"),
-            ));
-        }
+        let disturbance_start_s = disturbance_start_s(map)?;
         let command_interface = command_interface(map)?;
         let command_order = command_order(map, &joint_names)?;
         let use_sim_time = get_bool(map, "use_sim_time")?;
         let lockstep = get_bool(map, "lockstep")?;
-        if command_interface == CommandInterface::Float64MultiArray && use_sim_time && lockstep {
-            return Err(invalid(
-                "command_interface",
-                "float64_multi_array commands carry no stamp, so lockstep (use_sim_time with lockstep) \
-                 cannot tell which state they answer: use joint_state, or lockstep:=false",
-            ));
-        }
+        check_lockstep_commands(command_interface, use_sim_time, lockstep)?;
         Ok(Self {
             rate_hz,
-            substeps: substeps as u32,
+            substeps,
             model_spec,
             model,
             joint_names,
@@ -804,9 +851,9 @@ impl SimParams {
             timeout_action,
             brake_rate: positive("brake_rate", get_f64(map, "brake_rate")?)?,
             end_stops: get_bool(map, "end_stops")?,
-            noise_position_std: nonneg3("noise.position_std")?,
-            noise_velocity_std: nonneg3("noise.velocity_std")?,
-            noise_seed: seed as u64,
+            noise_position_std: std_devs(map, "noise.position_std")?,
+            noise_velocity_std: std_devs(map, "noise.velocity_std")?,
+            noise_seed,
             payload_kg,
             use_sim_time,
             lockstep,
