@@ -12,21 +12,7 @@ use tracing::warn;
 use crate::ros::lifecycle::{self as lc, Machine, Outcome, State, Step};
 use crate::ros::lifecycle_services::LifecycleServices;
 
-/// The current-thread runtime and the local task set every node's I/O loop runs on.
-pub fn runtime() -> anyhow::Result<(tokio::runtime::Runtime, tokio::task::LocalSet)> {
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    Ok((rt, tokio::task::LocalSet::new()))
-}
-
-/// Start `node`'s ros2-client spinner (discovery, `ros_discovery_info`, parameters) as a
-/// local task. Call inside the [`runtime`]'s local set.
-pub fn spin(node: &mut Node) -> anyhow::Result<()> {
-    let spinner = node.spinner()?;
-    tokio::task::spawn_local(async move {
-        let _ = spinner.spin().await;
-    });
-    Ok(())
-}
+pub use crate::ros::bus::{runtime, spin};
 
 /// A signal the node reacts to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

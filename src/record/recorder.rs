@@ -614,8 +614,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
         dropped: dropped.clone(),
     }));
 
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    let local = tokio::task::LocalSet::new();
+    let (rt, local) = crate::ros::bus::runtime()?;
     let mut node = node;
     let loop_result: Result<()> = local.block_on(&rt, async {
         let spinner = node.spinner()?;

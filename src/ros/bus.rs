@@ -84,3 +84,19 @@ pub fn topic(
 ) -> anyhow::Result<ros2_client::dds::rustdds::Topic> {
     Ok(node.create_topic(&topic_name(resolved)?, MessageTypeName::new(pkg, ty), qos)?)
 }
+
+/// The current-thread runtime and the local task set every node's I/O loop runs on.
+pub fn runtime() -> anyhow::Result<(tokio::runtime::Runtime, tokio::task::LocalSet)> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    Ok((rt, tokio::task::LocalSet::new()))
+}
+
+/// Start `node`'s ros2-client spinner (discovery, `ros_discovery_info`, parameters) as a
+/// local task. Call inside the [`runtime`]'s local set.
+pub fn spin(node: &mut Node) -> anyhow::Result<()> {
+    let spinner = node.spinner()?;
+    tokio::task::spawn_local(async move {
+        let _ = spinner.spin().await;
+    });
+    Ok(())
+}

@@ -511,8 +511,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
         bad_js_warned: false,
     }));
 
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-    let local = tokio::task::LocalSet::new();
+    let (rt, local) = crate::ros::bus::runtime()?;
     let mut node = node;
     let take_period = opts.take_period.max(Duration::from_millis(1));
     let loop_result: Result<()> = local.block_on(&rt, async {
