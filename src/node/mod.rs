@@ -5,6 +5,7 @@ pub mod iae;
 pub mod log_throttle;
 pub mod loop_core;
 pub mod params;
+pub mod plant_core;
 pub mod shell;
 pub mod sim;
 

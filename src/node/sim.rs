@@ -23,113 +23,16 @@ use crate::ros::bus::{make_context, qos_publisher, qos_stream_subscription, topi
 use crate::ros::msgs::{
     self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, StringMsg, TfMessage,
 };
-use crate::ros::node_params::{self as np, CommandInterface, SimParams, TimeoutAction};
+use crate::ros::node_params::{self as np, CommandInterface, SimParams};
 use crate::ros::param_schema::SIM;
 use crate::ros::param_services::ParameterServices;
 use crate::ros::param_store::ParamStore;
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};
 use crate::rt::handoff::Slot;
 use crate::sim::episode::Noise;
-use crate::sim::Plant;
 
-/// A validated command (model order).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CommandSample {
-    pub effort: Vector3<f64>,
-    pub stamp_ns: i64,
-    pub recv_ns: i64,
-}
-
-/// Validate a `joint_commands` message: efforts for our three joints, matched by name.
-pub fn command_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) -> Result<CommandSample, String> {
-    if msg.effort.len() != msg.name.len() {
-        return Err(format!(
-            "joint_commands: effort has {} values for {} names",
-            msg.effort.len(),
-            msg.name.len()
-        ));
-    }
-    let mut effort = Vector3::zeros();
-    for (i, j) in joints.iter().enumerate() {
-        let Some(k) = msg.name.iter().position(|n| n == j) else {
-            return Err(format!(
-                "joint_commands: joint `{j}` missing (got: {})",
-                crate::ros::setpoint::name_list(&msg.name)
-            ));
-        };
-        if msg.name.iter().filter(|n| *n == j).count() > 1 {
-            return Err(format!("joint_commands: joint `{j}` named more than once"));
-        }
-        let e = msg.effort[k];
-        if !e.is_finite() {
-            return Err(format!("joint_commands: effort of `{j}` = {e} is not finite"));
-        }
-        effort[i] = e;
-    }
-    let st = &msg.header.stamp;
-    Ok(CommandSample {
-        effort,
-        stamp_ns: st.sec as i64 * 1_000_000_000 + st.nanosec as i64,
-        recv_ns,
-    })
-}
-
-/// Validate a `std_msgs/Float64MultiArray` command (ros2_control's
-/// `JointGroupEffortController` layout): `data[k]` is the effort of joint
-/// `joints[order[k]]`. It carries no stamp: `stamp_ns` is the wall time it arrived
-/// (`wall_ns`), so its age counts from then.
-pub fn command_from_array(
-    msg: &crate::ros::msgs::Float64MultiArray,
-    joints: &[String; 3],
-    order: &[usize; 3],
-    recv_ns: i64,
-    wall_ns: i64,
-) -> Result<CommandSample, String> {
-    if msg.data.len() != 3 {
-        return Err(format!(
-            "joint_commands: Float64MultiArray has {} values, needs 3 (joints {:?})",
-            msg.data.len(),
-            order.map(|i| joints[i].as_str())
-        ));
-    }
-    let mut effort = Vector3::zeros();
-    for (k, &i) in order.iter().enumerate() {
-        let e = msg.data[k];
-        if !e.is_finite() {
-            return Err(format!(
-                "joint_commands: data[{k}] (effort of `{}`) = {e} is not finite",
-                joints[i]
-            ));
-        }
-        effort[i] = e;
-    }
-    Ok(CommandSample {
-        effort,
-        stamp_ns: wall_ns,
-        recv_ns,
-    })
-}
-
-/// The disturbance force acting at plant time `t_s` (zero before `disturbance.start`).
-pub fn disturbance_at(p: &SimParams, t_s: f64) -> Vector3<f64> {
-    if t_s >= p.disturbance_start_s {
-        p.disturbance_effort
-    } else {
-        Vector3::zeros()
-    }
-}
-
-/// The force the plant feels when commands have timed out.
-pub fn timeout_force(plant: &Plant, action: TimeoutAction, brake_rate: f64, x: &PlantState) -> Vector3<f64> {
-    match action {
-        TimeoutAction::ZeroEffort => Vector3::zeros(),
-        // viscous brake holding against gravity: τ = G(q) − D(q) b q̇
-        TimeoutAction::Brake => {
-            let d = &plant.dynamics;
-            d.gravity(&x.position) - d.mass_diagonal(&x.position).component_mul(&x.velocity) * brake_rate
-        }
-    }
-}
+pub use super::plant_core::{command_from_array, command_from_msg, disturbance_at, timeout_force, CommandSample};
+use super::plant_core::{CommandEvent, PlantRules};
 
 struct Shared {
     command: Slot<CommandSample>,
@@ -210,26 +113,24 @@ fn publish_state(p: &SimPubs, names: &[String], x: &PlantState, effort: &Vector3
 struct PlantLoop {
     shared: Arc<Shared>,
     p: SimParams,
-    plant: Plant,
+    rules: PlantRules,
     pubs: SimPubs,
     names: Vec<String>,
     period_ns: i64,
-    dt: f64,
     noise: Option<Noise>,
 }
 
 impl PlantLoop {
-    fn new(shared: Arc<Shared>, p: SimParams, plant: Plant, pubs: SimPubs) -> Self {
+    fn new(shared: Arc<Shared>, p: SimParams, pubs: SimPubs) -> Self {
         let noise = (p.noise_position_std.norm() > 0.0 || p.noise_velocity_std.norm() > 0.0)
             .then(|| Noise::new(p.noise_seed, p.noise_position_std, p.noise_velocity_std));
         Self {
             names: p.joint_names.to_vec(),
             period_ns: (1e9 / p.rate_hz).round() as i64,
-            dt: 1.0 / p.rate_hz,
             noise,
             shared,
+            rules: PlantRules::new(&p),
             p,
-            plant,
             pubs,
         }
     }
@@ -244,20 +145,17 @@ impl PlantLoop {
 
     /// The actuators' limits on `u` (counted when they bite).
     fn clamp(&self, u: Vector3<f64>) -> Vector3<f64> {
-        let limit = self.plant.limits.effort_max;
-        let c = u.zip_map(&limit, |v, l| v.clamp(-l, l));
-        if c != u {
+        let (c, clamped) = self.rules.clamp(u);
+        if clamped {
             self.shared.clamped.fetch_add(1, Relaxed);
         }
         c
     }
 
-    /// One step with `force` applied over period `k` (plus the disturbance from plant time
-    /// `disturbance_start_s` = k·dt on).
+    /// One step with `force` applied over period `k` ([`PlantRules::step`]), counted.
     fn step(&self, x: &PlantState, force: &Vector3<f64>, k: i64) -> PlantState {
-        let d = disturbance_at(&self.p, k as f64 * self.dt);
         self.shared.steps.fetch_add(1, Relaxed);
-        self.plant.step(x, &(force + d), self.dt)
+        self.rules.step(x, force, k)
     }
 
     fn publish(&self, x: &PlantState, effort: &Vector3<f64>, stamp: m::Time) {
@@ -287,7 +185,7 @@ impl PlantLoop {
             let force = if active {
                 self.force(now, last, &x)
             } else {
-                timeout_force(&self.plant, self.p.timeout_action, self.p.brake_rate, &x)
+                self.rules.timeout_force(&x)
             };
             // inactive in simulated time: the plant's clock stops (the state is repeated)
             if active || !self.p.use_sim_time {
@@ -305,34 +203,31 @@ impl PlantLoop {
         }
     }
 
-    /// The force of this period: the last command while it is fresh — its age counted
-    /// since it was read and (wall clock) since the state it answers was stamped, so
-    /// commands queued during a stall of this process count as old —, else `timeout_action`.
+    /// The force of this period ([`PlantRules::command_force`]): the fresh command,
+    /// clamped, else `timeout_action`; the timeout's start and end counted and logged.
     fn force(&self, now: i64, last: Option<CommandSample>, x: &PlantState) -> Vector3<f64> {
-        let timeout_ns = (self.p.command_timeout_s * 1e9) as i64;
         let (wsec, wnsec) = wall_time();
         let wall_ns = wsec as i64 * 1_000_000_000 + wnsec as i64;
-        let fresh = last.is_some_and(|c| {
-            now - c.recv_ns <= timeout_ns && (self.p.use_sim_time || wall_ns - c.stamp_ns <= timeout_ns)
-        });
         let shared = &self.shared;
-        if fresh {
-            if shared.timed_out.swap(false, Relaxed) {
-                info!("commands resumed");
+        let r = self
+            .rules
+            .command_force(last, now, wall_ns, x, shared.timed_out.load(Relaxed));
+        shared.timed_out.store(r.timed_out, Relaxed);
+        if r.clamped {
+            shared.clamped.fetch_add(1, Relaxed);
+        }
+        match r.event {
+            CommandEvent::Resumed => info!("commands resumed"),
+            CommandEvent::TimedOut => {
+                shared.timeouts.fetch_add(1, Relaxed);
+                warn!(
+                    "no command for {:.3} s: {:?}",
+                    self.p.command_timeout_s, self.p.timeout_action
+                );
             }
-            return self.clamp(last.map(|c| c.effort).unwrap_or_default());
+            CommandEvent::None => {}
         }
-        if last.is_some() && !shared.timed_out.swap(true, Relaxed) {
-            shared.timeouts.fetch_add(1, Relaxed);
-            warn!(
-                "no command for {:.3} s: {:?}",
-                self.p.command_timeout_s, self.p.timeout_action
-            );
-        }
-        if last.is_none() {
-            shared.timed_out.store(true, Relaxed);
-        }
-        timeout_force(&self.plant, self.p.timeout_action, self.p.brake_rate, x)
+        r.force
     }
 }
 
@@ -591,13 +486,7 @@ fn create_tf(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(TfPub, ro
 /// Step 4: the plant loop's thread (wall clock, or simulated time without lockstep), or in
 /// lockstep the plant the I/O thread steps per command.
 fn start_thread(shared: &Arc<Shared>, p: &SimParams, pubs: SimPubs) -> Result<PlantRun> {
-    let mut plant = Plant::new(
-        p.model.dynamics().with_payload(p.payload_kg),
-        p.model.limits(),
-        p.substeps,
-    );
-    plant.end_stops = p.end_stops;
-    let pl = PlantLoop::new(shared.clone(), p.clone(), plant, pubs);
+    let pl = PlantLoop::new(shared.clone(), p.clone(), pubs);
     if p.use_sim_time && p.lockstep {
         return Ok(PlantRun::Lockstep(Box::new(Lockstep::start(pl))));
     }
