@@ -40,16 +40,15 @@ pub(crate) fn create_tf_and_description(
     ros2_client::Publisher<crate::ros::msgs::TfMessage>,
     ros2_client::Publisher<crate::ros::msgs::StringMsg>,
 )> {
-    use crate::ros::bus::{qos_publisher, topic};
+    use crate::ros::bus::{publisher, qos_publisher};
     use crate::ros::msgs::{StringMsg, TfMessage};
-    let t_tf = topic(node, "/tf", "tf2_msgs", "TFMessage", &qos_publisher(10))?;
+    let tf = publisher::<TfMessage>(node, "/tf", &qos_publisher(10))?;
     let desc_qos = qos_publisher(1).durability(ros2_client::qos::Durability::TransientLocal);
-    let t_desc = topic(node, description_topic, "std_msgs", "String", &desc_qos)?;
-    let description = node.create_publisher::<StringMsg>(&t_desc, None)?;
+    let description = publisher::<StringMsg>(node, description_topic, &desc_qos)?;
     let _ = description.publish(StringMsg {
         data: crate::model::urdf::to_urdf(model),
     });
-    Ok((node.create_publisher::<TfMessage>(&t_tf, None)?, description))
+    Ok((tf, description))
 }
 
 /// `tracing` to stderr, filtered by `RUST_LOG` (default `info`, with the DDS stack's

@@ -19,7 +19,7 @@ use super::params::{self as node_params, NodeParams, ParamEvent};
 use super::shell::{self, Lifecycle, Managed, Signal, Signals};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
-use crate::ros::bus::{make_context, qos_publisher, qos_stream_subscription, topic};
+use crate::ros::bus::{make_context, publisher, qos_publisher, qos_stream_subscription, subscription};
 use crate::ros::msgs::{
     self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, StringMsg, TfMessage,
 };
@@ -412,41 +412,16 @@ enum CommandSubscription {
 fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topics, SimPubs)> {
     let p = &start.params;
     let resolve = |t: &str| start.args.resolve_topic(t, &start.ns);
-    let t_states = topic(
-        node,
-        &resolve("joint_states"),
-        "sensor_msgs",
-        "JointState",
-        &qos_publisher(10),
-    )?;
+    let out = qos_publisher(10);
     // best-effort in lockstep too: an unanswered state is resent every 50 ms (`LOCKSTEP_RETRY`)
     let cmd_qos = qos_stream_subscription(10);
+    let cmd = resolve("joint_commands");
     let commands = match p.command_interface {
-        CommandInterface::JointState => {
-            let t = topic(node, &resolve("joint_commands"), "sensor_msgs", "JointState", &cmd_qos)?;
-            CommandSubscription::JointState(node.create_subscription(&t, None)?)
-        }
-        CommandInterface::Float64MultiArray => {
-            let t = topic(
-                node,
-                &resolve("joint_commands"),
-                "std_msgs",
-                "Float64MultiArray",
-                &cmd_qos,
-            )?;
-            CommandSubscription::Array(node.create_subscription(&t, None)?)
-        }
+        CommandInterface::JointState => CommandSubscription::JointState(subscription(node, &cmd, &cmd_qos)?),
+        CommandInterface::Float64MultiArray => CommandSubscription::Array(subscription(node, &cmd, &cmd_qos)?),
     };
-    let t_diag = topic(
-        node,
-        &resolve("/diagnostics"),
-        "diagnostic_msgs",
-        "DiagnosticArray",
-        &qos_publisher(10),
-    )?;
     let clock = if p.use_sim_time {
-        let t = topic(node, "/clock", "rosgraph_msgs", "Clock", &qos_publisher(1))?;
-        Some(node.create_publisher::<Clock>(&t, None)?)
+        Some(publisher::<Clock>(node, "/clock", &qos_publisher(1))?)
     } else {
         None
     };
@@ -457,13 +432,13 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
         (None, None)
     };
     let pubs = SimPubs {
-        states: node.create_publisher(&t_states, None)?,
+        states: publisher(node, &resolve("joint_states"), &out)?,
         clock,
         tf,
     };
     let topics = Topics {
         commands,
-        diagnostics: node.create_publisher::<DiagnosticArray>(&t_diag, None)?,
+        diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,
         _description: description,
     };
     Ok((topics, pubs))

@@ -85,6 +85,27 @@ pub fn topic(
     Ok(node.create_topic(&topic_name(resolved)?, MessageTypeName::new(pkg, ty), qos)?)
 }
 
+/// A publisher of message type `M` (its ROS name from [`RosMessage`]: no type-name
+/// strings at the call site) on a resolved topic name.
+pub fn publisher<M: super::msgs::RosMessage + ros2_client::Message>(
+    node: &mut Node,
+    resolved: &str,
+    qos: &QosProfile,
+) -> anyhow::Result<ros2_client::Publisher<M>> {
+    let t = topic(node, resolved, M::PACKAGE, M::NAME, qos)?;
+    Ok(node.create_publisher::<M>(&t, None)?)
+}
+
+/// A subscription of message type `M` on a resolved topic name (see [`publisher`]).
+pub fn subscription<M: super::msgs::RosMessage + ros2_client::Message + 'static>(
+    node: &mut Node,
+    resolved: &str,
+    qos: &QosProfile,
+) -> anyhow::Result<ros2_client::Subscription<M>> {
+    let t = topic(node, resolved, M::PACKAGE, M::NAME, qos)?;
+    Ok(node.create_subscription::<M>(&t, None)?)
+}
+
 /// The current-thread runtime and the local task set every node's I/O loop runs on.
 pub fn runtime() -> anyhow::Result<(tokio::runtime::Runtime, tokio::task::LocalSet)> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;

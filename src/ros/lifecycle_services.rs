@@ -8,7 +8,7 @@
 //! (as rclcpp runs `on_configure` & co. inside the `change_state` callback), so the reply
 //! says whether the step succeeded.
 
-use ros2_client::{MessageTypeName, Name, Node, Publisher};
+use ros2_client::{Node, Publisher};
 use serde::{Deserialize, Serialize};
 use tracing::{info, warn};
 
@@ -119,13 +119,11 @@ impl LifecycleServices {
     pub fn new(node: &mut Node) -> anyhow::Result<Self> {
         let core = DualServices::new(node, &SPECS)?;
         let fqn = node.fully_qualified_name();
-        let name = Name::new(&fqn, "transition_event")?;
-        let topic = node.create_topic(
-            &name,
-            MessageTypeName::new("lifecycle_msgs", "TransitionEvent"),
+        let events = super::bus::publisher::<TransitionEvent>(
+            node,
+            &format!("{}/transition_event", fqn.trim_end_matches('/')),
             &qos_publisher(10),
         )?;
-        let events = node.create_publisher::<TransitionEvent>(&topic, None)?;
         Ok(Self { core, events, fqn })
     }
 

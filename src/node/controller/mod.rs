@@ -29,7 +29,9 @@ use super::params::{self as node_params, NodeParams};
 use crate::control::Controller;
 use crate::gains::ParamMap;
 use crate::node::NodeStart;
-use crate::ros::bus::{make_context, qos_publisher, qos_reliable_subscription, qos_stream_subscription, topic};
+use crate::ros::bus::{
+    make_context, publisher, qos_publisher, qos_reliable_subscription, qos_stream_subscription, subscription,
+};
 use crate::ros::msgs::{DiagnosticArray, JointState, JointTrajectory, StringMsg, TfMessage};
 use crate::ros::node_params::{self as np, CommandInterface, ControllerParams};
 use crate::ros::param_schema::CONTROLLER;
@@ -126,70 +128,34 @@ fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result
     // the sim's 50 ms resend (a reliable reader's repair waits for the 100 ms heartbeat), and
     // the ACKNACK per sample cost 13–42 % of the lockstep rate (README Speed)
     let state_qos = qos_stream_subscription(10);
-    let t_states = topic(node, &resolve("joint_states"), "sensor_msgs", "JointState", &state_qos)?;
-    let (cmd_pkg, cmd_type) = match p.command_interface {
-        CommandInterface::JointState => ("sensor_msgs", "JointState"),
-        CommandInterface::Float64MultiArray => ("std_msgs", "Float64MultiArray"),
-    };
-    let t_cmd = topic(node, &resolve("joint_commands"), cmd_pkg, cmd_type, &qos_publisher(10))?;
-    let traj_qos = qos_reliable_subscription(10);
-    let t_traj = topic(
-        node,
-        &resolve(&format!("{name}/joint_trajectory")),
-        "trajectory_msgs",
-        "JointTrajectory",
-        &traj_qos,
-    )?;
-    let t_cs = topic(
-        node,
-        &resolve(&format!("{name}/controller_state")),
-        "control_msgs",
-        "JointTrajectoryControllerState",
-        &qos_publisher(10),
-    )?;
-    let t_fz = topic(
-        node,
-        &resolve(&format!("{name}/fuzzy_state")),
-        "rpp_msgs",
-        "FuzzyPdState",
-        &qos_publisher(10),
-    )?;
-    let t_ad = topic(
-        node,
-        &resolve(&format!("{name}/adaptive_state")),
-        "rpp_msgs",
-        "AdaptiveState",
-        &qos_publisher(10),
-    )?;
-    let t_diag = topic(
-        node,
-        &resolve("/diagnostics"),
-        "diagnostic_msgs",
-        "DiagnosticArray",
-        &qos_publisher(10),
-    )?;
+    let out = qos_publisher(10);
     let (tf, description) = if p.publish_tf {
         let (tf, d) = create_tf(node, start)?;
         (Some(tf), Some(d))
     } else {
         (None, None)
     };
+    let cmd = resolve("joint_commands");
     let pubs = Publishers {
         command: match p.command_interface {
-            CommandInterface::JointState => CommandPublisher::JointState(node.create_publisher(&t_cmd, None)?),
+            CommandInterface::JointState => CommandPublisher::JointState(publisher(node, &cmd, &out)?),
             CommandInterface::Float64MultiArray => {
-                CommandPublisher::Array(node.create_publisher(&t_cmd, None)?, p.command_order)
+                CommandPublisher::Array(publisher(node, &cmd, &out)?, p.command_order)
             }
         },
-        state: node.create_publisher(&t_cs, None)?,
-        fuzzy: node.create_publisher(&t_fz, None)?,
-        adaptive: node.create_publisher(&t_ad, None)?,
+        state: publisher(node, &resolve(&format!("{name}/controller_state")), &out)?,
+        fuzzy: publisher(node, &resolve(&format!("{name}/fuzzy_state")), &out)?,
+        adaptive: publisher(node, &resolve(&format!("{name}/adaptive_state")), &out)?,
         tf,
     };
     let topics = Topics {
-        states: node.create_subscription::<JointState>(&t_states, None)?,
-        trajectories: node.create_subscription::<JointTrajectory>(&t_traj, None)?,
-        diagnostics: node.create_publisher::<DiagnosticArray>(&t_diag, None)?,
+        states: subscription::<JointState>(node, &resolve("joint_states"), &state_qos)?,
+        trajectories: subscription::<JointTrajectory>(
+            node,
+            &resolve(&format!("{name}/joint_trajectory")),
+            &qos_reliable_subscription(10),
+        )?,
+        diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,
         _description: description,
     };
     Ok((topics, pubs))
