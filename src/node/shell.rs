@@ -164,6 +164,17 @@ impl Lifecycle {
         }
     }
 
+    /// The service tick's lifecycle part: answer the pending requests; once finalized,
+    /// [`linger`](Self::linger) and return true (the node's loop ends).
+    pub async fn tick(&mut self, m: &mut dyn Managed, node: &mut Node) -> bool {
+        self.poll(m, node);
+        if self.state() != State::Finalized {
+            return false;
+        }
+        self.linger(m, node).await;
+        true
+    }
+
     /// Answer the pending lifecycle requests, running the steps they ask for.
     pub fn poll(&mut self, m: &mut dyn Managed, node: &mut Node) {
         let fqn = &self.fqn;

@@ -648,9 +648,7 @@ fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
                 }
                 _ = svc_tick.tick() => {
                     io.on_service_tick(&node, &services);
-                    lifecycle.poll(io, &mut node);
-                    if lifecycle.state() == crate::ros::lifecycle::State::Finalized {
-                        lifecycle.linger(io, &mut node).await;
+                    if lifecycle.tick(io, &mut node).await {
                         break;
                     }
                 }

@@ -20,8 +20,6 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use sha2::{Digest, Sha256};
-
 use super::typehash::{field_json, parse_field_type, type_hash as message_type_hash, FieldType, TypeHashError};
 use crate::ros::msgs::ALL_MESSAGES;
 
@@ -338,13 +336,7 @@ fn hash_in(all: &BTreeMap<String, Fields>, ros_type: &str) -> Result<String, Typ
         individual_json(ty, fields, &mut json);
     }
     json.push_str("]}");
-    let digest = Sha256::digest(json.as_bytes());
-    let mut s = String::with_capacity(7 + 64);
-    s.push_str("RIHS01_");
-    for b in digest {
-        let _ = write!(s, "{b:02x}");
-    }
-    Ok(s)
+    Ok(super::typehash::rihs01(&json))
 }
 
 /// `(DDS type name, RIHS01 hash)` of every type the nodes and the recorder may create an

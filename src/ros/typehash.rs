@@ -167,12 +167,16 @@ pub fn type_description_json(ros_type: &str) -> Result<String, TypeHashError> {
 
 /// `RIHS01_<64 hex digits>` of `ros_type`.
 pub fn type_hash(ros_type: &str) -> Result<String, TypeHashError> {
-    let json = type_description_json(ros_type)?;
+    Ok(rihs01(&type_description_json(ros_type)?))
+}
+
+/// `RIHS01_` and the SHA-256 of a type description's JSON, in lower-case hex.
+pub fn rihs01(json: &str) -> String {
     let digest = Sha256::digest(json.as_bytes());
     let mut s = String::with_capacity(7 + 64);
     s.push_str("RIHS01_");
     for b in digest {
         let _ = write!(s, "{b:02x}");
     }
-    Ok(s)
+    s
 }

@@ -252,9 +252,7 @@ pub(super) fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> R
                 },
                 _ = svc_tick.tick() => {
                     io.on_service_tick(&node, &services);
-                    lifecycle.poll(io, &mut node);
-                    if lifecycle.state() == crate::ros::lifecycle::State::Finalized {
-                        lifecycle.linger(io, &mut node).await;
+                    if lifecycle.tick(io, &mut node).await {
                         break;
                     }
                 }
