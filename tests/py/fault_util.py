@@ -22,32 +22,37 @@
 """
 from __future__ import annotations
 
-import itertools
 import json
 import math
 import os
 import random
 import re
 import struct
+import sys
 import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from node_util import DA, JOINTS, JS, JT, REPO_ROOT, TOL, Diag, Peer, _level, ordered, stamp_ns, stamp_s
+
+if str(REPO_ROOT / "tests" / "pyutil") not in sys.path:        # conftest put it there already
+    sys.path.insert(0, str(REPO_ROOT / "tests" / "pyutil"))
+from rpp_testutil import DomainPool  # noqa: E402
 
 SOAK = os.environ.get("RPP_SOAK", "").strip() not in ("", "0", "false", "no")
 ROGUE = "rogue"          # frame_id of everything a test injects on joint_commands
 MODEL_FILE = REPO_ROOT / "launch_scripts" / "config" / "model_physical.yaml"
 
 
-_domains = itertools.count()
+_DOMAINS = DomainPool(range(200, 230), stride=7)
 
 
 def next_domain_id() -> int:
     """A DDS domain for one fault/load test: 200..229, apart from conftest's 100..199 that
     the other bus tests (maybe running at the same time on this machine) take, so that
     two tests never share a domain (a second sim on joint_states would be a fault of its
-    own). Override of the ``domain_id`` fixture in test_faults.py and test_load.py."""
-    return 200 + (os.getpid() * 7 + next(_domains)) % 30
+    own). Override of the ``domain_id`` fixture in test_faults.py and test_load.py. No lock
+    file is taken: tests/ros2 (200..232, locked) running at the same time could pick one."""
+    return _DOMAINS.next()
 
 
 def dur(ci: float, soak: float) -> float:

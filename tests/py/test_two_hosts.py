@@ -35,6 +35,7 @@ from pathlib import Path
 import pytest
 
 from node_util import INITIAL, JOINTS, TARGET, TOL, ros_cmd
+from rpp_testutil import netns_delete, netns_exec      # tests/pyutil (on sys.path through conftest)
 
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "analysis"))
@@ -105,13 +106,7 @@ class TwoHosts:
 
     def delete(self) -> None:
         for ns in self.made:
-            r = subprocess.run(["ip", "netns", "pids", ns], capture_output=True, text=True, timeout=10)
-            for pid in r.stdout.split():
-                try:
-                    os.kill(int(pid), signal.SIGKILL)
-                except (ProcessLookupError, ValueError):
-                    pass
-            subprocess.run(["ip", "netns", "delete", ns], capture_output=True, timeout=20)
+            netns_delete(ns)          # SIGKILL what still runs in it, then `ip netns delete`
 
 
 @pytest.fixture
@@ -140,7 +135,7 @@ def _env(ros_env):
 
 
 def _in(ns, cmd):
-    return ["ip", "netns", "exec", ns, *[str(c) for c in cmd]]
+    return netns_exec(ns, cmd)
 
 
 def _setpoint(env, ns, q):

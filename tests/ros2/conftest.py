@@ -40,6 +40,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ros_util as ru  # noqa: E402
+from rpp_testutil import keep_phase_reports  # noqa: E402  (tests/pyutil, on sys.path through ros_util)
+
 
 def pytest_configure(config):
     # a SIGTERM (CI timeout) unwinds like Ctrl-C, so fixtures kill their processes and
@@ -49,11 +51,7 @@ def pytest_configure(config):
     signal.signal(signal.SIGTERM, _term)
 
 
-@pytest.hookimpl(tryfirst=True, hookwrapper=True)
-def pytest_runtest_makereport(item, call):
-    outcome = yield
-    rep = outcome.get_result()
-    setattr(item, f"rep_{rep.when}", rep)
+pytest_runtest_makereport = pytest.hookimpl(tryfirst=True, hookwrapper=True)(keep_phase_reports)
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):

@@ -23,6 +23,12 @@ Everything here is bounded in time and cleans up after itself:
   hangs every time (timeouts, no success).
 * ``REPORT`` — per (configuration, command) counts, printed by the conftest at the end
   of the session and written as JSON.
+
+``Proc``, ``rc_text``, ``group_members``, the binary lookup (``profiles``,
+``find_node_binary``), the domain lease and the namespace cleanup are those of
+tests/pyutil/rpp_testutil.py, shared with tests/py (standard library only; its docstring
+says what differed between the two suites' former copies); they are re-exported here, so
+``ru.Proc`` etc. keep working.
 """
 from __future__ import annotations
 
@@ -34,6 +40,7 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -41,9 +48,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+_PYUTIL = str(Path(__file__).resolve().parents[1] / "pyutil")
+if _PYUTIL not in sys.path:
+    sys.path.insert(0, _PYUTIL)
+import rpp_testutil as rt  # noqa: E402
+from rpp_testutil import (LAUNCH_SCRIPTS, REPO_ROOT, SIGNAL_NAMES, Proc, group_members,  # noqa: E402,F401
+                          profiles, rc_text)
+
 TESTS_ROS2 = Path(__file__).resolve().parent
-LAUNCH_SCRIPTS = REPO_ROOT / "launch_scripts"
 
 # RPP_ROS2_FULL=1: the brief's full counts (20 CLI runs per command and configuration,
 # the demo run in a network namespace too); the default fits CI's ~10 minutes
@@ -89,24 +101,10 @@ def ros_environment() -> Tuple[Optional[Dict[str, str]], str]:
     return res
 
 
-def profiles() -> List[str]:
-    """Cargo profiles to take the nodes from: $RPP_ROS2_PROFILE (debug or release) only,
-    else release, then debug."""
-    p = os.environ.get("RPP_ROS2_PROFILE", "").strip()
-    return [p] if p in ("debug", "release") else ["release", "debug"]
-
-
 def find_node_binary(name: str) -> Optional[Path]:
     """target/<profile>/NAME for the first profile of ``profiles()`` that has it
-    ($CARGO_TARGET_DIR, else the repository's target/)."""
-    root = Path(os.environ["CARGO_TARGET_DIR"]) if os.environ.get("CARGO_TARGET_DIR") else REPO_ROOT / "target"
-    if not root.is_absolute():
-        root = REPO_ROOT / root
-    for prof in profiles():
-        p = root / prof / name
-        if p.is_file() and os.access(p, os.X_OK):
-            return p
-    return None
+    ($CARGO_TARGET_DIR, else the repository's target/; see ``rpp_testutil.find_binary``)."""
+    return rt.find_binary(name, profiles())
 
 
 # ----------------------------------------------------------------------------------------
@@ -131,40 +129,17 @@ ALL_CONFIGS = [Config(FASTRTPS, "localhost"), Config(CYCLONE, "localhost"),
                Config(FASTRTPS, "netns"), Config(CYCLONE, "netns")]
 LOCALHOST_CONFIGS = [c for c in ALL_CONFIGS if c.discovery == "localhost"]
 
-DOMAINS = range(200, 233)           # tests/py uses 100..199
-_domain_counter = itertools.count()
+DOMAINS = range(200, 233)           # tests/py: 100..199 (conftest), 200..229 (fault_util, no lock)
+DOMAIN_POOL = rt.DomainPool(DOMAINS, stride=7)
 
 
-class DomainLease:
+class DomainLease(rt.DomainLease):
     """A ROS domain in 200..232 held exclusively (an flock on /tmp/rpp_ros2_domain_N.lock)
     while this object lives, so two runs of the suite on one machine (or two fixtures of
     one run) never share a domain. Released by ``release()`` or at process exit."""
 
     def __init__(self, timeout: float = 120.0):
-        import fcntl
-        self._fcntl = fcntl
-        start = os.getpid() * 7 + next(_domain_counter)
-        deadline = time.monotonic() + timeout
-        while True:
-            for k in range(len(DOMAINS)):
-                d = DOMAINS[(start + k) % len(DOMAINS)]
-                f = open(f"/tmp/rpp_ros2_domain_{d}.lock", "a")
-                try:
-                    fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except OSError:
-                    f.close()
-                    continue
-                self.domain_id, self._file = d, f
-                return
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"no free ROS domain in {DOMAINS.start}..{DOMAINS.stop - 1} within {timeout} s")
-            time.sleep(0.5)
-
-    def release(self) -> None:
-        if self._file is not None:
-            self._fcntl.flock(self._file.fileno(), self._fcntl.LOCK_UN)
-            self._file.close()
-            self._file = None
+        super().__init__(DOMAIN_POOL, timeout)
 
 
 # ----------------------------------------------------------------------------------------
@@ -211,131 +186,23 @@ class Netns:
         return ns
 
     def wrap(self, cmd: Sequence[str]) -> List[str]:
-        return ["ip", "netns", "exec", self.name, *[str(c) for c in cmd]]
+        return rt.netns_exec(self.name, cmd)
 
     def pids(self) -> List[int]:
-        r = subprocess.run(["ip", "netns", "pids", self.name], capture_output=True, text=True, timeout=10)
-        return [int(x) for x in r.stdout.split()] if r.returncode == 0 else []
+        return rt.netns_pids(self.name)
 
     def delete(self) -> None:
         # whatever still runs in it is ours (only our processes were started there)
-        for pid in self.pids():
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        subprocess.run(["ip", "netns", "delete", self.name], capture_output=True, timeout=20)
+        rt.netns_delete(self.name)
         _live_netns.pop(self.name, None)
 
 
 # ----------------------------------------------------------------------------------------
 # processes
 
-SIGNAL_NAMES = {int(s): s.name for s in signal.Signals}
-
-
-def rc_text(rc: Optional[int]) -> str:
-    if rc is None:
-        return "running"
-    if rc < 0:
-        return f"killed by {SIGNAL_NAMES.get(-rc, -rc)}"
-    if rc > 128 and (rc - 128) in SIGNAL_NAMES:
-        return f"rc {rc} ({SIGNAL_NAMES[rc - 128]})"
-    return f"rc {rc}"
-
-
 def is_crash(rc: Optional[int]) -> bool:
     """Killed by a signal (negative rc), or a shell's 128+N (e.g. 139 = SIGSEGV, 134 = SIGABRT)."""
     return rc is not None and (rc < 0 or rc in (128 + 4, 128 + 6, 128 + 7, 128 + 8, 128 + 11))
-
-
-class Proc:
-    """A background process in its own process group, output to files."""
-
-    def __init__(self, name: str, argv: List[str], popen: subprocess.Popen, out: Path, err: Path):
-        self.name, self.argv, self.popen, self.stdout_path, self.stderr_path = name, argv, popen, out, err
-        self.t0 = time.monotonic()
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def poll(self) -> Optional[int]:
-        return self.popen.poll()
-
-    def stdout(self) -> str:
-        return self.stdout_path.read_text(errors="replace") if self.stdout_path.exists() else ""
-
-    def stderr(self) -> str:
-        return self.stderr_path.read_text(errors="replace") if self.stderr_path.exists() else ""
-
-    def output(self) -> str:
-        return self.stdout() + self.stderr()
-
-    def log(self, tail: int = 4000) -> str:
-        def t(s: str) -> str:
-            return s if len(s) <= tail else "…" + s[-tail:]
-        return (f"--- {self.name} (pid {self.pid}, {rc_text(self.poll())}): {' '.join(self.argv)}\n"
-                f"--- stdout:\n{t(self.stdout())}\n--- stderr:\n{t(self.stderr())}")
-
-    def wait_output(self, text: str, timeout: float, stream: str = "both") -> None:
-        """Wait until ``text`` appears in its output; AssertionError on exit or timeout."""
-        deadline = time.monotonic() + timeout
-        while True:
-            out = {"stdout": self.stdout, "stderr": self.stderr}.get(stream, self.output)()
-            if text in out:
-                return
-            if self.poll() is not None:
-                raise AssertionError(f"{self.name} exited ({rc_text(self.poll())}) before printing {text!r}:\n"
-                                     f"{self.log()}")
-            if time.monotonic() > deadline:
-                raise AssertionError(f"{self.name} did not print {text!r} within {timeout} s:\n{self.log()}")
-            time.sleep(0.05)
-
-    def group_alive(self) -> bool:
-        try:
-            os.killpg(self.pid, 0)
-            return True
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-
-    def signal_group(self, sig: int) -> None:
-        try:
-            os.killpg(self.pid, sig)
-        except ProcessLookupError:
-            pass
-
-    def stop(self, sig: int = signal.SIGINT, grace: float = 5.0) -> Optional[int]:
-        """``sig`` to the process group, then SIGTERM, then SIGKILL (bounded); the group is
-        SIGKILLed at the end in any case (children that outlive the leader)."""
-        for s, g in ((sig, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-            if self.poll() is not None:
-                break
-            self.signal_group(s)
-            try:
-                self.popen.wait(timeout=g)
-            except subprocess.TimeoutExpired:
-                pass
-        self.signal_group(signal.SIGKILL)
-        return self.poll()
-
-
-def group_members(pgid: int) -> List[Tuple[int, str]]:
-    """Live (non-zombie) processes of process group ``pgid``: (pid, command line)."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            rest = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            if rest[0] != "Z" and int(rest[2]) == pgid:
-                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace").strip()
-                out.append((int(d.name), cmd))
-        except (OSError, IndexError, ValueError):
-            continue
-    return out
 
 
 @dataclass
@@ -435,13 +302,8 @@ class RosEnv:
               env: Optional[Dict[str, Optional[str]]] = None, cwd: Optional[os.PathLike] = None) -> Proc:
         with self._lock:
             i = next(self._count)
-        nm = name or Path(str(cmd[0])).name
-        out, err = self.tmp / f"{i:03d}_{nm}.stdout", self.tmp / f"{i:03d}_{nm}.stderr"
-        argv = self.argv(cmd)
-        with open(out, "wb") as fo, open(err, "wb") as fe:
-            popen = subprocess.Popen(argv, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL, env=self._env(env),
-                                     cwd=str(cwd or REPO_ROOT), start_new_session=True)
-        p = Proc(nm, argv, popen, out, err)
+        p = rt.start_proc(self.argv(cmd), rt.proc_name(cmd, name), self.tmp, i, env=self._env(env), cwd=cwd,
+                          width=3, log_tail=4000, stop_grace=5.0)
         with self._lock:
             self.procs.append(p)
         return p
@@ -476,18 +338,7 @@ class RosEnv:
 
     def tagged_pids(self) -> List[int]:
         """Live processes carrying this environment's tag (started by us, directly or not)."""
-        needle = f"RPP_ROS2_TEST_TAG={self.tag}".encode()
-        pids = []
-        for d in Path("/proc").iterdir():
-            if not d.name.isdigit() or int(d.name) == os.getpid():
-                continue
-            try:
-                envb = (d / "environ").read_bytes()
-                if needle in envb.split(b"\0") and (d / "stat").read_text().split()[2] != "Z":
-                    pids.append(int(d.name))
-            except (OSError, IndexError):
-                continue
-        return pids
+        return rt.pids_with_env("RPP_ROS2_TEST_TAG", self.tag)
 
     def close(self) -> List[str]:
         """Stop every spawned process group (SIGINT, TERM, KILL) and kill leftover tagged
