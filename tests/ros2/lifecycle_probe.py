@@ -18,8 +18,9 @@ Steps (each bounded in time; one JSON object on stdout at the end, ``{"ok": true
     kept); the transition graph and available states = the reference's;
  3. sim configure + activate; 1 s of joint_states; controller configure: inactive, 1 s
     zero commands, a setpoint on the topic is dropped (diagnostics count it);
- 4. controller activate: commands at the loop rate (count over 1 s), the arm's position
-    within 2 mm / 2 mrad of where it was at activation for 1 s (no jump);
+ 4. controller activate: a command every cycle at the loop rate (the loop's own counts in
+    two ``/diagnostics`` samples 1 s apart; and >= 30 % of them received here over 1 s), the
+    arm's position within 2 mm / 2 mrad of where it was at activation for 1.5 s (no jump);
  5. controller deactivate: the last command no later than one period (+ transport) after
     the reply, none in the next second;
  6. the gain file made invalid: controller cleanup, configure fails (state unconfigured);
@@ -72,6 +73,7 @@ class Probe(Node):
         self.states = []            # (monotonic, positions)
         self.events = {n: [] for n in NODES}
         self.diag = {}
+        self.diag_log = []          # (monotonic, the controller's status values)
         be = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(JointState, "/joint_commands", self.on_command, be)
         self.create_subscription(JointState, "/joint_states", self.on_state, be)
@@ -107,6 +109,8 @@ class Probe(Node):
         for s in m.status:
             with self.lock:
                 self.diag[s.name] = {kv.key: kv.value for kv in s.values}
+                if s.name == "/rpp_controller: control loop":
+                    self.diag_log.append((time.monotonic(), dict(self.diag[s.name])))
 
     def call(self, node, srv, request):
         c = self.clients_[node][srv]
@@ -210,10 +214,25 @@ def walk(p, ref, args, out):
     before = p.states_between(t_act - 0.3, t_act)
     check(before, "no joint_states before activation")
     q0 = before[-1]
-    time.sleep(1.5)
+    time.sleep(2.6)
+    # the loop's own count (two /diagnostics samples, 1 s apart, both while active): a
+    # command every cycle, at the loop rate; and the bus carried them (this Python peer
+    # takes fewer than the 2 kHz of states + commands when the machine is busy)
+    with p.lock:
+        window = [(t, d) for t, d in p.diag_log if t > t_act + 0.1]
+    check(len(window) >= 2, f"fewer than two /diagnostics samples while active ({len(window)})")
+    (t0d, d0), (t1d, d1) = window[0], window[-1]
+    cycles = int(d1["cycles"]) - int(d0["cycles"])
+    sent = int(d1["commands_sent"]) - int(d0["commands_sent"])
+    out["active_cycles_per_s"] = cycles / (t1d - t0d)
+    out["active_commands_per_cycle"] = sent / max(cycles, 1)
+    check(out["active_commands_per_cycle"] >= 0.95,
+          f"{sent} commands for {cycles} cycles while active")
+    check(out["active_cycles_per_s"] >= 0.8 * args.rate,
+          f"{out['active_cycles_per_s']:.0f} cycles/s while active (rate {args.rate} Hz)")
     out["active_commands_per_s"] = p.count_commands(t_act + 0.5, t_act + 1.5)
-    check(out["active_commands_per_s"] >= 0.7 * args.rate,
-          f"{out['active_commands_per_s']} commands in 1 s while active (rate {args.rate} Hz)")
+    check(out["active_commands_per_s"] >= 0.3 * args.rate,
+          f"{out['active_commands_per_s']} commands received in 1 s while active (rate {args.rate} Hz)")
     after = p.states_between(t_act, t_act + 1.5)
     jump = max(max(abs(a - b) for a, b in zip(q, q0)) for q in after)
     out["activation_jump"] = jump
