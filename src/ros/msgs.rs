@@ -779,7 +779,7 @@ ros_message! {
 // lifecycle_msgs
 // ---------------------------------------------------------------------------------------
 
-/// `lifecycle_msgs/State`: a lifecycle state's id and label (see [`crate::node::lifecycle`]).
+/// `lifecycle_msgs/State`: a lifecycle state's id and label (see [`crate::ros::lifecycle`]).
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Eq, Default)]
 pub struct LifecycleState {
     pub id: u8,
