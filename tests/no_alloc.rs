@@ -1,6 +1,11 @@
 //! The real-time path allocates nothing: a counting global allocator around the
 //! controller step, the plant step and the metrics accumulator, and around the node's whole
 //! cycle (`LoopCore::cycle` taking states and setpoints, config swaps, the phase lock).
+//!
+//! Its own test binary, not a module of `tests/core/`: a binary has one
+//! `#[global_allocator]`, so in a shared one every other test would allocate through the
+//! counter too (counted per thread, so still right, but no longer on the allocator the
+//! code runs on); here the allocator under test is the one unusual thing in the process.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -11,12 +16,15 @@ use rpp_control::control::{
     AdaptiveGains, Controller, ControllerConfig, Dw2Input, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, Reference,
     RobustGains, RobustParams, SchedulerConfig, Theta, ThetaBounds,
 };
-use rpp_control::model::{JointState, ModelParams};
+use rpp_control::model::JointState;
 use rpp_control::node::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use rpp_control::ros::setpoint::StateSample;
 use rpp_control::rt::phase::PhaseLock;
 use rpp_control::sim::metrics::MetricsAccumulator;
 use rpp_control::sim::{run_episode, Plant, Scenario};
+
+mod common;
+use common::physical;
 
 struct Counting;
 
@@ -47,7 +55,7 @@ fn allocations() -> usize {
 
 #[test]
 fn controller_and_plant_steps_allocate_nothing() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let g = FuzzyPdGains {
         kp_base: Vector3::new(40.0, 25.0, 30.0),
         kp_reg: Vector3::new(40.0, 25.0, 30.0),
@@ -107,7 +115,7 @@ fn controller_and_plant_steps_allocate_nothing() {
 
 #[test]
 fn the_nodes_loop_cycle_allocates_nothing() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let cfg = |kp: f64| ControllerConfig {
         model: p.dynamics(),
         gains: Gains::FuzzyPd(FuzzyPdGains {
@@ -193,7 +201,7 @@ fn the_nodes_loop_cycle_allocates_nothing() {
 
 #[test]
 fn every_mode_allocates_nothing_including_switches_and_resets() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let d = p.dynamics();
     let fz = FuzzyPdGains {
         kp_base: Vector3::repeat(100.0),
@@ -278,7 +286,7 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
     use rpp_control::control::Estimates;
     // the node's hand-off to its publisher thread (rt::ring::Ring, as rt_loop uses it)
     use rpp_control::rt::ring::Ring;
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let d = p.dynamics();
     let cfg = ControllerConfig {
         model: d,

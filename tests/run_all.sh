@@ -28,7 +28,7 @@ echo "== cargo clippy + cargo test: every target built once, through clippy-driv
 # workspace) reuses it instead of rebuilding the workspace's crates
 export RUSTC_WORKSPACE_WRAPPER="$PWD/tests/clippy_rustc.sh"
 cargo test --workspace --all-targets --no-run
-# With a ROS 2 Jazzy beside the checkout, tests/type_hashes.rs also checks our type hashes
+# With a ROS 2 Jazzy beside the checkout, tests/ros/type_hashes.rs also checks our type hashes
 # against every type description it installed (share/*/msg|srv/*.json): only its
 # AMENT_PREFIX_PATH is passed on, the rest of the ROS environment stays out of the tests.
 ros2_env=""

@@ -2,7 +2,7 @@
 # Soak mode of the fault and load suite (docs/faults.md): the same cases as CI with longer
 # durations (RPP_SOAK=1: 4 arms for 60 s, floods for 30 s, 5 s sim stop, 500 random CDR
 # payloads per topic, 100 000-point setpoints) and the proptest fuzzing of the parsers and
-# handlers (tests/fuzz_inputs.rs) with many more cases.
+# handlers (tests/core/fuzz_inputs.rs) with many more cases.
 #
 #   bash tests/soak.sh                       # PROPTEST_CASES=50000 by default (~45 s here)
 #   PROPTEST_CASES=100000 bash tests/soak.sh
@@ -23,7 +23,7 @@ echo "== build"
 cargo build --workspace --bins
 
 echo "== proptest fuzzing of the parsers and handlers, PROPTEST_CASES=$PROPTEST_CASES"
-cargo test --test fuzz_inputs
+cargo test --test core fuzz_inputs::
 fuzz_s=$(( $(date +%s) - start ))
 
 echo "== fault and load suite, soak durations (figures -> $RPP_FAULT_FIGURES)"

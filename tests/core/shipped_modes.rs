@@ -3,12 +3,10 @@
 //! saturation on, Table 4's step or the path), so a regression in the gains, the controller
 //! or the episode fails here.
 
+use crate::common::{physical, MODES};
 use rpp_control::gains::GainSet;
-use rpp_control::model::ModelParams;
 use rpp_control::sim::Scenario;
 use rpp_control::tune::eval::{evaluate_gain_set, Evaluation, ScenarioSpec};
-
-const MODES: [&str; 6] = ["pd", "fuzzy_pd", "fuzzy_pid", "robust", "adaptive", "fuzzy_direct"];
 
 /// Σ IAE of today's tuned fuzzy PD on the nominal step (the reference).
 const FUZZY_PD_NOMINAL_IAE: f64 = 0.1417;
@@ -21,7 +19,7 @@ fn shipped(mode: &str) -> GainSet {
 }
 
 fn eval(mode: &str, spec: ScenarioSpec) -> Evaluation {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let e = evaluate_gain_set(&p, &shipped(mode), &Scenario::table4(), &spec, true, &mut (), 0).unwrap();
     assert!(!e.metrics.diverged, "{mode} diverged in {}", e.scenario.name);
     e
@@ -145,7 +143,7 @@ fn shipped_pso_winners_reproduce_their_recorded_objective() {
     use rpp_control::tune::job::build_problem;
     use rpp_control::tune::objective::Stage;
     use rpp_control::tune::presets::TuneSettings;
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     for mode in MODES {
         let g = shipped(mode);
         if g.provenance.contains_key("hand_adjusted") {

@@ -1,5 +1,6 @@
 //! Kinematics and dynamics checks against closed forms and conservation laws.
 
+use crate::common::{paper, physical};
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -13,15 +14,12 @@ fn random_q(rng: &mut ChaCha8Rng, p: &ModelParams) -> Vector3<f64> {
 }
 
 fn presets() -> Vec<ModelParams> {
-    vec![
-        ModelParams::preset("physical").unwrap(),
-        ModelParams::preset("paper").unwrap(),
-    ]
+    vec![physical(), paper()]
 }
 
 #[test]
 fn fk_equals_product_of_dh_matrices_and_rotation_is_proper() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     for _ in 0..200 {
         let q = random_q(&mut rng, &p);
@@ -53,7 +51,7 @@ fn paper_eq3_rotation_as_printed_is_not_orthonormal() {
 
 #[test]
 fn ik_inverts_fk_inside_limits_and_refuses_outside() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let lim = p.limits();
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     for _ in 0..500 {
@@ -77,7 +75,7 @@ fn ik_inverts_fk_inside_limits_and_refuses_outside() {
 
 #[test]
 fn jacobian_equals_finite_difference_of_fk() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let h = 1e-6;
     for _ in 0..100 {
@@ -131,7 +129,7 @@ fn d_dot_minus_2c_is_skew_symmetric_and_d_positive_definite() {
 #[test]
 fn coriolis_matches_christoffel_symbols_of_d() {
     // c_kj = sum_i 1/2 (dD_kj/dq_i + dD_ki/dq_j - dD_ij/dq_k) qd_i, by finite differences.
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let dynm = p.dynamics();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let h = 1e-6;
@@ -179,7 +177,7 @@ fn inverse_after_forward_dynamics_is_identity() {
 
 #[test]
 fn paper_preset_reproduces_eqs_7_to_9_term_by_term() {
-    let p = ModelParams::preset("paper").unwrap();
+    let p = paper();
     let d = p.dynamics();
     let (m1, m2, m3) = (p.links[0].mass_kg, p.links[1].mass_kg, p.links[2].mass_kg);
     let pp = p.paper.clone().unwrap();
@@ -209,7 +207,7 @@ fn paper_preset_reproduces_eqs_7_to_9_term_by_term() {
 
 #[test]
 fn physical_preset_lumps_links_as_the_lagrangian_says() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let d = p.dynamics();
     let izz: f64 = p.links.iter().map(|l| l.inertia_kg_m2[2]).sum();
     assert_eq!(d.j0, izz);
@@ -244,7 +242,7 @@ fn energy_is_conserved_with_zero_force_and_gravity_compensated() {
 
 #[test]
 fn power_balance_de_dt_equals_qdot_tau() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let d = p.dynamics();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let h = 1e-4;

@@ -3,6 +3,7 @@
 //! anti-windup, the adaptive Lyapunov function and projection, the robust mode's ultimate
 //! bound, bumpless switching, validation, gain files and determinism.
 
+use crate::common::{paper, physical};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -14,10 +15,6 @@ use rpp_control::control::{
 use rpp_control::gains::GainSet;
 use rpp_control::model::{Dynamics, JointState, ModelParams};
 use rpp_control::sim::{run_episode, EpisodeMetrics, Plant, Scenario, Trace};
-
-fn physical() -> ModelParams {
-    ModelParams::preset("physical").unwrap()
-}
 
 fn fuzzy_pd() -> FuzzyPdGains {
     FuzzyPdGains {
@@ -504,7 +501,7 @@ fn adaptive_step_is_y_theta_minus_kd_s_and_its_update_is_minus_gamma_yt_s() {
     let expect = theta0 - g.gamma.component_mul(&y.tr_mul(&s)) * dt;
     assert!((theta1 - expect).norm() < 1e-14);
     // and for the other formulation, V's identity holds with the same regressor (paper: h = 0)
-    let pp = ModelParams::preset("paper").unwrap();
+    let pp = paper();
     assert_eq!(theta_of(&pp.dynamics())[idx::H], 0.0);
 }
 

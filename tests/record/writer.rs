@@ -4,9 +4,10 @@
 //! structure.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Duration;
 
+use crate::common::{fixture_dir, joints, tmpdir};
 use ros2_client::dds::rustdds::serialization::{deserialize_from_cdr_with_rep_id, to_writer_with_rep_id};
 use ros2_client::dds::rustdds::RepresentationIdentifier;
 use rpp_control::record::mcap_scan;
@@ -15,13 +16,6 @@ use rpp_control::record::reindex::reindex;
 use rpp_control::record::writer::{BagOptions, BagWriter, TopicDef};
 use rpp_control::ros::msgs::{DiagnosticArray, DiagnosticStatus, Header, JointState, KeyValue, Time};
 use serde_yaml::Value;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rpp_record_test_{}_{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn cdr<T: serde::Serialize>(v: &T) -> Vec<u8> {
     let mut out = vec![0x00, 0x01, 0x00, 0x00];
@@ -42,7 +36,7 @@ fn joint_state(k: u32) -> JointState {
             stamp: Time::new(100, k),
             frame_id: "base".into(),
         },
-        name: vec!["theta1".into(), "d2".into(), "d3".into()],
+        name: joints().to_vec(),
         position: vec![0.5 - k as f64 * 1e-3, 0.1 + k as f64 * 1e-3, 0.5],
         velocity: vec![0.1, 0.2, 0.3],
         effort: vec![1.5, 49.05, 0.25],
@@ -126,7 +120,8 @@ fn read_all(path: &Path) -> (Vec<Msg>, mcap::Summary) {
 
 #[test]
 fn a_written_bag_reads_back_with_every_message_and_its_summary() {
-    let dir = temp_dir("roundtrip").join("bag");
+    let dir_tmp = tmpdir("roundtrip");
+    let dir = dir_tmp.join("bag");
     let mut opts = BagOptions::new(&dir);
     opts.chunk_size = 64 * 1024; // several chunks
     let mut w = BagWriter::create(opts).unwrap();
@@ -203,7 +198,6 @@ fn a_written_bag_reads_back_with_every_message_and_its_summary() {
     let scan = mcap_scan::scan(&bytes).unwrap();
     assert!(scan.complete);
     assert_eq!(scan.message_count(), 2020);
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
 /// Compare two YAML trees: same keys in the same order, same values except where
@@ -239,12 +233,6 @@ fn same_structure(a: &Value, b: &Value, path: &str, varies: &dyn Fn(&str) -> boo
     }
 }
 
-fn fixture_dir() -> PathBuf {
-    std::env::var_os("RPP_ROSBAG2_FIXTURE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2-jazzy-mcap"))
-}
-
 #[test]
 fn metadata_yaml_has_the_fixtures_structure_field_by_field() {
     // the fixture's topics, written by our writer (only times, counts and names differ)
@@ -254,7 +242,8 @@ fn metadata_yaml_has_the_fixtures_structure_field_by_field() {
         .as_sequence()
         .unwrap()
         .clone();
-    let dir = temp_dir("structure").join("fixture_bag");
+    let dir_tmp = tmpdir("structure");
+    let dir = dir_tmp.join("fixture_bag");
     let mut w = BagWriter::create(BagOptions::new(&dir)).unwrap();
     for t in &topics {
         let m = &t["topic_metadata"];
@@ -282,13 +271,13 @@ fn metadata_yaml_has_the_fixtures_structure_field_by_field() {
         ours["rosbag2_bagfile_information"]["files"][0]["path"].as_str(),
         Some("fixture_bag_0.mcap")
     );
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
 #[test]
 fn split_by_size_and_duration_lists_every_file() {
     for (name, size, dur) in [("size", 40_000u64, 0u64), ("duration", 0, 500_000_000)] {
-        let dir = temp_dir(&format!("split_{name}")).join("bag");
+        let dir_tmp = tmpdir(&format!("split_{name}"));
+        let dir = dir_tmp.join("bag");
         let mut opts = BagOptions::new(&dir);
         opts.max_bag_size = size;
         opts.max_bag_duration_ns = dur;
@@ -316,14 +305,14 @@ fn split_by_size_and_duration_lists_every_file() {
         }
         assert_eq!(all, expected, "{name}: all messages across the files");
         assert_eq!(meta.message_count, 2020);
-        let _ = std::fs::remove_dir_all(dir.parent().unwrap());
     }
 }
 
 #[test]
 fn a_cut_off_bag_is_repaired_up_to_its_last_complete_chunk() {
     // a complete bag, then copies of it cut at many byte positions
-    let dir = temp_dir("cut").join("bag");
+    let dir_tmp = tmpdir("cut");
+    let dir = dir_tmp.join("bag");
     let mut opts = BagOptions::new(&dir);
     opts.chunk_size = 32 * 1024;
     let mut w = BagWriter::create(opts).unwrap();
@@ -341,7 +330,8 @@ fn a_cut_off_bag_is_repaired_up_to_its_last_complete_chunk() {
         .chain([data_end as usize, data_end as usize + 5, full.len() - 3])
         .collect();
     for cut in cuts {
-        let bag = temp_dir(&format!("cut_{cut}")).join("bag");
+        let bag_tmp = tmpdir(&format!("cut_{cut}"));
+        let bag = bag_tmp.join("bag");
         std::fs::create_dir_all(&bag).unwrap();
         std::fs::write(bag.join("bag_0.mcap"), &full[..cut]).unwrap();
         // messages in the chunks that end before the cut
@@ -391,15 +381,14 @@ fn a_cut_off_bag_is_repaired_up_to_its_last_complete_chunk() {
         // a second reindex leaves the now complete file alone
         let again = reindex(&bag).unwrap();
         assert!(!again.files[0].repaired);
-        let _ = std::fs::remove_dir_all(bag.parent().unwrap());
     }
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
 
 #[test]
 fn a_bag_being_written_is_readable_up_to_the_last_flush() {
     // what a SIGKILL leaves: the file as it is on disk while the writer is still open
-    let dir = temp_dir("live").join("bag");
+    let dir_tmp = tmpdir("live");
+    let dir = dir_tmp.join("bag");
     let mut opts = BagOptions::new(&dir);
     opts.flush_interval = Duration::from_millis(20);
     let mut w = BagWriter::create(opts).unwrap();
@@ -415,7 +404,8 @@ fn a_bag_being_written_is_readable_up_to_the_last_flush() {
     // 150 messages are flushed, 150 wait in the open chunk
     let snapshot = std::fs::read(dir.join("bag_0.mcap")).unwrap();
     drop(w); // never finished, like a killed recorder
-    let bag = temp_dir("live_copy").join("bag");
+    let bag_tmp = tmpdir("live_copy");
+    let bag = bag_tmp.join("bag");
     std::fs::create_dir_all(&bag).unwrap();
     std::fs::write(bag.join("bag_0.mcap"), &snapshot).unwrap();
     let scan = mcap_scan::scan(&snapshot).unwrap();
@@ -427,14 +417,13 @@ fn a_bag_being_written_is_readable_up_to_the_last_flush() {
     assert_eq!(msgs.len(), 150);
     assert_eq!(decode::<JointState>(&msgs[149].4), joint_state(149));
     assert_eq!(report.metadata.topics[0].topic.offered_qos_profiles.emit(), "[]");
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
-    let _ = std::fs::remove_dir_all(bag.parent().unwrap());
 }
 
 #[test]
 fn reindex_of_the_rosbag2_fixture_keeps_its_mcap_and_rebuilds_its_metadata() {
     let src = fixture_dir();
-    let bag = temp_dir("fixture").join("fixture_bag");
+    let bag_tmp = tmpdir("fixture");
+    let bag = bag_tmp.join("fixture_bag");
     std::fs::create_dir_all(&bag).unwrap();
     let mcap_bytes = std::fs::read(src.join("fixture_bag_0.mcap")).unwrap();
     std::fs::write(bag.join("fixture_bag_0.mcap"), &mcap_bytes).unwrap();
@@ -473,7 +462,8 @@ fn reindex_of_the_rosbag2_fixture_keeps_its_mcap_and_rebuilds_its_metadata() {
     };
     assert_eq!(by_name(o), by_name(t));
     // and cut off, it is repaired to its single chunk's 603 messages
-    let cut = temp_dir("fixture_cut").join("fixture_bag");
+    let cut_tmp = tmpdir("fixture_cut");
+    let cut = cut_tmp.join("fixture_bag");
     std::fs::create_dir_all(&cut).unwrap();
     let summary = mcap::Summary::read(&mcap_bytes).unwrap().unwrap();
     let c = &summary.chunk_indexes[0];
@@ -485,6 +475,4 @@ fn reindex_of_the_rosbag2_fixture_keeps_its_mcap_and_rebuilds_its_metadata() {
     let (msgs, s) = read_all(&cut.join("fixture_bag_0.mcap"));
     assert_eq!(msgs.len(), 603);
     assert_eq!(s.schemas.len(), 4);
-    let _ = std::fs::remove_dir_all(bag.parent().unwrap());
-    let _ = std::fs::remove_dir_all(cut.parent().unwrap());
 }

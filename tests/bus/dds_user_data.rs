@@ -7,6 +7,7 @@
 use std::net::Ipv4Addr;
 use std::time::{Duration, Instant};
 
+use crate::common::dds_shared;
 use ros2_client::dds::rustdds::{
     self, no_key, CDRDeserializerAdapter, CDRSerializerAdapter, DomainParticipantBuilder, DomainParticipantStatusEvent,
     QosPolicyBuilder, StatusEvented, TopicKind,
@@ -31,6 +32,7 @@ fn cdr_octets(bytes: &[u8]) -> Vec<u8> {
 
 #[test]
 fn registered_user_data_is_announced_per_type() {
+    let _dds = dds_shared();
     let hash = dds_type_hashes()
         .unwrap()
         .into_iter()

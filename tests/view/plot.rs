@@ -4,36 +4,12 @@
 //! validated structurally here: signature, IHDR size/colour type, every chunk's CRC-32, at
 //! least one IDAT chunk and a final IEND.
 
-use std::path::{Path, PathBuf};
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::path::Path;
 
+use crate::common::tmpdir;
 use rpp_control::plot::{write_panels, Panel, PlotError, Series};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A];
-
-/// A fresh, unique directory under the system temp dir, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let nanos = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0);
-        let dir = std::env::temp_dir().join(format!("rpp_plot_test_{tag}_{}_{nanos}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        TempDir(dir)
-    }
-    fn path(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
 
 fn crc32(bytes: &[u8]) -> u32 {
     let mut crc = 0xFFFF_FFFFu32;
@@ -144,7 +120,7 @@ fn sample_panels(n: usize) -> Vec<Panel> {
 
 #[test]
 fn three_panel_png_has_expected_size_and_structure() {
-    let dir = TempDir::new("three");
+    let dir = tmpdir("plot_three");
     let path = dir.path().join("three.png");
     write_panels(&path, "RPP arm — test figure", &sample_panels(5000), 900, 300).expect("write_panels");
 
@@ -169,7 +145,7 @@ fn three_panel_png_has_expected_size_and_structure() {
 
 #[test]
 fn empty_title_has_no_title_strip() {
-    let dir = TempDir::new("notitle");
+    let dir = tmpdir("plot_notitle");
     let path = dir.path().join("one.png");
     write_panels(&path, "", &sample_panels(100)[..1], 400, 200).expect("write_panels");
     let (w, h) = check_png(&std::fs::read(&path).unwrap());
@@ -178,7 +154,7 @@ fn empty_title_has_no_title_strip() {
 
 #[test]
 fn degenerate_data_still_renders() {
-    let dir = TempDir::new("degenerate");
+    let dir = tmpdir("plot_degenerate");
     let path = dir.path().join("degenerate.png");
     let nan = f64::NAN;
     let inf = f64::INFINITY;
@@ -229,7 +205,7 @@ fn degenerate_data_still_renders() {
 
 #[test]
 fn missing_directory_is_an_error_naming_the_path() {
-    let dir = TempDir::new("missing");
+    let dir = tmpdir("plot_missing");
     let path = dir.path().join("does_not_exist").join("fig.png");
     let err = write_panels(&path, "t", &sample_panels(50), 500, 200).unwrap_err();
     assert!(matches!(err, PlotError::Write { .. }), "{err:?}");
@@ -240,7 +216,7 @@ fn missing_directory_is_an_error_naming_the_path() {
 
 #[test]
 fn bad_arguments_are_errors_not_panics() {
-    let dir = TempDir::new("badargs");
+    let dir = tmpdir("plot_badargs");
     let path = dir.path().join("bad.png");
 
     let err = write_panels(&path, "t", &[], 500, 200).unwrap_err();
@@ -278,7 +254,7 @@ fn bad_arguments_are_errors_not_panics() {
 
 #[test]
 fn overwrites_existing_file_and_is_thread_safe() {
-    let dir = TempDir::new("threads");
+    let dir = tmpdir("plot_threads");
     let handles: Vec<_> = (0..4)
         .map(|i| {
             let path = dir.path().join(format!("t{i}.png"));
@@ -296,7 +272,7 @@ fn overwrites_existing_file_and_is_thread_safe() {
 }
 
 /// Render the sample figure to `/tmp/plot_sample.png` for visual inspection:
-/// `cargo test --test plot -- --ignored render_sample`.
+/// `cargo test --test view plot::render_sample -- --ignored`.
 #[test]
 #[ignore]
 fn render_sample() {

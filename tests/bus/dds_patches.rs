@@ -13,6 +13,7 @@
 use std::net::Ipv4Addr;
 use std::time::{Duration, Instant};
 
+use crate::common::dds_exclusive;
 use ros2_client::dds::rustdds::{
     self, mio1, no_key, policy, CDRDeserializerAdapter, CDRSerializerAdapter, DomainParticipant,
     DomainParticipantBuilder, QosPolicies, QosPolicyBuilder, TopicKind,
@@ -25,9 +26,6 @@ struct Num {
 }
 
 const PROBE: u32 = u32::MAX;
-
-/// Coalescing is process-wide: the two tests take turns.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 type Writer = no_key::DataWriter<Num, CDRSerializerAdapter<Num>>;
 type Reader = no_key::SimpleDataReader<Num, CDRDeserializerAdapter<Num>>;
@@ -102,7 +100,8 @@ fn take_n(r: &Reader, want: usize, within: Duration) -> Vec<(u32, rustdds::Times
 
 #[test]
 fn a_reader_on_a_mio_poll_is_woken_after_every_drain() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // the bus to itself: neither the coalescing below nor other tests' traffic
+    let _dds = dds_exclusive();
     let (_dp, w, mut r) = pair(201, "notify_each_drain");
     let mut poll = mio1::Poll::new().unwrap();
     poll.registry()
@@ -155,6 +154,22 @@ fn a_reader_on_a_mio_poll_is_woken_after_every_drain() {
     assert_eq!(got, (0..total).collect::<Vec<_>>());
 }
 
+/// `rustdds::set_receive_coalescing(interval)` until dropped (then off, as by default).
+struct Coalescing;
+
+impl Coalescing {
+    fn on(interval: Duration) -> Coalescing {
+        rustdds::set_receive_coalescing(interval);
+        Coalescing
+    }
+}
+
+impl Drop for Coalescing {
+    fn drop(&mut self) {
+        rustdds::set_receive_coalescing(Duration::ZERO);
+    }
+}
+
 /// Writes samples 1..=11, 6 ms apart, and returns how many of the 10 gaps between the
 /// receive times of samples 1..11 exceed 2 ms (= how many more receive passes there were).
 fn receive_passes(w: &Writer, r: &Reader) -> usize {
@@ -174,7 +189,8 @@ fn receive_passes(w: &Writer, r: &Reader) -> usize {
 
 #[test]
 fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
-    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // coalescing is process-wide: no other test may have participants meanwhile
+    let _dds = dds_exclusive();
     let (_dp, w, r) = pair(202, "coalesced");
     // control: off (the default), every sample is taken on its own pass
     let apart = receive_passes(&w, &r);
@@ -182,9 +198,10 @@ fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
         apart >= 6,
         "without coalescing only {apart} of 10 gaps > 2 ms: the test cannot tell"
     );
-    // Process-wide (hence ONE_AT_A_TIME). Writer and reader loops both pause 100 ms, so
-    // ~60 ms of writes arrive in at most 2-3 passes.
-    rustdds::set_receive_coalescing(Duration::from_millis(100));
+    // Process-wide (hence dds_exclusive), and off again when this test ends, failed or
+    // not. Writer and reader loops both pause 100 ms, so ~60 ms of writes arrive in at
+    // most 2-3 passes.
+    let _coalescing = Coalescing::on(Duration::from_millis(100));
     std::thread::sleep(Duration::from_millis(250));
     let batched = receive_passes(&w, &r);
     // positive ACKNACKs are rate-limited while coalescing, never withheld for good: the
@@ -195,7 +212,6 @@ fn receive_coalescing_takes_datagrams_in_batches_and_loses_none() {
     let got = take_n(&r, 28, Duration::from_secs(5));
     assert_eq!(got.len(), 28);
     let acked = w.wait_for_acknowledgments(Duration::from_secs(5)).unwrap();
-    rustdds::set_receive_coalescing(Duration::ZERO);
     assert!(acked, "with coalescing, the writer never saw its samples acknowledged");
     assert!(
         batched <= 3,

@@ -1,11 +1,10 @@
 //! `rpp_record`'s bag format against a bag written by the real ROS 2 Jazzy rosbag2 0.26.5
-//! (`shared/fixtures/rosbag2-jazzy-mcap`, beside the repository; override the folder
+//! (`tests/fixtures/rosbag2-jazzy-mcap`, see `common::fixture_dir`; override the folder
 //! with `RPP_ROSBAG2_FIXTURE`): type hashes, `ros2msg` schemas, channel metadata, the
 //! `rosbag2` metadata records and `metadata.yaml`, byte for byte where the values are
 //! the same.
 
-use std::path::PathBuf;
-
+use crate::common::fixture_dir;
 use rpp_control::record::metadata::{BagMetadata, FileInfo, TopicCount, TopicMetadata, NO_START};
 use rpp_control::record::qos::{profiles_yaml, QosProfileYaml};
 use rpp_control::record::schema::ros2msg_schema;
@@ -13,18 +12,6 @@ use rpp_control::record::typehash::{parse_field_type, type_description_json, typ
 use rpp_control::record::writer::rosbag2_metadata_record;
 use rpp_control::record::yaml::Yaml;
 use serde_yaml::Value;
-
-fn fixture_dir() -> PathBuf {
-    let dir = std::env::var_os("RPP_ROSBAG2_FIXTURE")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2-jazzy-mcap"));
-    assert!(
-        dir.join("metadata.yaml").is_file(),
-        "rosbag2 fixture not found at {} (set RPP_ROSBAG2_FIXTURE)",
-        dir.display()
-    );
-    dir
-}
 
 fn fixture_mcap() -> Vec<u8> {
     std::fs::read(fixture_dir().join("fixture_bag_0.mcap")).expect("fixture mcap")

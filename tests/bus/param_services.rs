@@ -19,6 +19,7 @@ use std::sync::{mpsc, Arc, Mutex, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use crate::common::dds_shared;
 use ros2_client::dds::rustdds::{DomainParticipant, DomainParticipantBuilder};
 use ros2_client::parameters::raw;
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -38,7 +39,9 @@ const WAIT: Duration = Duration::from_secs(10);
 const PYTHON_TIMEOUT: Duration = Duration::from_secs(90);
 
 // ---------------------------------------------------------------------------------------
-// Captured tracing output (one global subscriber for the whole test binary)
+// Captured tracing output (one global subscriber for the whole test binary, which the other
+// modules' tests share: their events are captured too, and the checks below pick this
+// module's nodes by name)
 // ---------------------------------------------------------------------------------------
 
 fn log_buffer() -> &'static Mutex<Vec<u8>> {
@@ -352,6 +355,7 @@ fn strings(v: &Value) -> Vec<String> {
 
 #[test]
 fn cyclone_mapping_python_client() {
+    let _dds = dds_shared();
     let domain = 61;
     let node = TestNode::start(domain, "cyclone_node");
     let r = run_python(domain, &node.fqn, "full");
@@ -487,6 +491,7 @@ fn results(r: &[raw::SetParametersResult]) -> Vec<(bool, String)> {
 
 #[test]
 fn enhanced_mapping_ros2_client() {
+    let _dds = dds_shared();
     let domain = 62;
     let node = TestNode::start(domain, "enhanced_node");
     let server = node.fqn.clone();
@@ -672,6 +677,7 @@ fn enhanced_mapping_ros2_client() {
 
 #[test]
 fn malformed_cyclone_requests_are_dropped() {
+    let _dds = dds_shared();
     let domain = 63;
     let node = TestNode::start(domain, "garbage_node");
     let before = node.set_actions().len();

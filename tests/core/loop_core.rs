@@ -1,10 +1,11 @@
 //! The daemon's cycle logic without threads or a bus: staleness, older states, holding,
 //! setpoints; and the sim's command validation and brake.
 
+use crate::common::{joints, physical};
 use nalgebra::Vector3;
 use rpp_control::control::trajectory::{Knot, Trajectory};
 use rpp_control::control::{Controller, ControllerConfig, Gains, PdGains, SchedulerConfig};
-use rpp_control::model::{JointState, ModelParams};
+use rpp_control::model::JointState;
 use rpp_control::node::loop_core::{CycleEvents, CycleOutput, LoopCore, SetpointCmd};
 use rpp_control::node::sim::{command_from_msg, timeout_force};
 use rpp_control::ros::msgs as m;
@@ -15,7 +16,7 @@ use rpp_control::sim::Plant;
 const MS: i64 = 1_000_000;
 
 fn core() -> LoopCore {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let cfg = ControllerConfig {
         model: p.dynamics(),
         gains: Gains::Pd(PdGains {
@@ -52,10 +53,7 @@ fn holds_the_first_state_then_follows_a_setpoint() {
     assert!(ev.resumed);
     assert_eq!(reference.position, s0.position, "holds the first state's position");
     // holding at rest: only gravity compensation on d2
-    let g = ModelParams::preset("physical")
-        .unwrap()
-        .dynamics()
-        .gravity(&s0.position);
+    let g = physical().dynamics().gravity(&s0.position);
     assert!((command.effort - g).norm() < 1e-9);
     let target = Knot {
         time_s: 0.0,
@@ -139,7 +137,7 @@ fn an_older_state_is_never_used() {
     ));
     // in simulated time, after a silence longer than the timeout, an older stamp is a
     // restarted plant clock: the loop starts over from it, holding its position
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let cfg = ControllerConfig {
         model: p.dynamics(),
         gains: Gains::Pd(PdGains {
@@ -164,7 +162,7 @@ fn an_older_state_is_never_used() {
 
 #[test]
 fn sim_commands_are_matched_by_name_and_checked() {
-    let joints = ["theta1".to_string(), "d2".into(), "d3".into()];
+    let joints = joints();
     let msg = m::JointState {
         name: vec!["d3".into(), "theta1".into(), "d2".into()],
         effort: vec![3.0, 1.0, 2.0],
@@ -193,7 +191,7 @@ fn sim_commands_are_matched_by_name_and_checked() {
 
 #[test]
 fn the_brake_stops_the_arm_and_holds_it_against_gravity() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let plant = Plant::new(p.dynamics(), p.limits(), 1);
     let mut x = JointState::new(Vector3::new(0.0, 0.5, 0.8), Vector3::new(1.0, 0.5, -0.4));
     for _ in 0..500 {

@@ -1,9 +1,10 @@
 //! The fuzzy engine and the controller step against closed forms.
 
+use crate::common::physical;
 use nalgebra::Vector3;
 use rpp_control::control::fuzzy::{FuzzySet, FuzzySystem, MembershipFn, Rule};
 use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, Reference, SchedulerConfig};
-use rpp_control::model::{JointState, ModelParams};
+use rpp_control::model::JointState;
 
 fn mu_z(x: f64) -> f64 {
     (1.0 - x.abs()).max(0.0)
@@ -129,7 +130,7 @@ fn invalid_fuzzy_configurations_are_refused() {
 }
 
 fn config(gains: Gains) -> ControllerConfig {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     ControllerConfig {
         model: p.dynamics(),
         gains,
@@ -140,7 +141,7 @@ fn config(gains: Gains) -> ControllerConfig {
 
 #[test]
 fn pd_step_is_the_computed_torque_law() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let d = p.dynamics();
     let kp = Vector3::new(50.0, 30.0, 40.0);
     let kd = Vector3::new(14.0, 10.0, 12.0);

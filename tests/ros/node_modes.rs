@@ -4,6 +4,7 @@
 //! parameter; gain files of any mode load; the sim's `disturbance.*`; the descriptions;
 //! and `rpp_msgs/AdaptiveState`'s CDR bytes against a hand-written layout.
 
+use crate::common::{physical, tmpdir};
 use nalgebra::Vector3;
 use ros2_client::dds::rustdds::serialization::{deserialize_from_cdr_with_rep_id, to_writer_with_rep_id};
 use ros2_client::dds::rustdds::RepresentationIdentifier;
@@ -11,7 +12,6 @@ use ros2_client::ParameterValue as Rv;
 use rpp_control::control::regressor::theta_of;
 use rpp_control::control::{Gains, MODE_NAMES, THETA_NAMES};
 use rpp_control::gains::{GainSet, ParamMap, ParamValue};
-use rpp_control::model::ModelParams;
 use rpp_control::node::controller::candidate;
 use rpp_control::node::sim::disturbance_at;
 use rpp_control::ros::args::RosArgs;
@@ -134,10 +134,7 @@ fn default_bounds_follow_the_startup_model_unless_given() {
 #[allow(clippy::vec_init_then_push)] // one refusal per statement reads better
 fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
     let map = startup(&[]);
-    let theta0: Vec<f64> = theta_of(&ModelParams::preset("physical").unwrap().dynamics())
-        .iter()
-        .copied()
-        .collect();
+    let theta0: Vec<f64> = theta_of(&physical().dynamics()).iter().copied().collect();
     let mut seen = Vec::new();
     // wrong type, wrong length, non-finite, out of range — in an inactive mode too
     seen.push(refused(
@@ -274,8 +271,7 @@ fn bad_values_at_startup_name_the_parameter_and_source() {
 
 #[test]
 fn gain_files_of_every_mode_load() {
-    let dir = std::env::temp_dir().join(format!("rpp_node_modes_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmpdir("node_modes");
     let map = startup(&[]);
     for mode in MODE_NAMES {
         let mut m = map.clone();
@@ -301,7 +297,7 @@ fn gain_files_of_every_mode_load() {
     let mut m = map.clone();
     m.insert("mode".into(), ParamValue::String("adaptive".into()));
     let mut hi = theta_param(&m, "adaptive.theta_max");
-    let mu = theta_of(&ModelParams::preset("physical").unwrap().dynamics())[2];
+    let mu = theta_of(&physical().dynamics())[2];
     hi[2] = 0.9 * mu; // above theta_min (0.5 μ), below the model's μ
     m.insert("adaptive.theta_max".into(), ParamValue::DoubleArray(hi));
     let set = GainSet::from_params(&m, "test").unwrap();
@@ -309,7 +305,6 @@ fn gain_files_of_every_mode_load() {
     std::fs::write(&f, set.to_yaml("rpp_controller", "")).unwrap();
     let e = candidate(&map, "gains_file", &Rv::String(f.display().to_string()), FQN).unwrap_err();
     assert!(e.contains("adaptive.theta_max") && e.contains("mu_kg"), "{e}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -2,7 +2,14 @@
 //! PROPTEST_CASES, default 256 here, raised in soak mode): nothing panics, every refusal
 //! is an error value, and no accepted input can make the controller command outside the
 //! actuator limits.
+//!
+//! The seeds of the failures proptest found are replayed first, from
+//! `tests/proptest-regressions/fuzz_inputs.txt`: proptest's default place
+//! (`FileFailurePersistence::SourceParallel`) for a source file in a directory with a
+//! `main.rs` (`tests/core/`) is a `proptest-regressions` directory beside that directory,
+//! with the file's path in it and `.txt` for `.rs`.
 
+use crate::common::{joints, physical};
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use rpp_control::control::{Controller, ControllerConfig, Gains, PdGains, Reference, SchedulerConfig};
@@ -11,10 +18,6 @@ use rpp_control::model::{JointState, ModelParams};
 use rpp_control::ros::args::RosArgs;
 use rpp_control::ros::msgs as m;
 use rpp_control::ros::setpoint::{state_from_msg, trajectory_from_msg};
-
-fn joints() -> [String; 3] {
-    ["theta1".into(), "d2".into(), "d3".into()]
-}
 
 /// Any f64, with the awkward ones over-represented.
 fn wild_f64() -> impl Strategy<Value = f64> {
@@ -65,7 +68,7 @@ proptest! {
         names in prop::collection::vec(name(), 0..5),
         points in prop::collection::vec(point(), 0..40),
     ) {
-        let lim = ModelParams::preset("physical").unwrap().limits();
+        let lim = physical().limits();
         let msg = m::JointTrajectory { joint_names: names, points, ..Default::default() };
         if let Ok(Some(mut t)) = trajectory_from_msg(&msg, &joints(), &lim) {
             t.activate(&Vector3::new(0.0, 0.5, 0.5));
@@ -96,7 +99,7 @@ proptest! {
         q in prop::array::uniform3(wild_f64()), qd in prop::array::uniform3(wild_f64()),
         r in prop::array::uniform3(-5.0..5.0f64), kp in prop::array::uniform3(0.0..1e6f64), kd in prop::array::uniform3(0.0..1e4f64),
     ) {
-        let p = ModelParams::preset("physical").unwrap();
+        let p = physical();
         let lim = p.limits().effort_max;
         let cfg = ControllerConfig { model: p.dynamics(), gains: Gains::Pd(PdGains { kp: Vector3::from(kp), kd: Vector3::from(kd) }), scheduler: SchedulerConfig::default(), effort_limit: Some(lim) };
         let mut c = Controller::new(cfg).unwrap();
@@ -137,7 +140,7 @@ proptest! {
 fn non_finite_state_gives_a_bounded_command_flagged_as_saturated() {
     // a non-finite state is refused upstream (state_from_msg); if one got through, the
     // step clamps ±inf to the limit and replaces NaN by 0, and flags the joint.
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let cfg = ControllerConfig {
         model: p.dynamics(),
         gains: Gains::Pd(PdGains {

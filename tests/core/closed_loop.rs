@@ -1,5 +1,6 @@
 //! Closed-loop episodes against the analytic solution of ë + K_D ė + K_P e = 0.
 
+use crate::common::physical;
 use nalgebra::Vector3;
 use rpp_control::control::{Controller, ControllerConfig, FuzzyPdGains, Gains, PdGains, SchedulerConfig};
 use rpp_control::model::ModelParams;
@@ -157,7 +158,7 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
     let kp = Vector3::new(50.0, 30.0, 40.0);
     let kd = Vector3::new(14.0, 10.0, 12.0);
     let (mut c, _, mut s, names) = setup("physical", Gains::Pd(PdGains { kp, kd }), 1e-3, 5.0);
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let nominal = run_episode(&mut c, &Plant::new(p.dynamics(), p.limits(), 1), &s, &names, &mut ());
     // a 5 N constant disturbance on d2 leaves a steady error f / (m_lift kp) (PD, no integral)
     s.disturbance = [0.0, 5.0, 0.0];
@@ -201,7 +202,7 @@ fn model_mismatch_noise_and_disturbance_change_the_outcome_reproducibly() {
 
 #[test]
 fn end_stops_hold_the_arm_inside_its_limits() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let plant = Plant::new(p.dynamics(), p.limits(), 1);
     let mut x = rpp_control::model::JointState::new(Vector3::new(0.0, 0.9, 1.1), Vector3::new(0.0, 1.0, 1.0));
     for _ in 0..1000 {

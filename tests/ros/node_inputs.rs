@@ -1,15 +1,11 @@
 //! Setpoint, joint-state and parameter validation of the nodes (pure parts).
 
+use crate::common::{joints, physical, tmpdir};
 use rpp_control::gains::ParamValue;
-use rpp_control::model::ModelParams;
 use rpp_control::ros::args::RosArgs;
 use rpp_control::ros::msgs as m;
 use rpp_control::ros::node_params::{collect, controller_defaults, sim_defaults, ControllerParams, SimParams};
 use rpp_control::ros::setpoint::{state_from_msg, trajectory_from_msg};
-
-fn joints() -> [String; 3] {
-    ["theta1".into(), "d2".into(), "d3".into()]
-}
 
 fn traj(names: &[&str], pos: Vec<f64>, t: i32) -> m::JointTrajectory {
     m::JointTrajectory {
@@ -25,7 +21,7 @@ fn traj(names: &[&str], pos: Vec<f64>, t: i32) -> m::JointTrajectory {
 
 #[test]
 fn setpoints_are_matched_by_name_and_refused_with_a_reason() {
-    let lim = ModelParams::preset("physical").unwrap().limits();
+    let lim = physical().limits();
     let j = joints();
     let ok = trajectory_from_msg(&traj(&["d3", "theta1"], vec![1.0, 0.2], 2), &j, &lim)
         .unwrap()
@@ -137,8 +133,7 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
         "/no/such/file.yaml",
     );
     // -p overrides a params file, which overrides the defaults
-    let dir = std::env::temp_dir().join(format!("rpp_np_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmpdir("node_inputs");
     let f = dir.join("p.yaml");
     std::fs::write(&f, "/**:\n  ros__parameters:\n    mode: pd\n    state_timeout: 0.2\n").unwrap();
     let args = RosArgs::parse([
@@ -154,5 +149,4 @@ fn defaults_load_the_tuned_gains_and_bad_parameters_are_named() {
     let p = ControllerParams::from_map(&map).unwrap();
     assert_eq!(p.mode(), "pd");
     assert_eq!(p.state_timeout_s, 0.3);
-    let _ = std::fs::remove_dir_all(&dir);
 }

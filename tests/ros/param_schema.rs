@@ -1,9 +1,10 @@
 //! The nodes' parameter schemas and the parameter protocol, without DDS: the schema and
 //! the defaults agree; the README's tables are the schema's (`RPP_BLESS=1 cargo test
-//! --test param_schema` rewrites them); the store accepts the node's own declarations and
-//! write-backs once each, validates every other change as a whole, applies it into a fresh
-//! view and names what a gain file brought with it.
+//! --test ros param_schema::` rewrites them); the store accepts the node's own
+//! declarations and write-backs once each, validates every other change as a whole,
+//! applies it into a fresh view and names what a gain file brought with it.
 
+use crate::common::tmpdir;
 use rpp_control::gains::{ParamMap, ParamValue};
 use rpp_control::ros::node_params::{
     complete_controller_params, controller_defaults, expand_gains_file, sim_defaults, ControllerParams, ParamSources,
@@ -103,7 +104,7 @@ fn readme_tables_are_the_schemas() {
             assert_eq!(
                 readme[a..b],
                 want,
-                "README's {} table differs from the schema: RPP_BLESS=1 cargo test --test param_schema",
+                "README's {} table differs from the schema: RPP_BLESS=1 cargo test --test ros param_schema::",
                 schema.node
             );
         }
@@ -163,8 +164,7 @@ fn a_change_is_validated_as_a_whole_and_applied_into_a_fresh_view() {
 
 #[test]
 fn a_gain_file_brings_its_values_to_mirror_back_once() {
-    let dir = std::env::temp_dir().join(format!("rpp_param_store_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = tmpdir("param_store");
     let f = dir.join("pd.yaml");
     std::fs::write(
         &f,
@@ -206,7 +206,6 @@ fn a_gain_file_brings_its_values_to_mirror_back_once() {
     let e = s.propose("gains_file", &path).unwrap_err();
     assert!(e.contains("pd.kp"), "{e}");
     assert_eq!(s.map(), &before);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! Parameter files: the shipped presets load; bad files are refused with a message that
 //! names the file, the field and the problem.
 
+use crate::common::joints;
 use rpp_control::model::params::PHYSICAL_PRESET_YAML;
 use rpp_control::model::ModelParams;
 
@@ -18,7 +19,7 @@ fn presets_load_and_validate() {
     for name in ["physical", "paper"] {
         let p = ModelParams::preset(name).unwrap();
         assert_eq!(p.name, name);
-        assert_eq!(p.joint_names(), ["theta1".to_string(), "d2".into(), "d3".into()]);
+        assert_eq!(p.joint_names(), joints());
     }
     assert!(ModelParams::preset("nope").unwrap_err().to_string().contains("nope"));
 }

@@ -1,14 +1,8 @@
 //! rpp_tune and rpp_model end to end: files written, gain files loadable, evaluate agrees
 //! with the report, bad input refused with a clear message.
 
+use crate::common::tmpdir;
 use std::process::Command;
-
-fn tmpdir(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("rpp_cli_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
@@ -66,7 +60,6 @@ fn tune_writes_gains_report_and_figures_and_evaluate_agrees() {
     // the trace has one row per sample plus a header
     let rows = std::fs::read_to_string(out.join("eval.csv")).unwrap().lines().count();
     assert_eq!(rows, 1 + 5000);
-    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]
@@ -86,7 +79,6 @@ fn evaluate_refuses_a_bad_gain_file_naming_file_and_parameter() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
-    let _ = std::fs::remove_dir_all(&out);
 }
 
 #[test]

@@ -2,17 +2,9 @@
 //! mode, bad values refused naming the flag), `--controllers`, and `compare` (files written,
 //! sane numbers, the same bytes run after run and for any thread count).
 
+use crate::common::{tmpdir, MODES};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-
-const MODES: [&str; 6] = ["pd", "fuzzy_pd", "fuzzy_pid", "robust", "adaptive", "fuzzy_direct"];
-
-fn tmpdir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rpp_cli_modes_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn shipped(mode: &str) -> PathBuf {
     Path::new("launch_scripts/config").join(format!("tuned_{mode}.yaml"))
@@ -199,7 +191,6 @@ fn controllers_selects_the_modes_and_writes_their_gain_files() {
     assert!(!out.join("tuned_pd.yaml").exists());
     let csv = std::fs::read_to_string(out.join("convergence.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 3);
-    let _ = std::fs::remove_dir_all(&out);
 }
 
 fn compare(out: &Path, threads: &str, gains: &str) -> Output {
@@ -311,7 +302,4 @@ fn compare_writes_the_matrix_deterministically() {
         !o.status.success() && err.contains("bad.yaml") && err.contains("--gains"),
         "{err}"
     );
-    for d in [a, b, c] {
-        let _ = std::fs::remove_dir_all(d);
-    }
 }

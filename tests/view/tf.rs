@@ -2,6 +2,7 @@
 //! URDF's own joint (origin, axis, type) gives for the joint state, and their chain equal
 //! to the model's forward kinematics to 1e-12.
 
+use crate::common::{floats, physical};
 use nalgebra::{Matrix4, Rotation3, Translation3, Vector3};
 use proptest::prelude::*;
 use rpp_control::model::kinematics::forward;
@@ -12,10 +13,6 @@ use rpp_control::view::tf::{
     compose, decode_cdr, encode_cdr, joint_positions, link_transforms, setpoint_transform, to_matrix, BASE_FRAME,
     LINK_FRAMES, SETPOINT_FRAME,
 };
-
-fn floats(s: &str) -> Vec<f64> {
-    s.split_whitespace().map(|v| v.parse().unwrap()).collect()
-}
 
 /// (parent, child, joint type, joint name, origin matrix, axis) of one URDF joint.
 type UrdfJoint = (String, String, String, String, Matrix4<f64>, Vector3<f64>);
@@ -107,13 +104,13 @@ fn tf_equals_urdf_joints_and_forward_kinematics() {
 proptest! {
     #[test]
     fn tf_equals_fk_anywhere(t in -3.2f64..3.2, d2 in -0.5f64..1.5, d3 in 0.0f64..2.0) {
-        check_against_urdf(&ModelParams::preset("physical").unwrap(), Vector3::new(t, d2, d3));
+        check_against_urdf(&physical(), Vector3::new(t, d2, d3));
     }
 }
 
 #[test]
 fn tf_message_survives_cdr_and_joint_state_by_name() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let js = JointState {
         name: p.joint_names().to_vec(),
         position: vec![0.3, 0.2, 0.9],

@@ -1,7 +1,7 @@
 //! The tuning job: determinism across thread counts, and fuzzy PD beating PD on the
 //! paper's objective at equal bounds.
 
-use rpp_control::model::ModelParams;
+use crate::common::{paper, physical};
 use rpp_control::tune::job::run_stage;
 use rpp_control::tune::objective::Stage;
 use rpp_control::tune::presets::TuneSettings;
@@ -14,7 +14,7 @@ fn small_paper(seed: u64, iterations: usize) -> TuneSettings {
 
 #[test]
 fn same_seed_gives_the_same_gains_bit_for_bit_with_1_and_2_threads() {
-    let p = ModelParams::preset("paper").unwrap();
+    let p = paper();
     let s = small_paper(11, 6);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
@@ -35,7 +35,7 @@ fn same_seed_gives_the_same_gains_bit_for_bit_with_1_and_2_threads() {
 
 #[test]
 fn fuzzy_pd_beats_pd_on_the_paper_objective_at_equal_bounds() {
-    let p = ModelParams::preset("paper").unwrap();
+    let p = paper();
     let s = small_paper(3, 25);
     // equal bounds: every P-type variable in the same range, every D-type in the same range
     assert_eq!(s.pd_bounds.upper[0], s.fuzzy_bounds.upper[0]);
@@ -62,7 +62,7 @@ fn fuzzy_pd_beats_pd_on_the_paper_objective_at_equal_bounds() {
 fn shipped_tuned_gains_reproduce_their_recorded_objective() {
     use rpp_control::gains::GainSet;
     use rpp_control::tune::job::build_problem;
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     for (file, stage) in [
         ("launch_scripts/config/tuned_fuzzy_pd.yaml", Stage::FuzzyPd),
         ("launch_scripts/config/tuned_pd.yaml", Stage::Pd),

@@ -1,25 +1,24 @@
 //! The URDF is generated from the parameters; the shipped file is that output, and a
 //! URDF read back independently gives the same kinematics and dynamics.
 
+use crate::common::{floats, physical};
 use nalgebra::{Matrix3, Matrix4, Rotation3, Translation3, Vector3};
 use rpp_control::model::kinematics::forward;
 use rpp_control::model::urdf::to_urdf;
-use rpp_control::model::ModelParams;
 
-const SHIPPED: &str = include_str!("../launch_scripts/config/rpp_arm.urdf");
+const SHIPPED: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/launch_scripts/config/rpp_arm.urdf"
+));
 
 #[test]
 fn shipped_urdf_is_in_sync_with_the_physical_preset() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     assert_eq!(
         to_urdf(&p),
         SHIPPED,
         "launch_scripts/config/rpp_arm.urdf is stale: regenerate with `cargo run --bin rpp_model -- urdf --params physical > launch_scripts/config/rpp_arm.urdf`"
     );
-}
-
-fn floats(s: &str) -> Vec<f64> {
-    s.split_whitespace().map(|v| v.parse().unwrap()).collect()
 }
 
 struct UJoint {
@@ -46,7 +45,7 @@ fn tf(xyz: Vector3<f64>, rpy: Vector3<f64>) -> Matrix4<f64> {
 
 #[test]
 fn urdf_read_back_gives_the_same_fk_and_dynamics() {
-    let p = ModelParams::preset("physical").unwrap();
+    let p = physical();
     let text = to_urdf(&p);
     let doc = roxmltree::Document::parse(&text).unwrap();
     let joints: Vec<UJoint> = doc
