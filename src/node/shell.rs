@@ -62,6 +62,15 @@ pub async fn next_message<M: 'static + serde::de::DeserializeOwned>(
     }
 }
 
+/// The next item of `stream`, or never when there is none (the node is not configured).
+pub async fn next_of<S: futures::Stream + Unpin>(stream: Option<&mut S>) -> Option<S::Item> {
+    use futures::StreamExt;
+    match stream {
+        Some(s) => s.next().await,
+        None => std::future::pending().await,
+    }
+}
+
 /// A managed node's steps, as `rclcpp_lifecycle`'s `on_configure` & co.: each returns
 /// `Err(reason)` to refuse (the node stays where it was; configure: unconfigured).
 pub trait Managed {

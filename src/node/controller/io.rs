@@ -49,6 +49,8 @@ pub(super) struct Io {
     last_accept_ns: i64,
     iae: IaeMonitor,
     seen_activation: u64,
+    /// Counts configure and cleanup: the I/O loop re-creates its streams when it changes.
+    generation: u64,
 }
 
 impl Io {
@@ -63,6 +65,7 @@ impl Io {
             last_accept_ns: 0,
             iae: IaeMonitor::new(),
             seen_activation: 0,
+            generation: 0,
         }
     }
 
@@ -232,31 +235,42 @@ pub(super) fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> R
         let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(io.params().diagnostics_period_s));
         let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
         let mut signals = Signals::new()?;
-        loop {
-            let (states, trajs) = match &io.running {
-                Some(r) => (Some(&r.topics.states), Some(&r.topics.trajectories)),
-                None => (None, None),
-            };
-            tokio::select! {
-                s = signals.next() => match s {
-                    Signal::Stop => break,
-                    Signal::Hangup => io.reload_gains(&node),
-                },
-                r = shell::next_message(states) => match r {
-                    Ok((msg, _)) => io.on_state(&msg),
-                    Err(e) => io.rejections.push(format!("joint_states: undecodable message: {e:?}")),
-                },
-                r = shell::next_message(trajs) => match r {
-                    Ok((msg, _)) => io.on_trajectory(&msg),
-                    Err(e) => io.rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
-                },
-                _ = svc_tick.tick() => {
-                    io.on_service_tick(&node, &services);
-                    if lifecycle.tick(io, &mut node).await {
-                        break;
+        // one stream per subscription for as long as a configuration lasts (re-created after
+        // configure / cleanup): a persistent stream, not a new take per message
+        'configuration: loop {
+            let generation = io.generation;
+            let subs = io
+                .running
+                .as_ref()
+                .map(|r| (r.topics.states.clone(), r.topics.trajectories.clone()));
+            let mut states = subs.as_ref().map(|(s, _)| Box::pin(s.async_stream()));
+            let mut trajs = subs.as_ref().map(|(_, t)| Box::pin(t.async_stream()));
+            tracing::debug!("I/O streams for configuration {generation}: {}", subs.is_some());
+            loop {
+                tokio::select! {
+                    s = signals.next() => match s {
+                        Signal::Stop => break 'configuration,
+                        Signal::Hangup => io.reload_gains(&node),
+                    },
+                    Some(r) = shell::next_of(states.as_mut()) => match r {
+                        Ok((msg, _)) => io.on_state(&msg),
+                        Err(e) => io.rejections.push(format!("joint_states: undecodable message: {e:?}")),
+                    },
+                    Some(r) = shell::next_of(trajs.as_mut()) => match r {
+                        Ok((msg, _)) => io.on_trajectory(&msg),
+                        Err(e) => io.rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
+                    },
+                    _ = svc_tick.tick() => {
+                        io.on_service_tick(&node, &services);
+                        if lifecycle.tick(io, &mut node).await {
+                            break 'configuration;
+                        }
+                        if io.generation != generation {
+                            break;
+                        }
                     }
+                    _ = diag_tick.tick() => io.publish_diagnostics(),
                 }
-                _ = diag_tick.tick() => io.publish_diagnostics(),
             }
         }
         io.publish_diagnostics();
@@ -294,6 +308,7 @@ impl Managed for Io {
             topics,
             threads,
         });
+        self.generation += 1;
         Ok(())
     }
 
@@ -316,6 +331,7 @@ impl Managed for Io {
     /// Stop the threads (their figures printed), drop the topics.
     fn cleanup(&mut self) -> std::result::Result<(), String> {
         self.inline = None;
+        self.generation += 1;
         if let Some(r) = self.running.take() {
             shut_down(&r.shared, r.threads, &self.start.fqn, self.start.params.rate_hz);
         }

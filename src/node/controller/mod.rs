@@ -15,6 +15,7 @@ mod publisher;
 mod rt_loop;
 mod shared;
 
+use std::rc::Rc;
 use std::sync::{Arc, Mutex};
 
 use anyhow::Result;
@@ -113,8 +114,9 @@ fn build_node(
 
 /// What the I/O side reads and the diagnostics it writes.
 struct Topics {
-    states: Subscription<JointState>,
-    trajectories: Subscription<JointTrajectory>,
+    /// Shared with the I/O loop's streams (which must outlive a borrow of the node's state).
+    states: Rc<Subscription<JointState>>,
+    trajectories: Rc<Subscription<JointTrajectory>>,
     diagnostics: ros2_client::Publisher<DiagnosticArray>,
     /// Kept alive: `robot_description` (transient local) when `publish_tf`.
     _description: Option<ros2_client::Publisher<StringMsg>>,
@@ -149,12 +151,12 @@ fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result
         tf,
     };
     let topics = Topics {
-        states: subscription::<JointState>(node, &resolve("joint_states"), &state_qos)?,
-        trajectories: subscription::<JointTrajectory>(
+        states: Rc::new(subscription::<JointState>(node, &resolve("joint_states"), &state_qos)?),
+        trajectories: Rc::new(subscription::<JointTrajectory>(
             node,
             &resolve(&format!("{name}/joint_trajectory")),
             &qos_reliable_subscription(10),
-        )?,
+        )?),
         diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,
         _description: description,
     };
