@@ -3,7 +3,7 @@
 //!
 //! Both are the same yaml-cpp emission of `rosbag2_storage::BagMetadata`; the file wraps
 //! it under `rosbag2_bagfile_information:`. Key order, indentation, `[]`/`""`/`~` and the
-//! missing final newline follow the Jazzy fixture (`tests/record_fixture.rs` rebuilds the
+//! missing final newline follow the Jazzy fixture (`tests/record/fixture.rs` rebuilds the
 //! fixture's `metadata.yaml` byte for byte from its values).
 
 use super::yaml::Yaml;

@@ -11,7 +11,7 @@
 //! * [`cli`]: the command line.
 //!
 //! Checked against a bag written by the real ROS 2 Jazzy rosbag2 0.26.5
-//! (`shared/fixtures/rosbag2-jazzy-mcap`, `tests/record_fixture.rs`).
+//! (`shared/fixtures/rosbag2-jazzy-mcap`, `tests/record/fixture.rs`).
 
 pub mod cli;
 pub mod mcap_scan;

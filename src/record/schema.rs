@@ -8,7 +8,7 @@
 //! newer (rolling) comments ("…, to be added to the seconds component. / e.g. / The time
 //! -1.7 seconds is represented as …"); a bag recorded by the real Jazzy rosbag2 0.26.5
 //! (`shared/fixtures/rosbag2-jazzy-mcap`) has the shorter comments below. Comments do not
-//! change the type hash, only the schema bytes. `tests/record_fixture.rs` checks every
+//! change the type hash, only the schema bytes. `tests/record/fixture.rs` checks every
 //! schema of that fixture byte for byte against [`ros2msg_schema`].
 
 use std::collections::HashSet;

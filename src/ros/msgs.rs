@@ -6,7 +6,7 @@
 //! definition is the vendored text under `msgs/` (standard types in `msgs/ros2_std/`,
 //! copied verbatim from ROS 2 Jazzy; the custom `rpp_msgs` in `msgs/msg/`), embedded
 //! here with `include_str!` so it can go into a rosbag2 MCAP schema unchanged
-//! ([`ros2msg_full_text`]). `tests/ros_msgs.rs` checks each struct, field by field,
+//! ([`ros2msg_full_text`]). `tests/ros/msgs.rs` checks each struct, field by field,
 //! against its `.msg` file.
 //!
 //! Type texts in [`RosMessage::FIELDS`] are the `.msg` type with nested types fully

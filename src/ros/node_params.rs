@@ -442,7 +442,7 @@ pub struct ControllerParams {
 /// of `pd` and `fuzzy_pd` and the scheduler from the built-in tuned gain files and the θ
 /// bounds of `robust` and `adaptive` around `physical` ([`complete_controller_params`]
 /// moves them to the start-up model). The hand-picked gains of the other modes (the values
-/// `tests/controller_modes.rs` checks; `fuzzy_pid` and `robust` use the `fuzzy_pd.*` gains)
+/// `tests/core/controller_modes.rs` checks; `fuzzy_pid` and `robust` use the `fuzzy_pd.*` gains)
 /// are the schema's constants, so `mode` can be switched to any of them at run time.
 pub fn controller_defaults() -> ParamMap {
     let mut computed = ParamMap::new();

@@ -3,7 +3,7 @@
 //! come the declarations (the defaults), the per-parameter checks of a run-time change
 //! (known name, type, read-only: [`Schema::check_change`]), `describe_parameters`
 //! (`ros2 param describe`) and the README's parameter tables ([`Schema::markdown_table`],
-//! kept equal to the README by `tests/param_schema.rs`). Value bounds and the rules between
+//! kept equal to the README by `tests/ros/param_schema.rs`). Value bounds and the rules between
 //! parameters are checked by the node's typed view (`ControllerParams::from_map`,
 //! `SimParams::from_map`) over the whole set; the constraints text here states them.
 //! Pure: no I/O.
