@@ -29,37 +29,7 @@ use crate::control::{
     Theta, ThetaBounds, N_THETA,
 };
 
-/// A ROS 2 parameter value (the types a parameter YAML can hold).
-#[derive(Clone, Debug, PartialEq)]
-pub enum ParamValue {
-    Bool(bool),
-    Integer(i64),
-    Double(f64),
-    String(String),
-    BoolArray(Vec<bool>),
-    IntegerArray(Vec<i64>),
-    DoubleArray(Vec<f64>),
-    StringArray(Vec<String>),
-}
-
-impl ParamValue {
-    /// ROS's type name (for messages).
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            ParamValue::Bool(_) => "bool",
-            ParamValue::Integer(_) => "integer",
-            ParamValue::Double(_) => "double",
-            ParamValue::String(_) => "string",
-            ParamValue::BoolArray(_) => "bool array",
-            ParamValue::IntegerArray(_) => "integer array",
-            ParamValue::DoubleArray(_) => "double array",
-            ParamValue::StringArray(_) => "string array",
-        }
-    }
-}
-
-/// Flat parameter map: dotted name → value.
-pub type ParamMap = BTreeMap<String, ParamValue>;
+pub use crate::params::{ParamMap, ParamValue};
 
 /// Why a parameter file or parameter was refused; names the file and the parameter.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

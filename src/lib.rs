@@ -7,6 +7,7 @@ pub mod control;
 pub mod gains;
 pub mod model;
 pub mod node;
+pub mod params;
 pub mod plot;
 pub mod record;
 pub mod report;

@@ -119,7 +119,7 @@ impl<P> NodeStart<P> {
 
     /// Log the start-up parameters `schema` does not know (from a file or `-p`): they are
     /// declared as given, but nothing reads them.
-    pub fn warn_unknown(&self, schema: &crate::ros::param_schema::Schema) {
+    pub fn warn_unknown(&self, schema: &crate::params::Schema) {
         let unknown = schema.unknown(&self.map);
         if !unknown.is_empty() {
             tracing::warn!(

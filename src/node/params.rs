@@ -9,8 +9,8 @@ use std::sync::{Arc, Mutex};
 use ros2_client::{Node, NodeOptions};
 use tracing::warn;
 
+use crate::params::Schema;
 use crate::ros::node_params as np;
-use crate::ros::param_schema::Schema;
 use crate::ros::param_services::{ParameterInfo, ParameterServices};
 use crate::ros::param_store::{Applied, ParamStore};
 
@@ -76,8 +76,9 @@ pub fn services(
     Ok(ParameterServices::new(node)?.with_describer(Arc::new(move |n: &str| {
         schema.get(n).map(|p| ParameterInfo {
             description: p.description,
-            constraints: p.constraints,
+            constraints: p.constraints(),
             read_only: p.read_only,
+            range: p.range(),
         })
     })))
 }

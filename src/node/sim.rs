@@ -19,12 +19,12 @@ use super::params::{self as node_params, NodeParams, ParamEvent};
 use super::shell::{self, Lifecycle, Managed, Signal, Signals};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
+use crate::params::SIM;
 use crate::ros::bus::{make_context, publisher, qos_publisher, qos_stream_subscription, subscription};
 use crate::ros::msgs::{
     self as m, Clock, DiagnosticArray, DiagnosticStatus, Float64MultiArray, JointState, StringMsg, TfMessage,
 };
 use crate::ros::node_params::{self as np, CommandInterface, SimParams};
-use crate::ros::param_schema::SIM;
 use crate::ros::param_services::ParameterServices;
 use crate::ros::param_store::ParamStore;
 use crate::rt::clock::{now_ns, set_min_timer_slack, sleep_until_ns, wall_time};

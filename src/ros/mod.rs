@@ -6,7 +6,6 @@ pub mod lifecycle;
 pub mod lifecycle_services;
 pub mod msgs;
 pub mod node_params;
-pub mod param_schema;
 pub mod param_services;
 pub mod param_store;
 pub mod services;

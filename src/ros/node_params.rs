@@ -8,11 +8,12 @@ use nalgebra::Vector3;
 use ros2_client::parameters::ParameterValue;
 
 use crate::control::regressor::{theta_of, ThetaBounds};
-use crate::control::{ControllerConfig, Gains, MODE_NAMES};
-use crate::gains::{parse_params_for_node, GainFileError, GainSet, ParamMap, ParamValue};
+use crate::control::{ControllerConfig, Gains};
+use crate::gains::{parse_params_for_node, GainFileError, GainSet};
 use crate::model::ModelParams;
-use crate::ros::args::{ParamArg, RosArgs};
-use crate::ros::param_schema;
+use crate::params::generated::{rpp_controller, rpp_sim};
+use crate::params::{ParamError, ParamMap, ParamValue, CONTROLLER, SIM};
+use crate::ros::args::RosArgs;
 
 /// The gain file the controller loads when none is given (tuned by `rpp_tune`, default preset).
 pub const DEFAULT_GAINS_YAML: &str = include_str!("../../launch_scripts/config/tuned_fuzzy_pd.yaml");
@@ -34,22 +35,22 @@ pub enum NodeParamError {
     },
 }
 
-/// A duration within a period (s): `-1` picks `automatic`, anything else must be in
-/// [0, T/2) for T = 1 / `rate_hz`.
-fn sub_period(map: &ParamMap, name: &str, automatic: f64, rate_hz: f64) -> Result<f64, NodeParamError> {
-    let v = get_f64(map, name)?;
+impl From<ParamError> for NodeParamError {
+    fn from(e: ParamError) -> Self {
+        NodeParamError::Invalid {
+            param: e.param,
+            problem: e.problem,
+        }
+    }
+}
+
+/// A duration within a period (s) the schema has checked (`rpp::sub_period`): `-1` picks
+/// `automatic`.
+fn sub_period(v: f64, automatic: f64) -> f64 {
     if v == -1.0 {
-        Ok(automatic)
-    } else if v.is_finite() && v >= 0.0 && v < 0.5 / rate_hz {
-        Ok(v)
+        automatic
     } else {
-        Err(invalid(
-            name,
-            format!(
-                "{v} s must be -1 (automatic) or in [0, half the period = {} s)",
-                0.5 / rate_hz
-            ),
-        ))
+        v
     }
 }
 
@@ -57,20 +58,6 @@ fn invalid(param: &str, problem: impl Into<String>) -> NodeParamError {
     NodeParamError::Invalid {
         param: param.to_string(),
         problem: problem.into(),
-    }
-}
-
-/// `-p` value → parameter value.
-pub fn from_arg(a: &ParamArg) -> ParamValue {
-    match a {
-        ParamArg::Bool(b) => ParamValue::Bool(*b),
-        ParamArg::Integer(i) => ParamValue::Integer(*i),
-        ParamArg::Double(d) => ParamValue::Double(*d),
-        ParamArg::String(s) => ParamValue::String(s.clone()),
-        ParamArg::BoolArray(v) => ParamValue::BoolArray(v.clone()),
-        ParamArg::IntegerArray(v) => ParamValue::IntegerArray(v.clone()),
-        ParamArg::DoubleArray(v) => ParamValue::DoubleArray(v.clone()),
-        ParamArg::StringArray(v) => ParamValue::StringArray(v.clone()),
     }
 }
 
@@ -178,7 +165,7 @@ pub fn collect_with_sources(
     for f in &args.params_files {
         merge_file_tracked(&mut map, &mut sources, f, fqn)?;
     }
-    let overrides: ParamMap = args.params.iter().map(|(k, v)| (k.clone(), from_arg(v))).collect();
+    let overrides: ParamMap = args.params.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
     for k in overrides.keys() {
         sources.insert(k.clone(), format!("-p {k}:=…"));
     }
@@ -229,88 +216,6 @@ pub fn apply_gain_set(map: &mut ParamMap, set: &GainSet) {
     }
 }
 
-fn get_f64(map: &ParamMap, name: &str) -> Result<f64, NodeParamError> {
-    match map.get(name) {
-        Some(ParamValue::Double(d)) => Ok(*d),
-        Some(ParamValue::Integer(i)) => Ok(*i as f64),
-        Some(o) => Err(invalid(name, format!("must be a double, got {}", o.type_name()))),
-        None => Err(invalid(name, "missing")),
-    }
-}
-
-fn get_bool(map: &ParamMap, name: &str) -> Result<bool, NodeParamError> {
-    match map.get(name) {
-        Some(ParamValue::Bool(b)) => Ok(*b),
-        Some(o) => Err(invalid(name, format!("must be a bool, got {}", o.type_name()))),
-        None => Err(invalid(name, "missing")),
-    }
-}
-
-fn get_i64(map: &ParamMap, name: &str) -> Result<i64, NodeParamError> {
-    match map.get(name) {
-        Some(ParamValue::Integer(i)) => Ok(*i),
-        Some(o) => Err(invalid(name, format!("must be an integer, got {}", o.type_name()))),
-        None => Err(invalid(name, "missing")),
-    }
-}
-
-fn get_str(map: &ParamMap, name: &str) -> Result<String, NodeParamError> {
-    match map.get(name) {
-        Some(ParamValue::String(s)) => Ok(s.clone()),
-        Some(o) => Err(invalid(name, format!("must be a string, got {}", o.type_name()))),
-        None => Err(invalid(name, "missing")),
-    }
-}
-
-fn get_vec3(map: &ParamMap, name: &str) -> Result<Vector3<f64>, NodeParamError> {
-    let v: Vec<f64> = match map.get(name) {
-        Some(ParamValue::DoubleArray(v)) => v.clone(),
-        Some(ParamValue::IntegerArray(v)) => v.iter().map(|x| *x as f64).collect(),
-        Some(o) => return Err(invalid(name, format!("must be a double array, got {}", o.type_name()))),
-        None => return Err(invalid(name, "missing")),
-    };
-    if v.len() != 3 {
-        return Err(invalid(
-            name,
-            format!("needs 3 values (one per joint), got {}", v.len()),
-        ));
-    }
-    if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(invalid(name, format!("element {i} = {x} is not finite")));
-    }
-    Ok(Vector3::new(v[0], v[1], v[2]))
-}
-
-fn positive(name: &str, v: f64) -> Result<f64, NodeParamError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(name, format!("{v} must be finite and > 0")))
-    }
-}
-
-fn joint_names(map: &ParamMap, model: &ModelParams) -> Result<[String; 3], NodeParamError> {
-    match map.get("joint_names") {
-        None => Ok(model.joint_names()),
-        Some(ParamValue::StringArray(v)) => {
-            if v.len() != 3 {
-                return Err(invalid("joint_names", format!("needs 3 names, got {}", v.len())));
-            }
-            if v.iter().any(|s| s.trim().is_empty()) {
-                return Err(invalid("joint_names", "names must not be empty"));
-            }
-            if v[0] == v[1] || v[1] == v[2] || v[0] == v[2] {
-                return Err(invalid("joint_names", "names must be distinct"));
-            }
-            Ok([v[0].clone(), v[1].clone(), v[2].clone()])
-        }
-        Some(o) => Err(invalid(
-            "joint_names",
-            format!("must be a string array, got {}", o.type_name()),
-        )),
-    }
-}
-
 /// How the controller sends its efforts (`command_interface`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CommandInterface {
@@ -335,35 +240,36 @@ impl CommandInterface {
     }
 }
 
-fn command_interface(map: &ParamMap) -> Result<CommandInterface, NodeParamError> {
-    match get_str(map, "command_interface")?.as_str() {
-        "joint_state" => Ok(CommandInterface::JointState),
-        "float64_multi_array" => Ok(CommandInterface::Float64MultiArray),
-        other => Err(invalid(
-            "command_interface",
-            format!(
-                "unknown interface `{other}` (one of {})",
-                CommandInterface::NAMES.join(", ")
-            ),
-        )),
+impl CommandInterface {
+    /// The interface a `command_interface` value the schema has checked (`one_of`) names.
+    fn of(name: &str) -> Self {
+        match name {
+            "float64_multi_array" => Self::Float64MultiArray,
+            _ => Self::JointState,
+        }
     }
+}
+
+/// The joint names: `joint_names` (checked by the schema: 3, distinct, non-empty) or the
+/// model's.
+fn joint_names(given: &Option<Vec<String>>, model: &ModelParams) -> [String; 3] {
+    match given {
+        Some(v) if v.len() == 3 => [v[0].clone(), v[1].clone(), v[2].clone()],
+        _ => model.joint_names(),
+    }
+}
+
+fn vec3(v: &[f64]) -> Vector3<f64> {
+    Vector3::from_iterator(v.iter().copied().chain(std::iter::repeat(0.0)).take(3))
 }
 
 /// `joints`: the order of the entries of a `float64_multi_array` command, as indices into
 /// `joint_names` (`order[k]` = the joint of entry k). Empty (the default) = `joint_names`'
 /// order; otherwise each of `joint_names` exactly once (ros2_control's `joints` list).
-fn command_order(map: &ParamMap, joint_names: &[String; 3]) -> Result<[usize; 3], NodeParamError> {
-    let names = match map.get("joints") {
-        None => return Ok([0, 1, 2]),
-        Some(ParamValue::StringArray(v)) if v.is_empty() => return Ok([0, 1, 2]),
-        Some(ParamValue::StringArray(v)) => v,
-        Some(o) => {
-            return Err(invalid(
-                "joints",
-                format!("must be a string array, got {}", o.type_name()),
-            ))
-        }
-    };
+fn command_order(names: &[String], joint_names: &[String; 3]) -> Result<[usize; 3], NodeParamError> {
+    if names.is_empty() {
+        return Ok([0, 1, 2]);
+    }
     if names.len() != 3 {
         return Err(invalid(
             "joints",
@@ -389,14 +295,12 @@ fn command_order(map: &ParamMap, joint_names: &[String; 3]) -> Result<[usize; 3]
     Ok(order)
 }
 
-fn load_model(map: &ParamMap) -> Result<(String, ModelParams), NodeParamError> {
-    let spec = get_str(map, "model")?;
-    let m = ModelParams::load(&spec).map_err(|e| NodeParamError::Model {
+fn load_model(spec: &str) -> Result<ModelParams, NodeParamError> {
+    ModelParams::load(spec).map_err(|e| NodeParamError::Model {
         param: "model".into(),
-        model: spec.clone(),
+        model: spec.to_string(),
         problem: e.to_string(),
-    })?;
-    Ok((spec, m))
+    })
 }
 
 /// What the controller node runs with.
@@ -438,7 +342,7 @@ pub struct ControllerParams {
     pub autostart: bool,
 }
 
-/// Defaults of the controller: the schema's ([`param_schema::CONTROLLER`]), with the gains
+/// Defaults of the controller: the schema's ([`CONTROLLER`]), with the gains
 /// of `pd` and `fuzzy_pd` and the scheduler from the built-in tuned gain files and the θ
 /// bounds of `robust` and `adaptive` around `physical` ([`complete_controller_params`]
 /// moves them to the start-up model). The hand-picked gains of the other modes (the values
@@ -470,7 +374,7 @@ pub fn controller_defaults() -> ParamMap {
             );
         }
     }
-    param_schema::CONTROLLER.defaults(&computed)
+    CONTROLLER.defaults(&computed)
 }
 
 /// The default bounds on θ around a model: `robust` ±30 % (masses up to +6 kg of
@@ -495,7 +399,10 @@ pub fn default_theta_bounds(model: &ModelParams) -> [(&'static str, ThetaBounds)
 /// [`controller_defaults`] has them around `physical`). Returns the names set. A model that
 /// does not load is left for validation to report.
 pub fn complete_controller_params(map: &mut ParamMap, sources: &ParamSources) -> Vec<String> {
-    let Ok((_, model)) = load_model(map) else {
+    let Some(Ok(model)) = map.get("model").map(|m| match m {
+        ParamValue::String(spec) => load_model(spec),
+        _ => Err(invalid("model", "not a string")),
+    }) else {
         return Vec::new();
     };
     let mut filled = Vec::new();
@@ -542,29 +449,6 @@ fn mode_gains(map: &ParamMap, model: &crate::model::Dynamics) -> Result<crate::g
     Ok(set)
 }
 
-/// `rate_hz` (Hz): finite, > 0 and at most the supported 20 kHz.
-fn controller_rate_hz(map: &ParamMap) -> Result<f64, NodeParamError> {
-    let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
-    if rate_hz > 20_000.0 {
-        return Err(invalid(
-            "rate_hz",
-            format!("{rate_hz} Hz is above the supported 20 kHz"),
-        ));
-    }
-    Ok(rate_hz)
-}
-
-/// A string `mode` names one of [`MODE_NAMES`] (any other value is left to [`mode_gains`]).
-fn check_mode_name(map: &ParamMap) -> Result<(), NodeParamError> {
-    match map.get("mode") {
-        Some(ParamValue::String(m)) if !MODE_NAMES.contains(&m.as_str()) => Err(invalid(
-            "mode",
-            format!("unknown mode `{m}` (one of {})", MODE_NAMES.join(", ")),
-        )),
-        _ => Ok(()),
-    }
-}
-
 /// The gains of the inactive modes (all but `active`) present in `map` must be valid too:
 /// a later `mode` switch uses them.
 fn check_inactive_mode_gains(
@@ -587,7 +471,6 @@ fn check_inactive_mode_gains(
 /// (N·m, N, N); refused unless a controller can be built from it.
 fn controller_config(map: &ParamMap, model: &ModelParams, saturate: bool) -> Result<ControllerConfig, NodeParamError> {
     let dynamics = model.dynamics();
-    check_mode_name(map)?;
     let set = mode_gains(map, &dynamics)?;
     check_inactive_mode_gains(map, set.gains.mode_name(), &dynamics)?;
     let controller = ControllerConfig {
@@ -600,66 +483,43 @@ fn controller_config(map: &ParamMap, model: &ModelParams, saturate: bool) -> Res
     Ok(controller)
 }
 
-/// `realtime.priority`: 0 (the default scheduler) or a SCHED_FIFO priority in 1..=99.
-fn realtime_priority(map: &ParamMap) -> Result<i32, NodeParamError> {
-    let priority = get_i64(map, "realtime.priority")?;
-    if !(0..=99).contains(&priority) {
-        return Err(invalid("realtime.priority", "must be 0 (off) or 1..=99"));
-    }
-    Ok(priority as i32)
-}
-
-/// `state_publish_every`: publish the state topics every N commands, N in 1..=10000.
-fn state_publish_every(map: &ParamMap) -> Result<u32, NodeParamError> {
-    let every = get_i64(map, "state_publish_every")?;
-    if !(1..=10_000).contains(&every) {
-        return Err(invalid("state_publish_every", "must be in 1..=10000"));
-    }
-    Ok(every as u32)
-}
-
 impl ControllerParams {
     /// Typed, validated view of the controller's parameters.
+    /// Typed, validated view of the controller's parameters: the generated reading
+    /// ([`rpp_controller::Params::from_map`]), then what needs the model loaded.
     pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
-        let rate_hz = controller_rate_hz(map)?;
-        let state_timeout_s = positive("state_timeout", get_f64(map, "state_timeout")?)?;
-        let (model_spec, model) = load_model(map)?;
-        let joint_names = joint_names(map, &model)?;
-        let saturate = get_bool(map, "saturate")?;
-        let controller = controller_config(map, &model, saturate)?;
-        let realtime_priority = realtime_priority(map)?;
-        let diagnostics_period_s = positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?;
-        let state_publish_every = state_publish_every(map)?;
-        // -1 = automatic: 70 µs, at most a quarter period (25 µs at 10 kHz); a state later
-        // than that is waited for by `state_grace`
-        let phase_lock_offset_s = sub_period(map, "phase_lock.offset", 7e-5_f64.min(0.25 / rate_hz), rate_hz)?;
-        let state_grace_s = sub_period(map, "state_grace", 2.5e-4_f64.min(0.25 / rate_hz), rate_hz)?;
-        // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
-        let realtime_spin_s = sub_period(map, "realtime.spin", 2e-5_f64.min(0.05 / rate_hz), rate_hz)?;
-        let command_interface = command_interface(map)?;
-        let command_order = command_order(map, &joint_names)?;
+        let p = rpp_controller::Params::from_map(map)?;
+        let rate_hz = p.rate_hz;
+        let model = load_model(&p.model)?;
+        let joint_names = joint_names(&p.joint_names, &model);
+        let controller = controller_config(map, &model, p.saturate)?;
+        let command_order = command_order(&p.joints, &joint_names)?;
         Ok(Self {
             rate_hz,
-            state_timeout_s,
-            use_sim_time: get_bool(map, "use_sim_time")?,
-            model_spec,
+            state_timeout_s: p.state_timeout,
+            use_sim_time: p.use_sim_time,
+            model_spec: p.model,
             model,
             joint_names,
-            command_interface,
+            command_interface: CommandInterface::of(&p.command_interface),
             command_order,
-            saturate,
+            saturate: p.saturate,
             controller,
-            realtime_priority,
-            realtime_cpu: get_i64(map, "realtime.cpu")?.clamp(-1, 4096) as i32,
-            realtime_mlockall: get_bool(map, "realtime.mlockall")?,
-            realtime_spin_s,
-            state_grace_s,
-            diagnostics_period_s,
-            state_publish_every,
-            phase_lock: get_bool(map, "phase_lock.enabled")?,
-            phase_lock_offset_s,
-            publish_tf: get_bool(map, "publish_tf")?,
-            autostart: get_bool(map, "lifecycle.autostart")?,
+            realtime_priority: p.realtime_priority as i32,
+            realtime_cpu: p.realtime_cpu as i32,
+            realtime_mlockall: p.realtime_mlockall,
+            // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
+            realtime_spin_s: sub_period(p.realtime_spin, 2e-5_f64.min(0.05 / rate_hz)),
+            // 250 µs, at most a quarter period
+            state_grace_s: sub_period(p.state_grace, 2.5e-4_f64.min(0.25 / rate_hz)),
+            diagnostics_period_s: p.diagnostics_period,
+            state_publish_every: p.state_publish_every as u32,
+            phase_lock: p.phase_lock_enabled,
+            // 70 µs, at most a quarter period (25 µs at 10 kHz); a state later than that is
+            // waited for by `state_grace`
+            phase_lock_offset_s: sub_period(p.phase_lock_offset, 7e-5_f64.min(0.25 / rate_hz)),
+            publish_tf: p.publish_tf,
+            autostart: p.lifecycle_autostart,
         })
     }
 
@@ -726,23 +586,14 @@ pub struct SimParams {
 /// The sim's bound on `/tf`'s period (s) when `publish_tf` is on.
 pub const SIM_TF_PERIOD_S: f64 = 0.02;
 
-/// Defaults of the sim: the schema's ([`param_schema::SIM`]; Table 4's initial position).
+/// Defaults of the sim: the schema's ([`SIM`]; Table 4's initial position).
 pub fn sim_defaults() -> ParamMap {
-    param_schema::SIM.defaults(&ParamMap::new())
-}
-
-/// `substeps`: integration steps per sim cycle, in 1..=1000.
-fn sim_substeps(map: &ParamMap) -> Result<u32, NodeParamError> {
-    let substeps = get_i64(map, "substeps")?;
-    if !(1..=1000).contains(&substeps) {
-        return Err(invalid("substeps", "must be in 1..=1000"));
-    }
-    Ok(substeps as u32)
+    SIM.defaults(&ParamMap::new())
 }
 
 /// `initial_position` (m or rad per joint): inside `model`'s joint limits.
-fn initial_position(map: &ParamMap, model: &ModelParams) -> Result<Vector3<f64>, NodeParamError> {
-    let initial_position = get_vec3(map, "initial_position")?;
+fn initial_position(v: &[f64], model: &ModelParams) -> Result<Vector3<f64>, NodeParamError> {
+    let initial_position = vec3(v);
     if !model.limits().contains_position(&initial_position) {
         return Err(invalid(
             "initial_position",
@@ -752,116 +603,43 @@ fn initial_position(map: &ParamMap, model: &ModelParams) -> Result<Vector3<f64>,
     Ok(initial_position)
 }
 
-/// `timeout_action`: `brake` or `zero_effort`.
-fn timeout_action(map: &ParamMap) -> Result<TimeoutAction, NodeParamError> {
-    match get_str(map, "timeout_action")?.as_str() {
-        "brake" => Ok(TimeoutAction::Brake),
-        "zero_effort" => Ok(TimeoutAction::ZeroEffort),
-        other => Err(invalid(
-            "timeout_action",
-            format!("`{other}`: must be `brake` or `zero_effort`"),
-        )),
-    }
-}
-
-/// `name`: three standard deviations (one per joint), each >= 0.
-fn std_devs(map: &ParamMap, name: &str) -> Result<Vector3<f64>, NodeParamError> {
-    let v = get_vec3(map, name)?;
-    if v.iter().any(|x| *x < 0.0) {
-        return Err(invalid(name, "standard deviations must be >= 0"));
-    }
-    Ok(v)
-}
-
-/// `payload_kg` (kg): finite and >= 0.
-fn payload_kg(map: &ParamMap) -> Result<f64, NodeParamError> {
-    let payload_kg = get_f64(map, "payload_kg")?;
-    if !(payload_kg.is_finite() && payload_kg >= 0.0) {
-        return Err(invalid("payload_kg", "must be finite and >= 0"));
-    }
-    Ok(payload_kg)
-}
-
-/// `noise.seed`: >= 0.
-fn noise_seed(map: &ParamMap) -> Result<u64, NodeParamError> {
-    let seed = get_i64(map, "noise.seed")?;
-    if seed < 0 {
-        return Err(invalid("noise.seed", "must be >= 0"));
-    }
-    Ok(seed as u64)
-}
-
-/// `disturbance.start` (s of plant time): finite and >= 0.
-fn disturbance_start_s(map: &ParamMap) -> Result<f64, NodeParamError> {
-    let disturbance_start_s = get_f64(map, "disturbance.start")?;
-    if !(disturbance_start_s.is_finite() && disturbance_start_s >= 0.0) {
-        return Err(invalid(
-            "disturbance.start",
-            format!("{disturbance_start_s} s must be finite and >= 0"),
-        ));
-    }
-    Ok(disturbance_start_s)
-}
-
-/// Lockstep (`use_sim_time` with `lockstep`) needs stamped commands, which
-/// `float64_multi_array` does not carry.
-fn check_lockstep_commands(
-    command_interface: CommandInterface,
-    use_sim_time: bool,
-    lockstep: bool,
-) -> Result<(), NodeParamError> {
-    if command_interface == CommandInterface::Float64MultiArray && use_sim_time && lockstep {
-        return Err(invalid(
-            "command_interface",
-            "float64_multi_array commands carry no stamp, so lockstep (use_sim_time with lockstep) \
-             cannot tell which state they answer: use joint_state, or lockstep:=false",
-        ));
-    }
-    Ok(())
-}
-
 impl SimParams {
-    /// Typed, validated view of the sim's parameters.
+    /// Typed, validated view of the sim's parameters: the generated reading
+    /// ([`rpp_sim::Params::from_map`]), then what needs the model loaded.
     pub fn from_map(map: &ParamMap) -> Result<Self, NodeParamError> {
-        let rate_hz = positive("rate_hz", get_f64(map, "rate_hz")?)?;
-        let substeps = sim_substeps(map)?;
-        let (model_spec, model) = load_model(map)?;
-        let joint_names = joint_names(map, &model)?;
-        let initial_position = initial_position(map, &model)?;
-        let timeout_action = timeout_action(map)?;
-        let payload_kg = payload_kg(map)?;
-        let noise_seed = noise_seed(map)?;
-        let disturbance_effort = get_vec3(map, "disturbance.effort")?;
-        let disturbance_start_s = disturbance_start_s(map)?;
-        let command_interface = command_interface(map)?;
-        let command_order = command_order(map, &joint_names)?;
-        let use_sim_time = get_bool(map, "use_sim_time")?;
-        let lockstep = get_bool(map, "lockstep")?;
-        check_lockstep_commands(command_interface, use_sim_time, lockstep)?;
+        let p = rpp_sim::Params::from_map(map)?;
+        let model = load_model(&p.model)?;
+        let joint_names = joint_names(&p.joint_names, &model);
+        let initial_position = initial_position(&p.initial_position, &model)?;
+        let command_order = command_order(&p.joints, &joint_names)?;
         Ok(Self {
-            rate_hz,
-            substeps,
-            model_spec,
+            rate_hz: p.rate_hz,
+            substeps: p.substeps as u32,
+            model_spec: p.model,
             model,
             joint_names,
-            command_interface,
+            command_interface: CommandInterface::of(&p.command_interface),
             command_order,
             initial_position,
-            command_timeout_s: positive("command_timeout", get_f64(map, "command_timeout")?)?,
-            timeout_action,
-            brake_rate: positive("brake_rate", get_f64(map, "brake_rate")?)?,
-            end_stops: get_bool(map, "end_stops")?,
-            noise_position_std: std_devs(map, "noise.position_std")?,
-            noise_velocity_std: std_devs(map, "noise.velocity_std")?,
-            noise_seed,
-            payload_kg,
-            use_sim_time,
-            lockstep,
-            diagnostics_period_s: positive("diagnostics_period", get_f64(map, "diagnostics_period")?)?,
-            disturbance_effort,
-            disturbance_start_s,
-            publish_tf: get_bool(map, "publish_tf")?,
-            autostart: get_bool(map, "lifecycle.autostart")?,
+            command_timeout_s: p.command_timeout,
+            timeout_action: if p.timeout_action == "zero_effort" {
+                TimeoutAction::ZeroEffort
+            } else {
+                TimeoutAction::Brake
+            },
+            brake_rate: p.brake_rate,
+            end_stops: p.end_stops,
+            noise_position_std: vec3(&p.noise_position_std),
+            noise_velocity_std: vec3(&p.noise_velocity_std),
+            noise_seed: p.noise_seed as u64,
+            payload_kg: p.payload_kg,
+            use_sim_time: p.use_sim_time,
+            lockstep: p.lockstep,
+            diagnostics_period_s: p.diagnostics_period,
+            disturbance_effort: vec3(&p.disturbance_effort),
+            disturbance_start_s: p.disturbance_start,
+            publish_tf: p.publish_tf,
+            autostart: p.lifecycle_autostart,
         })
     }
 }
@@ -873,13 +651,11 @@ pub fn shipped_path(rel: &str) -> PathBuf {
 
 /// `(description, additional constraints)` of a controller parameter, for
 /// `describe_parameters` (`ros2 param describe`): the schema's.
-pub fn controller_description(name: &str) -> Option<(&'static str, &'static str)> {
-    param_schema::CONTROLLER
-        .get(name)
-        .map(|p| (p.description, p.constraints))
+pub fn controller_description(name: &str) -> Option<(&'static str, String)> {
+    CONTROLLER.get(name).map(|p| (p.description, p.constraints()))
 }
 
 /// `(description, additional constraints)` of an `rpp_sim` parameter (all read-only).
-pub fn sim_description(name: &str) -> Option<(&'static str, &'static str)> {
-    param_schema::SIM.get(name).map(|p| (p.description, p.constraints))
+pub fn sim_description(name: &str) -> Option<(&'static str, String)> {
+    SIM.get(name).map(|p| (p.description, p.constraints()))
 }

@@ -25,7 +25,7 @@
 use std::collections::BTreeSet;
 use std::sync::Arc;
 
-use ros2_client::parameters::{raw, ParameterDescriptor};
+use ros2_client::parameters::{raw, NumericRange, ParameterDescriptor};
 use ros2_client::rcl_interfaces::{
     DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
@@ -60,11 +60,14 @@ pub type ParamServiceError = super::services::ServiceError;
 pub type ParameterCheck = Arc<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
 
 /// What `describe_parameters` says about a declared parameter.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ParameterInfo {
     pub description: &'static str,
-    pub constraints: &'static str,
+    /// `additional_constraints`: the accepted values in words.
+    pub constraints: String,
     pub read_only: bool,
+    /// `integer_range` / `floating_point_range`.
+    pub range: Option<crate::params::NumericRange>,
 }
 
 /// The description of a parameter by name (`None`: ros2-client's default descriptor).
@@ -272,8 +275,9 @@ impl ParameterServices {
                             let mut d = ParameterDescriptor::from_value(name, &value);
                             if let Some(info) = self.describer.as_ref().and_then(|f| f(name)) {
                                 d.description = info.description.to_string();
-                                d.additional_constraints = info.constraints.to_string();
+                                d.additional_constraints = info.constraints;
                                 d.read_only = info.read_only;
+                                d.range = numeric_range(info.range);
                             }
                             d
                         }
@@ -393,4 +397,22 @@ fn refuse_undeclare(node: &Node, name: &str, value: &ParameterValue) -> Result<(
         return Err(format!("Cannot undeclare statically typed parameter '{name}'."));
     }
     Ok(())
+}
+
+/// The schema's range as ros2-client's (step 0: any value in the range).
+fn numeric_range(r: Option<crate::params::NumericRange>) -> NumericRange {
+    use crate::params::NumericRange as R;
+    match r {
+        None => NumericRange::NotSpecified,
+        Some(R::Integer { from, to }) => NumericRange::IntegerRange {
+            from_value: from,
+            to_value: to,
+            step: 0,
+        },
+        Some(R::FloatingPoint { from, to }) => NumericRange::FloatingPointRange {
+            from_value: from,
+            to_value: to,
+            step: 0.0,
+        },
+    }
 }

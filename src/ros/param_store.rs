@@ -10,8 +10,8 @@
 //! as they are, once each.
 
 use crate::gains::{ParamMap, ParamValue};
+use crate::params::{ParamSpec, Schema};
 use crate::ros::node_params::NodeParamError;
-use crate::ros::param_schema::{ParamSpec, Schema};
 
 /// The node's typed, validated view of a whole parameter set.
 pub type Build<P> = fn(&ParamMap) -> Result<P, NodeParamError>;

@@ -1,5 +1,6 @@
 //! ROS 2 command-line arguments, as `ros2 run` and `ros2 launch` pass them.
 
+use rpp_control::params::ParamValue;
 use rpp_control::ros::args::*;
 use std::path::PathBuf;
 
@@ -14,8 +15,8 @@ fn parse_err(args: &[&str]) -> RosArgsError {
     }
 }
 
-fn value(v: &str) -> ParamArg {
-    ParamArg::parse(v).unwrap_or_else(|e| panic!("{v}: {e}"))
+fn value(v: &str) -> ParamValue {
+    ParamValue::parse(v).unwrap_or_else(|e| panic!("{v}: {e}"))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -79,9 +80,9 @@ fn launch_with_namespace_and_several_params_files() {
 #[test]
 fn ros2_run_with_a_double_parameter() {
     let a = parse(&["rpp_controller", "--ros-args", "-p", "kp:=12.5"]);
-    assert_eq!(a.params, vec![("kp".to_string(), ParamArg::Double(12.5))]);
-    assert_eq!(a.param("kp"), Some(&ParamArg::Double(12.5)));
-    assert_eq!(a.param("kp").and_then(ParamArg::as_f64), Some(12.5));
+    assert_eq!(a.params, vec![("kp".to_string(), ParamValue::Double(12.5))]);
+    assert_eq!(a.param("kp"), Some(&ParamValue::Double(12.5)));
+    assert_eq!(a.param("kp").and_then(ParamValue::as_f64), Some(12.5));
     assert_eq!(a.param("kd"), None);
     let long = parse(&["exe", "--ros-args", "--param", "kp:=12.5"]);
     assert_eq!(long.params, a.params);
@@ -112,8 +113,8 @@ fn user_args_sections_and_end_token() {
     assert_eq!(
         a.params,
         vec![
-            ("a".to_string(), ParamArg::Integer(1)),
-            ("b".to_string(), ParamArg::String("two".into()))
+            ("a".to_string(), ParamValue::Integer(1)),
+            ("b".to_string(), ParamValue::String("two".into()))
         ]
     );
     // Without --ros-args everything is the program's, even ROS-looking flags.
@@ -123,7 +124,7 @@ fn user_args_sections_and_end_token() {
     // parse_args takes no program name.
     let b = RosArgs::parse_args(["--ros-args", "-p", "a:=1"]).unwrap();
     assert_eq!(b.program, None);
-    assert_eq!(b.param("a"), Some(&ParamArg::Integer(1)));
+    assert_eq!(b.param("a"), Some(&ParamValue::Integer(1)));
     assert_eq!(RosArgs::parse(Vec::<String>::new()).unwrap(), RosArgs::default());
 }
 
@@ -134,97 +135,97 @@ fn user_args_sections_and_end_token() {
 #[test]
 fn scalar_typing_follows_rcl() {
     for t in ["true", "True", "TRUE", "yes", "on", "Y", "y"] {
-        assert_eq!(value(t), ParamArg::Bool(true), "{t}");
+        assert_eq!(value(t), ParamValue::Bool(true), "{t}");
     }
     for f in ["false", "False", "no", "Off", "N", "n"] {
-        assert_eq!(value(f), ParamArg::Bool(false), "{f}");
+        assert_eq!(value(f), ParamValue::Bool(false), "{f}");
     }
-    assert_eq!(value("3"), ParamArg::Integer(3));
-    assert_eq!(value("-7"), ParamArg::Integer(-7));
-    assert_eq!(value("+7"), ParamArg::Integer(7));
-    assert_eq!(value("0x1F"), ParamArg::Integer(31));
-    assert_eq!(value("010"), ParamArg::Integer(8)); // strtol base 0: octal
-    assert_eq!(value("09"), ParamArg::Double(9.0)); // not octal, but strtod takes it
-    assert_eq!(value("-9223372036854775808"), ParamArg::Integer(i64::MIN));
-    assert_eq!(value("9223372036854775808"), ParamArg::Double(9.223372036854776e18));
-    assert_eq!(value("3.0"), ParamArg::Double(3.0));
-    assert_eq!(value("12.5"), ParamArg::Double(12.5));
-    assert_eq!(value("1e-3"), ParamArg::Double(1e-3));
-    assert_eq!(value(".5"), ParamArg::Double(0.5));
-    assert_eq!(value(".inf"), ParamArg::Double(f64::INFINITY));
-    assert_eq!(value("-.inf"), ParamArg::Double(f64::NEG_INFINITY));
-    assert!(matches!(value(".nan"), ParamArg::Double(d) if d.is_nan()));
-    assert!(matches!(value("nan"), ParamArg::Double(d) if d.is_nan()));
-    assert_eq!(value("inf"), ParamArg::Double(f64::INFINITY));
-    assert_eq!(value("-Infinity"), ParamArg::Double(f64::NEG_INFINITY));
-    assert!(matches!(value("NaN"), ParamArg::Double(d) if d.is_nan()));
-    assert_eq!(value("hello"), ParamArg::String("hello".into()));
-    assert_eq!(value("fuzzy_pd"), ParamArg::String("fuzzy_pd".into()));
-    assert_eq!(value("hello world"), ParamArg::String("hello world".into()));
-    assert_eq!(value("1_000"), ParamArg::String("1_000".into()));
-    assert_eq!(value("0x"), ParamArg::String("0x".into()));
-    assert_eq!(value("1.2.3"), ParamArg::String("1.2.3".into()));
+    assert_eq!(value("3"), ParamValue::Integer(3));
+    assert_eq!(value("-7"), ParamValue::Integer(-7));
+    assert_eq!(value("+7"), ParamValue::Integer(7));
+    assert_eq!(value("0x1F"), ParamValue::Integer(31));
+    assert_eq!(value("010"), ParamValue::Integer(8)); // strtol base 0: octal
+    assert_eq!(value("09"), ParamValue::Double(9.0)); // not octal, but strtod takes it
+    assert_eq!(value("-9223372036854775808"), ParamValue::Integer(i64::MIN));
+    assert_eq!(value("9223372036854775808"), ParamValue::Double(9.223372036854776e18));
+    assert_eq!(value("3.0"), ParamValue::Double(3.0));
+    assert_eq!(value("12.5"), ParamValue::Double(12.5));
+    assert_eq!(value("1e-3"), ParamValue::Double(1e-3));
+    assert_eq!(value(".5"), ParamValue::Double(0.5));
+    assert_eq!(value(".inf"), ParamValue::Double(f64::INFINITY));
+    assert_eq!(value("-.inf"), ParamValue::Double(f64::NEG_INFINITY));
+    assert!(matches!(value(".nan"), ParamValue::Double(d) if d.is_nan()));
+    assert!(matches!(value("nan"), ParamValue::Double(d) if d.is_nan()));
+    assert_eq!(value("inf"), ParamValue::Double(f64::INFINITY));
+    assert_eq!(value("-Infinity"), ParamValue::Double(f64::NEG_INFINITY));
+    assert!(matches!(value("NaN"), ParamValue::Double(d) if d.is_nan()));
+    assert_eq!(value("hello"), ParamValue::String("hello".into()));
+    assert_eq!(value("fuzzy_pd"), ParamValue::String("fuzzy_pd".into()));
+    assert_eq!(value("hello world"), ParamValue::String("hello world".into()));
+    assert_eq!(value("1_000"), ParamValue::String("1_000".into()));
+    assert_eq!(value("0x"), ParamValue::String("0x".into()));
+    assert_eq!(value("1.2.3"), ParamValue::String("1.2.3".into()));
     assert_eq!(
         value("/path/to/file.yaml"),
-        ParamArg::String("/path/to/file.yaml".into())
+        ParamValue::String("/path/to/file.yaml".into())
     );
-    assert_eq!(value("null"), ParamArg::String("null".into()));
+    assert_eq!(value("null"), ParamValue::String("null".into()));
     // Quoted → always a string.
-    assert_eq!(value("'3'"), ParamArg::String("3".into()));
-    assert_eq!(value("\"true\""), ParamArg::String("true".into()));
-    assert_eq!(value("''"), ParamArg::String(String::new()));
-    assert_eq!(value("'it''s'"), ParamArg::String("it's".into()));
-    assert_eq!(value("\"a\\\"b\\n\""), ParamArg::String("a\"b\n".into()));
+    assert_eq!(value("'3'"), ParamValue::String("3".into()));
+    assert_eq!(value("\"true\""), ParamValue::String("true".into()));
+    assert_eq!(value("''"), ParamValue::String(String::new()));
+    assert_eq!(value("'it''s'"), ParamValue::String("it's".into()));
+    assert_eq!(value("\"a\\\"b\\n\""), ParamValue::String("a\"b\n".into()));
     // Surrounding spaces and YAML comments go.
-    assert_eq!(value("  4  "), ParamArg::Integer(4));
-    assert_eq!(value("4 # comment"), ParamArg::Integer(4));
+    assert_eq!(value("  4  "), ParamValue::Integer(4));
+    assert_eq!(value("4 # comment"), ParamValue::Integer(4));
 }
 
 #[test]
 fn array_typing() {
-    assert_eq!(value("[1.0, 2.0]"), ParamArg::DoubleArray(vec![1.0, 2.0]));
-    assert_eq!(value("[1, 2, 3]"), ParamArg::IntegerArray(vec![1, 2, 3]));
-    assert_eq!(value("[true, off]"), ParamArg::BoolArray(vec![true, false]));
+    assert_eq!(value("[1.0, 2.0]"), ParamValue::DoubleArray(vec![1.0, 2.0]));
+    assert_eq!(value("[1, 2, 3]"), ParamValue::IntegerArray(vec![1, 2, 3]));
+    assert_eq!(value("[true, off]"), ParamValue::BoolArray(vec![true, false]));
     assert_eq!(
         value("[joint_1, 'joint 2', \"a,b\"]"),
-        ParamArg::StringArray(vec!["joint_1".into(), "joint 2".into(), "a,b".into()])
+        ParamValue::StringArray(vec!["joint_1".into(), "joint 2".into(), "a,b".into()])
     );
-    assert_eq!(value("[1.5,]"), ParamArg::DoubleArray(vec![1.5]));
-    assert_eq!(value("[ 0.1 ,0.2 ]"), ParamArg::DoubleArray(vec![0.1, 0.2]));
+    assert_eq!(value("[1.5,]"), ParamValue::DoubleArray(vec![1.5]));
+    assert_eq!(value("[ 0.1 ,0.2 ]"), ParamValue::DoubleArray(vec![0.1, 0.2]));
     assert_eq!(value("[1.0, 2.0]").as_f64_array(), Some(vec![1.0, 2.0]));
     assert_eq!(value("[1, 2]").as_f64_array(), Some(vec![1.0, 2.0]));
-    assert_eq!(value("[1, 2]").type_name(), "integer_array");
+    assert_eq!(value("[1, 2]").type_name(), "integer array");
     for bad in [
         "[1, 2.5]", "[]", "[ ]", "[1,,2]", "[1, [2]]", "[1, 2", "{a: 1}", "['x, 1]",
     ] {
-        assert!(ParamArg::parse(bad).is_err(), "{bad} should be refused");
+        assert!(ParamValue::parse(bad).is_err(), "{bad} should be refused");
     }
-    let e = ParamArg::parse("[1, 2.5]").unwrap_err();
+    let e = ParamValue::parse("[1, 2.5]").unwrap_err();
     assert!(e.contains("integer") && e.contains("double"), "{e}");
 }
 
 #[test]
 fn bad_scalar_values() {
     for bad in ["", "   ", "'unterminated", "\"x", "a: b", "'a'b'", "\"\\q\""] {
-        assert!(ParamArg::parse(bad).is_err(), "`{bad}` should be refused");
+        assert!(ParamValue::parse(bad).is_err(), "`{bad}` should be refused");
     }
 }
 
 #[test]
 fn param_helpers() {
-    assert_eq!(ParamArg::Integer(12).as_f64(), Some(12.0));
-    assert_eq!(ParamArg::Bool(true).as_f64(), None);
-    assert_eq!(ParamArg::Bool(true).as_bool(), Some(true));
-    assert_eq!(ParamArg::Integer(3).as_i64(), Some(3));
-    assert_eq!(ParamArg::String("s".into()).as_str(), Some("s"));
+    assert_eq!(ParamValue::Integer(12).as_f64(), Some(12.0));
+    assert_eq!(ParamValue::Bool(true).as_f64(), None);
+    assert_eq!(ParamValue::Bool(true).as_bool(), Some(true));
+    assert_eq!(ParamValue::Integer(3).as_i64(), Some(3));
+    assert_eq!(ParamValue::String("s".into()).as_str(), Some("s"));
     assert_eq!(
         value("[a, b]").as_string_array(),
         Some(&["a".to_string(), "b".to_string()][..])
     );
-    assert_eq!(ParamArg::Double(1.5).to_yaml(), serde_yaml::Value::from(1.5));
+    assert_eq!(ParamValue::Double(1.5).to_yaml(), serde_yaml::Value::from(1.5));
     assert_eq!(value("[1, 2]").to_yaml(), serde_yaml::to_value(vec![1i64, 2]).unwrap());
-    assert_eq!(ParamArg::Double(3.0).to_string(), "3.0");
-    assert_eq!(ParamArg::String("a b".into()).to_string(), "\"a b\"");
+    assert_eq!(ParamValue::Double(3.0).to_string(), "3.0");
+    assert_eq!(ParamValue::String("a b".into()).to_string(), "\"a b\"");
     let types: Vec<&str> = ["true", "1", "1.0", "s", "[true]", "[1]", "[1.0]", "[s]"]
         .iter()
         .map(|v| value(v).type_name())
@@ -236,10 +237,10 @@ fn param_helpers() {
             "integer",
             "double",
             "string",
-            "bool_array",
-            "integer_array",
-            "double_array",
-            "string_array"
+            "bool array",
+            "integer array",
+            "double array",
+            "string array"
         ]
     );
 }
@@ -261,10 +262,10 @@ fn params_in_order_last_wins_dotted_names_and_values_with_separators() {
         "mode:='pd'",
     ]);
     assert_eq!(a.params.len(), 5);
-    assert_eq!(a.param("gains.kp"), Some(&ParamArg::DoubleArray(vec![4.0, 5.0, 6.0])));
-    assert_eq!(a.param("use_sim_time"), Some(&ParamArg::Bool(true)));
-    assert_eq!(a.param("note"), Some(&ParamArg::String("a:=b".into())));
-    assert_eq!(a.param("mode").and_then(ParamArg::as_str), Some("pd"));
+    assert_eq!(a.param("gains.kp"), Some(&ParamValue::DoubleArray(vec![4.0, 5.0, 6.0])));
+    assert_eq!(a.param("use_sim_time"), Some(&ParamValue::Bool(true)));
+    assert_eq!(a.param("note"), Some(&ParamValue::String("a:=b".into())));
+    assert_eq!(a.param("mode").and_then(ParamValue::as_str), Some("pd"));
 }
 
 // ---------------------------------------------------------------------------------------
@@ -359,7 +360,7 @@ fn node_targeted_rules() {
     let plain = RosArgs::parse(argv).unwrap();
     assert_eq!(plain.node_name, None);
     assert_eq!(plain.namespace, None);
-    assert_eq!(plain.params, vec![("kd".to_string(), ParamArg::Integer(1))]);
+    assert_eq!(plain.params, vec![("kd".to_string(), ParamValue::Integer(1))]);
     assert_eq!(plain.targeted.len(), 7);
     assert!(plain
         .targeted
@@ -371,8 +372,8 @@ fn node_targeted_rules() {
     assert_eq!(c.node_name.as_deref(), Some("ctrl"));
     assert_eq!(c.namespace.as_deref(), Some("/arm"));
     assert_eq!(c.remaps, vec![("joint_states".to_string(), "/plant/js".to_string())]);
-    assert_eq!(c.param("kp"), Some(&ParamArg::Double(2.0)));
-    assert_eq!(c.param("kd"), Some(&ParamArg::Integer(1)));
+    assert_eq!(c.param("kp"), Some(&ParamValue::Double(2.0)));
+    assert_eq!(c.param("kd"), Some(&ParamValue::Integer(1)));
     assert_eq!(c.resolve_topic("joint_states", "/arm"), "/plant/js");
     assert!(c.targeted.iter().all(|r| r.target() == "rpp_sim"));
     assert_eq!(c.default_node_name.as_deref(), Some("rpp_controller"));
@@ -381,7 +382,7 @@ fn node_targeted_rules() {
     let s = RosArgs::parse_for_node(argv, "rpp_sim").unwrap();
     assert_eq!(s.node_name, None);
     assert_eq!(s.namespace.as_deref(), Some("/sim"));
-    assert_eq!(s.param("kp"), Some(&ParamArg::Double(9.0)));
+    assert_eq!(s.param("kp"), Some(&ParamValue::Double(9.0)));
     assert_eq!(s.resolve_topic("joint_states", "/sim"), "/other");
 
     // A node prefix is a node-name token, never a path.

@@ -147,7 +147,7 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
         &map,
         "fuzzy_pid.ki",
         dvec(&[1.0, -2.0, 3.0]),
-        &["fuzzy_pid.ki[1]", "negative"],
+        &["fuzzy_pid.ki[1] = -2", ">= 0"],
     ));
     seen.push(refused(
         &map,
@@ -173,7 +173,12 @@ fn bad_values_of_the_new_modes_are_refused_naming_the_parameter() {
         dvec(&[1.0, f64::NAN, 1.0]),
         &["not finite"],
     ));
-    seen.push(refused(&map, "robust.margin", dvec(&[1.0, 1.0, -1.0]), &["negative"]));
+    seen.push(refused(
+        &map,
+        "robust.margin",
+        dvec(&[1.0, 1.0, -1.0]),
+        &["robust.margin[2] = -1", ">= 0"],
+    ));
     seen.push(refused(&map, "robust.theta_min", dvec(&[0.0; 3]), &["needs 8 values"]));
     seen.push(refused(
         &map,

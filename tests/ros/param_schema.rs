@@ -6,11 +6,11 @@
 
 use crate::common::tmpdir;
 use rpp_control::gains::{ParamMap, ParamValue};
+use rpp_control::params::{ParamDefault, Schema, CONTROLLER, SIM};
 use rpp_control::ros::node_params::{
     complete_controller_params, controller_defaults, expand_gains_file, sim_defaults, ControllerParams, ParamSources,
     SimParams,
 };
-use rpp_control::ros::param_schema::{ParamDefault, Schema, CONTROLLER, SIM};
 use rpp_control::ros::param_store::ParamStore;
 
 const FQN: &str = "/rpp_controller";
@@ -82,8 +82,8 @@ fn schemas_and_defaults_agree() {
 }
 
 /// The README's table between `<!-- params: NODE -->` and `<!-- /params -->`.
-fn readme_table(readme: &str, node: &str) -> Option<(usize, usize)> {
-    let open = format!("<!-- params: {node} (generated from src/ros/param_schema.rs) -->\n");
+fn readme_table(readme: &str, schema: &Schema) -> Option<(usize, usize)> {
+    let open = format!("<!-- params: {} (generated from {}) -->\n", schema.node, schema.source);
     let a = readme.find(&open)? + open.len();
     let b = a + readme[a..].find("<!-- /params -->")?;
     Some((a, b))
@@ -95,8 +95,7 @@ fn readme_tables_are_the_schemas() {
     let mut readme = std::fs::read_to_string(&path).unwrap();
     let bless = std::env::var_os("RPP_BLESS").is_some();
     for schema in [&CONTROLLER, &SIM] {
-        let (a, b) =
-            readme_table(&readme, schema.node).unwrap_or_else(|| panic!("README has no table for {}", schema.node));
+        let (a, b) = readme_table(&readme, schema).unwrap_or_else(|| panic!("README has no table for {}", schema.node));
         let want = schema.markdown_table();
         if bless {
             readme.replace_range(a..b, &want);
@@ -229,7 +228,7 @@ fn the_sim_refuses_every_change_but_takes_its_declarations() {
 fn the_tables_show_types_defaults_and_read_only() {
     let t = CONTROLLER.markdown_table();
     assert!(
-        t.contains("| `rate_hz` | double | 1000.0 | control loop rate (Hz); finite, > 0, <= 20000 (read-only) |"),
+        t.contains("| `rate_hz` | double | 1000.0 | control loop rate (Hz); > 0, <= 20000 (read-only) |"),
         "{t}"
     );
     assert!(t.contains("| `fuzzy_pid.ki` | double array | [1000]×3 |"), "{t}");
@@ -287,5 +286,176 @@ fn state_grace_and_spin_are_bounded_by_the_period() {
             .unwrap()
             .realtime_spin_s,
         3e-5
+    );
+}
+
+/// What the generated reading refuses, with the message naming the parameter and the rule
+/// of the declaration (`src/params/*.yaml`).
+fn refusal(schema: &str, name: &str, value: ParamValue) -> String {
+    let mut map = if schema == "sim" {
+        sim_defaults()
+    } else {
+        controller_defaults()
+    };
+    map.insert(name.to_string(), value);
+    let e = if schema == "sim" {
+        SimParams::from_map(&map).map(|_| ()).unwrap_err().to_string()
+    } else {
+        ControllerParams::from_map(&map).map(|_| ()).unwrap_err().to_string()
+    };
+    assert!(e.contains(&format!("`{name}`")), "{e}");
+    e
+}
+
+#[test]
+fn the_declared_rules_refuse_with_messages_that_name_them() {
+    use ParamValue::*;
+    let cases: [(&str, &str, ParamValue, &str); 16] = [
+        ("ctl", "rate_hz", Double(0.0), "0 must be > 0"),
+        ("ctl", "rate_hz", Double(20000.5), "20000.5 must be <= 20000"),
+        ("ctl", "rate_hz", Integer(20001), "20001 must be <= 20000"),
+        ("ctl", "state_timeout", Double(f64::INFINITY), "inf is not finite"),
+        ("ctl", "realtime.priority", Integer(100), "100 must be in 0..=99"),
+        ("ctl", "realtime.cpu", Integer(-2), "-2 must be in -1..=4095"),
+        ("ctl", "state_publish_every", Integer(0), "0 must be in 1..=10000"),
+        (
+            "ctl",
+            "mode",
+            String("sliding".into()),
+            "unknown mode `sliding` (one of pd, fuzzy_pd",
+        ),
+        ("ctl", "pd.kp", DoubleArray(vec![1.0, 2.0]), "needs 3 values, got 2"),
+        (
+            "ctl",
+            "pd.kd",
+            DoubleArray(vec![1.0, -2.0, 3.0]),
+            "pd.kd[1] = -2 must be >= 0",
+        ),
+        (
+            "ctl",
+            "robust.lambda",
+            DoubleArray(vec![1.0, 0.0, 3.0]),
+            "robust.lambda[1] = 0 must be > 0",
+        ),
+        (
+            "ctl",
+            "realtime.spin",
+            Double(0.0005),
+            "must be -1 (automatic) or in [0, half the period = 0.0005 s)",
+        ),
+        (
+            "sim",
+            "joint_names",
+            StringArray(vec!["a".into(), "b".into(), "a".into()]),
+            "`a` is listed twice",
+        ),
+        (
+            "sim",
+            "joint_names",
+            StringArray(vec!["a".into(), " ".into(), "c".into()]),
+            "names must not be empty",
+        ),
+        ("sim", "noise.seed", Integer(-1), "-1 must be >= 0"),
+        (
+            "sim",
+            "timeout_action",
+            String("coast".into()),
+            "unknown timeout_action `coast` (one of brake, zero_effort)",
+        ),
+    ];
+    for (schema, name, value, want) in cases {
+        let e = refusal(schema, name, value.clone());
+        assert!(e.contains(want), "{name} = {value:?}: {e}");
+    }
+    // a rule across parameters: lockstep needs stamped commands
+    let mut map = sim_defaults();
+    for (k, v) in [
+        ("use_sim_time", Bool(true)),
+        ("command_interface", String("float64_multi_array".into())),
+    ] {
+        map.insert(k.into(), v);
+    }
+    let e = SimParams::from_map(&map).unwrap_err().to_string();
+    assert!(e.contains("`command_interface`") && e.contains("carry no stamp"), "{e}");
+    map.insert("lockstep".into(), Bool(false));
+    assert!(SimParams::from_map(&map).is_ok());
+    // and the rule's edges are where the declaration puts them
+    for (name, ok) in [
+        ("rate_hz", Double(20000.0)),
+        ("realtime.priority", Integer(0)),
+        ("realtime.priority", Integer(99)),
+        ("realtime.spin", Double(0.000499)),
+        ("realtime.spin", Double(-1.0)),
+    ] {
+        let mut m = controller_defaults();
+        m.insert(name.into(), ok.clone());
+        ControllerParams::from_map(&m).unwrap_or_else(|e| panic!("{name} = {ok:?}: {e}"));
+    }
+}
+
+#[test]
+fn describe_ranges_come_from_the_bounding_rules() {
+    use rpp_control::params::NumericRange;
+    let range = |s: &Schema, n: &str| s.get(n).unwrap().range();
+    assert_eq!(
+        range(&CONTROLLER, "realtime.priority"),
+        Some(NumericRange::Integer { from: 0, to: 99 })
+    );
+    assert_eq!(
+        range(&CONTROLLER, "rate_hz"),
+        Some(NumericRange::FloatingPoint { from: 0.0, to: 20000.0 })
+    );
+    assert_eq!(
+        range(&SIM, "noise.seed"),
+        Some(NumericRange::Integer { from: 0, to: i64::MAX })
+    );
+    assert_eq!(
+        range(&SIM, "payload_kg"),
+        Some(NumericRange::FloatingPoint {
+            from: 0.0,
+            to: f64::MAX
+        })
+    );
+    // no range: arrays, strings and rules that are not bounds
+    for n in ["pd.kp", "mode", "realtime.spin", "saturate"] {
+        assert_eq!(range(&CONTROLLER, n), None, "{n}");
+    }
+    assert_eq!(
+        CONTROLLER.get("pd.kp").unwrap().constraints(),
+        "3 doubles, finite, >= 0"
+    );
+    assert_eq!(
+        CONTROLLER.get("realtime.priority").unwrap().constraints(),
+        "0..=99, 0 = the default scheduler"
+    );
+}
+
+#[test]
+fn every_custom_validator_named_exists_and_mode_lists_the_laws() {
+    use rpp_control::params::{validators, Validation};
+    for schema in [&CONTROLLER, &SIM] {
+        for p in schema.params {
+            for v in p.validations {
+                if let Validation::Custom(id) = v {
+                    assert!(
+                        validators::get(id).is_some(),
+                        "{}: {} uses unknown {id}",
+                        schema.node,
+                        p.name
+                    );
+                }
+            }
+            // every constant default passes its own rules
+            if let Some(v) = p.default_value() {
+                p.validate(&v, &controller_defaults())
+                    .unwrap_or_else(|e| panic!("{}: default of {}: {e}", schema.node, p.name));
+            }
+        }
+    }
+    let modes = CONTROLLER.get("mode").unwrap().validations;
+    assert_eq!(
+        modes,
+        &[Validation::OneOf(&rpp_control::control::MODE_NAMES)],
+        "the declared modes are the laws of control::MODE_NAMES"
     );
 }

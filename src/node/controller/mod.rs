@@ -30,12 +30,12 @@ use super::params::{self as node_params, NodeParams};
 use crate::control::Controller;
 use crate::gains::ParamMap;
 use crate::node::NodeStart;
+use crate::params::CONTROLLER;
 use crate::ros::bus::{
     make_context, publisher, qos_publisher, qos_reliable_subscription, qos_stream_subscription, subscription,
 };
 use crate::ros::msgs::{DiagnosticArray, JointState, JointTrajectory, StringMsg, TfMessage};
 use crate::ros::node_params::{self as np, CommandInterface, ControllerParams};
-use crate::ros::param_schema::CONTROLLER;
 use crate::ros::param_store::ParamStore;
 use crate::rt::clock::set_min_timer_slack;
 use crate::rt::phase::PhaseLock;
