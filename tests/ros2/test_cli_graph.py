@@ -15,7 +15,10 @@ configuration (module-scoped ``graph``) and shared by:
    type, never INVALID; ``test_fuzzy_state_type_hash`` the same for rpp_msgs/FuzzyPdState
    with the colcon workspace's rpp_msgs; ``test_node_info_lists_services`` — ``ros2
    service list -t`` and ``ros2 node info`` show the controller's parameter services.
-7. ``test_param_refused`` — a wrong type and an out-of-range value from the real
+7. ``test_param_describe_ranges`` — ``ros2 param describe`` shows the descriptors generated
+   from ``src/params/rpp_controller.yaml``: description, read-only, the constraint text and
+   the ``integer_range`` / ``floating_point_range`` of the bounded parameters.
+8. ``test_param_refused`` — a wrong type and an out-of-range value from the real
    ``ros2 param set`` are refused with the node's reason shown, and the value stays
    (LOCALHOST configurations; all four with RPP_ROS2_FULL=1).
 """
@@ -460,6 +463,42 @@ def _node_missed(r: ru.CliResult) -> bool:
 
 def _get(ros: ru.RosEnv, name: str) -> ru.CliResult:
     return _run_retry(ros, "param", "get", CTL, name)
+
+
+DESCRIBED = {
+    # name: lines `ros2 param describe` prints (ros2param/verb/describe.py), from the YAML
+    "rate_hz": ["Type: double", "Description: control loop rate (Hz)", "Read only: true",
+                "Min value: 0.0", "Max value: 20000.0", "Additional constraints: > 0, <= 20000"],
+    "realtime.priority": ["Type: integer", "Min value: 0", "Max value: 99",
+                          "Additional constraints: 0..=99, 0 = the default scheduler"],
+    "state_publish_every": ["Min value: 1", "Max value: 10000"],
+    "pd.kp": ["Type: double array", "Additional constraints: 3 doubles, finite, >= 0"],
+    "mode": ["Type: string", "Additional constraints: pd, fuzzy_pd, fuzzy_pid, robust, adaptive or fuzzy_direct"],
+}
+
+
+def test_param_describe_ranges(graph):
+    """``ros2 param describe`` shows the generated descriptors: description, read-only flag,
+    the rules in words and, where a rule bounds the value, the numeric range; an unbounded
+    parameter (an array, a string) has no range."""
+    ros = graph.ros
+    names = list(DESCRIBED)
+    r = _run_retry(ros, "param", "describe", CTL, *names, seen=lambda r: "Parameter name: mode" in r.output)
+    problems = []
+    blocks = {m.group(1): m.group(2) for m in
+              re.finditer(r"Parameter name: (\S+)\n(.*?)(?=Parameter name: |\Z)", r.output, re.S)}
+    for name, lines in DESCRIBED.items():
+        block = blocks.get(name)
+        if block is None:
+            problems.append(f"{name}: not described")
+            continue
+        for line in lines:
+            if line not in block:
+                problems.append(f"{name}: no `{line}` in\n{block}")
+        if name in ("pd.kp", "mode") and "Min value" in block:
+            problems.append(f"{name}: a range where no rule bounds it\n{block}")
+    graph.alive()
+    assert not problems, f"[{ros.describe()}]\n{r.describe()}\n" + "\n".join(problems)
 
 
 def test_param_refused(graph):
