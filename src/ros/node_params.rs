@@ -149,7 +149,9 @@ pub fn explain(err: &NodeParamError, sources: &ParamSources) -> String {
 
 /// Build the parameter map: `defaults`, then the files of `args` in order, then the
 /// `-p` overrides. `gains_file` (if present after that) is loaded and its gain
-/// parameters applied *under* explicit `-p` overrides.
+/// parameters applied *under* explicit `-p` overrides; a gain file that does not load is
+/// an error, unless `lifecycle.autostart` is false: then the node starts unconfigured
+/// without it and its `configure` reports the reason.
 pub fn collect(defaults: ParamMap, args: &RosArgs, fqn: &str) -> Result<ParamMap, NodeParamError> {
     collect_with_sources(defaults, args, fqn).map(|(m, _)| m)
 }
@@ -173,7 +175,14 @@ pub fn collect_with_sources(
     if let Some(ParamValue::String(g)) = map.get("gains_file").cloned() {
         if !g.is_empty() {
             let before = map.clone();
-            apply_gains_file(&mut map, Path::new(&g), fqn)?;
+            if let Err(e) = apply_gains_file(&mut map, Path::new(&g), fqn) {
+                // a managed node waiting unconfigured loads its gain file at `configure`,
+                // which fails with this reason until the file (or `gains_file`) is fixed
+                if map.get("lifecycle.autostart") != Some(&ParamValue::Bool(false)) {
+                    return Err(e);
+                }
+                tracing::warn!("{fqn}: {e}; lifecycle.autostart is false: starting unconfigured, and configure fails until gains_file loads");
+            }
             for (k, v) in &map {
                 if before.get(k) != Some(v) {
                     sources.insert(k.clone(), g.clone());

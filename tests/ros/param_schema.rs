@@ -459,3 +459,56 @@ fn every_custom_validator_named_exists_and_mode_lists_the_laws() {
         "the declared modes are the laws of control::MODE_NAMES"
     );
 }
+
+#[test]
+fn a_bad_gain_file_at_start_waits_for_configure_only_when_not_autostarting() {
+    use rpp_control::ros::args::RosArgs;
+    use rpp_control::ros::node_params::collect_with_sources;
+    let dir = tmpdir("deferred_gains");
+    let bad = dir.join("bad.yaml");
+    std::fs::write(
+        &bad,
+        "rpp_controller:\n  ros__parameters:\n    mode: pd\n    pd: {kp: [1.0, 2.0]}\n",
+    )
+    .unwrap();
+    let gains = format!("gains_file:={}", bad.display());
+    let args = |extra: &[&str]| {
+        let mut a = vec!["exe".to_string(), "--ros-args".into(), "-p".into(), gains.clone()];
+        for e in extra {
+            a.push("-p".into());
+            a.push(e.to_string());
+        }
+        RosArgs::parse(a).unwrap()
+    };
+    // autostart (the default): the start fails, naming the file and the parameter
+    let e = collect_with_sources(controller_defaults(), &args(&[]), FQN)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.yaml") && e.contains("pd.kp"), "{e}");
+    // waiting unconfigured: the set is the defaults with gains_file as given ...
+    let (mut map, sources) =
+        collect_with_sources(controller_defaults(), &args(&["lifecycle.autostart:=false"]), FQN).unwrap();
+    complete_controller_params(&mut map, &sources);
+    assert_eq!(map["mode"], ParamValue::String("fuzzy_pd".into()));
+    let store = ParamStore::new(
+        &CONTROLLER,
+        FQN,
+        map,
+        ControllerParams::from_map,
+        Some(expand_gains_file),
+    )
+    .unwrap();
+    // ... and configure (the set read again, the gain file loaded) fails with the reason
+    let e = store.revalidate("gains_file").unwrap_err();
+    assert!(
+        e.contains("bad.yaml") && e.contains("pd.kp") && e.contains("needs 3 values"),
+        "{e}"
+    );
+    // once the file is fixed, configure succeeds with its gains
+    std::fs::write(
+        &bad,
+        "rpp_controller:\n  ros__parameters:\n    mode: pd\n    pd: {kp: [1.0, 2.0, 3.0], kd: [4.0, 5.0, 6.0]}\n",
+    )
+    .unwrap();
+    assert_eq!(store.revalidate("gains_file").unwrap().mode(), "pd");
+}
