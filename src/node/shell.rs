@@ -1,13 +1,22 @@
 //! What every node's imperative shell shares: the tokio runtime and the ros2-client
-//! spinner, the signals, and the managed-node (lifecycle) driver around a node's own
-//! configure / activate / deactivate / cleanup / shutdown steps ([`Managed`]).
+//! spinner, the signals, the managed-node (lifecycle) driver around a node's own
+//! configure / activate / deactivate / cleanup / shutdown steps ([`Managed`]), and the I/O
+//! loop itself ([`run`]): signals, the node's inputs, the parameter and lifecycle services
+//! with the parameter events (refusals counted by the node), the diagnostics tick, and the
+//! shutdown from whatever state the node is in.
 //!
-//! A node keeps its own select loop over its own inputs, and hands the shell's pieces the
-//! rest: `runtime()` once, `spin()` inside it, [`Signals`] in the select, and a
-//! [`Lifecycle`] polled with the parameter services on the service tick.
+//! A managed node ([`ManagedNode`]) supplies its topics (as the inputs of a configuration),
+//! its steps and its diagnostics; `rpp_record` and `rpp_view`, plain nodes, use the
+//! runtime, the spinner and [`Signals`].
 
-use ros2_client::{MessageInfo, Node, Subscription};
+use std::time::Duration;
+
+use futures::stream::LocalBoxStream;
+use ros2_client::Node;
 use tracing::warn;
+
+use crate::node::params::{NodeParams, ParamEvent};
+use crate::ros::param_services::ParameterServices;
 
 use crate::ros::lifecycle::{self as lc, Machine, Outcome, State, Step};
 use crate::ros::lifecycle_services::LifecycleServices;
@@ -48,17 +57,6 @@ impl Signals {
             _ = self.term.recv() => Signal::Stop,
             _ = self.hup.recv() => Signal::Hangup,
         }
-    }
-}
-
-/// The next message of `sub`, or never when there is no subscription (the node is not
-/// configured). Cancel-safe: a message is taken only when it is returned.
-pub async fn next_message<M: 'static + serde::de::DeserializeOwned>(
-    sub: Option<&Subscription<M>>,
-) -> ros2_client::ReadResult<(M, MessageInfo)> {
-    match sub {
-        Some(s) => s.async_take().await,
-        None => std::future::pending().await,
     }
 }
 
@@ -190,4 +188,104 @@ impl Lifecycle {
         self.services
             .poll(&mut self.machine, &mut |step, from| run_step(m, node, from, step, fqn));
     }
+}
+
+/// How often the parameter and lifecycle services are answered (s).
+pub const SERVICE_PERIOD: Duration = Duration::from_millis(5);
+
+/// A managed node, as the shell's [`run`] drives it: its steps ([`Managed`]), its inputs
+/// (one stream per configuration, over the subscriptions `configure` created), its
+/// parameter events and its diagnostics.
+pub trait ManagedNode: Managed {
+    /// The node's validated parameter view.
+    type Params: Clone;
+    /// Handles on the subscriptions of a configuration (cheap clones: `Rc`s).
+    type Subscriptions: 'static;
+    /// One input of the node (a decoded message, a refusal, a timer).
+    type Input;
+    /// The fully qualified node name (for messages).
+    fn fqn(&self) -> &str;
+    /// `lifecycle.autostart`.
+    fn autostart(&self) -> bool;
+    /// The `/diagnostics` period.
+    fn diagnostics_period(&self) -> Duration;
+    /// Changes whenever the subscriptions do (configure, cleanup): the loop then takes the
+    /// new ones.
+    fn generation(&self) -> u64;
+    /// The subscriptions of the current configuration (none while unconfigured).
+    fn subscriptions(&self) -> Option<Self::Subscriptions>;
+    /// The inputs over `subs`, merged into one stream that lives as long as the
+    /// configuration (a persistent stream, not a new take per message).
+    fn inputs(subs: &Self::Subscriptions) -> LocalBoxStream<'_, Self::Input>;
+    /// Handle one input.
+    fn on_input(&mut self, node: &Node, input: Self::Input);
+    /// The node's parameters on the bus.
+    fn node_params(&self) -> &NodeParams<Self::Params>;
+    /// A parameter change applied or refused (a refusal counts as a refused input).
+    fn on_param_event(&mut self, node: &Node, event: ParamEvent<Self::Params>);
+    /// Work of the service tick before the services are answered (default: none).
+    fn on_service_tick(&mut self, _node: &Node) {}
+    /// SIGHUP (default: ignored).
+    fn on_hangup(&mut self, _node: &Node) {}
+    /// Publish `/diagnostics` (configured only).
+    fn publish_diagnostics(&self);
+}
+
+/// The service tick: the node's own tick work, the parameter services and their events.
+fn service_tick<N: ManagedNode>(io: &mut N, node: &Node, services: &ParameterServices) {
+    io.on_service_tick(node);
+    services.poll(node);
+    while let Some(event) = io.node_params().next(node) {
+        io.on_param_event(node, event);
+    }
+}
+
+/// Run a managed node until SIGINT or SIGTERM or a lifecycle shutdown: the runtime and the
+/// spinner, the lifecycle services (with `lifecycle.autostart` it configures and
+/// activates first), then one select over signals, the node's inputs, the service tick and
+/// the diagnostics tick; on the way out the last diagnostics and the shutdown transition
+/// from whatever state it is in.
+pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServices) -> anyhow::Result<()> {
+    let (rt, local) = runtime()?;
+    local.block_on(&rt, async {
+        spin(&mut node)?;
+        let mut lifecycle = Lifecycle::new(&mut node)?;
+        if io.autostart() && !lifecycle.autostart(io, &mut node) {
+            warn!(
+                "{}: autostart did not reach active; waiting for lifecycle requests",
+                io.fqn()
+            );
+        }
+        let mut diag_tick = tokio::time::interval(io.diagnostics_period());
+        let mut svc_tick = tokio::time::interval(SERVICE_PERIOD);
+        let mut signals = Signals::new()?;
+        'configuration: loop {
+            let generation = io.generation();
+            let subs = io.subscriptions();
+            let mut inputs = subs.as_ref().map(N::inputs);
+            tracing::debug!("I/O inputs for configuration {generation}: {}", subs.is_some());
+            loop {
+                tokio::select! {
+                    s = signals.next() => match s {
+                        Signal::Stop => break 'configuration,
+                        Signal::Hangup => io.on_hangup(&node),
+                    },
+                    Some(input) = next_of(inputs.as_mut()) => io.on_input(&node, input),
+                    _ = svc_tick.tick() => {
+                        service_tick(io, &node, &services);
+                        if lifecycle.tick(io, &mut node).await {
+                            break 'configuration;
+                        }
+                        if io.generation() != generation {
+                            break;
+                        }
+                    }
+                    _ = diag_tick.tick() => io.publish_diagnostics(),
+                }
+            }
+        }
+        io.publish_diagnostics();
+        lifecycle.shutdown(io, &mut node);
+        Ok(())
+    })
 }

@@ -4,11 +4,13 @@
 //! command answering its last state has arrived, so a closed loop over the bus
 //! reproduces the offline episode sample for sample.
 
+use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::Result;
+use futures::stream::{LocalBoxStream, StreamExt};
 use nalgebra::Vector3;
 use ros2_client::{Context, Node, Subscription};
 use tracing::{info, warn};
@@ -16,7 +18,7 @@ use tracing::{info, warn};
 use super::kv;
 use super::log_throttle::LogThrottle;
 use super::params::{self as node_params, NodeParams, ParamEvent};
-use super::shell::{self, Lifecycle, Managed, Signal, Signals};
+use super::shell::{self, Managed, ManagedNode};
 use crate::model::JointState as PlantState;
 use crate::node::NodeStart;
 use crate::params::SIM;
@@ -403,9 +405,12 @@ struct Topics {
     _description: Option<ros2_client::Publisher<StringMsg>>,
 }
 
+/// The command subscription, of the type `command_interface` names (shared with the I/O
+/// loop's input stream).
+#[derive(Clone)]
 enum CommandSubscription {
-    JointState(Subscription<JointState>),
-    Array(Subscription<Float64MultiArray>),
+    JointState(Rc<Subscription<JointState>>),
+    Array(Rc<Subscription<Float64MultiArray>>),
 }
 
 /// Step 3: every topic, with the QoS each needs.
@@ -417,8 +422,8 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
     let cmd_qos = qos_stream_subscription(10);
     let cmd = resolve("joint_commands");
     let commands = match p.command_interface {
-        CommandInterface::JointState => CommandSubscription::JointState(subscription(node, &cmd, &cmd_qos)?),
-        CommandInterface::Float64MultiArray => CommandSubscription::Array(subscription(node, &cmd, &cmd_qos)?),
+        CommandInterface::JointState => CommandSubscription::JointState(Rc::new(subscription(node, &cmd, &cmd_qos)?)),
+        CommandInterface::Float64MultiArray => CommandSubscription::Array(Rc::new(subscription(node, &cmd, &cmd_qos)?)),
     };
     let clock = if p.use_sim_time {
         Some(publisher::<Clock>(node, "/clock", &qos_publisher(1))?)
@@ -478,26 +483,16 @@ enum PlantRun {
     Lockstep(Box<Lockstep>),
 }
 
-/// The next command, validated as it arrives: `Ok(command)` or `Err(reason)`; never when
-/// not configured (no subscription).
-async fn next_command(sub: Option<&CommandSubscription>, p: &SimParams) -> Result<CommandSample, String> {
-    let undecodable = |e| format!("joint_commands: undecodable message: {e:?}");
-    match sub {
-        None => std::future::pending().await,
-        Some(CommandSubscription::JointState(s)) => match s.async_take().await {
-            Ok((msg, _)) => command_from_msg(&msg, &p.joint_names, now_ns()),
-            Err(e) => Err(undecodable(e)),
-        },
-        Some(CommandSubscription::Array(s)) => match s.async_take().await {
-            Ok((msg, _)) => {
-                let (sec, nsec) = wall_time();
-                let wall_ns = sec as i64 * 1_000_000_000 + nsec as i64;
-                command_from_array(&msg, &p.joint_names, &p.command_order, now_ns(), wall_ns)
-            }
-            Err(e) => Err(undecodable(e)),
-        },
-    }
+/// One input of the sim's I/O loop.
+enum Input {
+    JointState(ros2_client::ReadResult<(JointState, ros2_client::MessageInfo)>),
+    Array(ros2_client::ReadResult<(Float64MultiArray, ros2_client::MessageInfo)>),
+    /// Lockstep: time to resend the last state if its command has not come.
+    Retry,
 }
+
+/// The subscriptions of a configuration, and whether it runs in lockstep.
+type Subscriptions = (CommandSubscription, bool);
 
 /// What `configure` created: the topics and the plant thread (none in lockstep).
 struct Running {
@@ -515,6 +510,8 @@ struct Io {
     log_throttle: LogThrottle,
     node_params: NodeParams<SimParams>,
     t0: i64,
+    /// Counts configure and cleanup: the I/O loop takes the new subscriptions.
+    generation: u64,
 }
 
 impl Io {
@@ -545,14 +542,82 @@ impl Io {
             *g = e;
         }
     }
+}
 
-    fn on_service_tick(&mut self, node: &Node, services: &ParameterServices) {
-        services.poll(node);
-        // every change is refused (read-only); the refusals count as refused inputs
-        while let Some(event) = self.node_params.next(node) {
-            if let ParamEvent::Refused(r) = event {
-                self.refuse(r);
+/// The I/O loop (the shell's, [`shell::run`]) over the commands and, in lockstep, the
+/// resend timer.
+impl ManagedNode for Io {
+    type Params = SimParams;
+    type Subscriptions = Subscriptions;
+    type Input = Input;
+
+    fn fqn(&self) -> &str {
+        &self.start.fqn
+    }
+
+    fn autostart(&self) -> bool {
+        self.start.params.autostart
+    }
+
+    fn diagnostics_period(&self) -> Duration {
+        Duration::from_secs_f64(self.start.params.diagnostics_period_s)
+    }
+
+    fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    fn subscriptions(&self) -> Option<Subscriptions> {
+        let r = self.running.as_ref()?;
+        Some((r.topics.commands.clone(), self.lockstep.is_some()))
+    }
+
+    fn inputs((commands, lockstep): &Subscriptions) -> LocalBoxStream<'_, Input> {
+        let commands = match commands {
+            CommandSubscription::JointState(s) => s.async_stream().map(Input::JointState).boxed_local(),
+            CommandSubscription::Array(s) => s.async_stream().map(Input::Array).boxed_local(),
+        };
+        if !lockstep {
+            return commands;
+        }
+        let retry = futures::stream::unfold(tokio::time::interval(LOCKSTEP_RETRY), |mut t| async move {
+            t.tick().await;
+            Some((Input::Retry, t))
+        });
+        futures::stream::select(commands, retry).boxed_local()
+    }
+
+    /// A command validated as it arrives; a refusal (an undecodable message too) counted.
+    fn on_input(&mut self, _node: &Node, input: Input) {
+        let p = &self.start.params;
+        let undecodable = |e| Err(format!("joint_commands: undecodable message: {e:?}"));
+        let r = match input {
+            Input::Retry => {
+                if let Some(l) = self.lockstep.as_mut() {
+                    l.on_tick();
+                }
+                return;
             }
+            Input::JointState(Ok((msg, _))) => command_from_msg(&msg, &p.joint_names, now_ns()),
+            Input::Array(Ok((msg, _))) => {
+                let (sec, nsec) = wall_time();
+                let wall_ns = sec as i64 * 1_000_000_000 + nsec as i64;
+                command_from_array(&msg, &p.joint_names, &p.command_order, now_ns(), wall_ns)
+            }
+            Input::JointState(Err(e)) => undecodable(e),
+            Input::Array(Err(e)) => undecodable(e),
+        };
+        self.on_command(r);
+    }
+
+    fn node_params(&self) -> &NodeParams<SimParams> {
+        &self.node_params
+    }
+
+    /// Every change is refused (read-only); the refusals count as refused inputs.
+    fn on_param_event(&mut self, _node: &Node, event: ParamEvent<SimParams>) {
+        if let ParamEvent::Refused(r) = event {
+            self.refuse(r);
         }
     }
 
@@ -585,6 +650,7 @@ impl Managed for Io {
             }
         };
         self.running = Some(Running { topics, thread });
+        self.generation += 1;
         Ok(())
     }
 
@@ -602,6 +668,7 @@ impl Managed for Io {
 
     /// Stop the plant, say how far it got, drop the topics.
     fn cleanup(&mut self) -> std::result::Result<(), String> {
+        self.generation += 1;
         self.shared.shutdown.store(true, Relaxed);
         self.lockstep = None;
         if let Some(h) = self.running.take().and_then(|r| r.thread) {
@@ -615,49 +682,6 @@ impl Managed for Io {
         );
         Ok(())
     }
-}
-
-/// Step 5: the I/O loop until SIGINT or SIGTERM (or a lifecycle shutdown); with
-/// `lifecycle.autostart` it configures and activates first, and on the way out it shuts
-/// down from whatever state it is in.
-fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
-    let (rt, local) = shell::runtime()?;
-    local.block_on(&rt, async {
-        shell::spin(&mut node)?;
-        let mut lifecycle = Lifecycle::new(&mut node)?;
-        if io.start.params.autostart && !lifecycle.autostart(io, &mut node) {
-            warn!(
-                "{}: autostart did not reach active; waiting for lifecycle requests",
-                io.start.fqn
-            );
-        }
-        let p = io.start.params.clone();
-        let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
-        let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
-        let mut retry_tick = tokio::time::interval(LOCKSTEP_RETRY);
-        let mut signals = Signals::new()?;
-        loop {
-            let commands = io.running.as_ref().map(|r| &r.topics.commands);
-            tokio::select! {
-                s = signals.next() => if s == Signal::Stop { break },
-                r = next_command(commands, &p) => io.on_command(r),
-                _ = retry_tick.tick(), if io.lockstep.is_some() => {
-                    if let Some(l) = io.lockstep.as_mut() {
-                        l.on_tick();
-                    }
-                }
-                _ = svc_tick.tick() => {
-                    io.on_service_tick(&node, &services);
-                    if lifecycle.tick(io, &mut node).await {
-                        break;
-                    }
-                }
-                _ = diag_tick.tick() => io.publish_diagnostics(),
-            }
-        }
-        lifecycle.shutdown(io, &mut node);
-        Ok(())
-    })
 }
 
 /// Run the sim node with the process arguments. A managed node: it starts unconfigured
@@ -675,6 +699,7 @@ pub fn main(argv: Vec<String>) -> Result<()> {
         log_throttle: LogThrottle::new(1.0),
         node_params,
         t0: now_ns(),
+        generation: 0,
     };
-    run(&mut io, node, services)
+    shell::run(&mut io, node, services)
 }

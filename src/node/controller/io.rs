@@ -7,7 +7,7 @@ use std::sync::atomic::Ordering::Relaxed;
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::Result;
+use futures::stream::{LocalBoxStream, StreamExt};
 use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
@@ -19,11 +19,10 @@ use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;
 use crate::node::loop_core::SetpointCmd;
 use crate::node::params::{NodeParams, ParamEvent};
-use crate::node::shell::{self, Lifecycle, Managed, Signal, Signals};
+use crate::node::shell::{Managed, ManagedNode};
 use crate::node::NodeStart;
 use crate::ros::msgs::{JointState, JointTrajectory};
 use crate::ros::node_params::ControllerParams;
-use crate::ros::param_services::ParameterServices;
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
 use crate::rt::clock::now_ns;
 
@@ -168,27 +167,6 @@ impl Io {
         }
     }
 
-    /// Every 5 ms: the IAE monitor's setpoint, the parameter services, applied changes.
-    fn on_service_tick(&mut self, node: &Node, services: &ParameterServices) {
-        if let Some(r) = &self.running {
-            if let Some((s, a)) = r.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
-                self.seen_activation = s;
-                self.iae.on_activation(a);
-            }
-            let warnings = r.threads.rt_warnings.lock().map(|mut g| std::mem::take(&mut *g));
-            for w in warnings.unwrap_or_default() {
-                warn!("{w}");
-            }
-        }
-        services.poll(node);
-        while let Some(event) = self.node_params.next(node) {
-            match event {
-                ParamEvent::Refused(r) => self.rejections.push(r),
-                ParamEvent::Applied(a) => self.apply(a.view),
-            }
-        }
-    }
-
     /// A fresh validated view: to the loop (controller and state timeout) and the I/O side.
     fn apply(&mut self, p: ControllerParams) {
         info!("parameters changed: mode {}, saturate {}", p.mode(), p.saturate);
@@ -199,6 +177,97 @@ impl Io {
             r.shared.config.write((p.controller, p.state_timeout_s));
         }
         self.start.params = p;
+    }
+}
+
+/// One input of the controller's I/O loop.
+pub(super) enum Input {
+    State(ros2_client::ReadResult<(JointState, ros2_client::MessageInfo)>),
+    Trajectory(ros2_client::ReadResult<(JointTrajectory, ros2_client::MessageInfo)>),
+}
+
+/// The subscriptions of a configuration.
+pub(super) type Subscriptions = (
+    std::rc::Rc<ros2_client::Subscription<JointState>>,
+    std::rc::Rc<ros2_client::Subscription<JointTrajectory>>,
+);
+
+/// The I/O loop (the shell's, [`shell::run`]) over joint states and setpoints.
+impl ManagedNode for Io {
+    type Params = ControllerParams;
+    type Subscriptions = Subscriptions;
+    type Input = Input;
+
+    fn fqn(&self) -> &str {
+        &self.start.fqn
+    }
+
+    fn autostart(&self) -> bool {
+        self.params().autostart
+    }
+
+    fn diagnostics_period(&self) -> Duration {
+        Duration::from_secs_f64(self.params().diagnostics_period_s)
+    }
+
+    fn generation(&self) -> u64 {
+        self.generation
+    }
+
+    fn subscriptions(&self) -> Option<Subscriptions> {
+        self.running
+            .as_ref()
+            .map(|r| (r.topics.states.clone(), r.topics.trajectories.clone()))
+    }
+
+    fn inputs((states, trajectories): &Subscriptions) -> LocalBoxStream<'_, Input> {
+        futures::stream::select(
+            states.async_stream().map(Input::State),
+            trajectories.async_stream().map(Input::Trajectory),
+        )
+        .boxed_local()
+    }
+
+    fn on_input(&mut self, _node: &Node, input: Input) {
+        match input {
+            Input::State(Ok((msg, _))) => self.on_state(&msg),
+            Input::State(Err(e)) => self
+                .rejections
+                .push(format!("joint_states: undecodable message: {e:?}")),
+            Input::Trajectory(Ok((msg, _))) => self.on_trajectory(&msg),
+            Input::Trajectory(Err(e)) => self
+                .rejections
+                .push(format!("joint_trajectory: undecodable message: {e:?}")),
+        }
+    }
+
+    fn node_params(&self) -> &NodeParams<ControllerParams> {
+        &self.node_params
+    }
+
+    fn on_param_event(&mut self, _node: &Node, event: ParamEvent<ControllerParams>) {
+        match event {
+            ParamEvent::Refused(r) => self.rejections.push(r),
+            ParamEvent::Applied(a) => self.apply(a.view),
+        }
+    }
+
+    /// The loop's activations (for the IAE monitor) and its warnings, logged here.
+    fn on_service_tick(&mut self, _node: &Node) {
+        if let Some(r) = &self.running {
+            if let Some((s, a)) = r.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
+                self.seen_activation = s;
+                self.iae.on_activation(a);
+            }
+            let warnings = r.threads.rt_warnings.lock().map(|mut g| std::mem::take(&mut *g));
+            for w in warnings.unwrap_or_default() {
+                warn!("{w}");
+            }
+        }
+    }
+
+    fn on_hangup(&mut self, node: &Node) {
+        self.reload_gains(node);
     }
 
     /// `/diagnostics` (configured only: an unconfigured node has no topics).
@@ -215,68 +284,6 @@ impl Io {
             &md,
         ));
     }
-}
-
-/// The I/O loop until SIGINT or SIGTERM (or a lifecycle shutdown): joint states,
-/// setpoints, parameter and lifecycle services, signals, the diagnostics timer. With
-/// `lifecycle.autostart` it configures and activates first; on the way out it shuts down
-/// from whatever state it is in (threads stopped, the loop's figures printed).
-pub(super) fn run(io: &mut Io, mut node: Node, services: ParameterServices) -> Result<()> {
-    let (rt, local) = shell::runtime()?;
-    local.block_on(&rt, async {
-        shell::spin(&mut node)?;
-        let mut lifecycle = Lifecycle::new(&mut node)?;
-        if io.params().autostart && !lifecycle.autostart(io, &mut node) {
-            warn!(
-                "{}: autostart did not reach active; waiting for lifecycle requests",
-                io.start.fqn
-            );
-        }
-        let mut diag_tick = tokio::time::interval(Duration::from_secs_f64(io.params().diagnostics_period_s));
-        let mut svc_tick = tokio::time::interval(Duration::from_millis(5));
-        let mut signals = Signals::new()?;
-        // one stream per subscription for as long as a configuration lasts (re-created after
-        // configure / cleanup): a persistent stream, not a new take per message
-        'configuration: loop {
-            let generation = io.generation;
-            let subs = io
-                .running
-                .as_ref()
-                .map(|r| (r.topics.states.clone(), r.topics.trajectories.clone()));
-            let mut states = subs.as_ref().map(|(s, _)| Box::pin(s.async_stream()));
-            let mut trajs = subs.as_ref().map(|(_, t)| Box::pin(t.async_stream()));
-            tracing::debug!("I/O streams for configuration {generation}: {}", subs.is_some());
-            loop {
-                tokio::select! {
-                    s = signals.next() => match s {
-                        Signal::Stop => break 'configuration,
-                        Signal::Hangup => io.reload_gains(&node),
-                    },
-                    Some(r) = shell::next_of(states.as_mut()) => match r {
-                        Ok((msg, _)) => io.on_state(&msg),
-                        Err(e) => io.rejections.push(format!("joint_states: undecodable message: {e:?}")),
-                    },
-                    Some(r) = shell::next_of(trajs.as_mut()) => match r {
-                        Ok((msg, _)) => io.on_trajectory(&msg),
-                        Err(e) => io.rejections.push(format!("joint_trajectory: undecodable message: {e:?}")),
-                    },
-                    _ = svc_tick.tick() => {
-                        io.on_service_tick(&node, &services);
-                        if lifecycle.tick(io, &mut node).await {
-                            break 'configuration;
-                        }
-                        if io.generation != generation {
-                            break;
-                        }
-                    }
-                    _ = diag_tick.tick() => io.publish_diagnostics(),
-                }
-            }
-        }
-        io.publish_diagnostics();
-        lifecycle.shutdown(io, &mut node);
-        Ok(())
-    })
 }
 
 impl Managed for Io {

@@ -287,5 +287,5 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     log_start(&start, domain);
     let (node, params, services) = build_node(&ctx, &start)?;
     let mut io = io::Io::new(start, params);
-    io::run(&mut io, node, services)
+    super::shell::run(&mut io, node, services)
 }
