@@ -569,9 +569,151 @@ ros_message! {
     ]
 }
 
+/// `trajectory_msgs/MultiDOFJointTrajectory` (always empty here: the action goal's
+/// `multi_dof_trajectory`, which an RPP arm has no use for).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct MultiDOFJointTrajectory {
+    pub header: Header,
+    pub joint_names: Vec<String>,
+    pub points: Vec<MultiDOFJointTrajectoryPoint>,
+}
+
+ros_message! {
+    MultiDOFJointTrajectory, "trajectory_msgs", "MultiDOFJointTrajectory",
+    "ros2_std/trajectory_msgs/msg/MultiDOFJointTrajectory.msg",
+    fields: [
+        ("header", "std_msgs/Header"),
+        ("joint_names", "string[]"),
+        ("points", "trajectory_msgs/MultiDOFJointTrajectoryPoint[]"),
+    ]
+}
+
+// ---------------------------------------------------------------------------------------
+// unique_identifier_msgs, action_msgs
+// ---------------------------------------------------------------------------------------
+
+/// `unique_identifier_msgs/UUID`: 16 bytes (a fixed array: raw in CDR, no length).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub struct Uuid {
+    pub uuid: [u8; 16],
+}
+
+ros_message! {
+    Uuid, "unique_identifier_msgs", "UUID",
+    "ros2_std/unique_identifier_msgs/msg/UUID.msg",
+    fields: [("uuid", "uint8[16]")]
+}
+
+/// `action_msgs/GoalInfo`: a goal's id and the time it was accepted.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+pub struct GoalInfo {
+    pub goal_id: Uuid,
+    pub stamp: Time,
+}
+
+ros_message! {
+    GoalInfo, "action_msgs", "GoalInfo",
+    "ros2_std/action_msgs/msg/GoalInfo.msg",
+    fields: [("goal_id", "unique_identifier_msgs/UUID"), ("stamp", "builtin_interfaces/Time")]
+}
+
+/// `action_msgs/GoalStatus`.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Default)]
+pub struct GoalStatus {
+    pub goal_info: GoalInfo,
+    pub status: i8,
+}
+
+impl GoalStatus {
+    pub const STATUS_UNKNOWN: i8 = 0;
+    pub const STATUS_ACCEPTED: i8 = 1;
+    pub const STATUS_EXECUTING: i8 = 2;
+    pub const STATUS_CANCELING: i8 = 3;
+    pub const STATUS_SUCCEEDED: i8 = 4;
+    pub const STATUS_CANCELED: i8 = 5;
+    pub const STATUS_ABORTED: i8 = 6;
+}
+
+ros_message! {
+    GoalStatus, "action_msgs", "GoalStatus",
+    "ros2_std/action_msgs/msg/GoalStatus.msg",
+    fields: [("goal_info", "action_msgs/GoalInfo"), ("status", "int8")],
+    constants: [
+        ("int8", "STATUS_UNKNOWN", "0"),
+        ("int8", "STATUS_ACCEPTED", "1"),
+        ("int8", "STATUS_EXECUTING", "2"),
+        ("int8", "STATUS_CANCELING", "3"),
+        ("int8", "STATUS_SUCCEEDED", "4"),
+        ("int8", "STATUS_CANCELED", "5"),
+        ("int8", "STATUS_ABORTED", "6"),
+    ]
+}
+
+/// `action_msgs/GoalStatusArray`: an action server's `_action/status`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct GoalStatusArray {
+    pub status_list: Vec<GoalStatus>,
+}
+
+ros_message! {
+    GoalStatusArray, "action_msgs", "GoalStatusArray",
+    "ros2_std/action_msgs/msg/GoalStatusArray.msg",
+    fields: [("status_list", "action_msgs/GoalStatus[]")]
+}
+
 // ---------------------------------------------------------------------------------------
 // control_msgs
 // ---------------------------------------------------------------------------------------
+
+/// `control_msgs/JointTolerance`: a goal's path or goal tolerance of one joint (rad or m,
+/// rad/s or m/s, rad/s² or m/s²; 0 = the default, -1 = none).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct JointTolerance {
+    pub name: String,
+    pub position: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+}
+
+ros_message! {
+    JointTolerance, "control_msgs", "JointTolerance",
+    "ros2_std/control_msgs/msg/JointTolerance.msg",
+    fields: [
+        ("name", "string"),
+        ("position", "float64"),
+        ("velocity", "float64"),
+        ("acceleration", "float64"),
+    ]
+}
+
+/// `control_msgs/JointComponentTolerance` (of multi-DOF joints; ignored, as JTC does).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq, Default)]
+pub struct JointComponentTolerance {
+    pub joint_name: String,
+    pub component: u16,
+    pub position: f64,
+    pub velocity: f64,
+    pub acceleration: f64,
+}
+
+ros_message! {
+    JointComponentTolerance, "control_msgs", "JointComponentTolerance",
+    "ros2_std/control_msgs/msg/JointComponentTolerance.msg",
+    fields: [
+        ("joint_name", "string"),
+        ("component", "uint16"),
+        ("position", "float64"),
+        ("velocity", "float64"),
+        ("acceleration", "float64"),
+    ],
+    constants: [
+        ("uint16", "X_AXIS", "1"),
+        ("uint16", "Y_AXIS", "2"),
+        ("uint16", "Z_AXIS", "3"),
+        ("uint16", "TRANSLATION", "4"),
+        ("uint16", "ROTATION", "5"),
+    ]
+}
 
 /// `control_msgs/JointTrajectoryControllerState`, Jazzy layout (control_msgs ≥ 5.3):
 /// no deprecated `desired`/`actual` (those exist only in the Humble 4.x branch), and a
@@ -911,6 +1053,13 @@ pub const ALL_MESSAGES: &[MessageInfo] = &[
     <JointTrajectoryPoint as RosMessage>::TYPE_INFO,
     <JointTrajectory as RosMessage>::TYPE_INFO,
     <MultiDOFJointTrajectoryPoint as RosMessage>::TYPE_INFO,
+    <MultiDOFJointTrajectory as RosMessage>::TYPE_INFO,
+    <Uuid as RosMessage>::TYPE_INFO,
+    <GoalInfo as RosMessage>::TYPE_INFO,
+    <GoalStatus as RosMessage>::TYPE_INFO,
+    <GoalStatusArray as RosMessage>::TYPE_INFO,
+    <JointTolerance as RosMessage>::TYPE_INFO,
+    <JointComponentTolerance as RosMessage>::TYPE_INFO,
     <JointTrajectoryControllerState as RosMessage>::TYPE_INFO,
     <KeyValue as RosMessage>::TYPE_INFO,
     <DiagnosticStatus as RosMessage>::TYPE_INFO,

@@ -144,6 +144,29 @@ pub const SERVICES: &[(&str, &str, &str)] = &[
         "GetState",
         include_str!("../../msgs/ros2_std/lifecycle_msgs/srv/GetState.srv"),
     ),
+    (
+        "action_msgs",
+        "CancelGoal",
+        include_str!("../../msgs/ros2_std/action_msgs/srv/CancelGoal.srv"),
+    ),
+];
+
+/// `(package, name, .action text)` of the actions the nodes serve.
+pub const ACTIONS: &[(&str, &str, &str)] = &[(
+    "control_msgs",
+    "FollowJointTrajectory",
+    include_str!("../../msgs/ros2_std/control_msgs/action/FollowJointTrajectory.action"),
+)];
+
+/// The DDS types of an action's endpoints, as `(suffix of pkg/action/Name, DDS suffix)`:
+/// the three services' requests and replies and the feedback topic (the status topic is
+/// `action_msgs/GoalStatusArray`, the cancel service `action_msgs/srv/CancelGoal`).
+pub const ACTION_ENDPOINT_TYPES: [&str; 5] = [
+    "SendGoal_Request",
+    "SendGoal_Response",
+    "GetResult_Request",
+    "GetResult_Response",
+    "FeedbackMessage",
 ];
 
 type Fields = Vec<(String, FieldType)>;
@@ -205,6 +228,114 @@ fn parse_definition(ty: &str, pkg: &str, text: &str) -> Result<Fields, TypeHashE
     Ok(out)
 }
 
+/// The parts of a `.srv` (two) or `.action` (three) text, split at its `---` lines (an
+/// empty part when the text starts with one).
+fn sections<'a>(ty: &str, text: &'a str, n: usize) -> Result<Vec<&'a str>, TypeHashError> {
+    let mut parts = Vec::new();
+    let mut rest = text;
+    loop {
+        let cut = if rest.starts_with("---") {
+            Some((0, 3))
+        } else {
+            rest.find("\n---").map(|i| (i, i + 4))
+        };
+        match cut {
+            Some((a, b)) if parts.len() + 1 < n => {
+                parts.push(&rest[..a]);
+                rest = &rest[b..];
+            }
+            _ => break,
+        }
+    }
+    parts.push(rest);
+    if parts.len() != n {
+        return Err(TypeHashError::BadField {
+            ty: ty.into(),
+            field: String::new(),
+            text: format!("{} parts separated by `---`, expected {n}", parts.len()),
+        });
+    }
+    Ok(parts)
+}
+
+/// A service's synthesised descriptions (rosidl): `T_Request`, `T_Response`, `T_Event` and
+/// `T` from the two field lists.
+fn insert_service(all: &mut BTreeMap<String, Fields>, ty: &str, req: Fields, resp: Fields) {
+    let (rq, rs, ev) = (format!("{ty}_Request"), format!("{ty}_Response"), format!("{ty}_Event"));
+    all.insert(rq.clone(), req);
+    all.insert(rs.clone(), resp);
+    all.insert(
+        ev.clone(),
+        vec![
+            ("info".into(), nested("service_msgs/msg/ServiceEventInfo")),
+            ("request".into(), bounded_one(&rq)),
+            ("response".into(), bounded_one(&rs)),
+        ],
+    );
+    all.insert(
+        ty.to_string(),
+        vec![
+            ("request_message".into(), nested(&rq)),
+            ("response_message".into(), nested(&rs)),
+            ("event_message".into(), nested(&ev)),
+        ],
+    );
+}
+
+fn field(name: &str, text: &str) -> (String, FieldType) {
+    (
+        name.into(),
+        parse_field_type(text).expect("a primitive or a pkg/Name type"),
+    )
+}
+
+/// An action's synthesised descriptions, as rosidl makes them from `pkg/action/Name`:
+/// `Name_Goal`, `_Result`, `_Feedback` (the three parts), the services `Name_SendGoal`
+/// (`goal_id: UUID, goal` → `accepted: bool, stamp: Time`) and `Name_GetResult`
+/// (`goal_id` → `status: int8, result`), `Name_FeedbackMessage` (`goal_id, feedback`) and
+/// `Name` itself (`goal, result, feedback, send_goal_service, get_result_service,
+/// feedback_message`).
+fn insert_action(all: &mut BTreeMap<String, Fields>, pkg: &str, name: &str, text: &str) -> Result<(), TypeHashError> {
+    let ty = format!("{pkg}/action/{name}");
+    let parts = sections(&ty, text, 3)?;
+    let (goal, result, feedback) = (format!("{ty}_Goal"), format!("{ty}_Result"), format!("{ty}_Feedback"));
+    for (t, part) in [(&goal, parts[0]), (&result, parts[1]), (&feedback, parts[2])] {
+        let fields = parse_definition(t, pkg, part)?;
+        all.insert(t.clone(), fields);
+    }
+    let uuid = || field("goal_id", "unique_identifier_msgs/UUID");
+    let (send, get, fb) = (
+        format!("{ty}_SendGoal"),
+        format!("{ty}_GetResult"),
+        format!("{ty}_FeedbackMessage"),
+    );
+    insert_service(
+        all,
+        &send,
+        vec![uuid(), ("goal".into(), nested(&goal))],
+        vec![field("accepted", "bool"), field("stamp", "builtin_interfaces/Time")],
+    );
+    insert_service(
+        all,
+        &get,
+        vec![uuid()],
+        vec![field("status", "int8"), ("result".into(), nested(&result))],
+    );
+    all.insert(fb.clone(), vec![uuid(), ("feedback".into(), nested(&feedback))]);
+    all.insert(
+        ty,
+        vec![
+            ("goal".into(), nested(&goal)),
+            ("result".into(), nested(&result)),
+            ("feedback".into(), nested(&feedback)),
+            ("send_goal_service".into(), nested(&send)),
+            ("get_result_service".into(), nested(&get)),
+            ("feedback_message".into(), nested(&fb)),
+        ],
+    );
+    Ok(())
+}
+
 fn nested(name: &str) -> FieldType {
     FieldType {
         type_id: 1,
@@ -250,35 +381,13 @@ fn descriptions() -> Result<BTreeMap<String, Fields>, TypeHashError> {
     }
     for (pkg, name, text) in SERVICES {
         let ty = format!("{pkg}/srv/{name}");
-        // a request with no fields: the text starts with the separator
-        let split = text
-            .strip_prefix("---")
-            .map(|r| ("", r))
-            .or_else(|| text.split_once("\n---"));
-        let (req, resp) = split.ok_or_else(|| TypeHashError::BadField {
-            ty: ty.clone(),
-            field: String::new(),
-            text: "no `---`".into(),
-        })?;
-        let (rq, rs, ev) = (format!("{ty}_Request"), format!("{ty}_Response"), format!("{ty}_Event"));
-        all.insert(rq.clone(), parse_definition(&rq, pkg, req)?);
-        all.insert(rs.clone(), parse_definition(&rs, pkg, resp)?);
-        all.insert(
-            ev.clone(),
-            vec![
-                ("info".into(), nested("service_msgs/msg/ServiceEventInfo")),
-                ("request".into(), bounded_one(&rq)),
-                ("response".into(), bounded_one(&rs)),
-            ],
-        );
-        all.insert(
-            ty,
-            vec![
-                ("request_message".into(), nested(&rq)),
-                ("response_message".into(), nested(&rs)),
-                ("event_message".into(), nested(&ev)),
-            ],
-        );
+        let parts = sections(&ty, text, 2)?;
+        let req = parse_definition(&format!("{ty}_Request"), pkg, parts[0])?;
+        let resp = parse_definition(&format!("{ty}_Response"), pkg, parts[1])?;
+        insert_service(&mut all, &ty, req, resp);
+    }
+    for (pkg, name, text) in ACTIONS {
+        insert_action(&mut all, pkg, name, text)?;
     }
     Ok(all)
 }
@@ -295,7 +404,8 @@ fn individual_json(ty: &str, fields: &Fields, out: &mut String) {
 }
 
 /// `RIHS01_<hex>` of any type known here: `pkg/msg/Name`, `pkg/srv/Name` (the service),
-/// or the synthesised `pkg/srv/Name_Request|_Response|_Event`.
+/// the synthesised `pkg/srv/Name_Request|_Response|_Event`, `pkg/action/Name` and its
+/// synthesised types (`_Goal`, `_SendGoal_Request`, `_FeedbackMessage`, …).
 pub fn ros_type_hash(ros_type: &str) -> Result<String, TypeHashError> {
     let all = descriptions()?;
     hash_in(&all, ros_type)
@@ -356,6 +466,12 @@ pub fn dds_type_hashes() -> Result<Vec<(String, String)>, TypeHashError> {
         for part in ["Request", "Response"] {
             let h = hash_in(&all, &format!("{pkg}/srv/{name}_{part}"))?;
             out.push((format!("{pkg}::srv::dds_::{name}_{part}_"), h));
+        }
+    }
+    for (pkg, name, _) in ACTIONS {
+        for part in ACTION_ENDPOINT_TYPES {
+            let h = hash_in(&all, &format!("{pkg}/action/{name}_{part}"))?;
+            out.push((format!("{pkg}::action::dds_::{name}_{part}_"), h));
         }
     }
     debug_assert!(ALL_MESSAGES.iter().all(|m| message_type_hash(&m.ros_type()).is_ok()));

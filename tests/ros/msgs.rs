@@ -315,6 +315,13 @@ fn every_struct_matches_its_msg_file() {
     check::<JointTrajectoryPoint>();
     check::<JointTrajectory>();
     check::<MultiDOFJointTrajectoryPoint>();
+    check::<MultiDOFJointTrajectory>();
+    check::<Uuid>();
+    check::<GoalInfo>();
+    check::<GoalStatus>();
+    check::<GoalStatusArray>();
+    check::<JointTolerance>();
+    check::<JointComponentTolerance>();
     check::<JointTrajectoryControllerState>();
     check::<KeyValue>();
     check::<DiagnosticStatus>();

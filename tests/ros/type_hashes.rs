@@ -5,8 +5,106 @@
 
 use rpp_control::ros::type_hashes::{dds_type_hashes, ros_type_hash, user_data_for};
 
-/// From ROS 2 Jazzy's `share/*/{msg,srv}/*.json` (`type_hashes[0]`).
+/// From ROS 2 Jazzy's `share/*/{msg,srv,action}/*.json`.
 const JAZZY: &[(&str, &str)] = &[
+    // the action of issue 19: share/control_msgs/action/FollowJointTrajectory.json and
+    // share/action_msgs/{msg,srv}/*.json (every type_hashes entry)
+    (
+        "control_msgs/action/FollowJointTrajectory",
+        "RIHS01_738ebcb7a2d7cfa42f9f1001cc99ce3a4383d1cfe508015d9be8485e4b1c66f6",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_Feedback",
+        "RIHS01_3fd0aaecf71725121ae1ff7f01098a5e0da581e672be18a6b2c286cb43d96b49",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_FeedbackMessage",
+        "RIHS01_80398fcb9674a79081a9906e2ccf0c804dd7cb15e22e362e606ee87186beab71",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_GetResult",
+        "RIHS01_e3ceb38e3e1867c8dc0f46014df26e90eb93422f27e9e97f936e07f94be4bc8b",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_GetResult_Event",
+        "RIHS01_43161a489e52daaa5bbc2fa74f73f1804d099574fcf8f819170807d75472662a",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_GetResult_Request",
+        "RIHS01_ecf7ea8463d3beec7084bca75216d0b01b87b6e1e4e09679bb26093041efcbe9",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_GetResult_Response",
+        "RIHS01_08eefbaa146ce02ba45898d5e99160afd6c4c54a30d159aee0f2ca6035b1580f",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_Goal",
+        "RIHS01_8a9060704b269608f5a340934cc26e66869dd14bdac29e2e7fd9ec8b9882d205",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_Result",
+        "RIHS01_8002e99ed2c14c6faa522f2a93c26d744c5982f254f9e98ff9c6f19789bdb220",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_SendGoal",
+        "RIHS01_b13789dddc325a7a962825c45e28c77d37237ec129dd0c34dc5994562938c57f",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_SendGoal_Event",
+        "RIHS01_906dd566308db02673c73c654f69bdd84738589629c1bc2841ddb49059ed1c6f",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_SendGoal_Request",
+        "RIHS01_179c93691f1f6d1d115881ff88c3917b7cc6eac2ba4bf56766cc7c4389e19ef1",
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory_SendGoal_Response",
+        "RIHS01_e6a48ba740ae254500129a877f0b071be8663a115da1a539b74599cc97921fbf",
+    ),
+    (
+        "control_msgs/msg/JointComponentTolerance",
+        "RIHS01_739ea7566931944d33830fa10f1bf5e7a7fbdc3172bce7a7eaac642bd6e3ffa4",
+    ),
+    (
+        "control_msgs/msg/JointTolerance",
+        "RIHS01_c254f9cece0f3b733017b6990fd46d1326e25242d6b8844398c97d9a88e7d648",
+    ),
+    (
+        "trajectory_msgs/msg/MultiDOFJointTrajectory",
+        "RIHS01_3a18fd095292a65cfde8833c72985a30af981f3ec44494655c6267262b443a4a",
+    ),
+    (
+        "unique_identifier_msgs/msg/UUID",
+        "RIHS01_1b8e8aca958cbea28fe6ef60bf6c19b683c97a9ef60bb34752067d0f2f7ab437",
+    ),
+    (
+        "action_msgs/srv/CancelGoal",
+        "RIHS01_573d8b0a534451d7bc2ac8c5ffde8ac14b8593b7001175d0cd6516dcbeb8689a",
+    ),
+    (
+        "action_msgs/msg/GoalInfo",
+        "RIHS01_6398fe763154554353930716b225947f93b672f0fb2e49fdd01bb7a7e37933e9",
+    ),
+    (
+        "action_msgs/srv/CancelGoal_Event",
+        "RIHS01_178f81615ce6be41ad328211d7a56b08b00e73f41f0b8aec256b2f3ff97a5e7e",
+    ),
+    (
+        "action_msgs/srv/CancelGoal_Request",
+        "RIHS01_3d3c84653c1f96918086887e1dcb236faec88b81a5b14fd4cf4840065bcdf8af",
+    ),
+    (
+        "action_msgs/srv/CancelGoal_Response",
+        "RIHS01_35e682cf3f510e83c70a82a4aac888496dedee56773bf9d8e5e0aa81f9e1c960",
+    ),
+    (
+        "action_msgs/msg/GoalStatusArray",
+        "RIHS01_6c1684b00f177d37438febe6e709fc4e2b0d4248dca4854946f9ed8b30cda83e",
+    ),
+    (
+        "action_msgs/msg/GoalStatus",
+        "RIHS01_32f4cfd717735d17657e1178f24431c1ce996c878c515230f6c5b3476819dbb9",
+    ),
     (
         "rcl_interfaces/srv/DescribeParameters",
         "RIHS01_845b484d71eb0673dae682f2e3ba3c4851a65a3dcfb97bddd82c5b57e91e4cff",
@@ -127,6 +225,23 @@ fn service_endpoints_carry_the_request_and_response_hashes() {
         get("sensor_msgs::msg::dds_::JointState_"),
         "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
     );
+    // the action's endpoints (what rclpy's action server announces, seen on the wire)
+    assert_eq!(
+        get("control_msgs::action::dds_::FollowJointTrajectory_SendGoal_Request_"),
+        "RIHS01_179c93691f1f6d1d115881ff88c3917b7cc6eac2ba4bf56766cc7c4389e19ef1"
+    );
+    assert_eq!(
+        get("control_msgs::action::dds_::FollowJointTrajectory_FeedbackMessage_"),
+        "RIHS01_80398fcb9674a79081a9906e2ccf0c804dd7cb15e22e362e606ee87186beab71"
+    );
+    assert_eq!(
+        get("action_msgs::srv::dds_::CancelGoal_Response_"),
+        "RIHS01_35e682cf3f510e83c70a82a4aac888496dedee56773bf9d8e5e0aa81f9e1c960"
+    );
+    assert_eq!(
+        get("action_msgs::msg::dds_::GoalStatusArray_"),
+        "RIHS01_6c1684b00f177d37438febe6e709fc4e2b0d4248dca4854946f9ed8b30cda83e"
+    );
     // every internal type of ros2-client has one
     for dds in [
         "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_",
@@ -147,7 +262,7 @@ fn user_data_is_rmw_format() {
 }
 
 /// With a Jazzy install (`ROS2_JAZZY_ROOT` from env.sh, or `AMENT_PREFIX_PATH`), every
-/// `share/<pkg>/{msg,srv}/<Type>.json` whose type we know must give the same hash.
+/// `share/<pkg>/{msg,srv,action}/<Type>.json` entry whose type we know must give the same hash.
 #[test]
 fn hashes_equal_installed_jazzy_json() {
     let roots: Vec<std::path::PathBuf> = std::env::var("AMENT_PREFIX_PATH")
@@ -160,7 +275,7 @@ fn hashes_equal_installed_jazzy_json() {
     for root in roots {
         let Ok(pkgs) = std::fs::read_dir(&root) else { continue };
         for pkg in pkgs.flatten() {
-            for kind in ["msg", "srv"] {
+            for kind in ["msg", "srv", "action"] {
                 let Ok(files) = std::fs::read_dir(pkg.path().join(kind)) else {
                     continue;
                 };
@@ -170,11 +285,13 @@ fn hashes_equal_installed_jazzy_json() {
                         continue;
                     }
                     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
-                    let h = &v["type_hashes"][0];
-                    let ty = h["type_name"].as_str().unwrap();
-                    if let Ok(ours) = ros_type_hash(ty) {
-                        assert_eq!(ours, h["hash_string"].as_str().unwrap(), "{}", p.display());
-                        checked += 1;
+                    // every entry: the type and (for a service or action) its synthesised ones
+                    for h in v["type_hashes"].as_array().into_iter().flatten() {
+                        let ty = h["type_name"].as_str().unwrap();
+                        if let Ok(ours) = ros_type_hash(ty) {
+                            assert_eq!(ours, h["hash_string"].as_str().unwrap(), "{}: {ty}", p.display());
+                            checked += 1;
+                        }
                     }
                 }
             }
