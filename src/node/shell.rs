@@ -69,6 +69,16 @@ pub async fn next_of<S: futures::Stream + Unpin>(stream: Option<&mut S>) -> Opti
     }
 }
 
+/// The next tick of `timer`, or never when there is none.
+async fn tick_of(timer: Option<&mut tokio::time::Interval>) {
+    match timer {
+        Some(t) => {
+            t.tick().await;
+        }
+        None => std::future::pending().await,
+    }
+}
+
 /// A managed node's steps, as `rclcpp_lifecycle`'s `on_configure` & co.: each returns
 /// `Err(reason)` to refuse (the node stays where it was; configure: unconfigured).
 pub trait Managed {
@@ -219,6 +229,13 @@ pub trait ManagedNode: Managed {
     fn inputs(subs: &Self::Subscriptions) -> LocalBoxStream<'_, Self::Input>;
     /// Handle one input.
     fn on_input(&mut self, node: &Node, input: Self::Input);
+    /// A timer of the current configuration, if it needs one (the sim's lockstep resend):
+    /// its period (default: none).
+    fn timer_period(&self) -> Option<Duration> {
+        None
+    }
+    /// The timer fired.
+    fn on_timer(&mut self, _node: &Node) {}
     /// The node's parameters on the bus.
     fn node_params(&self) -> &NodeParams<Self::Params>;
     /// A parameter change applied or refused (a refusal counts as a refused input).
@@ -263,6 +280,7 @@ pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServic
             let generation = io.generation();
             let subs = io.subscriptions();
             let mut inputs = subs.as_ref().map(N::inputs);
+            let mut timer = io.timer_period().map(tokio::time::interval);
             tracing::debug!("I/O inputs for configuration {generation}: {}", subs.is_some());
             loop {
                 tokio::select! {
@@ -271,6 +289,7 @@ pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServic
                         Signal::Hangup => io.on_hangup(&node),
                     },
                     Some(input) = next_of(inputs.as_mut()) => io.on_input(&node, input),
+                    _ = tick_of(timer.as_mut()) => io.on_timer(&node),
                     _ = svc_tick.tick() => {
                         service_tick(io, &node, &services);
                         if lifecycle.tick(io, &mut node).await {

@@ -487,12 +487,10 @@ enum PlantRun {
 enum Input {
     JointState(ros2_client::ReadResult<(JointState, ros2_client::MessageInfo)>),
     Array(ros2_client::ReadResult<(Float64MultiArray, ros2_client::MessageInfo)>),
-    /// Lockstep: time to resend the last state if its command has not come.
-    Retry,
 }
 
-/// The subscriptions of a configuration, and whether it runs in lockstep.
-type Subscriptions = (CommandSubscription, bool);
+/// The subscriptions of a configuration.
+type Subscriptions = CommandSubscription;
 
 /// What `configure` created: the topics and the plant thread (none in lockstep).
 struct Running {
@@ -568,23 +566,34 @@ impl ManagedNode for Io {
     }
 
     fn subscriptions(&self) -> Option<Subscriptions> {
-        let r = self.running.as_ref()?;
-        Some((r.topics.commands.clone(), self.lockstep.is_some()))
+        self.running.as_ref().map(|r| r.topics.commands.clone())
     }
 
-    fn inputs((commands, lockstep): &Subscriptions) -> LocalBoxStream<'_, Input> {
-        let commands = match commands {
-            CommandSubscription::JointState(s) => s.async_stream().map(Input::JointState).boxed_local(),
-            CommandSubscription::Array(s) => s.async_stream().map(Input::Array).boxed_local(),
-        };
-        if !lockstep {
-            return commands;
+    /// One take per command (`async_take`), as the sim has always read them (a persistent
+    /// stream here was tried: lockstep 7.4–8.3× against 8.1–9.3× with this, within noise
+    /// in a second sitting, so the known path stays).
+    fn inputs(commands: &Subscriptions) -> LocalBoxStream<'_, Input> {
+        match commands {
+            CommandSubscription::JointState(s) => {
+                futures::stream::unfold(s, |s| async move { Some((Input::JointState(s.async_take().await), s)) })
+                    .boxed_local()
+            }
+            CommandSubscription::Array(s) => {
+                futures::stream::unfold(s, |s| async move { Some((Input::Array(s.async_take().await), s)) })
+                    .boxed_local()
+            }
         }
-        let retry = futures::stream::unfold(tokio::time::interval(LOCKSTEP_RETRY), |mut t| async move {
-            t.tick().await;
-            Some((Input::Retry, t))
-        });
-        futures::stream::select(commands, retry).boxed_local()
+    }
+
+    /// Lockstep: resend the last state if its command has not come.
+    fn timer_period(&self) -> Option<Duration> {
+        self.lockstep.is_some().then_some(LOCKSTEP_RETRY)
+    }
+
+    fn on_timer(&mut self, _node: &Node) {
+        if let Some(l) = self.lockstep.as_mut() {
+            l.on_tick();
+        }
     }
 
     /// A command validated as it arrives; a refusal (an undecodable message too) counted.
@@ -592,12 +601,6 @@ impl ManagedNode for Io {
         let p = &self.start.params;
         let undecodable = |e| Err(format!("joint_commands: undecodable message: {e:?}"));
         let r = match input {
-            Input::Retry => {
-                if let Some(l) = self.lockstep.as_mut() {
-                    l.on_tick();
-                }
-                return;
-            }
             Input::JointState(Ok((msg, _))) => command_from_msg(&msg, &p.joint_names, now_ns()),
             Input::Array(Ok((msg, _))) => {
                 let (sec, nsec) = wall_time();
