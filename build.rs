@@ -199,10 +199,19 @@ fn flatten(prefix: &str, m: &Mapping, out: &mut Vec<Param>) {
         let k = k
             .as_str()
             .unwrap_or_else(|| fail(format!("non-string key under `{prefix}`")));
+        // generate_parameter_library's `__map_<names>`: one parameter per name of the
+        // string array <names>; the schema writes the segment as `<joint>`
+        let segment = match k.strip_prefix("__map_") {
+            Some("joint_names") => "<joint>",
+            Some(other) => fail(format!(
+                "`{prefix}`: __map_{other}: only __map_joint_names is supported"
+            )),
+            None => k,
+        };
         let name = if prefix.is_empty() {
-            k.to_string()
+            segment.to_string()
         } else {
-            format!("{prefix}.{k}")
+            format!("{prefix}.{segment}")
         };
         match v {
             Value::Mapping(inner) if key(inner, "type").is_some() => out.push(param(&name, inner)),
@@ -241,7 +250,14 @@ fn generate(node: &str, source: &str, params: &[Param]) -> String {
         "/// `{node}`'s parameters, typed and validated one by one (the rules of `{source}`)."
     );
     let _ = writeln!(s, "#[derive(Clone, Debug, PartialEq)]\npub struct Params {{");
-    for p in params {
+    // one field per parameter; the per-joint ones (`<joint>`) are read by the node, which
+    // knows the joint names
+    let fields: Vec<(usize, &Param)> = params
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| !p.name.contains('<'))
+        .collect();
+    for (_, p) in &fields {
         let _ = writeln!(s, "    /// `{}`: {}", p.name, p.description.replace('\n', " "));
         let _ = writeln!(s, "    pub {}: {},", p.name.replace('.', "_"), p.rust_type);
     }
@@ -253,7 +269,7 @@ fn generate(node: &str, source: &str, params: &[Param]) -> String {
     );
     let _ = writeln!(s, "    pub fn from_map(map: &ParamMap) -> Result<Self, ParamError> {{");
     let _ = writeln!(s, "        let p = SCHEMA.params;\n        Ok(Self {{");
-    for (i, p) in params.iter().enumerate() {
+    for (i, p) in &fields {
         let _ = writeln!(s, "            {}: p[{i}].{}(map)?,", p.name.replace('.', "_"), p.read);
     }
     let _ = writeln!(s, "        }})\n    }}\n}}");

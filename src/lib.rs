@@ -3,6 +3,7 @@
 //!
 //! Functional core (no I/O, no clocks): [`model`], [`control`], [`sim`], [`tune`].
 
+pub mod action;
 pub mod control;
 pub mod gains;
 pub mod model;

@@ -2,6 +2,7 @@
 //! clocks: time comes in): take the newest inputs, check staleness, pick the
 //! reference, run the core controller step. Allocates nothing.
 
+use crate::action::tolerance::{Errors, GoalJudge, Verdict};
 use crate::control::trajectory::Trajectory;
 use crate::control::{Command, Controller, ControllerConfig, Reference};
 use crate::model::JointState;
@@ -14,8 +15,13 @@ use crate::ros::setpoint::StateSample;
 pub enum SetpointCmd {
     /// Stop and hold the current reference position.
     Hold,
-    /// Run this trajectory from the current reference.
+    /// Run this trajectory from the current reference (a goal being judged stays judged,
+    /// against this trajectory now).
     Run(Trajectory),
+    /// Run this trajectory as the action goal `GoalJudge::token`, judged every cycle.
+    Follow(Trajectory, GoalJudge),
+    /// The goal was canceled: stop judging it and hold the current reference position.
+    Cancel,
 }
 
 /// What one cycle produced.
@@ -35,7 +41,7 @@ pub enum CycleOutput {
 }
 
 /// Events worth reporting (counted by the caller).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CycleEvents {
     /// The state went stale this cycle.
     pub became_stale: bool,
@@ -43,6 +49,8 @@ pub struct CycleEvents {
     pub resumed: bool,
     /// A state older than (or as old as) the last one was discarded.
     pub older_state: bool,
+    /// The goal being judged ended this cycle: `(token, verdict)`.
+    pub verdict: Option<(u64, Verdict)>,
 }
 
 /// The loop's state between cycles.
@@ -62,6 +70,9 @@ pub struct LoopCore {
     activation: Option<Activation>,
     /// Lifecycle: the law runs only while active.
     active: bool,
+    /// The action goal being judged, and its time into the trajectory at the last cycle (s).
+    judge: Option<GoalJudge>,
+    goal_t_s: f64,
 }
 
 /// A setpoint the loop applied: on the state stamped `stamp_ns`, towards `target`.
@@ -86,6 +97,8 @@ impl LoopCore {
             sim_time,
             activation: None,
             active: true,
+            judge: None,
+            goal_t_s: 0.0,
         }
     }
 
@@ -97,6 +110,9 @@ impl LoopCore {
             self.hold_pending = true;
             self.pending = None;
             self.controller.reset();
+        }
+        if !active {
+            self.judge = None;
         }
         self.active = active;
     }
@@ -112,6 +128,11 @@ impl LoopCore {
 
     pub fn controller(&self) -> &Controller {
         &self.controller
+    }
+
+    /// The goal being judged: `(token, s into its trajectory at the last cycle)`.
+    pub fn goal_progress(&self) -> Option<(u64, f64)> {
+        self.judge.map(|j| (j.token, self.goal_t_s))
     }
 
     /// Whether the loop is waiting for fresh states.
@@ -176,13 +197,35 @@ impl LoopCore {
         if let Some(sp) = self.pending.take() {
             self.start_setpoint(sp, now, state.stamp_ns);
         }
-        let reference = self.trajectory.sample((now - self.trajectory_t0_ns) as f64 * 1e-9);
+        let t = (now - self.trajectory_t0_ns) as f64 * 1e-9;
+        let reference = self.trajectory.sample(t);
         let js = JointState::new(state.position, state.velocity);
         let command = self.controller.update(&js, &reference, dt_s);
+        if let Some(j) = self.judge {
+            self.judge_goal(j, t, &reference, &state, events);
+        }
         CycleOutput::Command {
             state,
             reference,
             command,
+        }
+    }
+
+    /// Judge the executing goal at `t` s into its trajectory; an abort holds the measured
+    /// position from the next cycle (as JTC holds after a violation).
+    fn judge_goal(&mut self, j: GoalJudge, t: f64, r: &Reference, s: &StateSample, events: &mut CycleEvents) {
+        self.goal_t_s = t;
+        let e = Errors {
+            position: r.position - s.position,
+            velocity: r.velocity - s.velocity,
+            acceleration: r.acceleration,
+        };
+        if let Some(v) = j.judge(t, self.trajectory.duration_s(), &e) {
+            events.verdict = Some((j.token, v));
+            self.judge = None;
+            if v != Verdict::Succeeded {
+                self.hold_pending = true;
+            }
         }
     }
 
@@ -215,7 +258,17 @@ impl LoopCore {
             .position;
         self.trajectory = match sp {
             SetpointCmd::Hold => Trajectory::hold(here),
+            SetpointCmd::Cancel => {
+                self.judge = None;
+                Trajectory::hold(here)
+            }
             SetpointCmd::Run(mut t) => {
+                t.activate(&here);
+                t
+            }
+            SetpointCmd::Follow(mut t, judge) => {
+                self.judge = Some(judge);
+                self.goal_t_s = 0.0;
                 t.activate(&here);
                 t
             }

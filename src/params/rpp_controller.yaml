@@ -8,7 +8,9 @@
 # `default_value` has `default_computed: <text>` (the node computes it: the built-in tuned
 # gain files, bounds around the start-up model) or `default_absent: <text>` (not declared
 # unless given at start-up; the text says what applies without it). Custom validators
-# (`rpp::finite`, …) are the functions of src/params/validators.rs.
+# (`rpp::finite`, …) are the functions of src/params/validators.rs. As in
+# generate_parameter_library, `__map_joint_names:` declares one parameter per joint of
+# `joint_names` (`constraints.<joint>.goal`: `constraints.theta1.goal`, …), read by the node.
 rpp_controller:
   rate_hz:
     type: double
@@ -146,6 +148,44 @@ rpp_controller:
     additional_constraints: "empty or each of joint_names once"
     validation:
       unique<>: null
+  action_monitor_rate:
+    type: double
+    default_value: 20.0
+    read_only: true
+    description: "rate of the `~/follow_joint_trajectory` action's feedback and of its goal checks' results (Hz), as joint_trajectory_controller's"
+    validation:
+      gt<>: [0.0]
+      lt_eq<>: [1000.0]
+  constraints:
+    stopped_velocity_tolerance:
+      type: double
+      default_value: 0.01
+      description: "action goals: the velocity every joint must be under, from the last point on, for the goal to succeed (rad/s, m/s; 0 = not checked)"
+      validation:
+        rpp::finite: null
+        gt_eq<>: [0.0]
+    goal_time:
+      type: double
+      default_value: 0.0
+      description: "action goals: how long after the last point's time a goal may take to get within its goal tolerance before it is aborted (s; 0 = wait for ever)"
+      validation:
+        rpp::finite: null
+        gt_eq<>: [0.0]
+    __map_joint_names:
+      trajectory:
+        type: double
+        default_value: 0.0
+        description: "action goals: the path tolerance of joint <joint> while the trajectory runs (rad, m; 0 = not checked); a goal's path_tolerance overrides it"
+        validation:
+          rpp::finite: null
+          gt_eq<>: [0.0]
+      goal:
+        type: double
+        default_value: 0.0
+        description: "action goals: the position tolerance of joint <joint> from the last point on (rad, m; 0 = not checked); a goal's goal_tolerance overrides it"
+        validation:
+          rpp::finite: null
+          gt_eq<>: [0.0]
   mode:
     type: string
     default_computed: "`fuzzy_pd`"

@@ -296,7 +296,29 @@ pub struct ParamSpec {
     pub validations: &'static [Validation],
 }
 
+/// The segment of a per-joint parameter's name that stands for a joint name.
+pub const JOINT: &str = "<joint>";
+
 impl ParamSpec {
+    /// One parameter per joint (`__map_joint_names` in the file).
+    pub fn per_joint(&self) -> bool {
+        self.name.contains(JOINT)
+    }
+
+    /// This per-joint parameter's name for `joint`.
+    pub fn for_joint(&self, joint: &str) -> String {
+        self.name.replace(JOINT, joint)
+    }
+
+    /// Whether `name` is this parameter (for a per-joint one: with any joint segment).
+    fn matches(&self, name: &str) -> bool {
+        let (a, b): (Vec<&str>, Vec<&str>) = (self.name.split('.').collect(), name.split('.').collect());
+        a.len() == b.len()
+            && a.iter()
+                .zip(&b)
+                .all(|(x, y)| x == y || (*x == JOINT && !y.is_empty() && !y.contains('<')))
+    }
+
     fn error(&self, problem: impl Into<String>) -> ParamError {
         ParamError {
             param: self.name.to_string(),
@@ -369,6 +391,26 @@ impl ParamSpec {
 
     fn wrong_type(&self, v: &ParamValue) -> ParamError {
         self.error(format!("must be a {}, got a {}", self.kind.name(), v.type_name()))
+    }
+
+    /// A per-joint `double` parameter of each of `joints`, validated (named as set:
+    /// `constraints.d2.goal`).
+    pub fn read_joint_f64s(&self, map: &ParamMap, joints: &[String; 3]) -> Result<[f64; 3], ParamError> {
+        let mut out = [0.0; 3];
+        for (i, j) in joints.iter().enumerate() {
+            let name = self.for_joint(j);
+            let err = |problem: String| ParamError {
+                param: name.clone(),
+                problem,
+            };
+            let v = map.get(&name).ok_or_else(|| err("missing".into()))?;
+            let x = scalar(v).ok_or_else(|| err(format!("must be a {}, got a {}", self.kind.name(), v.type_name())))?;
+            for rule in self.validations {
+                rule.check(&name, v, map).map_err(err)?;
+            }
+            out[i] = x;
+        }
+        Ok(out)
     }
 
     /// The value of a `bool` parameter in `map`, validated.
@@ -465,23 +507,44 @@ pub struct Schema {
 }
 
 impl Schema {
-    /// The parameter called `name`.
+    /// The parameter called `name`: exactly, or a per-joint one (`constraints.<joint>.goal`
+    /// is `constraints.theta1.goal` for every joint name; which names are joints is the
+    /// node's to check).
     pub fn get(&self, name: &str) -> Option<&'static ParamSpec> {
-        self.params.iter().find(|p| p.name == name)
+        self.params
+            .iter()
+            .find(|p| p.name == name)
+            .or_else(|| self.params.iter().find(|p| p.per_joint() && p.matches(name)))
     }
 
     /// The defaults: the constants, and the computed ones taken from `computed` (which
     /// must hold every [`ParamDefault::Computed`] parameter; others in it are ignored).
+    /// Per-joint parameters are not among them: the node declares them for its joints
+    /// ([`Schema::joint_defaults`]).
     pub fn defaults(&self, computed: &ParamMap) -> ParamMap {
         let mut m = ParamMap::new();
         for p in self.params {
             let v = match p.default {
+                ParamDefault::Value(_) if p.per_joint() => None,
                 ParamDefault::Value(_) => p.default_value(),
                 ParamDefault::Computed(_) => computed.get(p.name).cloned(),
                 ParamDefault::Absent(_) => None,
             };
             if let Some(v) = v {
                 m.insert(p.name.to_string(), v);
+            }
+        }
+        m
+    }
+
+    /// The per-joint parameters' defaults for `joints`.
+    pub fn joint_defaults(&self, joints: &[String]) -> ParamMap {
+        let mut m = ParamMap::new();
+        for p in self.params.iter().filter(|p| p.per_joint()) {
+            if let Some(v) = p.default_value() {
+                for j in joints {
+                    m.insert(p.for_joint(j), v.clone());
+                }
             }
         }
         m

@@ -349,6 +349,18 @@ pub struct ControllerParams {
     pub publish_tf: bool,
     /// Configure and activate at start (`lifecycle.autostart`); false: wait unconfigured.
     pub autostart: bool,
+    /// The action's feedback rate (Hz, `action_monitor_rate`).
+    pub action_monitor_rate_hz: f64,
+    /// The action goals' default tolerances (`constraints.*`).
+    pub tolerances: crate::action::tolerance::Tolerances,
+}
+
+/// A per-joint parameter (`constraints.<joint>.goal`) of each joint.
+fn per_joint(map: &ParamMap, name: &str, joints: &[String; 3]) -> Result<[f64; 3], NodeParamError> {
+    let spec = CONTROLLER
+        .get(name)
+        .ok_or_else(|| invalid(name, "internal error: not declared"))?;
+    Ok(spec.read_joint_f64s(map, joints)?)
 }
 
 /// Defaults of the controller: the schema's ([`CONTROLLER`]), with the gains
@@ -383,7 +395,16 @@ pub fn controller_defaults() -> ParamMap {
             );
         }
     }
-    CONTROLLER.defaults(&computed)
+    if let Ok(physical) = ModelParams::load("physical") {
+        computed.extend(CONTROLLER.joint_defaults(&physical.joint_names()));
+    }
+    let mut d = CONTROLLER.defaults(&computed);
+    d.extend(
+        computed
+            .into_iter()
+            .filter(|(k, _)| CONTROLLER.get(k).is_some_and(|p| p.per_joint())),
+    );
+    d
 }
 
 /// The default bounds on θ around a model: `robust` ±30 % (masses up to +6 kg of
@@ -405,8 +426,10 @@ pub fn default_theta_bounds(model: &ModelParams) -> [(&'static str, ThetaBounds)
 /// Recompute the controller's model-dependent defaults that no file, gain file or `-p`
 /// gave (`sources` says `defaults`, or they are missing): `robust.theta_min/max` and
 /// `adaptive.theta_min/max` around the start-up model ([`default_theta_bounds`];
-/// [`controller_defaults`] has them around `physical`). Returns the names set. A model that
-/// does not load is left for validation to report.
+/// [`controller_defaults`] has them around `physical`), and the per-joint parameters
+/// (`constraints.<joint>.*`) of the start-up joint names (the defaults' entries for other
+/// names go). Returns the names set. A model that does not load is left for validation to
+/// report.
 pub fn complete_controller_params(map: &mut ParamMap, sources: &ParamSources) -> Vec<String> {
     let Some(Ok(model)) = map.get("model").map(|m| match m {
         ParamValue::String(spec) => load_model(spec),
@@ -415,6 +438,23 @@ pub fn complete_controller_params(map: &mut ParamMap, sources: &ParamSources) ->
         return Vec::new();
     };
     let mut filled = Vec::new();
+    let joints = match map.get("joint_names") {
+        Some(ParamValue::StringArray(v)) => v.clone(),
+        _ => model.joint_names().to_vec(),
+    };
+    let from_defaults = |k: &String| sources.get(k).is_none_or(|s| s == "defaults");
+    map.retain(|k, _| {
+        let stale = CONTROLLER.get(k).is_some_and(|p| p.per_joint())
+            && !joints.iter().any(|j| k.split('.').any(|seg| seg == j))
+            && from_defaults(k);
+        !stale
+    });
+    for (k, v) in CONTROLLER.joint_defaults(&joints) {
+        if !map.contains_key(&k) {
+            map.insert(k.clone(), v);
+            filled.push(k);
+        }
+    }
     for (prefix, b) in default_theta_bounds(&model) {
         for (suffix, t) in [("theta_min", &b.lower), ("theta_max", &b.upper)] {
             let key = format!("{prefix}.{suffix}");
@@ -503,6 +543,12 @@ impl ControllerParams {
         let joint_names = joint_names(&p.joint_names, &model);
         let controller = controller_config(map, &model, p.saturate)?;
         let command_order = command_order(&p.joints, &joint_names)?;
+        let tolerances = crate::action::tolerance::Tolerances::defaults(
+            per_joint(map, "constraints.<joint>.trajectory", &joint_names)?,
+            per_joint(map, "constraints.<joint>.goal", &joint_names)?,
+            p.constraints_stopped_velocity_tolerance,
+            p.constraints_goal_time,
+        );
         Ok(Self {
             rate_hz,
             state_timeout_s: p.state_timeout,
@@ -529,6 +575,8 @@ impl ControllerParams {
             phase_lock_offset_s: sub_period(p.phase_lock_offset, 7e-5_f64.min(0.25 / rate_hz)),
             publish_tf: p.publish_tf,
             autostart: p.lifecycle_autostart,
+            action_monitor_rate_hz: p.action_monitor_rate,
+            tolerances,
         })
     }
 

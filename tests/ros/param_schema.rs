@@ -47,6 +47,12 @@ fn schema_matches_defaults(schema: &Schema, defaults: &ParamMap) {
         );
     }
     for p in schema.params {
+        if p.per_joint() {
+            // declared once per joint of the start-up model (theta1, d2, d3)
+            let n = defaults.keys().filter(|k| schema.get(k) == Some(p)).count();
+            assert_eq!(n, if schema.node == "rpp_controller" { 3 } else { 0 }, "{}", p.name);
+            continue;
+        }
         let declared = defaults.contains_key(p.name);
         let absent = matches!(p.default, ParamDefault::Absent(_));
         assert_eq!(
@@ -391,6 +397,46 @@ fn the_declared_rules_refuse_with_messages_that_name_them() {
         m.insert(name.into(), ok.clone());
         ControllerParams::from_map(&m).unwrap_or_else(|e| panic!("{name} = {ok:?}: {e}"));
     }
+}
+
+#[test]
+fn per_joint_parameters_follow_the_joint_names() {
+    use rpp_control::ros::args::RosArgs;
+    use rpp_control::ros::node_params::collect_with_sources;
+    let d = controller_defaults();
+    assert_eq!(d["constraints.d2.goal"], ParamValue::Double(0.0));
+    assert_eq!(
+        CONTROLLER.get("constraints.theta1.trajectory").unwrap().name,
+        "constraints.<joint>.trajectory"
+    );
+    assert!(CONTROLLER.get("constraints.goal_time").is_some());
+    assert!(CONTROLLER.get("constraints.a.b.goal").is_none());
+    // renamed joints: their parameters, and a value given for one of them is read
+    let argv = [
+        "exe",
+        "--ros-args",
+        "-p",
+        "joint_names:=[base, lift, reach]",
+        "-p",
+        "constraints.lift.goal:=0.02",
+        "-p",
+        "constraints.goal_time:=1.5",
+    ];
+    let args = RosArgs::parse(argv.iter().map(|s| s.to_string())).unwrap();
+    let (mut map, sources) = collect_with_sources(controller_defaults(), &args, FQN).unwrap();
+    complete_controller_params(&mut map, &sources);
+    assert!(!map.contains_key("constraints.d2.goal"), "the defaults' names go");
+    assert_eq!(map["constraints.reach.trajectory"], ParamValue::Double(0.0));
+    let p = ControllerParams::from_map(&map).unwrap();
+    assert_eq!(p.tolerances.goal[1].position, 0.02);
+    assert_eq!(p.tolerances.goal[0].velocity, 0.01, "stopped_velocity_tolerance");
+    assert_eq!(p.tolerances.goal_time_s, 1.5);
+    map.insert("constraints.base.trajectory".into(), ParamValue::Double(-0.1));
+    let e = ControllerParams::from_map(&map).unwrap_err().to_string();
+    assert!(
+        e.contains("`constraints.base.trajectory`") && e.contains("must be >= 0"),
+        "{e}"
+    );
 }
 
 #[test]
