@@ -20,7 +20,7 @@ pub enum SetpointCmd {
     Run(Trajectory),
     /// Run this trajectory as the action goal `GoalJudge::token`, judged every cycle.
     Follow(Trajectory, GoalJudge),
-    /// The goal was canceled: stop judging it and hold the current reference position.
+    /// The goal was canceled: stop judging it and hold the measured position.
     Cancel,
 }
 
@@ -259,7 +259,9 @@ impl LoopCore {
         self.trajectory = match sp {
             SetpointCmd::Hold => Trajectory::hold(here),
             SetpointCmd::Cancel => {
+                // hold where the arm is, from the next cycle (as after an abort)
                 self.judge = None;
+                self.hold_pending = true;
                 Trajectory::hold(here)
             }
             SetpointCmd::Run(mut t) => {

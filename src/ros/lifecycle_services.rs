@@ -21,6 +21,7 @@ const fn spec(name: &'static str, ty: &'static str) -> ServiceSpec {
     ServiceSpec {
         name,
         pkg: "lifecycle_msgs",
+        namespace: "srv",
         ty,
     }
 }

@@ -1,5 +1,6 @@
 //! The ROS 2 edge: messages, ROS argument parsing.
 
+pub mod action_server;
 pub mod args;
 pub mod bus;
 pub mod lifecycle;

@@ -136,6 +136,7 @@ const fn spec(name: &'static str, ty: &'static str) -> ServiceSpec {
     ServiceSpec {
         name,
         pkg: "rcl_interfaces",
+        namespace: "srv",
         ty,
     }
 }

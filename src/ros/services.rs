@@ -218,7 +218,10 @@ pub struct ServiceSpec {
     pub name: &'static str,
     /// Interface package (`rcl_interfaces`, `lifecycle_msgs`).
     pub pkg: &'static str,
-    /// Service type name (`GetParameters`, `ChangeState`).
+    /// `srv`, or `action` for an action's services (`control_msgs::action::dds_::…`).
+    pub namespace: &'static str,
+    /// Service type name (`GetParameters`, `ChangeState`; an action's
+    /// `FollowJointTrajectory_SendGoal`).
     pub ty: &'static str,
 }
 
@@ -228,6 +231,18 @@ pub struct Request<'a> {
     pub index: usize,
     pub body: &'a [u8],
     pub encoding: RepresentationIdentifier,
+    /// The name to answer it later with ([`DualServices::reply_later`]), if the handler
+    /// defers it ([`Answer::Later`]).
+    pub token: u64,
+}
+
+/// What a handler does with a request.
+pub enum Answer {
+    /// Reply now with this encoded body.
+    Now(Vec<u8>),
+    /// Reply later, with [`DualServices::reply_later`] and the request's `token` (an
+    /// action's `get_result` for a goal still running).
+    Later,
 }
 
 /// Request reader and reply writer of one service.
@@ -275,6 +290,7 @@ struct Pending {
 }
 
 /// How a request is to be answered.
+#[derive(Clone, Copy)]
 enum ReplyTo {
     Cyclone {
         guid: u64,
@@ -291,6 +307,9 @@ pub struct DualServices {
     participant: DomainParticipant,
     endpoints: Vec<Endpoint>,
     pending: Mutex<VecDeque<Pending>>,
+    /// Requests whose handler deferred the reply: token → (endpoint, how to reply).
+    deferred: Mutex<Vec<(u64, usize, ReplyTo)>>,
+    next_token: AtomicU64,
     dropped: AtomicU64,
     answered: AtomicU64,
 }
@@ -319,7 +338,7 @@ impl DualServices {
             let rq = participant
                 .create_topic(
                     request_topic.clone(),
-                    format!("{}::srv::dds_::{}_Request_", spec.pkg, spec.ty),
+                    format!("{}::{}::dds_::{}_Request_", spec.pkg, spec.namespace, spec.ty),
                     &qos,
                     TopicKind::NoKey,
                 )
@@ -327,7 +346,7 @@ impl DualServices {
             let rr = participant
                 .create_topic(
                     reply_topic.clone(),
-                    format!("{}::srv::dds_::{}_Response_", spec.pkg, spec.ty),
+                    format!("{}::{}::dds_::{}_Response_", spec.pkg, spec.namespace, spec.ty),
                     &qos,
                     TopicKind::NoKey,
                 )
@@ -360,6 +379,8 @@ impl DualServices {
             participant,
             endpoints,
             pending: Mutex::new(VecDeque::new()),
+            deferred: Mutex::new(Vec::new()),
+            next_token: AtomicU64::new(1),
             dropped: AtomicU64::new(0),
             answered: AtomicU64::new(0),
         })
@@ -371,6 +392,11 @@ impl DualServices {
     /// body ([`encode`]), or why the request does not decode (it is dropped, unanswered).
     /// Call it from the node's loop, e.g. every 5 ms.
     pub fn poll(&self, handle: &mut dyn FnMut(Request<'_>) -> Result<Vec<u8>, String>) -> usize {
+        self.poll_deferring(&mut |r| handle(r).map(Answer::Now))
+    }
+
+    /// [`DualServices::poll`] with handlers that may defer a reply ([`Answer::Later`]).
+    pub fn poll_deferring(&self, handle: &mut dyn FnMut(Request<'_>) -> Result<Answer, String>) -> usize {
         let mut pending = self.pending.lock().unwrap_or_else(|e| e.into_inner());
         self.take_new(&mut pending);
         if pending.is_empty() {
@@ -472,7 +498,7 @@ impl DualServices {
         endpoint: &Endpoint,
         request: Pending,
         waited: Duration,
-        handle: &mut dyn FnMut(Request<'_>) -> Result<Vec<u8>, String>,
+        handle: &mut dyn FnMut(Request<'_>) -> Result<Answer, String>,
     ) -> bool {
         let vendor = vendor_of(request.writer_guid);
         let mapping = mapping_for_vendor(vendor);
@@ -509,18 +535,51 @@ impl DualServices {
             waited_ms = waited.as_millis() as u64,
             "service request"
         );
+        let token = self.next_token.fetch_add(1, Ordering::Relaxed);
         let reply_body = match handle(Request {
             index: endpoint.index,
             body,
             encoding: *encoding,
+            token,
         }) {
-            Ok(b) => b,
+            Ok(Answer::Now(b)) => b,
+            Ok(Answer::Later) => {
+                let mut d = self.deferred.lock().unwrap_or_else(|e| e.into_inner());
+                if d.len() >= MAX_PENDING {
+                    d.remove(0);
+                }
+                d.push((token, request.endpoint, reply_to));
+                return false;
+            }
             Err(reason) => {
                 let reason = format!("does not decode in the {mapping:?} mapping: {reason}");
                 self.drop_request(endpoint, request.writer_guid, &reason);
                 return false;
             }
         };
+        self.write_reply(endpoint, reply_to, reply_body)
+    }
+
+    /// Answer the deferred request `token` with `body`; false if it is not (or no longer)
+    /// waiting.
+    pub fn reply_later(&self, token: u64, body: Vec<u8>) -> bool {
+        let entry = {
+            let mut d = self.deferred.lock().unwrap_or_else(|e| e.into_inner());
+            let i = d.iter().position(|(t, _, _)| *t == token);
+            i.map(|i| d.remove(i))
+        };
+        let Some((_, endpoint, reply_to)) = entry else {
+            return false;
+        };
+        let ok = self.write_reply(&self.endpoints[endpoint], reply_to, body);
+        if ok {
+            self.answered.fetch_add(1, Ordering::Relaxed);
+        }
+        ok
+    }
+
+    /// Write `reply_body` as the reply `reply_to` says (Cyclone header or not).
+    fn write_reply(&self, endpoint: &Endpoint, reply_to: ReplyTo, reply_body: Vec<u8>) -> bool {
         let (payload, identity) = match reply_to {
             ReplyTo::Cyclone { guid, seq, identity } => {
                 let mut payload = Vec::with_capacity(CYCLONE_HEADER_LEN + reply_body.len());
@@ -541,6 +600,59 @@ impl DualServices {
                 tracing::warn!(service = %endpoint.full_name, "service reply not sent: {e}");
                 false
             }
+        }
+    }
+}
+
+/// A topic writer of CDR bodies encoded by the caller, on a DDS type name of its choice
+/// (an action's feedback and status topics: `pkg::action::dds_::…`), listed in the node's
+/// `ros_discovery_info`.
+pub struct RawWriter {
+    writer: no_key::DataWriter<RawReply, RawSerializer>,
+    topic: String,
+}
+
+impl RawWriter {
+    /// A writer on DDS topic `topic` (`rt/…`) of DDS type `dds_type`; `transient_local`
+    /// keeps the last `depth` samples for late readers, else volatile. Reliable.
+    pub fn new(
+        node: &mut Node,
+        topic: &str,
+        dds_type: &str,
+        depth: i32,
+        transient_local: bool,
+    ) -> Result<Self, ServiceError> {
+        let participant = node_participant(node)?;
+        let qos = QosPolicyBuilder::new()
+            .reliability(policy::Reliability::Reliable {
+                max_blocking_time: rustdds::Duration::from_std(REPLY_MAX_BLOCKING),
+            })
+            .durability(if transient_local {
+                policy::Durability::TransientLocal
+            } else {
+                policy::Durability::Volatile
+            })
+            .history(policy::History::KeepLast { depth })
+            .build();
+        let t = participant
+            .create_topic(topic.to_string(), dds_type.to_string(), &qos, TopicKind::NoKey)
+            .map_err(|e| create_err(format!("topic {topic}"), e))?;
+        let writer = participant
+            .create_publisher(&qos)
+            .map_err(|e| create_err("publisher", e))?
+            .create_datawriter_no_key::<RawReply, RawSerializer>(&t, Some(qos.clone()))
+            .map_err(|e| create_err(format!("writer on {topic}"), e))?;
+        node.register_external_endpoints(&[], &[ros2_client::Gid::from(writer.guid())]);
+        Ok(Self {
+            writer,
+            topic: topic.to_string(),
+        })
+    }
+
+    /// Write one sample (a CDR body, [`encode`]); a failure is logged.
+    pub fn write(&self, body: Vec<u8>) {
+        if let Err(e) = self.writer.write(RawReply(body.into()), None) {
+            tracing::warn!(topic = %self.topic, "not sent: {e}");
         }
     }
 }

@@ -13,14 +13,19 @@ use tracing::{info, warn};
 
 use super::diagnostics::{diagnostics, Rejections};
 use super::rt_loop::RtLoop;
-use super::shared::Shared;
+use super::shared::{GoalSample, Shared};
 use super::{create_topics, shut_down, start_threads, Threads, Topics};
+use crate::action::goals::{status, Outcome};
+use crate::action::tolerance::{GoalJudge, Verdict};
+use crate::action::{error_code, text, validate};
 use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;
 use crate::node::loop_core::SetpointCmd;
 use crate::node::params::{NodeParams, ParamEvent};
 use crate::node::shell::{Managed, ManagedNode};
 use crate::node::NodeStart;
+use crate::ros::action_server::{ActionServer, Event, Feedback, Goal, GoalSink};
+use crate::ros::msgs::{Duration as RosDuration, Header, JointTrajectoryPoint, Time};
 use crate::ros::msgs::{JointState, JointTrajectory};
 use crate::ros::node_params::ControllerParams;
 use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
@@ -50,13 +55,29 @@ pub(super) struct Io {
     seen_activation: u64,
     /// Counts configure and cleanup: the I/O loop re-creates its streams when it changes.
     generation: u64,
+    /// `~/follow_joint_trajectory` (served for the node's whole life; goals only while active).
+    action: Option<ActionServer>,
+    /// The executing goal's judge (a topic trajectory during the goal keeps it).
+    judge: Option<GoalJudge>,
+    seen_verdict: u64,
+    seen_goal_sample: u64,
+    next_feedback_ns: i64,
 }
 
 impl Io {
-    pub fn new(start: NodeStart<ControllerParams>, node_params: NodeParams<ControllerParams>) -> Self {
+    pub fn new(
+        start: NodeStart<ControllerParams>,
+        node_params: NodeParams<ControllerParams>,
+        action: Option<ActionServer>,
+    ) -> Self {
         Self {
             start,
             node_params,
+            action,
+            judge: None,
+            seen_verdict: 0,
+            seen_goal_sample: 0,
+            next_feedback_ns: 0,
             running: None,
             inline: None,
             rejections: Rejections::default(),
@@ -141,7 +162,11 @@ impl Io {
         }
         match trajectory_from_msg(msg, &self.start.params.joint_names, &self.start.params.model.limits()) {
             Ok(Some(t)) => {
-                shared.setpoint.write(SetpointCmd::Run(t));
+                // during an action goal the goal is judged against this trajectory now
+                shared.setpoint.write(match self.judge {
+                    Some(j) => SetpointCmd::Follow(t, j),
+                    None => SetpointCmd::Run(t),
+                });
                 info!("setpoint accepted: {} point(s)", msg.points.len());
             }
             Ok(None) => {
@@ -150,6 +175,84 @@ impl Io {
             }
             Err(e) => self.rejections.push(e),
         }
+    }
+
+    /// The action server's part of the service tick: the loop's verdict, the requests, the
+    /// feedback at `action_monitor_rate`, and what happened, logged and counted.
+    fn action_tick(&mut self) {
+        let Some(mut action) = self.action.take() else {
+            return;
+        };
+        let now = GoalSink::now_ns(self);
+        if let Some((seq, (token, v))) = self
+            .running
+            .as_ref()
+            .and_then(|r| r.shared.verdict.try_read_newer(self.seen_verdict))
+        {
+            self.seen_verdict = seq;
+            if self.judge.is_some_and(|j| j.token == token) {
+                self.judge = None;
+            }
+            action.finish(token, outcome_of(v), now);
+        }
+        action.poll(self);
+        if action.executing().is_some() && now_ns() >= self.next_feedback_ns {
+            self.next_feedback_ns = now_ns() + (1e9 / self.params().action_monitor_rate_hz) as i64;
+            if let Some(f) = self.feedback(now) {
+                action.publish_feedback(f);
+            }
+        }
+        for e in action.take_events() {
+            match e {
+                Event::Accepted(id) => info!("goal {} accepted", short_id(&id)),
+                Event::Rejected(reason) => {
+                    warn!("goal rejected: {reason}");
+                    self.rejections
+                        .push(format!("follow_joint_trajectory: goal rejected: {reason}"));
+                }
+                Event::Finished(id, o) => info!(
+                    "goal {} ended: status {}, error_code {}, \"{}\"",
+                    short_id(&id),
+                    o.status,
+                    o.error_code,
+                    o.error_string
+                ),
+            }
+        }
+        self.action = Some(action);
+    }
+
+    /// The executing goal's feedback from the loop's last cycle: every joint's desired,
+    /// actual and error positions and velocities (JTC's layout).
+    fn feedback(&mut self, now: i64) -> Option<Feedback> {
+        let (seq, g): (u64, GoalSample) = self.running.as_ref()?.shared.goal_sample.read()?;
+        self.seen_goal_sample = seq;
+        if self.judge.map(|j| j.token) != Some(g.token) {
+            return None;
+        }
+        let point = |p: nalgebra::Vector3<f64>, v: nalgebra::Vector3<f64>, t: f64| JointTrajectoryPoint {
+            positions: p.iter().copied().collect(),
+            velocities: v.iter().copied().collect(),
+            time_from_start: RosDuration::from_secs_f64(t),
+            ..Default::default()
+        };
+        let mut desired = point(g.reference.position, g.reference.velocity, g.t_s);
+        desired.accelerations = g.reference.acceleration.iter().copied().collect();
+        Some(Feedback {
+            header: Header {
+                stamp: Time::from_nanos(now),
+                frame_id: String::new(),
+            },
+            joint_names: self.params().joint_names.to_vec(),
+            desired,
+            actual: point(g.state.position, g.state.velocity, g.t_s),
+            error: point(
+                g.reference.position - g.state.position,
+                g.reference.velocity - g.state.velocity,
+                0.0,
+            ),
+            ..Default::default()
+        })
     }
 
     /// SIGHUP: set `gains_file` again, which reloads it through the parameter protocol.
@@ -252,8 +355,10 @@ impl ManagedNode for Io {
         }
     }
 
-    /// The loop's activations (for the IAE monitor) and its warnings, logged here.
+    /// The loop's activations (for the IAE monitor) and its warnings, logged here; the
+    /// action server.
     fn on_service_tick(&mut self, _node: &Node) {
+        self.action_tick();
         if let Some(r) = &self.running {
             if let Some((s, a)) = r.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
                 self.seen_activation = s;
@@ -331,6 +436,12 @@ impl Managed for Io {
     fn deactivate(&mut self) -> std::result::Result<(), String> {
         let r = self.running.as_ref().ok_or("not configured")?;
         r.shared.active.store(false, std::sync::atomic::Ordering::SeqCst);
+        // the executing goal ends, as JTC's on_deactivate
+        let now = GoalSink::now_ns(self);
+        self.judge = None;
+        if let Some(a) = self.action.as_mut() {
+            a.abort_for_deactivation(now);
+        }
         self.publish_diagnostics();
         Ok(())
     }
@@ -344,4 +455,78 @@ impl Managed for Io {
         }
         Ok(())
     }
+}
+
+/// The action's goals need the node to be active, its clock and its loop.
+impl GoalSink for Io {
+    fn active(&self) -> bool {
+        self.running
+            .as_ref()
+            .is_some_and(|r| r.shared.active.load(std::sync::atomic::Ordering::SeqCst))
+    }
+
+    /// ROS time: the last joint state's stamp in simulated time, else the wall clock.
+    fn now_ns(&self) -> i64 {
+        if self.start.params.use_sim_time {
+            return self.last_stamp.unwrap_or(0);
+        }
+        let (sec, nsec) = crate::rt::clock::wall_time();
+        sec as i64 * 1_000_000_000 + nsec as i64
+    }
+
+    fn start(&mut self, goal: &Goal, token: u64) -> Result<(), String> {
+        let p = &self.start.params;
+        let trajectory = validate::goal_trajectory(&goal.trajectory, &p.joint_names, &p.model.limits(), self.now_ns())?;
+        let tol = match p.tolerances.for_goal(
+            &p.joint_names,
+            &goal.path_tolerance,
+            &goal.goal_tolerance,
+            goal.goal_time_tolerance.to_secs_f64(),
+        ) {
+            Ok(t) => t,
+            Err(why) => {
+                warn!("goal: {why}");
+                p.tolerances
+            }
+        };
+        let shared = &self.running.as_ref().ok_or("not configured")?.shared;
+        let judge = GoalJudge { token, tol };
+        shared.setpoint.write(SetpointCmd::Follow(trajectory, judge));
+        self.judge = Some(judge);
+        info!("goal trajectory: {} point(s)", goal.trajectory.points.len());
+        Ok(())
+    }
+
+    fn cancel(&mut self) {
+        self.judge = None;
+        if let Some(r) = &self.running {
+            r.shared.setpoint.write(SetpointCmd::Cancel);
+        }
+    }
+}
+
+/// The result of the loop's verdict, with JTC's codes and texts.
+fn outcome_of(v: Verdict) -> Outcome {
+    match v {
+        Verdict::Succeeded => Outcome {
+            status: status::SUCCEEDED,
+            error_code: error_code::SUCCESSFUL,
+            error_string: text::SUCCEEDED.into(),
+        },
+        Verdict::PathViolated { .. } => Outcome {
+            status: status::ABORTED,
+            error_code: error_code::PATH_TOLERANCE_VIOLATED,
+            error_string: text::PATH_VIOLATED.into(),
+        },
+        Verdict::GoalTimeViolated { late_s } => Outcome {
+            status: status::ABORTED,
+            error_code: error_code::GOAL_TOLERANCE_VIOLATED,
+            error_string: text::goal_time_violated(late_s),
+        },
+    }
+}
+
+/// A goal id's first bytes, for logs.
+fn short_id(id: &[u8; 16]) -> String {
+    id[..4].iter().map(|b| format!("{b:02x}")).collect()
 }

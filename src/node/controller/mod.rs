@@ -285,7 +285,8 @@ pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
     let (ctx, domain) = make_context()?;
     log_start(&start, domain);
-    let (node, params, services) = build_node(&ctx, &start)?;
-    let mut io = io::Io::new(start, params);
+    let (mut node, params, services) = build_node(&ctx, &start)?;
+    let action = crate::ros::action_server::ActionServer::new(&mut node)?;
+    let mut io = io::Io::new(start, params, Some(action));
     super::shell::run(&mut io, node, services)
 }

@@ -16,6 +16,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use super::publisher::Publishing;
+use super::shared::GoalSample;
 use super::shared::{Outgoing, Shared};
 use crate::node::loop_core::{CycleEvents, CycleOutput, LoopCore};
 use crate::rt::clock::{now_ns, sleep_until_ns};
@@ -172,8 +173,24 @@ impl RtLoop {
         };
         self.core.set_active(shared.active.load(SeqCst));
         let out = self.core.cycle(t_start, step_dt, st, sp, &mut self.events);
+        self.report_goal(&out);
         self.count_events();
         self.emit(out);
+    }
+
+    /// The action goal's verdict and, while it runs, its last cycle (lock-free slots).
+    fn report_goal(&self, out: &CycleOutput) {
+        if let Some(v) = self.events.verdict {
+            self.shared.verdict.write(v);
+        }
+        if let (Some((token, t_s)), CycleOutput::Command { state, reference, .. }) = (self.core.goal_progress(), out) {
+            self.shared.goal_sample.write(GoalSample {
+                token,
+                t_s,
+                state: *state,
+                reference: *reference,
+            });
+        }
     }
 
     fn count_events(&mut self) {

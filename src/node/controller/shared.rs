@@ -6,6 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering::SeqCst};
 use std::sync::OnceLock;
 use std::thread::Thread;
 
+use crate::action::tolerance::Verdict;
 use crate::control::{Command, ControllerConfig, Estimates, Reference};
 use crate::node::loop_core::{Activation, SetpointCmd};
 use crate::ros::setpoint::StateSample;
@@ -27,6 +28,16 @@ pub(super) struct Outgoing {
     pub fresh_state: bool,
     /// The adaptive mode's estimates after this step (on state-topic steps only).
     pub estimates: Option<Estimates>,
+}
+
+/// The executing action goal as the loop saw it in its last cycle (for the feedback).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct GoalSample {
+    pub token: u64,
+    /// Time into the goal's trajectory (s).
+    pub t_s: f64,
+    pub state: StateSample,
+    pub reference: Reference,
 }
 
 /// Shared between the I/O side, the loop and the publisher thread.
@@ -65,6 +76,10 @@ pub(super) struct Shared {
     /// The loop waits (parked) for a late state (`state_grace`): the I/O side unparks it.
     pub waiting_for_state: AtomicBool,
     pub loop_thread: OnceLock<Thread>,
+    /// The loop's verdict on the goal it judged: `(token, verdict)`.
+    pub verdict: Slot<(u64, Verdict)>,
+    /// The executing goal's last cycle.
+    pub goal_sample: Slot<GoalSample>,
 }
 
 impl Shared {
@@ -92,6 +107,8 @@ impl Shared {
             publisher_thread: OnceLock::new(),
             waiting_for_state: AtomicBool::new(false),
             loop_thread: OnceLock::new(),
+            verdict: Slot::new(),
+            goal_sample: Slot::new(),
         }
     }
 

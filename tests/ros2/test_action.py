@@ -1,0 +1,119 @@
+"""9. ``~/follow_joint_trajectory``: rpp_controller's ``control_msgs/action/FollowJointTrajectory``
+server with joint_trajectory_controller's semantics, under rmw_fastrtps_cpp and
+rmw_cyclonedds_cpp, with LOCALHOST discovery on the host and default discovery in a
+network namespace.
+
+* ``test_action_rclpy`` — ``action_probe.py`` (a real rclpy ``ActionClient``): a goal with
+  feedback (≥ 10 messages, JTC's layout) that SUCCEEDS within its goal tolerance, a late and a
+  repeated ``get_result``, a late subscriber of the transient-local status; every rejection
+  rule; a path tolerance abort and a goal-time abort with JTC's codes and strings; preemption
+  (the first goal's result at once); cancel (CANCELED, empty result, the arm holding) with
+  the cancel service's codes.
+* ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
+  server with its type; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
+  each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
+  this action and these joints.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import ros_util as ru
+
+PROBE = ru.REPO_ROOT / "tests" / "ros2" / "action_probe.py"
+ACTION = "/rpp_controller/follow_joint_trajectory"
+CASES = ["success", "rejections", "path", "goal_time", "preempt", "cancel"]
+
+
+def _cases(r) -> dict:
+    out = {}
+    for ln in r.stdout.splitlines():
+        if ln.startswith("{"):
+            d = json.loads(ln)
+            out[d.get("case", "?")] = d
+    return out
+
+
+@pytest.mark.parametrize("cfg", ru.ALL_CONFIGS, ids=lambda c: c.id)
+def test_action_rclpy(cfg, open_config, bins, tmp_path):
+    with open_config(cfg, tmp_path) as ros:
+        sim, ctl = ru.start_nodes(ros, bins)
+        r = ros.run(["python3", PROBE, *CASES, "--timeout", "20"], timeout=240)
+        got = _cases(r)
+        ctx = f"[{ros.describe()}]\n{r.describe()}\n{ctl.log()}"
+        assert set(got) == set(CASES) and all(c["ready"] for c in got.values()), ctx
+        ru.EXTRA_REPORT.append(f"{cfg.id}: action: " + json.dumps(
+            {k: {x: y for x, y in v.items() if x in ("result", "feedback_count", "hold_drift", "first_result_after_s")}
+             for k, v in got.items()}))
+
+        s = got["success"]
+        assert s["accepted"] and s["result"] == {"status": 4, "error_code": 0,
+                                                 "error_string": "Goal successfully reached!"}, ctx
+        assert all(abs(a - b) <= 0.02 for a, b in zip(s["final"], s["target"])), s
+        assert s["feedback_count"] >= 10, s          # 20 Hz over a 1 s move and its settling
+        f = s["feedback_sample"]
+        assert f["joint_names"] == ["theta1", "d2", "d3"] and 0 < f["t_desired"] < 1.0, f
+        assert all(abs(e - (d - a)) < 1e-12 for e, d, a in zip(f["error"], f["desired"], f["actual"])), f
+        assert s["late_result"] == s["result"] and s["repeated_result"] == s["result"], s
+        assert [s["goal_id"], 4] in s["late_status"], s
+
+        rej = got["rejections"]
+        for rule in ("empty joint_names", "unknown joint", "repeated joint", "no points", "size mismatch",
+                     "not finite", "outside limits", "times not increasing", "moving at the end", "already ended"):
+            assert rej[rule] is False, f"{rule}: {rej}"
+        assert rej["partial accepted"] is True, rej
+
+        assert got["path"]["result"] == {"status": 6, "error_code": -4,
+                                         "error_string": "Aborted due to path tolerance violation"}, got["path"]
+        assert got["path"]["hold_drift"] < 2e-3, got["path"]
+        g = got["goal_time"]["result"]
+        assert (g["status"], g["error_code"]) == (6, -5), g
+        assert g["error_string"].startswith("Aborted due to goal_time_tolerance exceeding by "), g
+
+        pre = got["preempt"]
+        assert pre["accepted"] == [True, True], pre
+        assert pre["first"] == {"status": 6, "error_code": -1,
+                                "error_string": "Current goal preempted by new incoming action."}, pre
+        assert pre["first_result_after_s"] < 1.0 and pre["second"]["status"] == 4, pre
+
+        c = got["cancel"]
+        assert (c["cancel_code"], c["canceling"]) == (0, 1), c
+        assert c["result"] == {"status": 5, "error_code": 0, "error_string": ""}, c
+        assert c["hold_drift"] < 2e-3, c
+        assert (c["unknown_code"], c["terminated_code"]) == (2, 3), c
+        assert ctl.poll() is None and sim.poll() is None, ctl.log()
+
+
+def test_moveit_controllers_file_names_the_served_action():
+    import yaml
+    cfg = yaml.safe_load((ru.REPO_ROOT / "launch_scripts" / "config" / "moveit_controllers.yaml").read_text())
+    m = cfg["moveit_simple_controller_manager"]
+    (name,) = m["controller_names"]
+    c = m[name]
+    assert cfg["moveit_controller_manager"] == "moveit_simple_controller_manager/MoveItSimpleControllerManager"
+    assert (c["type"], f"/{name}/{c['action_ns']}") == ("FollowJointTrajectory", ACTION)
+    assert c["joints"] == ["theta1", "d2", "d3"]   # the feedback's joint_names (test_action_rclpy)
+
+
+def test_action_cli(open_config, bins, tmp_path):
+    runs = 20 if ru.FULL else 5
+    for cfg in [c for c in ru.ALL_CONFIGS if c.discovery != "netns"]:
+        with open_config(cfg, tmp_path / cfg.id) as ros:
+            sim, ctl = ru.start_nodes(ros, bins)
+            r = ros.ros2("action", "list", "-t", timeout=30)
+            assert f"{ACTION} [control_msgs/action/FollowJointTrajectory]" in r.stdout, r.describe()
+            r = ros.ros2("action", "info", ACTION, timeout=30)
+            assert "Action servers: 1" in r.stdout and "/rpp_controller" in r.stdout, r.describe()
+            for i in range(runs):
+                d2 = 0.3 if i % 2 else 0.7
+                goal = ("{trajectory: {joint_names: [d2], points: [{positions: [%s], "
+                        "time_from_start: {sec: 0, nanosec: 500000000}}]}, "
+                        "goal_tolerance: [{name: d2, position: 0.02}], "
+                        "goal_time_tolerance: {sec: 2, nanosec: 0}}" % d2)
+                r = ros.ros2("action", "send_goal", ACTION, "control_msgs/action/FollowJointTrajectory", goal,
+                             timeout=40)
+                assert not r.timed_out and "Goal finished with status: SUCCEEDED" in r.stdout, \
+                    f"run {i}: {r.describe()} [{ros.describe()}]"
+            assert ctl.poll() is None, ctl.log()
