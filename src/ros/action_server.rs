@@ -219,7 +219,7 @@ impl ActionServer {
         let mut requests: Vec<Decoded> = Vec::new();
         self.services.poll_deferring(&mut |r: Request<'_>| {
             let d = match r.index {
-                SEND_GOAL => Decoded::SendGoal(r.token, decode_exact(r.body, r.encoding)?),
+                SEND_GOAL => Decoded::SendGoal(r.token, Box::new(decode_exact(r.body, r.encoding)?)),
                 CANCEL_GOAL => Decoded::Cancel(r.token, decode_exact(r.body, r.encoding)?),
                 _ => Decoded::GetResult(r.token, decode_exact(r.body, r.encoding)?),
             };
@@ -228,7 +228,7 @@ impl ActionServer {
         });
         for d in requests {
             let (token, reply) = match d {
-                Decoded::SendGoal(t, req) => (t, self.send_goal(req, sink, now)),
+                Decoded::SendGoal(t, req) => (t, self.send_goal(*req, sink, now)),
                 Decoded::Cancel(t, req) => (t, self.cancel_goal(req, sink, now)),
                 Decoded::GetResult(t, req) => (t, self.get_result(req, t)),
             };
@@ -428,7 +428,7 @@ fn result_response(o: &Outcome) -> GetResultResponse {
 
 /// A request, decoded.
 enum Decoded {
-    SendGoal(u64, SendGoalRequest),
+    SendGoal(u64, Box<SendGoalRequest>),
     Cancel(u64, CancelGoalRequest),
     GetResult(u64, GetResultRequest),
 }

@@ -125,7 +125,7 @@ def test_adaptive_mode_publishes_estimates(spawn, rust_bin, local_bus, domain_id
 
 
 BAD = [
-    ("fuzzy_pid.ki negative", {"fuzzy_pid.ki": [1000.0, -1.0, 1000.0]}, ["fuzzy_pid.ki", "negative"]),
+    ("fuzzy_pid.ki negative", {"fuzzy_pid.ki": [1000.0, -1.0, 1000.0]}, ["fuzzy_pid.ki[1] = -1", ">= 0"]),
     ("fuzzy_pid.integral_limit NaN", {"fuzzy_pid.integral_limit": [math.nan, 0.02, 0.01]},
      ["fuzzy_pid.integral_limit", "not finite"]),
     ("robust.lambda zero", {"robust.lambda": [0.0, 20.0, 20.0]}, ["robust.lambda", "> 0"]),
