@@ -11,6 +11,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 use nalgebra::Vector3;
+use rpp_control::action::tolerance::{GoalJudge, Tolerances, Verdict};
 use rpp_control::control::trajectory::{Knot, Trajectory};
 use rpp_control::control::{
     AdaptiveGains, Controller, ControllerConfig, Dw2Input, FuzzyPdGains, FuzzyPidGains, Gains, PdGains, Reference,
@@ -153,6 +154,12 @@ fn the_nodes_loop_cycle_allocates_nothing() {
     ])
     .unwrap();
     let (cfg_a, cfg_b) = (cfg(60.0), cfg(45.0));
+    // an action goal, judged every cycle (generous tolerances: it succeeds)
+    let judge = GoalJudge {
+        token: 9,
+        tol: Tolerances::defaults([0.5; 3], [0.01; 3], 0.05, 0.0),
+    };
+    let mut verdicts = 0;
     let mut ev = CycleEvents::default();
     let sample = |x: &JointState, k: i64| StateSample {
         position: x.position,
@@ -166,8 +173,8 @@ fn the_nodes_loop_cycle_allocates_nothing() {
     for k in 1..4000i64 {
         let sp = match k {
             100 => Some(SetpointCmd::Run(step)),
-            1500 => Some(SetpointCmd::Run(path)),
-            3000 => Some(SetpointCmd::Hold),
+            1500 => Some(SetpointCmd::Follow(path, judge)),
+            3000 => Some(SetpointCmd::Cancel),
             _ => None,
         };
         match k {
@@ -190,9 +197,14 @@ fn the_nodes_loop_cycle_allocates_nothing() {
             commands += 1;
         }
         let _ = core.activation();
+        let _ = core.goal_progress();
+        if let Some((9, Verdict::Succeeded)) = ev.verdict {
+            verdicts += 1;
+        }
     }
     let after = allocations();
     assert_eq!(after - before, 0, "the node's cycle allocated {} times", after - before);
+    assert_eq!(verdicts, 1, "the goal was judged and succeeded once");
     // it did the work: commanded every cycle, ended holding at the target
     assert_eq!(commands, 3999);
     assert!((x.position - s.target_vector()).norm() < 1e-3, "{:?}", x.position);

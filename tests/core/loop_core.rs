@@ -250,3 +250,141 @@ fn iae_monitor_integrates_every_state_from_the_applied_setpoint_on() {
     });
     assert_eq!(m.iae()[0], 0.0);
 }
+
+/// A goal judged by the loop (the action's `Follow`): runs the trajectory, ends with one
+/// verdict; an abort or a cancel holds the measured position from the next cycle; a topic
+/// trajectory during the goal keeps it judged; deactivation drops it.
+#[test]
+fn an_action_goal_is_judged_every_cycle_and_ends_once() {
+    use rpp_control::action::tolerance::{GoalJudge, Tolerances, Verdict};
+    let plant = Plant::new(physical().dynamics(), physical().limits(), 1);
+    let run = |c: &mut LoopCore, x: &mut JointState, from: i64, n: i64, sp: Option<SetpointCmd>| {
+        let mut verdicts = Vec::new();
+        let mut ev = CycleEvents::default();
+        let mut sp = sp;
+        for k in from..from + n {
+            let s = StateSample {
+                position: x.position,
+                velocity: x.velocity,
+                stamp_ns: k * MS,
+                recv_ns: k * MS,
+            };
+            if let CycleOutput::Command { command, reference, .. } = c.cycle(k * MS, 1e-3, Some(s), sp.take(), &mut ev)
+            {
+                *x = plant.step(x, &command.effort, 1e-3);
+                if let Some((_, v)) = ev.verdict {
+                    verdicts.push((k, v, reference.position));
+                }
+            }
+        }
+        verdicts
+    };
+    let target = Vector3::new(0.6, 0.3, 0.7);
+    let traj = || {
+        Trajectory::from_points(&[Knot {
+            time_s: 0.5,
+            position: target,
+            velocity: Vector3::zeros(),
+        }])
+        .unwrap()
+    };
+    let judge = |token, path: f64, goal: f64, goal_time: f64| GoalJudge {
+        token,
+        tol: Tolerances::defaults([path; 3], [goal; 3], 0.05, goal_time),
+    };
+    let mut c = core();
+    let mut x = JointState::new(Vector3::new(0.5, 0.1, 0.5), Vector3::zeros());
+    run(&mut c, &mut x, 1, 10, None);
+    // success: within 1 mm and at rest after the last point, once
+    let v = run(
+        &mut c,
+        &mut x,
+        11,
+        3000,
+        Some(SetpointCmd::Follow(traj(), judge(1, 0.0, 1e-3, 0.0))),
+    );
+    assert_eq!(v.len(), 1, "{v:?}");
+    assert_eq!(v[0].1, Verdict::Succeeded);
+    assert!(v[0].0 >= 11 + 500, "not before the last point: cycle {}", v[0].0);
+    assert!((x.position - target).norm() < 2e-3);
+    assert_eq!(c.goal_progress(), None);
+    // a path tolerance no real arm keeps: aborted while running, then holds where it was
+    let back = Trajectory::from_points(&[Knot {
+        time_s: 0.5,
+        position: Vector3::new(0.5, 0.1, 0.5),
+        velocity: Vector3::zeros(),
+    }])
+    .unwrap();
+    let v = run(
+        &mut c,
+        &mut x,
+        3100,
+        600,
+        Some(SetpointCmd::Follow(back, judge(2, 1e-9, 0.0, 0.0))),
+    );
+    assert!(matches!(v.as_slice(), [(_, Verdict::PathViolated { .. }, _)]), "{v:?}");
+    let held = x.position;
+    run(&mut c, &mut x, 3700, 500, None);
+    assert!(
+        (x.position - held).norm() < 1e-3,
+        "holds after the abort: {:?} vs {held:?}",
+        x.position
+    );
+    // an unreachable goal tolerance with a goal time: aborted that long after the last point
+    let v = run(
+        &mut c,
+        &mut x,
+        4300,
+        2000,
+        Some(SetpointCmd::Follow(traj(), judge(3, 0.0, 1e-12, 0.2))),
+    );
+    let [(k, Verdict::GoalTimeViolated { late_s }, _)] = v.as_slice() else {
+        panic!("{v:?}")
+    };
+    assert!(*late_s > 0.2 && *late_s < 0.202 && *k >= 4300 + 700, "{v:?}");
+    // cancel: no verdict, holds the measured position
+    let far = Trajectory::from_points(&[Knot {
+        time_s: 2.0,
+        position: Vector3::new(0.5, 0.8, 0.9),
+        velocity: Vector3::zeros(),
+    }])
+    .unwrap();
+    assert!(run(
+        &mut c,
+        &mut x,
+        6400,
+        300,
+        Some(SetpointCmd::Follow(far, judge(4, 0.0, 1e-3, 0.0)))
+    )
+    .is_empty());
+    assert_eq!(c.goal_progress().map(|(t, _)| t), Some(4));
+    assert!(run(&mut c, &mut x, 6700, 5, Some(SetpointCmd::Cancel)).is_empty());
+    assert_eq!(c.goal_progress(), None);
+    let held = x.position;
+    run(&mut c, &mut x, 6705, 500, None);
+    assert!((x.position - held).norm() < 2e-3, "holds after cancel");
+    // a topic trajectory during a goal: judged against it; deactivation drops the goal
+    run(
+        &mut c,
+        &mut x,
+        7300,
+        10,
+        Some(SetpointCmd::Follow(far, judge(5, 0.0, 1e-3, 0.0))),
+    );
+    let v = run(&mut c, &mut x, 7310, 2500, Some(SetpointCmd::Run(traj())));
+    assert_eq!(v.len(), 1, "{v:?}");
+    assert_eq!(
+        (v[0].1, (v[0].2 - target).norm() < 1e-12),
+        (Verdict::Succeeded, true),
+        "{v:?}"
+    );
+    run(
+        &mut c,
+        &mut x,
+        9900,
+        10,
+        Some(SetpointCmd::Follow(far, judge(6, 0.0, 1e-3, 0.0))),
+    );
+    c.set_active(false);
+    assert_eq!(c.goal_progress(), None, "deactivation ends the goal");
+}

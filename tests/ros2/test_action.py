@@ -10,7 +10,7 @@ network namespace.
   (the first goal's result at once); cancel (CANCELED, empty result, the arm holding) with
   the cancel service's codes.
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
-  server with its type; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
+  server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
   each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
   this action and these joints.
 """
@@ -106,6 +106,14 @@ def test_action_cli(open_config, bins, tmp_path):
             assert f"{ACTION} [control_msgs/action/FollowJointTrajectory]" in r.stdout, r.describe()
             r = ros.ros2("action", "info", ACTION, timeout=30)
             assert "Action servers: 1" in r.stdout and "/rpp_controller" in r.stdout, r.describe()
+            # the action's topics carry rosidl's type hashes (Jazzy's FollowJointTrajectory.json,
+            # GoalStatusArray.json); the status is transient local
+            for part, h in (("feedback", "RIHS01_80398fcb9674a79081a9906e2ccf0c804dd7cb15e22e362e606ee87186beab71"),
+                            ("status", "RIHS01_6c1684b00f177d37438febe6e709fc4e2b0d4248dca4854946f9ed8b30cda83e")):
+                r = ros.ros2("topic", "info", "-v", f"{ACTION}/_action/{part}", "--no-daemon", timeout=30)
+                assert f"Topic type hash: {h}" in r.stdout and "Node name: rpp_controller" in r.stdout, r.describe()
+                if part == "status":
+                    assert "Durability: TRANSIENT_LOCAL" in r.stdout, r.describe()
             for i in range(runs):
                 d2 = 0.3 if i % 2 else 0.7
                 goal = ("{trajectory: {joint_names: [d2], points: [{positions: [%s], "
