@@ -12,7 +12,7 @@ network namespace.
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
   server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
   each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
-  this action and these joints.
+  this action and these joints; the README's rclpy example reaches its goal.
 """
 from __future__ import annotations
 
@@ -95,6 +95,20 @@ def test_moveit_controllers_file_names_the_served_action():
     assert cfg["moveit_controller_manager"] == "moveit_simple_controller_manager/MoveItSimpleControllerManager"
     assert (c["type"], f"/{name}/{c['action_ns']}") == ("FollowJointTrajectory", ACTION)
     assert c["joints"] == ["theta1", "d2", "d3"]   # the feedback's joint_names (test_action_rclpy)
+
+
+def test_readme_example_reaches_its_goal(open_config, bins, tmp_path):
+    """The README's ten-line rclpy example, as it is written there, against the nodes."""
+    text = (ru.REPO_ROOT / "README.md").read_text()
+    start = text.index("```python\nimport rclpy\nfrom rclpy.action")
+    code = text[start + len("```python\n"):text.index("```", start + 10)]
+    assert len(code.strip().splitlines()) <= 12, code
+    script = tmp_path / "example.py"
+    script.write_text(code)
+    with open_config(ru.LOCALHOST_CONFIGS[0], tmp_path) as ros:
+        ru.start_nodes(ros, bins)
+        r = ros.run(["python3", script], timeout=60)
+        assert r.stdout.strip().endswith("Goal successfully reached!"), f"{r.describe()} [{ros.describe()}]"
 
 
 def test_action_cli(open_config, bins, tmp_path):
