@@ -16,7 +16,8 @@ ran (the test judges the numbers). Cases:
 * ``goal_time``: an unreachable goal tolerance with goal_time_tolerance 0.2 s →
   ABORTED / GOAL_TOLERANCE_VIOLATED;
 * ``preempt``: a second goal during the first → the first ABORTED / INVALID_GOAL at once;
-* ``cancel``: cancel during the move → CANCELED, the arm holding; cancel codes.
+* ``cancel``: cancel during the move → CANCELED, the arm holding; cancel codes;
+* ``burst``: ten goals back to back, each awaited.
 """
 from __future__ import annotations
 
@@ -222,6 +223,18 @@ def case_cancel(p: Probe) -> dict:
             "terminated_code": again.return_code if again else None}
 
 
+def case_burst(p: Probe) -> dict:
+    """Ten goals back to back, each awaited."""
+    q0 = p.position()
+    results = []
+    t0 = time.monotonic()
+    for i in range(10):
+        d2 = 0.3 if i % 2 else 0.7
+        h = p.send(goal([(0.3, [q0[0], d2, q0[2]])], goal_tol={j: 0.02 for j in JOINTS}, goal_time=2.0))
+        results.append(p.result(h) if h and h.accepted else None)
+    return {"results": results, "seconds": time.monotonic() - t0}
+
+
 def _info(uuid: bytes):
     from action_msgs.msg import GoalInfo
     i = GoalInfo()
@@ -231,7 +244,7 @@ def _info(uuid: bytes):
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("case", nargs="+", choices=["success", "rejections", "path", "goal_time", "preempt", "cancel"])
+    ap.add_argument("case", nargs="+", choices=["success", "rejections", "path", "goal_time", "preempt", "cancel", "burst"])
     ap.add_argument("--action", default="/rpp_controller/follow_joint_trajectory")
     ap.add_argument("--timeout", type=float, default=30.0)
     a = ap.parse_args()

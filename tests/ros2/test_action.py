@@ -9,6 +9,8 @@ network namespace.
   rule; a path tolerance abort and a goal-time abort with JTC's codes and strings; preemption
   (the first goal's result at once); cancel (CANCELED, empty result, the arm holding) with
   the cancel service's codes.
+* ``test_goals_back_to_back_while_recording`` (LOCALHOST configurations) — ten goals while
+  rpp_record records: all SUCCEED, no joint state lost (simulated time: stamps 1 ms apart).
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
   server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
   each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
@@ -17,6 +19,8 @@ network namespace.
 from __future__ import annotations
 
 import json
+import signal
+import time
 
 import pytest
 
@@ -95,6 +99,50 @@ def test_moveit_controllers_file_names_the_served_action():
     assert cfg["moveit_controller_manager"] == "moveit_simple_controller_manager/MoveItSimpleControllerManager"
     assert (c["type"], f"/{name}/{c['action_ns']}") == ("FollowJointTrajectory", ACTION)
     assert c["joints"] == ["theta1", "d2", "d3"]   # the feedback's joint_names (test_action_rclpy)
+
+
+def _stamps(bag, topic: str):
+    """Header stamps (ns) of `topic` in the bag's MCAP files, in file order."""
+    import yaml
+    from mcap.reader import make_reader
+    md = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    out = []
+    for f in md["relative_file_paths"]:
+        with open(bag / f, "rb") as fh:
+            for _s, ch, m in make_reader(fh).iter_messages():
+                if ch.topic == topic:
+                    d = bytes(m.data)
+                    order = "little" if d[1] == 1 else "big"
+                    out.append(int.from_bytes(d[4:8], order, signed=True) * 1_000_000_000
+                               + int.from_bytes(d[8:12], order))
+    return out
+
+
+@pytest.mark.parametrize("cfg", ru.LOCALHOST_CONFIGS, ids=lambda c: c.id)
+def test_goals_back_to_back_while_recording(cfg, open_config, bins, tmp_path):
+    """Ten goals back to back while rpp_record records: every one SUCCEEDS and no joint state
+    is lost. The sim runs free in simulated time (stamps = plant time, exactly 1 ms apart), so
+    a lost sample is a gap in the recorded stamps."""
+    sim_time = ("-p", "use_sim_time:=true")
+    with open_config(cfg, tmp_path) as ros:
+        bag = tmp_path / "bag"
+        rec = ros.spawn([bins["rpp_record"], "-o", bag, "joint_states", "joint_commands"], name="rpp_record",
+                        env={"RUST_LOG": "info"})
+        sim, ctl = ru.start_nodes(ros, bins, sim_args=(*sim_time, "-p", "lockstep:=false"), ctl_args=sim_time)
+        rec.wait_output("recording /joint_states", 30)
+        r = ros.run(["python3", PROBE, "burst", "--timeout", "20"], timeout=120)
+        got = _cases(r).get("burst")
+        time.sleep(0.3)
+        rec.signal_group(signal.SIGINT)
+        rec.popen.wait(timeout=20)
+        ctx = f"[{ros.describe()}]\n{r.describe()}\n{ctl.log()}"
+        assert got and [x and x["status"] for x in got["results"]] == [4] * 10, ctx
+        stamps = _stamps(bag, "/joint_states")
+        gaps = [(a, b) for a, b in zip(stamps, stamps[1:]) if b - a != 1_000_000]
+        ru.EXTRA_REPORT.append(f"{cfg.id}: 10 goals in {got['seconds']:.2f} s, {len(stamps)} joint states "
+                               f"recorded, {len(gaps)} gaps")
+        assert len(stamps) > 1000 * got["seconds"] * 0.9, (len(stamps), got)
+        assert not gaps, f"{len(gaps)} gaps in the recorded joint_states, first {gaps[:3]}"
 
 
 def test_readme_example_reaches_its_goal(open_config, bins, tmp_path):
