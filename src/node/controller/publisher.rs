@@ -121,8 +121,14 @@ impl Publishing {
 
     /// Put one command on the bus (`/tf` at most every period), count it, record its
     /// latency (first command of its state only); on state-topic steps the state topics.
+    /// A command computed before a deactivation but still queued when it came is dropped:
+    /// nothing reaches the hardware once the controller is inactive, however late this
+    /// thread runs.
     pub fn publish(&mut self, o: &Outgoing) {
         let shared = &self.shared;
+        if !shared.active.load(SeqCst) {
+            return;
+        }
         let header = m::Header {
             stamp: m::Time::from_nanos(o.state.stamp_ns),
             frame_id: String::new(),
