@@ -10,12 +10,13 @@
 //!   goal tolerance and `goal_time` after its last point);
 //! - [`goals`]: the goals of the server: their statuses, results (kept
 //!   [`goals::RESULT_RETENTION_NS`]), preemption, and cancel requests answered as rcl_action
-//!   does (`ERROR_NONE`, `ERROR_UNKNOWN_GOAL_ID`, `ERROR_GOAL_TERMINATED`);
-//! - [`validate`]: which goals are rejected, and why.
+//!   does (`ERROR_NONE`, `ERROR_UNKNOWN_GOAL_ID`, `ERROR_GOAL_TERMINATED`).
+//!
+//! Which goals are rejected is the setpoint validation's
+//! (`crate::ros::setpoint::goal_trajectory_from_msg`); this module knows no message type.
 
 pub mod goals;
 pub mod tolerance;
-pub mod validate;
 
 /// `control_msgs/action/FollowJointTrajectory_Result` error codes.
 pub mod error_code {

@@ -5,8 +5,6 @@
 
 use nalgebra::Vector3;
 
-use crate::ros::msgs::JointTolerance;
-
 /// The tolerances of one joint (0 = not checked).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct JointTol {
@@ -65,8 +63,8 @@ impl Tolerances {
     pub fn for_goal(
         &self,
         joints: &[String; 3],
-        path: &[JointTolerance],
-        goal: &[JointTolerance],
+        path: &[(&str, JointTol)],
+        goal: &[(&str, JointTol)],
         goal_time_s: f64,
     ) -> Result<Self, String> {
         let mut t = *self;
@@ -77,19 +75,17 @@ impl Tolerances {
             (path, "path_tolerance", &mut t.path),
             (goal, "goal_tolerance", &mut t.goal),
         ] {
-            for jt in list {
-                let Some(i) = joints.iter().position(|j| *j == jt.name) else {
+            for (name, jt) in list {
+                let Some(i) = joints.iter().position(|j| j == name) else {
                     return Err(format!(
-                        "joint '{}' specified in goal.{what} does not exist. Using default tolerances.",
-                        jt.name
+                        "joint '{name}' specified in goal.{what} does not exist. Using default tolerances."
                     ));
                 };
                 let base = into[i];
-                let field = |d: f64, g: f64, name: &str| {
+                let field = |d: f64, g: f64, kind: &str| {
                     resolve(d, g).map_err(|_| {
                         format!(
-                            "joint '{}' specified in goal.{what} has a invalid {name} tolerance. Using default tolerances.",
-                            jt.name
+                            "joint '{name}' specified in goal.{what} has a invalid {kind} tolerance. Using default tolerances."
                         )
                     })
                 };
@@ -164,13 +160,15 @@ impl GoalJudge {
 mod tests {
     use super::*;
 
-    fn jt(name: &str, p: f64, v: f64, a: f64) -> JointTolerance {
-        JointTolerance {
-            name: name.into(),
-            position: p,
-            velocity: v,
-            acceleration: a,
-        }
+    fn jt(name: &str, p: f64, v: f64, a: f64) -> (&str, JointTol) {
+        (
+            name,
+            JointTol {
+                position: p,
+                velocity: v,
+                acceleration: a,
+            },
+        )
     }
 
     fn joints() -> [String; 3] {

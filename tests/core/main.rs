@@ -11,6 +11,7 @@ mod control;
 mod controller_modes;
 mod fuzz_inputs;
 mod gain_files;
+mod house;
 mod loop_core;
 mod model;
 mod params;

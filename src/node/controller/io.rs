@@ -17,7 +17,7 @@ use super::shared::{GoalSample, Shared};
 use super::{create_topics, shut_down, start_threads, Threads, Topics};
 use crate::action::goals::{status, Outcome};
 use crate::action::tolerance::{GoalJudge, Verdict};
-use crate::action::{error_code, text, validate};
+use crate::action::{error_code, text};
 use crate::gains::ParamValue;
 use crate::node::iae::IaeMonitor;
 use crate::node::loop_core::SetpointCmd;
@@ -28,7 +28,7 @@ use crate::ros::action_server::{ActionServer, Event, Feedback, Goal, GoalSink};
 use crate::ros::msgs::{Duration as RosDuration, Header, JointTrajectoryPoint, Time};
 use crate::ros::msgs::{JointState, JointTrajectory};
 use crate::ros::node_params::ControllerParams;
-use crate::ros::setpoint::{state_from_msg, trajectory_from_msg, StateSample};
+use crate::ros::setpoint::{goal_trajectory_from_msg, state_from_msg, trajectory_from_msg, StateSample};
 use crate::rt::clock::now_ns;
 
 /// What `configure` created: the topics, the loop (and publisher) threads and what they
@@ -476,13 +476,12 @@ impl GoalSink for Io {
 
     fn start(&mut self, goal: &Goal, token: u64) -> Result<(), String> {
         let p = &self.start.params;
-        let trajectory = validate::goal_trajectory(&goal.trajectory, &p.joint_names, &p.model.limits(), self.now_ns())?;
-        let tol = match p.tolerances.for_goal(
-            &p.joint_names,
-            &goal.path_tolerance,
-            &goal.goal_tolerance,
-            goal.goal_time_tolerance.to_secs_f64(),
-        ) {
+        let trajectory = goal_trajectory_from_msg(&goal.trajectory, &p.joint_names, &p.model.limits(), self.now_ns())?;
+        let (path, goal_tol) = (tolerances_of(&goal.path_tolerance), tolerances_of(&goal.goal_tolerance));
+        let tol = match p
+            .tolerances
+            .for_goal(&p.joint_names, &path, &goal_tol, goal.goal_time_tolerance.to_secs_f64())
+        {
             Ok(t) => t,
             Err(why) => {
                 warn!("goal: {why}");
@@ -503,6 +502,22 @@ impl GoalSink for Io {
             r.shared.setpoint.write(SetpointCmd::Cancel);
         }
     }
+}
+
+/// A goal's `JointTolerance`s as the tolerance rules take them.
+fn tolerances_of(list: &[crate::ros::msgs::JointTolerance]) -> Vec<(&str, crate::action::tolerance::JointTol)> {
+    list.iter()
+        .map(|t| {
+            (
+                t.name.as_str(),
+                crate::action::tolerance::JointTol {
+                    position: t.position,
+                    velocity: t.velocity,
+                    acceleration: t.acceleration,
+                },
+            )
+        })
+        .collect()
 }
 
 /// The result of the loop's verdict, with JTC's codes and texts.
