@@ -131,6 +131,9 @@ class MsgSpec:
     constants: List[Constant]
     path: Optional[Path] = None
     text: str = ""
+    # the DDS type name when it is not the ``.msg`` one (an action's synthesised types,
+    # ``control_msgs::action::dds_::FollowJointTrajectory_SendGoal_Request_``)
+    dds_override: Optional[str] = None
 
     @property
     def full_name(self) -> str:
@@ -140,7 +143,7 @@ class MsgSpec:
     @property
     def dds_type_name(self) -> str:
         """The DDS type name ROS 2 uses, e.g. ``sensor_msgs::msg::dds_::JointState_``."""
-        return dds_type_name(self.package, self.name)
+        return self.dds_override or dds_type_name(self.package, self.name)
 
     def field(self, name: str) -> Field:
         for f in self.fields:
