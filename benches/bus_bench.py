@@ -191,14 +191,14 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
     if sim_time:
         # the setpoint first, then the plant (lockstep starts with the first state)
         subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
-                        "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+                        "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
     sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                            env=env, start_new_session=True)
     t0 = time.monotonic()
     if not sim_time:
         time.sleep(1.0)
         subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
-                        "theta1=10deg,d2=0.5,d3=1.0", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+                        "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
     if viewer:
         viewer.connect()
         rec = viewer.proc       # its CPU is measured like the recorder's

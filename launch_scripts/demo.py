@@ -73,7 +73,7 @@ def run_mode(mode, a, out, env):
                   f" (layout: {HERE / 'foxglove_layout.json'})", flush=True)
         time.sleep(1.5)  # discovery: the recorder subscribes to every topic before the step
         sp = subprocess.run([sys.executable, str(HERE / "send_setpoint.py"), "--joints", "theta1=10deg,d2=0.5,d3=1.0",
-                             "--timeout", "10"], capture_output=True, text=True, env=env)
+                             "--topic", "--timeout", "10"], capture_output=True, text=True, env=env)
         time.sleep(max(0.0, a.duration - 1.0))
         result = json.loads(sp.stdout.strip().splitlines()[-1]) if sp.stdout.strip() else {"error": sp.stderr[-500:]}
     finally:

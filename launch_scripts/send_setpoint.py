@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""Send a setpoint (a trajectory_msgs/JointTrajectory) to the rpp_controller and watch it settle.
+"""Send a setpoint to the rpp_controller and watch it settle.
 
-Publishes to ``rpp_controller/joint_trajectory`` under ``--ns`` once the controller's
-own subscription has matched (the one in the participant that publishes
-``rpp_controller/controller_state``; any subscriber after ``--match-timeout``), then
-watches ``joint_states`` (and ``rpp_controller/controller_state`` when published) until
+By default the setpoint is a goal of the controller's ``rpp_controller/follow_joint_trajectory``
+action (``control_msgs/action/FollowJointTrajectory``, goal tolerance = ``--tolerance``): the
+feedback is printed compactly to stderr, the result is in the JSON (``"result"``) and the
+exit status is 0 only when the goal SUCCEEDED. With ``--topic`` it is published as a
+``trajectory_msgs/JointTrajectory`` on ``rpp_controller/joint_trajectory`` instead, once the
+controller's own subscription has matched (the one in the participant that publishes
+``rpp_controller/controller_state``; any subscriber after ``--match-timeout``). Either way
+it watches ``joint_states`` (and ``rpp_controller/controller_state`` when published) until
 every named joint has stayed within tolerance for ``--settle-time``, or ``--timeout``.
 Prints one JSON line:
 
@@ -17,7 +21,8 @@ dt from header.stamp (plant time) when the states carry stamps, else from the ar
 times ("time_base" says which); settling_time_s is the time after the send at which the
 error entered the tolerance band for the last time.
 
-Exit status: 0 settled, 1 not settled (or no controller/joint states), 2 bad arguments.
+Exit status: 0 settled (a goal: SUCCEEDED and settled), 1 not (or no controller/joint
+states, or the goal was rejected or aborted), 2 bad arguments.
 
 Examples:
   send_setpoint.py --joints theta1=10deg,d2=0.5,d3=1.0                 # a step (the paper's case)
@@ -153,6 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the error must stay within tolerance this long (default 0.3)")
     p.add_argument("--match-timeout", type=float, default=None, metavar="S",
                    help="how long to wait for the controller's subscription (default min(5, timeout))")
+    p.add_argument("--topic", action="store_true",
+                   help="publish on rpp_controller/joint_trajectory instead of sending an action goal")
     p.add_argument("--no-watch", action="store_true",
                    help="publish, wait until the controller's subscription acknowledged the setpoint "
                         "(at most min(timeout, 10) s; exit 1 if it did not), and exit without watching "
@@ -186,6 +193,8 @@ def parse_args(argv=None):
             a.match_timeout = min(5.0, a.timeout)
         if not math.isfinite(a.match_timeout) or a.match_timeout <= 0:
             raise ArgError(f"argument --match-timeout: must be > 0 s, got {a.match_timeout}")
+        if a.no_watch and not a.topic:
+            raise ArgError("argument --no-watch: only with --topic (a goal is followed to its result)")
         if a.domain_id is not None and not 0 <= a.domain_id <= 232:
             raise ArgError(f"argument --domain-id: must be 0..232, got {a.domain_id}")
         from rpp_bus import normalize_namespace, BusError
@@ -272,6 +281,53 @@ class Watch:
         return self.settled_at is not None
 
 
+ACTION = "rpp_controller/follow_joint_trajectory"
+STATUS_TEXT = {0: "UNKNOWN", 1: "ACCEPTED", 2: "EXECUTING", 3: "CANCELING", 4: "SUCCEEDED", 5: "CANCELED",
+               6: "ABORTED"}
+
+
+def send_goal(a, bus, state_q, watch, result):
+    """Send the setpoint as a FollowJointTrajectory goal (goal tolerance = the settle band,
+    no goal time limit: --timeout bounds the wait) once the action server is ready; print the
+    feedback compactly (at most twice a second). Returns (client, handle or None, send time)."""
+    from rpp_bus import time_to_float
+    from rpp_bus.action import FollowJointTrajectoryClient
+    client = FollowJointTrajectoryClient(bus, ACTION)
+    result.update(action=bus.resolve(ACTION), backend=bus.backend, target=a.target, tolerance=a.tol)
+    if not client.wait_for_server(a.match_timeout):
+        result["error"] = (f"the action server {bus.resolve(ACTION)} did not answer within {a.match_timeout} s "
+                           f"(is rpp_controller running and active, same ROS_DOMAIN_ID/namespace?)")
+        return client, None, None
+    bus.spin_for(0.1)
+    if state_q:
+        watch.pre_send(time_to_float(state_q[-1].header.stamp))
+    state_q.clear()
+    last = [0.0]
+
+    def on_feedback(f):
+        now = time.monotonic()
+        if now - last[0] >= 0.5:
+            last[0] = now
+            err = ", ".join(f"{n}={e:+.4f}" for n, e in zip(f.joint_names, f.error.positions))
+            t = f.desired.time_from_start.sec + f.desired.time_from_start.nanosec * 1e-9
+            print(f"send_setpoint: feedback t={t:.2f} s error {err}", file=sys.stderr, flush=True)
+
+    fields = {"trajectory": trajectory_fields(a),
+              "goal_tolerance": [{"name": j, "position": float(a.tol[j])} for j in a.target]}
+    t_send = time.monotonic()
+    handle = client.send_goal(fields, feedback=on_feedback, timeout=min(10.0, a.timeout))
+    result["sent"] = handle is not None
+    if handle is None:
+        result["error"] = "no answer to the goal request"
+        return client, None, t_send
+    result["accepted"] = handle.accepted
+    if not handle.accepted:
+        result["error"] = "the goal was rejected (the controller's log and /diagnostics last_rejection say why)"
+        return client, None, t_send
+    client.request_result(handle)
+    return client, handle, t_send
+
+
 def main(argv=None) -> int:
     a = parse_args(argv)
     from rpp_bus import Bus, time_to_float
@@ -302,54 +358,71 @@ def main(argv=None) -> int:
         states = bus.subscription(STATE_TOPIC, "sensor_msgs/msg/JointState", state_q, reliable=False, depth=100)
         cstates = bus.subscription(CSTATE_TOPIC, "control_msgs/msg/JointTrajectoryControllerState",
                                    on_cstate, reliable=False, depth=10)
-        pub = bus.publisher(TRAJ_TOPIC, "trajectory_msgs/msg/JointTrajectory", reliable=True, depth=10)
-        msg = bus.make("trajectory_msgs/msg/JointTrajectory", **trajectory_fields(a))
-        result.update(topic=pub.topic, backend=bus.backend, target=a.target, tolerance=a.tol)
+        if a.topic:
+            pub = bus.publisher(TRAJ_TOPIC, "trajectory_msgs/msg/JointTrajectory", reliable=True, depth=10)
+            msg = bus.make("trajectory_msgs/msg/JointTrajectory", **trajectory_fields(a))
+            result.update(topic=pub.topic, backend=bus.backend, target=a.target, tolerance=a.tol)
 
-        t_start = time.monotonic()
-        if not bus.wait_for_matched(pub, a.match_timeout):
-            result["error"] = f"no subscriber matched {pub.topic} within {a.match_timeout} s (is rpp_controller running, same ROS_DOMAIN_ID/namespace?)"
-            print(json.dumps(result), flush=True)
-            return 1
-        # the first reader matched may be another's (a recorder's): a volatile sample sent
-        # before the controller's own reader matched never reaches it. The controller is the
-        # participant that publishes controller_state; wait for its reader. (Without one, e.g.
-        # another node on the topic, send to what matched once --match-timeout is over.)
-        left = max(0.0, a.match_timeout - (time.monotonic() - t_start))
-        result["controller_matched"] = bus.wait_for_same_participant(pub, cstates, left)
-        if not result["controller_matched"]:
-            print(f"send_setpoint: warning: no subscriber of {pub.topic} belongs to the node publishing "
-                  f"{cstates.topic} within {a.match_timeout} s; sending to the "
-                  f"{pub.matched_count()} subscriber(s) matched", file=sys.stderr, flush=True)
-        if not a.no_watch:
-            bus.wait_for_matched(states, max(0.0, a.match_timeout - (time.monotonic() - t_start)))
-        # our side sees the match first; give the controller's reader a moment to match our
-        # writer too, so a volatile sample cannot fall between the two discoveries
-        bus.spin_for(POST_MATCH_DELAY_S)
-        if state_q:
-            watch.pre_send(time_to_float(state_q[-1].header.stamp))
-        state_q.clear()
+            t_start = time.monotonic()
+            if not bus.wait_for_matched(pub, a.match_timeout):
+                result["error"] = f"no subscriber matched {pub.topic} within {a.match_timeout} s (is rpp_controller running, same ROS_DOMAIN_ID/namespace?)"
+                print(json.dumps(result), flush=True)
+                return 1
+            # the first reader matched may be another's (a recorder's): a volatile sample sent
+            # before the controller's own reader matched never reaches it. The controller is the
+            # participant that publishes controller_state; wait for its reader. (Without one, e.g.
+            # another node on the topic, send to what matched once --match-timeout is over.)
+            left = max(0.0, a.match_timeout - (time.monotonic() - t_start))
+            result["controller_matched"] = bus.wait_for_same_participant(pub, cstates, left)
+            if not result["controller_matched"]:
+                print(f"send_setpoint: warning: no subscriber of {pub.topic} belongs to the node publishing "
+                      f"{cstates.topic} within {a.match_timeout} s; sending to the "
+                      f"{pub.matched_count()} subscriber(s) matched", file=sys.stderr, flush=True)
+            if not a.no_watch:
+                bus.wait_for_matched(states, max(0.0, a.match_timeout - (time.monotonic() - t_start)))
+            # our side sees the match first; give the controller's reader a moment to match our
+            # writer too, so a volatile sample cannot fall between the two discoveries
+            bus.spin_for(POST_MATCH_DELAY_S)
+            if state_q:
+                watch.pre_send(time_to_float(state_q[-1].header.stamp))
+            state_q.clear()
 
-        t_send = time.monotonic()
-        pub.publish(msg)
-        result["sent"] = True
-        if a.no_watch:
-            # the writer must live until the controller has the sample: one lost on the wire
-            # (a lossy link) is repaired only while it exists
-            ack_s = min(a.timeout, ACK_TIMEOUT_S)
-            result["acknowledged"] = pub.wait_for_acked(ack_s)
-            if not result["acknowledged"]:
-                result["error"] = f"the setpoint was not acknowledged by {pub.topic}'s subscriber within {ack_s} s"
-            print(json.dumps(result), flush=True)
-            return 0 if result["acknowledged"] else 1
-
+            t_send = time.monotonic()
+            pub.publish(msg)
+            result["sent"] = True
+            if a.no_watch:
+                # the writer must live until the controller has the sample: one lost on the wire
+                # (a lossy link) is repaired only while it exists
+                ack_s = min(a.timeout, ACK_TIMEOUT_S)
+                result["acknowledged"] = pub.wait_for_acked(ack_s)
+                if not result["acknowledged"]:
+                    result["error"] = f"the setpoint was not acknowledged by {pub.topic}'s subscriber within {ack_s} s"
+                print(json.dumps(result), flush=True)
+                return 0 if result["acknowledged"] else 1
+        else:
+            client, handle, t_send = send_goal(a, bus, state_q, watch, result)
+            if handle is None:
+                print(json.dumps(result), flush=True)
+                return 1
         deadline = t_send + a.timeout
-        while time.monotonic() < deadline and not watch.settled:
+        goal_done = False
+        while time.monotonic() < deadline and not (watch.settled and (a.topic or goal_done)):
             bus.spin_once(min(0.02, max(0.0, deadline - time.monotonic())))
             now_rel = time.monotonic() - t_send
             for m in state_q:
                 watch.add(time_to_float(m.header.stamp), now_rel, list(m.name), list(m.position))
             state_q.clear()
+            if not a.topic and not goal_done:
+                r = client.poll_result(handle)
+                if r is not None:
+                    goal_done = True
+                    result["result"] = {"status": STATUS_TEXT.get(r[0], str(r[0])), "error_code": r[1],
+                                        "error_string": r[2]}
+                    print(f"send_setpoint: goal {STATUS_TEXT.get(r[0], r[0])}: {r[2] or '(no text)'}",
+                          file=sys.stderr, flush=True)
+                    if r[0] != 4:
+                        break
+
     finally:
         bus.close()
 
@@ -370,6 +443,8 @@ def main(argv=None) -> int:
             result["error"] = (f"no joint_states with joints {', '.join(missing)} on "
                                f"{bus.resolve(STATE_TOPIC)} within {a.timeout} s")
     print(json.dumps(result), flush=True)
+    if not a.topic:
+        return 0 if watch.settled and result.get("result", {}).get("status") == "SUCCEEDED" else 1
     return 0 if watch.settled else 1
 
 

@@ -106,6 +106,15 @@ class FollowJointTrajectoryClient:
     def cancel(self, handle: Handle, timeout: float = 5.0) -> Optional[int]:
         return self._impl.cancel(handle, timeout)
 
+    def request_result(self, handle: Handle) -> None:
+        """Ask for the result without waiting ([`poll_result`] then, while spinning the bus)."""
+        self._impl.request_result(handle)
+
+    def poll_result(self, handle: Handle) -> Optional[Tuple[int, int, str]]:
+        """The result asked for by [`request_result`], once it came (feedback is delivered
+        meanwhile); never blocks."""
+        return self._impl.poll_result(handle)
+
 
 # ----------------------------------------------------------------------------------------
 
@@ -189,6 +198,20 @@ class _CycloneImpl:
         rr = self._call(self.result, self.t.result_rq, timeout, goal_id=uuid)
         self._pump_feedback()
         return None if rr is None else (int(rr.status), int(rr.result.error_code), rr.result.error_string)
+
+    def request_result(self, handle):
+        uuid = msgdefs.idl_class("unique_identifier_msgs/msg/UUID")(uuid=list(handle.goal_id))
+        with self.lock:
+            self.seq += 1
+            handle.result_seq = self.seq
+        self.result[0].write(self.t.result_rq(client_guid=self.guid, sequence_number=handle.result_seq, goal_id=uuid))
+
+    def poll_result(self, handle):
+        self._pump_feedback()
+        for s in self.result[1].take(N=16):
+            if getattr(s, "client_guid", None) == self.guid and s.sequence_number == getattr(handle, "result_seq", -1):
+                handle.result = (int(s.status), int(s.result.error_code), s.result.error_string)
+        return getattr(handle, "result", None)
 
     def cancel(self, handle, timeout):
         info = msgdefs.idl_class("action_msgs/msg/GoalInfo")(
@@ -275,3 +298,13 @@ class _RclpyImpl:
     def cancel(self, handle, timeout):
         r = self._wait(handle.impl.cancel_goal_async(), timeout)
         return None if r is None else int(r.return_code)
+
+    def request_result(self, handle):
+        handle.future = handle.impl.get_result_async()
+
+    def poll_result(self, handle):
+        f = getattr(handle, "future", None)
+        if f is None or not f.done():
+            return None
+        r = f.result()
+        return int(r.status), int(r.result.error_code), r.result.error_string

@@ -49,3 +49,27 @@ def test_cyclone_peer_drives_the_action(spawn, rust_bin, local_bus):
     assert c.get_result(h, 5.0) == (5, 0, "")
     assert c.cancel(h) == 3                               # ERROR_GOAL_TERMINATED
     assert_alive(ctrl, sim)
+
+
+def test_send_setpoint_sends_a_goal_by_default(spawn, rust_bin, ros_env):
+    """send_setpoint.py without --topic: a goal from the Cyclone peer; exit 0 only on
+    SUCCEEDED (and settled), the result in its JSON, the feedback on stderr; a rejected goal
+    exits 1 with the reason's pointer."""
+    import json
+    import subprocess
+    import sys
+    from rpp_testutil import LAUNCH_SCRIPTS
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller")), name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim")), name="rpp_sim")
+    send = [sys.executable, str(LAUNCH_SCRIPTS / "send_setpoint.py"), "--backend", "cyclonedds", "--timeout", "20"]
+    r = subprocess.run(send + ["--joints", "theta1=0.6,d2=0.4,d3=0.8", "--duration", "1"], env=ros_env,
+                       capture_output=True, text=True, timeout=60)
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    assert out["result"] == {"status": "SUCCEEDED", "error_code": 0, "error_string": "Goal successfully reached!"}, out
+    assert out["settled"] and out["accepted"] and out["action"] == "/rpp_controller/follow_joint_trajectory", out
+    assert "send_setpoint: feedback t=" in r.stderr and "send_setpoint: goal SUCCEEDED" in r.stderr, r.stderr
+    r = subprocess.run(send + ["--joints", "d2=7.0"], env=ros_env, capture_output=True, text=True, timeout=60)
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert r.returncode == 1 and out["accepted"] is False and "rejected" in out["error"], (r.stdout, r.stderr)
+    assert_alive(ctrl, sim)

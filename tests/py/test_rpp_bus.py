@@ -335,7 +335,7 @@ def test_round_trip_controller_state_and_diagnostics(local_bus):
 
 
 def _run(args, env, timeout=30):
-    return subprocess.run([sys.executable, str(SEND)] + args, env=env, capture_output=True, text=True,
+    return subprocess.run([sys.executable, str(SEND), "--topic"] + args, env=env, capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -467,7 +467,7 @@ def test_send_setpoint_waits_for_the_controllers_own_reader(local_bus, spawn):
     while "ready" not in rec.stdout() and time.monotonic() < deadline:
         assert rec.popen.poll() is None, rec.log()
         time.sleep(0.05)
-    proc = spawn([sys.executable, str(SEND), "--ns", "/arm", "--joints", "theta1=0.1,d2=0.5,d3=1.0",
+    proc = spawn([sys.executable, str(SEND), "--topic", "--ns", "/arm", "--joints", "theta1=0.1,d2=0.5,d3=1.0",
                   "--no-watch", "--match-timeout", "10", "--timeout", "15"], name="send_setpoint")
     # the old behaviour had sent to the recorder by now (its start, first match + 0.25 s)
     deadline = time.monotonic() + 2.5
@@ -496,7 +496,7 @@ def test_send_setpoint_without_a_controller_state_writer_sends_after_the_match_t
     got = []
     bus.subscription("rpp_controller/joint_trajectory", JT, got, reliable=True, depth=10)
     t0 = time.monotonic()
-    proc = spawn([sys.executable, str(SEND), "--ns", "/arm", "--joints", "theta1=0.1",
+    proc = spawn([sys.executable, str(SEND), "--topic", "--ns", "/arm", "--joints", "theta1=0.1",
                   "--no-watch", "--match-timeout", "2", "--timeout", "15"], name="send_setpoint")
     deadline = time.monotonic() + 30
     while proc.popen.poll() is None and time.monotonic() < deadline:
@@ -516,7 +516,7 @@ def test_send_setpoint_step_settles_on_fake_controller(local_bus, spawn, stamps)
     bias = {"theta1": 0.0005, "d2": -0.001, "d3": 0.0}
     arm = FakeArm(local_bus("fake_arm", "/arm"), names, {n: 0.0 for n in names}, bias=bias, speed=1.0,
                   stamps=stamps)
-    proc = spawn([sys.executable, str(SEND), "--ns", "/arm", "--joints", "theta1=10deg,d2=0.5,d3=1.0",
+    proc = spawn([sys.executable, str(SEND), "--topic", "--ns", "/arm", "--joints", "theta1=10deg,d2=0.5,d3=1.0",
                   "--timeout", "15"], name="send_setpoint")
     rc = arm.run_until_exit(proc, 40)
     assert rc == 0, proc.log()
@@ -547,7 +547,7 @@ def test_send_setpoint_path_message_and_timeout(local_bus, spawn):
     names = ["theta1", "d2"]
     arm = FakeArm(local_bus("fake_arm2", "/"), names, {n: 0.0 for n in names},
                   bias={"d2": 0.01}, speed=2.0, extra=False)
-    proc = spawn([sys.executable, str(SEND), "--joints", "theta1=0.2,d2=0.4", "--duration", "0.5",
+    proc = spawn([sys.executable, str(SEND), "--topic", "--joints", "theta1=0.2,d2=0.4", "--duration", "0.5",
                   "--via", "theta1=0.1,d2=0.2@0.2", "--via", "theta1=15deg,d2=0.3@0.4",
                   "--timeout", "2", "--tolerance", "0.001,theta1=0.05deg"], name="send_setpoint")
     rc = arm.run_until_exit(proc, 30)

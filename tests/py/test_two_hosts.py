@@ -141,7 +141,7 @@ def _in(ns, cmd):
 def _setpoint(env, ns, q):
     joints = ",".join(f"{n}={v!r}" for n, v in zip(JOINTS, q))
     r = subprocess.run(_in(ns, [sys.executable, REPO / "launch_scripts" / "send_setpoint.py", "--joints", joints,
-                                "--no-watch", "--timeout", "15", "--backend", "cyclonedds"]),
+                                "--topic", "--no-watch", "--timeout", "15", "--backend", "cyclonedds"]),
                        env=env, capture_output=True, text=True, timeout=40)
     assert r.returncode == 0, f"send_setpoint: rc {r.returncode}\n{r.stdout}\n{r.stderr}"
     return time.time()

@@ -14,7 +14,8 @@ network namespace.
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
   server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
   each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
-  this action and these joints; the README's rclpy example reaches its goal.
+  this action and these joints; the README's rclpy example reaches its goal;
+  ``send_setpoint.py`` sends a goal by default (rclpy) and exits 0 on SUCCEEDED.
 """
 from __future__ import annotations
 
@@ -157,6 +158,19 @@ def test_readme_example_reaches_its_goal(open_config, bins, tmp_path):
         ru.start_nodes(ros, bins)
         r = ros.run(["python3", script], timeout=60)
         assert r.stdout.strip().endswith("Goal successfully reached!"), f"{r.describe()} [{ros.describe()}]"
+
+
+@pytest.mark.parametrize("cfg", ru.LOCALHOST_CONFIGS, ids=lambda c: c.id)
+def test_send_setpoint_goal_with_rclpy(cfg, open_config, bins, tmp_path):
+    """send_setpoint.py's default: a goal through rclpy's ActionClient; exit 0 on SUCCEEDED."""
+    with open_config(cfg, tmp_path) as ros:
+        ru.start_nodes(ros, bins)
+        r = ros.run(["python3", ru.LAUNCH_SCRIPTS / "send_setpoint.py", "--joints", "theta1=0.7,d2=0.3,d3=0.6",
+                     "--duration", "1", "--timeout", "20"], timeout=60)
+        out = json.loads(r.stdout.strip().splitlines()[-1]) if r.stdout.strip() else {}
+        assert r.rc == 0 and out.get("backend") == "rclpy", f"{r.describe()} [{ros.describe()}]"
+        assert out["result"]["status"] == "SUCCEEDED" and out["settled"], out
+        assert "send_setpoint: feedback t=" in r.stderr, r.stderr
 
 
 def test_action_cli(open_config, bins, tmp_path):

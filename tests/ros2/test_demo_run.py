@@ -41,7 +41,8 @@ TOPICS = ["/joint_states", "/joint_commands", "/rpp_controller/controller_state"
 # recorded as well, so the analysis finds the setpoint; compared by count only
 EXTRA = ["/rpp_controller/joint_trajectory"]
 TARGET = {"theta1": math.radians(10.0), "d2": 0.5, "d3": 1.0}
-SETPOINT_ARGS = ["--joints", "theta1=10deg,d2=0.5,d3=1.0"]
+# the bags record the setpoint on the topic: --topic (the action is test_action.py's)
+SETPOINT_ARGS = ["--topic", "--joints", "theta1=10deg,d2=0.5,d3=1.0"]
 TOL = 2e-3
 # Fast DDS in a network namespace too with RPP_ROS2_FULL=1 (+45 s)
 DEMO_CONFIGS = ru.LOCALHOST_CONFIGS + ([ru.Config(ru.FASTRTPS, "netns")] if ru.FULL else [])
