@@ -12,7 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::action::goals::{self, status, GoalId, Goals, Outcome, ResultQuery};
+use crate::action::goals::{status, GoalId, Goals, Outcome, ResultQuery};
 use crate::action::{error_code, text};
 use crate::ros::msgs::{
     Duration, GoalInfo, GoalStatus, GoalStatusArray, Header, JointComponentTolerance, JointTolerance, JointTrajectory,
@@ -432,6 +432,3 @@ enum Decoded {
     Cancel(u64, CancelGoalRequest),
     GetResult(u64, GetResultRequest),
 }
-
-/// The goals' retention, for the docs.
-pub const RESULT_RETENTION_S: i64 = goals::RESULT_RETENTION_NS / 1_000_000_000;

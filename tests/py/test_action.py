@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("cyclonedds")
 
-from node_util import assert_alive, ros_cmd  # noqa: E402
+from node_util import Peer, assert_alive, ros_cmd  # noqa: E402
 
 ACTION = "/rpp_controller/follow_joint_trajectory"
 
@@ -48,6 +48,14 @@ def test_cyclone_peer_drives_the_action(spawn, rust_bin, local_bus):
     assert c.cancel(h) == 0
     assert c.get_result(h, 5.0) == (5, 0, "")
     assert c.cancel(h) == 3                               # ERROR_GOAL_TERMINATED
+    # /diagnostics counts them: 2 accepted, 1 rejected, 1 succeeded, 1 canceled
+    peer = Peer(local_bus("diag_peer"))
+    peer.listen_diagnostics()
+    want = {"action_goals_accepted": "2", "action_goals_rejected": "1", "action_goals_succeeded": "1",
+            "action_goals_aborted": "0", "action_goals_canceled": "1"}
+    d = peer.wait_diag("/rpp_controller: control loop", lambda d: all(d.values.get(k) == v for k, v in want.items()), 5.0,
+                       f"/diagnostics with {want}")
+    assert "goal rejected" in d.values.get("last_rejection", ""), d.values
     assert_alive(ctrl, sim)
 
 

@@ -12,7 +12,7 @@ network namespace.
 * ``test_goals_back_to_back_while_recording`` (LOCALHOST configurations) — ten goals while
   rpp_record records: all SUCCEED, no joint state lost (simulated time: stamps 1 ms apart).
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
-  server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; fresh ``ros2 action send_goal`` processes (5; 20 with RPP_ROS2_FULL=1)
+  server with its type, ``ros2 topic info -v`` the feedback and status topics' type hashes; 20 fresh ``ros2 action send_goal`` processes
   each end SUCCEEDED, none hangs; ``launch_scripts/config/moveit_controllers.yaml`` names
   this action and these joints; the README's rclpy example reaches its goal;
   ``send_setpoint.py`` sends a goal by default (rclpy) and exits 0 on SUCCEEDED.
@@ -174,7 +174,7 @@ def test_send_setpoint_goal_with_rclpy(cfg, open_config, bins, tmp_path):
 
 
 def test_action_cli(open_config, bins, tmp_path):
-    runs = 20 if ru.FULL else 5
+    runs = 20
     for cfg in [c for c in ru.ALL_CONFIGS if c.discovery != "netns"]:
         with open_config(cfg, tmp_path / cfg.id) as ros:
             sim, ctl = ru.start_nodes(ros, bins)

@@ -46,11 +46,22 @@ impl Rejections {
     }
 }
 
+/// How the action's goals went (`/diagnostics` `action_goals_*`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct GoalCounts {
+    pub accepted: u64,
+    pub rejected: u64,
+    pub succeeded: u64,
+    pub aborted: u64,
+    pub canceled: u64,
+}
+
 pub(super) fn diagnostics(
     shared: &Shared,
     fqn: &str,
     p: &ControllerParams,
     rej: &Rejections,
+    goals: &GoalCounts,
     mode: &str,
 ) -> DiagnosticArray {
     let s = shared.stats.snapshot();
@@ -72,6 +83,11 @@ pub(super) fn diagnostics(
         kv("lifecycle", if active { "active" } else { "inactive" }),
         kv("inactive_cycles", shared.inactive_cycles.load(Relaxed)),
         kv("trajectories_dropped_inactive", rej.dropped_inactive),
+        kv("action_goals_accepted", goals.accepted),
+        kv("action_goals_rejected", goals.rejected),
+        kv("action_goals_succeeded", goals.succeeded),
+        kv("action_goals_aborted", goals.aborted),
+        kv("action_goals_canceled", goals.canceled),
         kv("mode", mode),
         kv("rate_hz", p.rate_hz),
         kv("watchdog", if stale { "stale" } else { "ok" }),

@@ -11,7 +11,7 @@ use futures::stream::{LocalBoxStream, StreamExt};
 use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
-use super::diagnostics::{diagnostics, Rejections};
+use super::diagnostics::{diagnostics, GoalCounts, Rejections};
 use super::rt_loop::RtLoop;
 use super::shared::{GoalSample, Shared};
 use super::{create_topics, shut_down, start_threads, Threads, Topics};
@@ -60,8 +60,8 @@ pub(super) struct Io {
     /// The executing goal's judge (a topic trajectory during the goal keeps it).
     judge: Option<GoalJudge>,
     seen_verdict: u64,
-    seen_goal_sample: u64,
     next_feedback_ns: i64,
+    goal_counts: GoalCounts,
 }
 
 impl Io {
@@ -76,8 +76,8 @@ impl Io {
             action,
             judge: None,
             seen_verdict: 0,
-            seen_goal_sample: 0,
             next_feedback_ns: 0,
+            goal_counts: GoalCounts::default(),
             running: None,
             inline: None,
             rejections: Rejections::default(),
@@ -204,19 +204,30 @@ impl Io {
         }
         for e in action.take_events() {
             match e {
-                Event::Accepted(id) => info!("goal {} accepted", short_id(&id)),
+                Event::Accepted(id) => {
+                    self.goal_counts.accepted += 1;
+                    info!("goal {} accepted", short_id(&id))
+                }
                 Event::Rejected(reason) => {
+                    self.goal_counts.rejected += 1;
                     warn!("goal rejected: {reason}");
                     self.rejections
                         .push(format!("follow_joint_trajectory: goal rejected: {reason}"));
                 }
-                Event::Finished(id, o) => info!(
-                    "goal {} ended: status {}, error_code {}, \"{}\"",
-                    short_id(&id),
-                    o.status,
-                    o.error_code,
-                    o.error_string
-                ),
+                Event::Finished(id, o) => {
+                    match o.status {
+                        status::SUCCEEDED => self.goal_counts.succeeded += 1,
+                        status::CANCELED => self.goal_counts.canceled += 1,
+                        _ => self.goal_counts.aborted += 1,
+                    }
+                    info!(
+                        "goal {} ended: status {}, error_code {}, \"{}\"",
+                        short_id(&id),
+                        o.status,
+                        o.error_code,
+                        o.error_string
+                    )
+                }
             }
         }
         self.action = Some(action);
@@ -225,8 +236,7 @@ impl Io {
     /// The executing goal's feedback from the loop's last cycle: every joint's desired,
     /// actual and error positions and velocities (JTC's layout).
     fn feedback(&mut self, now: i64) -> Option<Feedback> {
-        let (seq, g): (u64, GoalSample) = self.running.as_ref()?.shared.goal_sample.read()?;
-        self.seen_goal_sample = seq;
+        let (_, g): (u64, GoalSample) = self.running.as_ref()?.shared.goal_sample.read()?;
         if self.judge.map(|j| j.token) != Some(g.token) {
             return None;
         }
@@ -386,6 +396,7 @@ impl ManagedNode for Io {
             &self.start.fqn,
             &self.start.params,
             &self.rejections,
+            &self.goal_counts,
             &md,
         ));
     }
