@@ -17,7 +17,10 @@ ran (the test judges the numbers). Cases:
   ABORTED / GOAL_TOLERANCE_VIOLATED;
 * ``preempt``: a second goal during the first → the first ABORTED / INVALID_GOAL at once;
 * ``cancel``: cancel during the move → CANCELED, the arm holding; cancel codes;
-* ``burst``: ten goals back to back, each awaited.
+* ``burst``: ten goals back to back, each awaited;
+* ``deactivate``: deactivate during a goal → ABORTED / INVALID_GOAL with JTC's text, goals
+  rejected while inactive, activate again;
+* ``topic_during_goal``: a trajectory on the topic during a goal → the goal judged against it.
 """
 from __future__ import annotations
 
@@ -223,6 +226,49 @@ def case_cancel(p: Probe) -> dict:
             "terminated_code": again.return_code if again else None}
 
 
+def case_deactivate(p: Probe) -> dict:
+    """Deactivate during a goal: ABORTED with JTC's text, goals rejected while inactive, then
+    activate again."""
+    from lifecycle_msgs.srv import ChangeState
+    cs = p.node.create_client(ChangeState, "/rpp_controller/change_state")
+    if not cs.wait_for_service(timeout_sec=10):
+        return {"error": "no change_state"}
+
+    def transition(tid: int):
+        req = ChangeState.Request()
+        req.transition.id = tid
+        r = p.wait(cs.call_async(req))
+        return bool(r and r.success)
+
+    q0 = p.position()
+    h = p.send(goal([(3.0, [q0[0], 0.8 if q0[1] < 0.5 else 0.2, q0[2]])]))
+    time.sleep(0.5)
+    out = {"accepted": bool(h and h.accepted), "deactivated": transition(4)}
+    out["result"] = p.result(h, 5) if h and h.accepted else None
+    g = p.send(goal([(0.5, [q0[0], 0.5, q0[2]])]))
+    out["accepted_while_inactive"] = bool(g and g.accepted)
+    out["reactivated"] = transition(3)
+    time.sleep(0.3)
+    return out
+
+
+def case_topic_during_goal(p: Probe) -> dict:
+    """A trajectory on the topic during a goal: the goal is judged against it."""
+    from trajectory_msgs.msg import JointTrajectory
+    pub = p.node.create_publisher(JointTrajectory, "/rpp_controller/joint_trajectory", 10)
+    end = time.monotonic() + 10
+    while pub.get_subscription_count() == 0 and time.monotonic() < end:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    q0 = p.position()
+    h = p.send(goal([(2.0, [q0[0], 0.8, q0[2]])], goal_tol={j: 0.02 for j in JOINTS}, goal_time=3.0))
+    time.sleep(0.3)
+    pub.publish(JointTrajectory(joint_names=JOINTS, points=[
+        JointTrajectoryPoint(positions=[q0[0], 0.3, q0[2]], time_from_start=dur(0.5))]))
+    res = p.result(h) if h and h.accepted else None
+    return {"accepted": bool(h and h.accepted), "result": res, "final": p.position()}
+
+
 def case_burst(p: Probe) -> dict:
     """Ten goals back to back, each awaited."""
     q0 = p.position()
@@ -244,7 +290,8 @@ def _info(uuid: bytes):
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("case", nargs="+", choices=["success", "rejections", "path", "goal_time", "preempt", "cancel", "burst"])
+    ap.add_argument("case", nargs="+", choices=["success", "rejections", "path", "goal_time", "preempt", "cancel", "burst",
+                                             "deactivate", "topic_during_goal"])
     ap.add_argument("--action", default="/rpp_controller/follow_joint_trajectory")
     ap.add_argument("--timeout", type=float, default=30.0)
     a = ap.parse_args()

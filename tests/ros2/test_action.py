@@ -8,7 +8,8 @@ network namespace.
   repeated ``get_result``, a late subscriber of the transient-local status; every rejection
   rule; a path tolerance abort and a goal-time abort with JTC's codes and strings; preemption
   (the first goal's result at once); cancel (CANCELED, empty result, the arm holding) with
-  the cancel service's codes.
+  the cancel service's codes; a topic trajectory during a goal (judged against it);
+  deactivation during a goal (ABORTED with JTC's text; goals rejected while inactive).
 * ``test_goals_back_to_back_while_recording`` (LOCALHOST configurations) — ten goals while
   rpp_record records: all SUCCEED, no joint state lost (simulated time: stamps 1 ms apart).
 * ``test_action_cli`` (LOCALHOST configurations) — ``ros2 action list -t`` / ``info`` show the
@@ -29,7 +30,7 @@ import ros_util as ru
 
 PROBE = ru.REPO_ROOT / "tests" / "ros2" / "action_probe.py"
 ACTION = "/rpp_controller/follow_joint_trajectory"
-CASES = ["success", "rejections", "path", "goal_time", "preempt", "cancel"]
+CASES = ["success", "rejections", "path", "goal_time", "preempt", "cancel", "topic_during_goal", "deactivate"]
 
 
 def _cases(r) -> dict:
@@ -88,6 +89,16 @@ def test_action_rclpy(cfg, open_config, bins, tmp_path):
         assert c["result"] == {"status": 5, "error_code": 0, "error_string": ""}, c
         assert c["hold_drift"] < 2e-3, c
         assert (c["unknown_code"], c["terminated_code"]) == (2, 3), c
+
+        t = got["topic_during_goal"]
+        assert t["accepted"] and t["result"]["status"] == 4, t
+        assert abs(t["final"][1] - 0.3) < 0.02, t          # the topic's target, not the goal's 0.8
+
+        d = got["deactivate"]
+        assert d["accepted"] and d["deactivated"] and d["reactivated"], d
+        assert d["result"] == {"status": 6, "error_code": -1,
+                               "error_string": "Current goal cancelled during deactivate transition."}, d
+        assert d["accepted_while_inactive"] is False, d
         assert ctl.poll() is None and sim.poll() is None, ctl.log()
 
 
