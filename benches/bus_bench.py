@@ -171,46 +171,47 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         floor_during=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn,rustdds=off,ros2_client=off")
-    rec = rec_dir = rec_log = None
+    rec = rec_dir = rec_log = ctl = sim = fl = None
     if record:
         rec_dir = Path(tempfile.mkdtemp(prefix="bus_bench_rec_"))
         rec_log = open(rec_dir / "rpp_record.log", "w+")
         # started first, so it has matched the publishers before they publish
         rec = subprocess.Popen([str(bin_dir / "rpp_record"), *RECORDED, "-o", str(rec_dir / "bag")], stdout=rec_log,
                                stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
-    viewer = ViewClient(bin_dir, env, 8790 + domain % 100) if view else None
-    common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
-    ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
-    # the floor beside the controller, for as long as the controller's statistics run (its
-    # whole life): a stall of the whole VM hits both at the same moment
-    fl = subprocess.Popen([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds + 1.0),
-                           "--priority", str(priority)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          start_new_session=True) if floor_during and not sim_time else None
-    time.sleep(1.0)
-    if sim_time:
-        # the setpoint first, then the plant (lockstep starts with the first state)
-        subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
-                        "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
-    sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                           env=env, start_new_session=True)
-    t0 = time.monotonic()
-    if not sim_time:
-        time.sleep(1.0)
-        subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
-                        "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
-    if viewer:
-        viewer.connect()
-        rec = viewer.proc       # its CPU is measured like the recorder's
-    # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
-    rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
-    n0 = viewer.n if viewer else 0
-    time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
-    rss = vm_hwm_kb(ctl.pid)
-    wall = time.monotonic() - t0
-    rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
-    n1 = viewer.n if viewer else 0
+    viewer = None
     try:
+        viewer = ViewClient(bin_dir, env, 8790 + domain % 100) if view else None
+        common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
+        ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+        # the floor beside the controller, for as long as the controller's statistics run (its
+        # whole life): a stall of the whole VM hits both at the same moment
+        fl = subprocess.Popen([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds + 1.0),
+                               "--priority", str(priority)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                              start_new_session=True) if floor_during and not sim_time else None
+        time.sleep(1.0)
+        if sim_time:
+            # the setpoint first, then the plant (lockstep starts with the first state)
+            subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
+                            "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+        sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               env=env, start_new_session=True)
+        t0 = time.monotonic()
+        if not sim_time:
+            time.sleep(1.0)
+            subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
+                            "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
+        if viewer:
+            viewer.connect()
+            rec = viewer.proc       # its CPU is measured like the recorder's
+        # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
+        rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        n0 = viewer.n if viewer else 0
+        time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
+        rss = vm_hwm_kb(ctl.pid)
+        wall = time.monotonic() - t0
+        rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        n1 = viewer.n if viewer else 0
         for p in (ctl, sim):
             os.killpg(p.pid, signal.SIGINT)
         out_ctl = ctl.communicate(timeout=10)[0]
@@ -226,7 +227,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             lines = [ln for ln in rec_log.read().splitlines() if ln.startswith("rpp_record:")]
             rec_line = lines[-1] if lines else None
     finally:
-        for p in (ctl, sim, rec, fl):
+        for p in (ctl, sim, rec, fl, viewer.proc if viewer else None):
             if p is not None and p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5)

@@ -8,6 +8,8 @@ ROS_DOMAIN_ID 150, LOCALHOST):
 
 Each goal moves d2 between 0.3 and 0.7 m in 0.4 s (goal tolerance 0.02 m) and is awaited;
 prints `goals N, succeeded M` to stderr at the end. Uses the Cyclone peer (rpp_bus.action).
+`--poll-only` runs the same client without goals (its polling alone), for telling the client's
+share of the cost from the server's.
 """
 from __future__ import annotations
 
@@ -24,14 +26,24 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--domain", type=int, default=150)
     ap.add_argument("--action", default="/rpp_controller/follow_joint_trajectory")
+    ap.add_argument("--poll-only", action="store_true",
+                    help="the client's own load without goals: match the server, then poll its readers "
+                         "every 5 ms as while awaiting a result (separates the client's cost from the server's)")
     a = ap.parse_args()
     from rpp_bus import Bus
     from rpp_bus.action import FollowJointTrajectoryClient
     end = time.monotonic() + a.seconds
     bus = Bus("goal_loop", domain_id=a.domain, backend="cyclonedds")
     c = FollowJointTrajectoryClient(bus, a.action)
-    n = ok = 0
-    while time.monotonic() < end:
+    n = ok = polls = 0
+    while a.poll_only and time.monotonic() < end:
+        c.wait_for_server(1.0)
+        while time.monotonic() < end:
+            c._impl._pump_feedback()
+            c._impl.result[1].take(N=16)
+            polls += 1
+            time.sleep(0.005)
+    while not a.poll_only and time.monotonic() < end:
         if not c.wait_for_server(1.0):
             continue
         goal = {"trajectory": {"joint_names": ["d2"], "points": [
@@ -45,7 +57,7 @@ def main() -> int:
         else:
             time.sleep(0.1)
     bus.close()
-    print(f"goals {n}, succeeded {ok}", file=sys.stderr)
+    print(f"goals {n}, succeeded {ok}" + (f", polls {polls}" if a.poll_only else ""), file=sys.stderr)
     return 0
 
 
