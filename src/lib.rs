@@ -6,6 +6,7 @@
 pub mod action;
 pub mod control;
 pub mod gains;
+pub mod ident;
 pub mod model;
 pub mod node;
 pub mod params;

@@ -7,6 +7,7 @@
 //! rpp_tune --controllers fuzzy_pid,adaptive         # only these modes
 //! rpp_tune evaluate --gains FILE [--trace CSV] [--payload KG] [--mass-scale X]
 //!          [--disturbance F1,F2,F3 --disturbance-start S] [--noise POS,VEL --noise-seed N] [--path]
+//!          [--friction-viscous FV1,FV2,FV3] [--friction-coulomb FC1,FC2,FC3] [--plant-model M]
 //! rpp_tune compare --out DIR [--gains A.yaml,B.yaml] [--threads N]   # scenario matrix
 
 use std::collections::BTreeMap;
@@ -21,7 +22,7 @@ use rpp_control::gains::GainSet;
 use rpp_control::model::ModelParams;
 use rpp_control::report;
 use rpp_control::sim::{run_episode, EpisodeMetrics, Plant, Scenario, Trace};
-use rpp_control::tune::eval::{compare_matrix, evaluate_gain_set, ScenarioSpec};
+use rpp_control::tune::eval::{compare_matrix, evaluate_gain_set_on, ScenarioSpec};
 use rpp_control::tune::job::{run_stage, StageResult};
 use rpp_control::tune::objective::{episode_cost, ObjectiveConfig, Stage};
 use rpp_control::tune::presets::TuneSettings;
@@ -154,6 +155,18 @@ fn parse_disturbance(text: &str) -> Result<[f64; 3], String> {
     parse_floats::<3>(text, "F1,F2,F3 in N·m, N, N")
 }
 
+fn parse_friction(text: &str) -> Result<[f64; 3], String> {
+    let v = parse_floats::<3>(text, "three friction coefficients F1,F2,F3")?;
+    match v.iter().position(|f| *f < 0.0) {
+        Some(i) => Err(format!(
+            "component {} = {} is negative (friction dissipates)",
+            i + 1,
+            v[i]
+        )),
+        None => Ok(v),
+    }
+}
+
 fn parse_noise(text: &str) -> Result<[f64; 2], String> {
     let v = parse_floats::<2>(text, "POS_STD,VEL_STD")?;
     if v.iter().any(|x| *x < 0.0) {
@@ -196,6 +209,13 @@ struct ScenarioArgs {
     /// then hold) instead of the Table 4 step.
     #[arg(long)]
     path: bool,
+    /// The plant's viscous friction per joint (N·m·s/rad, N·s/m, N·s/m), unknown to the
+    /// controller unless its model has it.
+    #[arg(long, value_name = "FV1,FV2,FV3", value_parser = parse_friction)]
+    friction_viscous: Option<[f64; 3]>,
+    /// The plant's Coulomb friction per joint (N·m, N, N), smooth sign tanh(q̇/0.01).
+    #[arg(long, value_name = "FC1,FC2,FC3", value_parser = parse_friction)]
+    friction_coulomb: Option<[f64; 3]>,
 }
 
 impl ScenarioArgs {
@@ -209,6 +229,8 @@ impl ScenarioArgs {
             noise_velocity_std: self.noise.map_or(0.0, |n| n[1]),
             noise_seed: self.noise_seed.unwrap_or(0),
             path: self.path,
+            friction_viscous: self.friction_viscous.unwrap_or([0.0; 3]),
+            friction_coulomb: self.friction_coulomb.unwrap_or([0.0; 3]),
         };
         s.validate().map_err(anyhow::Error::msg)?;
         Ok(s)
@@ -248,6 +270,10 @@ struct EvalArgs {
     trace: Option<PathBuf>,
     #[command(flatten)]
     scenario: ScenarioArgs,
+    /// The plant's nominal model (preset or file) before --payload, --mass-scale and
+    /// friction; default: the controller's (--model).
+    #[arg(long)]
+    plant_model: Option<String>,
     /// Node name whose section of the gain file is read.
     #[arg(long, default_value = "/rpp_controller")]
     node: String,
@@ -766,8 +792,21 @@ fn evaluate(a: EvalArgs) -> Result<()> {
     let set = GainSet::from_file(&a.gains, &a.node)?;
     let base: Scenario = settings.objective.scenarios[0].clone();
     let mut trace = Trace::default();
-    let ev = evaluate_gain_set(&params, &set, &base, &spec, settings.objective.saturate, &mut trace, 0)
-        .with_context(|| format!("{}", a.gains.display()))?;
+    let plant = match &a.plant_model {
+        Some(m) => ModelParams::load(m).with_context(|| format!("--plant-model {m}"))?,
+        None => params.clone(),
+    };
+    let ev = evaluate_gain_set_on(
+        &params,
+        &plant,
+        &set,
+        &base,
+        &spec,
+        settings.objective.saturate,
+        &mut trace,
+        0,
+    )
+    .with_context(|| format!("{}", a.gains.display()))?;
     if let Some(p) = &a.trace {
         write(p, &report::trace_csv(&trace, &params.joint_names()))?;
     }

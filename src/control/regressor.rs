@@ -94,6 +94,7 @@ pub fn dynamics_of(theta: &Theta, g: f64) -> Dynamics {
         m_rad: theta[idx::M_RAD],
         c3,
         g,
+        friction: crate::model::Friction::NONE,
     }
 }
 
@@ -215,5 +216,128 @@ impl ThetaBounds {
             t[k] = t[k].clamp(self.lower[k], self.upper[k]);
         }
         t
+    }
+}
+
+/// Number of parameters identified from data: the five rigid-body base parameters
+/// θ_0..θ_4 of [`Theta`] and the six friction coefficients (F_v,1..3, F_c,1..3).
+pub const N_ID: usize = 11;
+
+/// The identification parameter vector θ_id = (J_a, h, μ, m_lift, m_rad, F_v1, F_v2, F_v3,
+/// F_c1, F_c2, F_c3).
+pub type IdTheta = SVector<f64, N_ID>;
+
+/// The identification regressor (3 × [`N_ID`]).
+pub type IdRegressor = SMatrix<f64, 3, N_ID>;
+
+/// Names of θ_id's entries, with their units.
+pub const ID_NAMES: [&str; N_ID] = [
+    "j_a_kg_m2",
+    "h_kg_m",
+    "mu_kg",
+    "m_lift_kg",
+    "m_rad_kg",
+    "viscous_theta1_n_m_s_rad",
+    "viscous_d2_n_s_m",
+    "viscous_d3_n_s_m",
+    "coulomb_theta1_n_m",
+    "coulomb_d2_n",
+    "coulomb_d3_n",
+];
+
+/// Which θ_id entries are physically ≥ 0 (all but h, the signed first moment).
+pub const ID_NONNEGATIVE: [bool; N_ID] = [true, false, true, true, true, true, true, true, true, true, true];
+
+/// First index of the friction coefficients in θ_id.
+pub const ID_FRICTION: usize = idx::BIAS;
+
+/// θ_id of a model: its base parameters and its friction.
+pub fn id_theta_of(d: &Dynamics) -> IdTheta {
+    let t = theta_of(d);
+    let mut x = IdTheta::zeros();
+    for k in 0..ID_FRICTION {
+        x[k] = t[k];
+    }
+    for i in 0..3 {
+        x[ID_FRICTION + i] = d.friction.viscous[i];
+        x[ID_FRICTION + 3 + i] = d.friction.coulomb[i];
+    }
+    x
+}
+
+/// The model of θ_id (c3 = h / μ, J0 = J_a − h² / μ; needs μ > 0) with smoothing `epsilon`.
+pub fn dynamics_of_id(x: &IdTheta, g: f64, epsilon: [f64; 3]) -> Dynamics {
+    let mut t = Theta::zeros();
+    for k in 0..ID_FRICTION {
+        t[k] = x[k];
+    }
+    let mut d = dynamics_of(&t, g);
+    d.friction = crate::model::Friction {
+        viscous: [x[ID_FRICTION], x[ID_FRICTION + 1], x[ID_FRICTION + 2]],
+        coulomb: [x[ID_FRICTION + 3], x[ID_FRICTION + 4], x[ID_FRICTION + 5]],
+        epsilon,
+    };
+    d
+}
+
+/// Y_id(q, q̇, q̈) with Y_id θ_id = D(q) q̈ + C(q, q̇) q̇ + G(q) + τ_f(q̇): the first five
+/// columns of [`regressor`] at v = q̇, a = q̈, then diag(q̇) and diag(tanh(q̇ ⊘ ε)).
+#[inline]
+pub fn id_regressor(
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+    qdd: &Vector3<f64>,
+    g: f64,
+    epsilon: &[f64; 3],
+) -> IdRegressor {
+    let y = regressor(q, qd, qd, qdd, g);
+    let mut out = IdRegressor::zeros();
+    for r in 0..3 {
+        for k in 0..ID_FRICTION {
+            out[(r, k)] = y[(r, k)];
+        }
+        out[(r, ID_FRICTION + r)] = qd[r];
+        out[(r, ID_FRICTION + 3 + r)] = (qd[r] / epsilon[r]).tanh();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Friction, ModelParams};
+
+    #[test]
+    fn friction_columns_reproduce_the_inverse_dynamics_with_friction() {
+        let d = ModelParams::preset("physical")
+            .unwrap()
+            .dynamics()
+            .with_payload(5.0)
+            .with_friction(Friction {
+                viscous: [0.5, 20.0, 10.0],
+                coulomb: [0.3, 8.0, 4.0],
+                epsilon: [0.01, 0.02, 0.03],
+            });
+        let x = id_theta_of(&d);
+        for (q, qd, qdd) in [
+            ([0.3, 0.5, 0.7], [0.4, -0.2, 0.3], [1.0, -2.0, 0.5]),
+            ([-1.0, 0.1, 0.3], [-0.005, 0.01, -0.02], [0.0, 3.0, -1.0]),
+        ] {
+            let (q, qd, qdd) = (Vector3::from(q), Vector3::from(qd), Vector3::from(qdd));
+            let tau = d.inverse(&q, &qd, &qdd);
+            let y = id_regressor(&q, &qd, &qdd, d.g, &d.friction.epsilon) * x;
+            assert!((y - tau).amax() < 1e-12 * (1.0 + tau.amax()), "{y} vs {tau}");
+        }
+        let back = dynamics_of_id(&x, d.g, d.friction.epsilon);
+        for (a, b) in [
+            (back.j0, d.j0),
+            (back.mu, d.mu),
+            (back.c3, d.c3),
+            (back.m_lift, d.m_lift),
+            (back.m_rad, d.m_rad),
+        ] {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        assert_eq!(back.friction, d.friction);
     }
 }

@@ -64,17 +64,21 @@ impl Dynamics {
         Vector3::new(0.0, self.m_lift * self.g, 0.0)
     }
 
-    /// Inverse dynamics τ = D(q) q̈ + C(q, q̇) q̇ + G(q).
+    /// Inverse dynamics τ = D(q) q̈ + C(q, q̇) q̇ + G(q) + τ_f(q̇) (τ_f: [`Self::friction`]).
     #[inline]
     pub fn inverse(&self, q: &Vector3<f64>, qd: &Vector3<f64>, qdd: &Vector3<f64>) -> Vector3<f64> {
-        self.mass_diagonal(q).component_mul(qdd) + self.coriolis_vector(q, qd) + self.gravity(q)
+        self.mass_diagonal(q).component_mul(qdd)
+            + self.coriolis_vector(q, qd)
+            + self.gravity(q)
+            + self.friction.force(qd)
     }
 
-    /// Forward dynamics q̈ = D(q)⁻¹ (τ − C(q, q̇) q̇ − G(q)); D is diagonal and positive,
-    /// so componentwise: θ̈1 = (τ1 − 2 μ r ḋ3 θ̇1) / (J0 + μ r²), d̈2 = f2 / m_lift − g,
-    /// d̈3 = (f3 + μ r θ̇1²) / m_rad.
+    /// Forward dynamics q̈ = D(q)⁻¹ (τ − C(q, q̇) q̇ − G(q) − τ_f(q̇)); D is diagonal and
+    /// positive, so componentwise (with τ' = τ − τ_f): θ̈1 = (τ'1 − 2 μ r ḋ3 θ̇1) / (J0 + μ r²),
+    /// d̈2 = f'2 / m_lift − g, d̈3 = (f'3 + μ r θ̇1²) / m_rad.
     #[inline]
     pub fn forward(&self, q: &Vector3<f64>, qd: &Vector3<f64>, tau: &Vector3<f64>) -> Vector3<f64> {
+        let tau = &(tau - self.friction.force(qd));
         let r = q[2] + self.c3;
         let mr = self.mu * r;
         Vector3::new(

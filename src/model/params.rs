@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::friction::Friction;
+
 /// The shipped `physical` preset (file `launch_scripts/config/model_physical.yaml`).
 pub const PHYSICAL_PRESET_YAML: &str = include_str!("../../launch_scripts/config/model_physical.yaml");
 /// The shipped `paper` preset (file `launch_scripts/config/model_paper.yaml`).
@@ -99,6 +101,29 @@ pub struct ModelParams {
     pub links: [LinkSpec; 3],
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paper: Option<PaperInertia>,
+    /// Lumped coefficients identified from data (`rpp_tune identify`): when present they
+    /// replace the ones the formulation computes from the links (the links still give the
+    /// geometry, e.g. for the URDF).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identified: Option<IdentifiedDynamics>,
+    /// Joint friction the model compensates (see [`crate::model::friction`]); none when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<Friction>,
+}
+
+/// The `identified:` block: the lumped coefficients of [`Dynamics`] as estimated from a
+/// recording, with where they came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdentifiedDynamics {
+    pub j0_kg_m2: f64,
+    pub mu_kg: f64,
+    pub c3_m: f64,
+    pub m_lift_kg: f64,
+    pub m_rad_kg: f64,
+    /// What they were identified from (a bag or trace path), for provenance.
+    #[serde(default)]
+    pub source: String,
 }
 
 /// Lumped dynamic coefficients (see module doc). Copy-able and tiny: the hot path uses this.
@@ -116,6 +141,9 @@ pub struct Dynamics {
     pub c3: f64,
     /// g (m/s²).
     pub g: f64,
+    /// Joint friction τ_f(q̇) (zero unless the parameter set or the plant has some).
+    #[serde(default, skip_serializing_if = "Friction::is_zero")]
+    pub friction: Friction,
 }
 
 /// Joint limits as vectors (θ1, d2, d3).
@@ -302,13 +330,63 @@ impl ModelParams {
             }
             _ => {}
         }
+        if let Some(id) = &self.identified {
+            for (v, n) in [
+                (id.j0_kg_m2, "j0_kg_m2"),
+                (id.mu_kg, "mu_kg"),
+                (id.c3_m, "c3_m"),
+                (id.m_lift_kg, "m_lift_kg"),
+                (id.m_rad_kg, "m_rad_kg"),
+            ] {
+                finite(v, format!("identified.{n}"))?;
+            }
+            if id.j0_kg_m2 < 0.0 {
+                return Err(bad("identified.j0_kg_m2".into(), "must be >= 0 (an inertia)"));
+            }
+            for (v, n) in [
+                (id.mu_kg, "mu_kg"),
+                (id.m_lift_kg, "m_lift_kg"),
+                (id.m_rad_kg, "m_rad_kg"),
+            ] {
+                if v <= 0.0 {
+                    return Err(bad(format!("identified.{n}"), "must be > 0 (a mass)"));
+                }
+            }
+        }
+        if let Some(f) = &self.friction {
+            f.validate("friction").map_err(|p| {
+                let (field, problem) = p.split_once(" = ").unwrap_or(("friction", p.as_str()));
+                bad(field.to_string(), &format!("= {problem}"))
+            })?;
+        }
         // D must be positive definite over the whole workspace: J0 + μ r² > 0 always holds
         // with J0 > 0; the radial and lift masses are sums of positive masses.
         Ok(())
     }
 
-    /// The lumped coefficients of this parameter set's formulation.
+    /// The lumped coefficients of this parameter set: the `identified:` block when there is
+    /// one, else the formulation's from the links; with the `friction:` block (none if absent).
     pub fn dynamics(&self) -> Dynamics {
+        let friction = self.friction.unwrap_or_default();
+        if let Some(id) = &self.identified {
+            return Dynamics {
+                j0: id.j0_kg_m2,
+                mu: id.mu_kg,
+                m_lift: id.m_lift_kg,
+                m_rad: id.m_rad_kg,
+                c3: id.c3_m,
+                g: self.gravity_m_s2,
+                friction,
+            };
+        }
+        Dynamics {
+            friction,
+            ..self.link_dynamics()
+        }
+    }
+
+    /// The formulation's lumped coefficients from the links (no friction, `identified:` ignored).
+    pub fn link_dynamics(&self) -> Dynamics {
         let m = [self.links[0].mass_kg, self.links[1].mass_kg, self.links[2].mass_kg];
         match self.formulation {
             Formulation::Physical => Dynamics {
@@ -318,6 +396,7 @@ impl ModelParams {
                 m_rad: m[2],
                 c3: self.links[2].com_m[1],
                 g: self.gravity_m_s2,
+                friction: Friction::NONE,
             },
             Formulation::Paper => {
                 let p = self.paper.as_ref().expect("validated: paper block present");
@@ -328,6 +407,7 @@ impl ModelParams {
                     m_rad: m[2],
                     c3: 0.0,
                     g: self.gravity_m_s2,
+                    friction: Friction::NONE,
                 }
             }
         }
@@ -368,7 +448,13 @@ impl Dynamics {
             m_lift: self.m_lift + payload_kg,
             m_rad: self.m_rad + payload_kg,
             g: self.g,
+            friction: self.friction,
         }
+    }
+
+    /// The same rigid body with friction `f` (the plant's, or the model's compensation).
+    pub fn with_friction(&self, f: Friction) -> Dynamics {
+        Dynamics { friction: f, ..*self }
     }
 
     /// All coefficients scaled masses by `factor` (e.g. 1.2 for +20 %), inertia J0 too.

@@ -149,7 +149,7 @@ pub struct PlantRules {
 impl PlantRules {
     pub fn new(p: &SimParams) -> Self {
         let mut plant = Plant::new(
-            p.model.dynamics().with_payload(p.payload_kg),
+            p.model.dynamics().with_payload(p.payload_kg).with_friction(p.friction),
             p.model.limits(),
             p.substeps,
         );

@@ -101,6 +101,28 @@ rpp_sim:
     validation:
       rpp::finite: null
       gt_eq<>: [0.0]
+  friction:
+    viscous:
+      type: double_array
+      default_value: [0.0, 0.0, 0.0]
+      read_only: true
+      description: "joint viscous friction F_v of the plant (N·m·s/rad, N·s/m, N·s/m); replaces the model file's"
+      validation: *nonneg3
+    coulomb:
+      type: double_array
+      default_value: [0.0, 0.0, 0.0]
+      read_only: true
+      description: "joint Coulomb friction F_c of the plant (N·m, N, N), as F_c tanh(q̇/ε); replaces the model file's"
+      validation: *nonneg3
+    epsilon:
+      type: double_array
+      default_value: [0.01, 0.01, 0.01]
+      read_only: true
+      description: "smoothing velocity ε of the Coulomb term's tanh(q̇/ε) (rad/s, m/s, m/s)"
+      validation:
+        fixed_size<>: [3]
+        rpp::finite: null
+        rpp::positive_elements: null
   use_sim_time:
     type: bool
     default_value: false

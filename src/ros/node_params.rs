@@ -626,6 +626,8 @@ pub struct SimParams {
     pub noise_velocity_std: Vector3<f64>,
     pub noise_seed: u64,
     pub payload_kg: f64,
+    /// The plant's friction (`friction.*`); when all zero, the model file's (if any).
+    pub friction: crate::model::Friction,
     pub use_sim_time: bool,
     pub lockstep: bool,
     pub diagnostics_period_s: f64,
@@ -660,6 +662,20 @@ fn initial_position(v: &[f64], model: &ModelParams) -> Result<Vector3<f64>, Node
     Ok(initial_position)
 }
 
+/// The plant's friction: the `friction.*` parameters, or the model file's `friction:` block
+/// when both coefficient arrays are zero.
+fn sim_friction(p: &rpp_sim::Params, model: &ModelParams) -> crate::model::Friction {
+    let (v, c) = (vec3(&p.friction_viscous), vec3(&p.friction_coulomb));
+    if v == Vector3::zeros() && c == Vector3::zeros() {
+        return model.friction.unwrap_or_default();
+    }
+    crate::model::Friction {
+        viscous: v.into(),
+        coulomb: c.into(),
+        epsilon: vec3(&p.friction_epsilon).into(),
+    }
+}
+
 impl SimParams {
     /// Typed, validated view of the sim's parameters: the generated reading
     /// ([`rpp_sim::Params::from_map`]), then what needs the model loaded.
@@ -669,6 +685,7 @@ impl SimParams {
         let joint_names = joint_names(&p.joint_names, &model);
         let initial_position = initial_position(&p.initial_position, &model)?;
         let command_order = command_order(&p.joints, &joint_names)?;
+        let friction = sim_friction(&p, &model);
         Ok(Self {
             rate_hz: p.rate_hz,
             substeps: p.substeps as u32,
@@ -690,6 +707,7 @@ impl SimParams {
             noise_velocity_std: vec3(&p.noise_velocity_std),
             noise_seed: p.noise_seed as u64,
             payload_kg: p.payload_kg,
+            friction,
             use_sim_time: p.use_sim_time,
             lockstep: p.lockstep,
             diagnostics_period_s: p.diagnostics_period,

@@ -19,6 +19,10 @@ pub struct Plant {
     pub end_stops: bool,
 }
 
+/// Largest h · (∂τ_f/∂q̇ at rest) / D_ii an RK4 substep of length h may take: RK4's real
+/// stability limit is 2.78; 0.5 keeps the friction's fast decay accurate too.
+pub const FRICTION_STEP_LIMIT: f64 = 0.5;
+
 impl Plant {
     pub fn new(dynamics: Dynamics, limits: Limits, substeps: u32) -> Self {
         Self {
@@ -29,25 +33,56 @@ impl Plant {
         }
     }
 
-    /// Advance the state by `dt` (s) under `force` (N·m, N, N), held constant: `substeps`
-    /// RK4 steps of q̈ = D⁻¹(τ − C q̇ − G) written out with the constant divisions
-    /// precomputed (θ̈1 = (τ1 − 2 μ r ḋ3 θ̇1) / (J0 + μ r²), d̈2 = f2 / m_lift − g,
-    /// d̈3 = (f3 + μ r θ̇1²) / m_rad), then the end stops.
+    /// Substeps for a sample period `dt` (s): at least `substeps`, and enough that the
+    /// friction's rest slope (F_v + F_c/ε) over the smallest inertia in the workspace stays
+    /// within [`FRICTION_STEP_LIMIT`] per substep (so the smooth Coulomb term cannot ring).
+    pub fn substeps_for(&self, dt: f64) -> u32 {
+        let d = &self.dynamics;
+        let k = d.friction.rest_stiffness();
+        if k == Vector3::zeros() {
+            return self.substeps.max(1);
+        }
+        // the smallest J0 + μ r² over the reach range (r² is smallest where |r| is)
+        let (r_lo, r_hi) = (self.limits.position_min[2] + d.c3, self.limits.position_max[2] + d.c3);
+        let r_min = if r_lo <= 0.0 && r_hi >= 0.0 {
+            0.0
+        } else {
+            r_lo.abs().min(r_hi.abs())
+        };
+        let inertia = Vector3::new(d.j0 + d.mu * r_min * r_min, d.m_lift, d.m_rad);
+        let rate = (0..3).map(|i| k[i] / inertia[i]).fold(0.0, f64::max);
+        let needed = (dt * rate / FRICTION_STEP_LIMIT).ceil();
+        if needed.is_finite() {
+            self.substeps.max(needed.clamp(1.0, 1000.0) as u32)
+        } else {
+            self.substeps.max(1)
+        }
+    }
+
+    /// Advance the state by `dt` (s) under `force` (N·m, N, N), held constant: RK4 substeps
+    /// ([`Self::substeps_for`]) of q̈ = D⁻¹(τ − C q̇ − G − τ_f) written out with the constant
+    /// divisions precomputed (with f' = f − τ_f(q̇): θ̈1 = (τ'1 − 2 μ r ḋ3 θ̇1) / (J0 + μ r²),
+    /// d̈2 = f'2 / m_lift − g, d̈3 = (f'3 + μ r θ̇1²) / m_rad), then the end stops.
     #[inline]
     pub fn step(&self, x: &JointState, force: &Vector3<f64>, dt: f64) -> JointState {
         let d = &self.dynamics;
         let (inv_lift, inv_rad) = (1.0 / d.m_lift, 1.0 / d.m_rad);
-        let a_lift = force[1] * inv_lift - d.g;
+        let friction = !d.friction.is_zero();
         let f = |q: &Vector3<f64>, qd: &Vector3<f64>| {
             let r = q[2] + d.c3;
             let mr = d.mu * r;
+            let tau = if friction { force - d.friction.force(qd) } else { *force };
             Vector3::new(
-                (force[0] - 2.0 * mr * qd[2] * qd[0]) / (d.j0 + mr * r),
-                a_lift,
-                (force[2] + mr * qd[0] * qd[0]) * inv_rad,
+                (tau[0] - 2.0 * mr * qd[2] * qd[0]) / (d.j0 + mr * r),
+                tau[1] * inv_lift - d.g,
+                (tau[2] + mr * qd[0] * qd[0]) * inv_rad,
             )
         };
-        let n = self.substeps.max(1);
+        let n = if friction {
+            self.substeps_for(dt)
+        } else {
+            self.substeps.max(1)
+        };
         let h = dt / n as f64;
         let mut next = *x;
         for _ in 0..n {

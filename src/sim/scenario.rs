@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::model::{Dynamics, JointState};
+use crate::model::{Dynamics, Friction, JointState};
 
 /// One closed-loop experiment (serialisable: it goes into reports and provenance).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -43,6 +43,10 @@ pub struct Scenario {
     pub disturbance: [f64; 3],
     #[serde(default)]
     pub disturbance_start_s: f64,
+    /// The plant's joint friction (unknown to the controller unless its model has the same);
+    /// `None` keeps the nominal model's own (none for the presets).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_friction: Option<Friction>,
 }
 
 fn one() -> f64 {
@@ -68,6 +72,7 @@ impl Scenario {
             noise_seed: 0,
             disturbance: [0.0; 3],
             disturbance_start_s: 0.0,
+            plant_friction: None,
         }
     }
 
@@ -87,11 +92,16 @@ impl Scenario {
         (self.duration_s / self.dt_s).round() as usize
     }
 
-    /// The plant's true dynamics given the nominal (controller's) model.
+    /// The plant's true dynamics given the nominal model: its masses scaled, the payload
+    /// added, and the scenario's friction in place of the nominal's when it has one.
     pub fn plant_dynamics(&self, nominal: &Dynamics) -> Dynamics {
-        nominal
+        let d = nominal
             .scaled_masses(self.plant_mass_scale)
-            .with_payload(self.plant_payload_kg)
+            .with_payload(self.plant_payload_kg);
+        match self.plant_friction {
+            Some(f) => d.with_friction(f),
+            None => d,
+        }
     }
 
     pub fn has_noise(&self) -> bool {
@@ -152,6 +162,10 @@ impl Scenario {
         }
         if !self.disturbance_start_s.is_finite() {
             return Err(format!("scenario `{}`: disturbance_start_s is not finite", self.name));
+        }
+        if let Some(f) = &self.plant_friction {
+            f.validate("plant_friction")
+                .map_err(|e| format!("scenario `{}`: {e}", self.name))?;
         }
         Ok(())
     }

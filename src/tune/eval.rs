@@ -10,7 +10,7 @@ use crate::control::regressor::{idx, theta_of, THETA_NAMES};
 use crate::control::trajectory::{Knot, Trajectory};
 use crate::control::{Controller, ControllerConfig, ControllerError, N_THETA};
 use crate::gains::GainSet;
-use crate::model::ModelParams;
+use crate::model::{Friction, ModelParams};
 use crate::sim::{run_episode_observed, EpisodeMetrics, Plant, Recorder, Scenario, Trace};
 
 /// Duration (s) of one min-jerk segment of the path.
@@ -69,6 +69,11 @@ pub struct ScenarioSpec {
     pub noise_seed: u64,
     /// Follow [`shipped_path`] instead of the step, `--path`.
     pub path: bool,
+    /// The plant's viscous friction F_v (N·m·s/rad, N·s/m, N·s/m), `--friction-viscous`.
+    pub friction_viscous: [f64; 3],
+    /// The plant's Coulomb friction F_c (N·m, N, N), `--friction-coulomb` (smooth sign
+    /// tanh(q̇/ε) with ε = [`crate::model::friction::DEFAULT_EPSILON`]).
+    pub friction_coulomb: [f64; 3],
 }
 
 impl Default for ScenarioSpec {
@@ -82,6 +87,8 @@ impl Default for ScenarioSpec {
             noise_velocity_std: 0.0,
             noise_seed: 0,
             path: false,
+            friction_viscous: [0.0; 3],
+            friction_coulomb: [0.0; 3],
         }
     }
 }
@@ -114,7 +121,27 @@ impl ScenarioSpec {
                 return Err(format!("--noise: {what} must be finite and >= 0, got {v}"));
             }
         }
+        for (v, flag) in [
+            (&self.friction_viscous, "--friction-viscous"),
+            (&self.friction_coulomb, "--friction-coulomb"),
+        ] {
+            for (i, f) in v.iter().enumerate() {
+                if !(f.is_finite() && *f >= 0.0) {
+                    return Err(format!("{flag}: component {} = {f} must be finite and >= 0", i + 1));
+                }
+            }
+        }
         Ok(())
+    }
+
+    /// The plant's friction these options set (`None` when both are zero: the plant keeps
+    /// the model's own).
+    pub fn friction(&self) -> Option<Friction> {
+        (self.friction_viscous != [0.0; 3] || self.friction_coulomb != [0.0; 3]).then_some(Friction {
+            viscous: self.friction_viscous,
+            coulomb: self.friction_coulomb,
+            ..Friction::NONE
+        })
     }
 
     /// A short name: `table4_step`, `path+payload5`, `table4_step+dist(5,20,10)@1` …
@@ -133,6 +160,10 @@ impl ScenarioSpec {
         if self.disturbance != [0.0; 3] {
             let d = self.disturbance;
             n += &format!("+dist({},{},{})@{}", d[0], d[1], d[2], self.disturbance_start_s);
+        }
+        if let Some(f) = self.friction() {
+            let (v, c) = (f.viscous, f.coulomb);
+            n += &format!("+friction({},{},{};{},{},{})", v[0], v[1], v[2], c[0], c[1], c[2]);
         }
         if self.noise_position_std > 0.0 || self.noise_velocity_std > 0.0 {
             n += &format!(
@@ -166,6 +197,12 @@ impl ScenarioSpec {
                 self.disturbance, self.disturbance_start_s
             ));
         }
+        if let Some(f) = self.friction() {
+            parts.push(format!(
+                "plant friction viscous {:?} (N·m·s/rad, N·s/m, N·s/m), Coulomb {:?} (N·m, N, N) with tanh(q̇/{})",
+                f.viscous, f.coulomb, f.epsilon[0]
+            ));
+        }
         if self.noise_position_std > 0.0 || self.noise_velocity_std > 0.0 {
             parts.push(format!(
                 "measurement noise std {} (position), {} (velocity), seed {}",
@@ -186,6 +223,9 @@ impl ScenarioSpec {
         s.noise_position_std = [self.noise_position_std; 3];
         s.noise_velocity_std = [self.noise_velocity_std; 3];
         s.noise_seed = self.noise_seed;
+        if let Some(f) = self.friction() {
+            s.plant_friction = Some(f);
+        }
         s
     }
 }
@@ -274,6 +314,23 @@ pub fn evaluate_gain_set<R: Recorder>(
     recorder: &mut R,
     estimate_every: usize,
 ) -> Result<Evaluation, ControllerError> {
+    evaluate_gain_set_on(params, params, set, base, spec, saturate, recorder, estimate_every)
+}
+
+/// [`evaluate_gain_set`] with a plant whose nominal model (`plant_params`, before the
+/// scenario's mismatch) differs from the controller's (`params`): e.g. an identified model
+/// in the controller, the physical preset with payload and friction as the plant.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_gain_set_on<R: Recorder>(
+    params: &ModelParams,
+    plant_params: &ModelParams,
+    set: &GainSet,
+    base: &Scenario,
+    spec: &ScenarioSpec,
+    saturate: bool,
+    recorder: &mut R,
+    estimate_every: usize,
+) -> Result<Evaluation, ControllerError> {
     let scenario = spec.apply(base);
     let cfg = ControllerConfig {
         model: params.dynamics(),
@@ -283,8 +340,8 @@ pub fn evaluate_gain_set<R: Recorder>(
     };
     let mut c = Controller::new(cfg)?;
     let plant = Plant::new(
-        scenario.plant_dynamics(&params.dynamics()),
-        params.limits(),
+        scenario.plant_dynamics(&plant_params.dynamics()),
+        plant_params.limits(),
         scenario.substeps,
     );
     let names = params.joint_names();
@@ -310,7 +367,7 @@ pub fn evaluate_gain_set<R: Recorder>(
     };
     let estimates = c.estimates().map(|e| {
         let model: [f64; N_THETA] = theta_of(&params.dynamics()).into();
-        let truth = true_theta(params, &scenario);
+        let truth = true_theta(plant_params, &scenario);
         let pick = |v: &[f64; N_THETA]| PayloadEstimate {
             mu: v[idx::MU] - model[idx::MU],
             m_lift: v[idx::M_LIFT] - model[idx::M_LIFT],

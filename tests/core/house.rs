@@ -92,7 +92,7 @@ fn the_top_level_modules_have_no_import_cycle() {
 #[test]
 fn the_pure_core_reaches_no_ros_and_no_node() {
     let g = graph();
-    for core in ["model", "control", "sim", "tune", "action", "params", "rt"] {
+    for core in ["model", "control", "sim", "tune", "action", "params", "rt", "ident"] {
         for up in ["ros", "node", "record", "view"] {
             assert!(
                 !g.get(core).is_some_and(|d| d.contains(up)),

@@ -12,6 +12,7 @@ mod controller_modes;
 mod fuzz_inputs;
 mod gain_files;
 mod house;
+mod identify;
 mod loop_core;
 mod model;
 mod params;

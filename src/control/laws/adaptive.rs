@@ -2,7 +2,7 @@
 //! [`crate::control::regressor`]:
 //!
 //! q̇_r = q̇_d − Λ e,  q̈_r = q̈_d − Λ ė,  s = ė + Λ e,
-//! u = Y(q, q̇, q̇_r, q̈_r) θ̂ − K_D s,  θ̂̇ = −Γ Yᵀ s, projected onto the box [θ_min, θ_max],
+//! u = Y(q, q̇, q̇_r, q̈_r) θ̂ + τ̂_f(q̇) − K_D s (τ̂_f: the model's friction, not adapted),  θ̂̇ = −Γ Yᵀ s, projected onto the box [θ_min, θ_max],
 //!
 //! Λ in 1/s, K_D in N·m·s/rad, N·s/m, N·s/m, Γ diagonal in θ_k² / (J s), u in N·m, N, N.
 //! (The u = Y θ̂ + K_D s holds for s = q̇_r − q̇; with s = ė + Λ e the damping term
@@ -51,7 +51,8 @@ pub fn step(cx: &Context, g: &AdaptiveGains, theta_hat: &mut Theta, bumpless: &m
     let qr_dd = s.reference.acceleration - g.lambda.component_mul(&s.ed);
     let sliding = s.ed + g.lambda.component_mul(&s.e);
     let y = regressor(&s.q, &s.qd, &qr_d, &qr_dd, cx.model.g);
-    let damping = g.kd.component_mul(&sliding);
+    // the model's friction is known, not adapted: compensated as it is
+    let damping = g.kd.component_mul(&sliding) - cx.model.friction.force(&s.qd);
     let mut u = y * *theta_hat - damping;
     if let Some(prev) = bumpless.pending_from() {
         // the bias columns of Y are 1: b̂_i absorbs u_prev,i − u_i

@@ -186,14 +186,26 @@ pub(crate) mod test_support {
     }
 
     /// Computed torque written out from the model's coefficients (r = d3 + c3):
-    /// D = diag(J0 + μ r², m_lift, m_rad), C q̇ = (2 μ r ḋ3 θ̇1, 0, −μ r θ̇1²), G = (0, m_lift g, 0).
+    /// D = diag(J0 + μ r², m_lift, m_rad), C q̇ = (2 μ r ḋ3 θ̇1, 0, −μ r θ̇1²), G = (0, m_lift g, 0),
+    /// τ_f,i = F_v,i q̇_i + F_c,i tanh(q̇_i / ε_i).
     pub fn inverse_dynamics(d: &Dynamics, q: &Vector3<f64>, qd: &Vector3<f64>, a: &Vector3<f64>) -> Vector3<f64> {
         let r = q[2] + d.c3;
+        let f = &d.friction;
+        let fr = |i: usize| f.viscous[i] * qd[i] + f.coulomb[i] * (qd[i] / f.epsilon[i]).tanh();
         Vector3::new(
-            (d.j0 + d.mu * r * r) * a[0] + 2.0 * d.mu * r * qd[2] * qd[0],
-            d.m_lift * a[1] + d.m_lift * d.g,
-            d.m_rad * a[2] - d.mu * r * qd[0] * qd[0],
+            (d.j0 + d.mu * r * r) * a[0] + 2.0 * d.mu * r * qd[2] * qd[0] + fr(0),
+            d.m_lift * a[1] + d.m_lift * d.g + fr(1),
+            d.m_rad * a[2] - d.mu * r * qd[0] * qd[0] + fr(2),
         )
+    }
+
+    /// The physical preset with friction (viscous 0.5 / 20 / 10, Coulomb 0.3 / 8 / 4, ε 0.01).
+    pub fn model_with_friction() -> Dynamics {
+        model().with_friction(crate::model::Friction {
+            viscous: [0.5, 20.0, 10.0],
+            coulomb: [0.3, 8.0, 4.0],
+            epsilon: [0.01; 3],
+        })
     }
 
     pub fn close(a: &Vector3<f64>, b: &Vector3<f64>) -> bool {

@@ -23,8 +23,34 @@ mod tests {
     use nalgebra::Vector3;
 
     use super::*;
-    use crate::control::laws::test_support::{at, close, inverse_dynamics, model, off_reference, scheduler};
+    use crate::control::laws::test_support::{
+        at, close, inverse_dynamics, model, model_with_friction, off_reference, scheduler,
+    };
     use crate::control::laws::Reference;
+
+    #[test]
+    fn a_model_with_friction_compensates_it_in_the_feedforward() {
+        let (d, sch) = (model_with_friction(), scheduler());
+        let cx = Context {
+            model: &d,
+            scheduler: &sch,
+            effort_limit: None,
+        };
+        let g = PdGains {
+            kp: Vector3::new(50.0, 30.0, 40.0),
+            kd: Vector3::new(14.0, 10.0, 12.0),
+        };
+        let s = at(off_reference());
+        let c = step(&cx, &g, &s);
+        let a = s.reference.acceleration - g.kp.component_mul(&s.e) - g.kd.component_mul(&s.ed);
+        let with = inverse_dynamics(&d, &s.q, &s.qd, &a);
+        assert!(close(&c.effort, &with));
+        // the friction term is there: q̇ = (0.4, −0.2, 0.3) gives 0.5·0.4 + 0.3·tanh(40) on θ1 …
+        let without = inverse_dynamics(&model(), &s.q, &s.qd, &a);
+        let f = with - without;
+        assert!((f[0] - (0.2 + 0.3 * 40f64.tanh())).abs() < 1e-12, "{f}");
+        assert!((f[1] - (-4.0 - 8.0 * 20f64.tanh())).abs() < 1e-12, "{f}");
+    }
 
     #[test]
     fn zero_error_gives_the_inverse_dynamics_feedforward_and_errors_feed_back_through_d() {
