@@ -29,6 +29,7 @@ Examples:
   send_setpoint.py --ns /arm --joints theta1=0.3,d2=0.4,d3=0.9 --duration 2
   send_setpoint.py --joints theta1=30deg,d2=0.5,d3=1.0 --duration 3 \\
       --via "theta1=0,d2=0.3,d3=0.8@1.0" --via "theta1=15deg,d2=0.4,d3=0.9@2.0"
+  send_setpoint.py --file excitation.yaml       # a JointTrajectory file (rpp_tune excite writes one)
 
 The rclpy backend is used when rclpy is importable (a sourced ROS 2), else cyclonedds
 (pip install -r requirements.txt); ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE are
@@ -139,7 +140,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="send_setpoint.py", description=__doc__.split("\n\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
-    p.add_argument("--joints", required=True, metavar="NAME=VALUE,...",
+    p.add_argument("--file", default=None, metavar="FILE",
+                   help="send this trajectory_msgs/JointTrajectory (YAML, as `ros2 topic echo` prints it or "
+                        "`rpp_tune excite` writes it: joint_names, points with positions and optional "
+                        "velocities/accelerations, time_from_start); the target is its last point. "
+                        "--timeout defaults to its duration + 15 s")
+    p.add_argument("--joints", default=None, metavar="NAME=VALUE,...",
                    help="final setpoint by joint name, e.g. theta1=10deg,d2=0.5,d3=1.0 "
                         "(rad or m; suffix deg/mm converts). Unknown names are sent as given: "
                         "the controller validates")
@@ -149,8 +155,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an intermediate point reached T s after the start (repeatable, increasing T, "
                         "all < --duration)")
     p.add_argument("--ns", default="/", help="namespace of the nodes (default /)")
-    p.add_argument("--timeout", type=float, default=15.0, metavar="S",
-                   help="give up after this many seconds (default 15)")
+    p.add_argument("--timeout", type=float, default=None, metavar="S",
+                   help="give up after this many seconds (default 15, with --file its duration + 15)")
     p.add_argument("--tolerance", default=None, metavar="TOL[,NAME=TOL...]",
                    help=f"settle band |target - position|, one value for all joints and/or per joint "
                         f"(default {DEFAULT_TOL} rad / {DEFAULT_TOL} m each)")
@@ -174,7 +180,17 @@ def parse_args(argv=None):
     parser = build_parser()
     a = parser.parse_args(argv)
     try:
-        a.target = parse_joint_list(a.joints, "argument --joints")
+        a.file_fields = None
+        if (a.file is None) == (a.joints is None):
+            raise ArgError("give exactly one of --joints and --file")
+        if a.file is not None:
+            if a.via or a.duration:
+                raise ArgError("argument --file: --via and --duration come from the file")
+            a.file_fields, a.target, a.duration = read_trajectory_file(a.file)
+        else:
+            a.target = parse_joint_list(a.joints, "argument --joints")
+        if a.timeout is None:
+            a.timeout = 15.0 + (a.duration if a.file is not None else 0.0)
         if not math.isfinite(a.duration) or a.duration < 0:
             raise ArgError(f"argument --duration: must be >= 0 s, got {a.duration}")
         vias = [parse_via(v, a.target) for v in a.via]
@@ -207,7 +223,43 @@ def parse_args(argv=None):
     return a
 
 
+def read_trajectory_file(path: str):
+    """(fields, target, duration) of a JointTrajectory YAML file; ArgError naming what is wrong."""
+    import yaml
+    try:
+        with open(path) as f:
+            doc = yaml.safe_load(f)
+    except (OSError, yaml.YAMLError) as e:
+        raise ArgError(f"argument --file: cannot read {path}: {e}") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("joint_names"), list) or not isinstance(doc.get("points"), list):
+        raise ArgError(f"argument --file: {path} is not a JointTrajectory (needs joint_names and points)")
+    names = [str(n) for n in doc["joint_names"]]
+    if not names or not doc["points"]:
+        raise ArgError(f"argument --file: {path} has no joint_names or no points")
+    points = []
+    for k, p in enumerate(doc["points"]):
+        try:
+            pt = {"positions": [float(v) for v in p["positions"]]}
+            for key in ("velocities", "accelerations"):
+                if p.get(key):
+                    pt[key] = [float(v) for v in p[key]]
+            tfs = p.get("time_from_start", {})
+            pt["time_from_start"] = {"sec": int(tfs.get("sec", 0)), "nanosec": int(tfs.get("nanosec", 0))}
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ArgError(f"argument --file: {path} point {k}: {e!r}") from None
+        if len(pt["positions"]) != len(names):
+            raise ArgError(f"argument --file: {path} point {k} has {len(pt['positions'])} positions "
+                           f"for {len(names)} joint_names")
+        points.append(pt)
+    last = points[-1]
+    duration = last["time_from_start"]["sec"] + last["time_from_start"]["nanosec"] * 1e-9
+    fields = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "joint_names": names, "points": points}
+    return fields, dict(zip(names, last["positions"])), duration
+
+
 def trajectory_fields(a) -> dict:
+    if a.file_fields is not None:
+        return a.file_fields
     from rpp_bus import float_to_time
     names = list(a.target)
     points = [{"positions": [pos[j] for j in names], "time_from_start": float_to_time(t)}

@@ -138,6 +138,7 @@ fn the_nodes_loop_cycle_allocates_nothing() {
         time_s: 0.0,
         position: s.target_vector(),
         velocity: Vector3::zeros(),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     let path = Trajectory::from_points(&[
@@ -145,11 +146,13 @@ fn the_nodes_loop_cycle_allocates_nothing() {
             time_s: 0.5,
             position: Vector3::new(0.3, 0.4, 0.8),
             velocity: Vector3::new(0.1, 0.1, 0.1),
+            acceleration: Vector3::zeros(),
         },
         Knot {
             time_s: 1.0,
             position: s.target_vector(),
             velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         },
     ])
     .unwrap();
@@ -326,6 +329,7 @@ fn adaptive_node_cycle_and_estimates_hand_off_allocate_nothing() {
         time_s: 0.0,
         position: s.target_vector(),
         velocity: Vector3::zeros(),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     let mut ev = CycleEvents::default();

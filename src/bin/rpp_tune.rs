@@ -9,6 +9,8 @@
 //!          [--disturbance F1,F2,F3 --disturbance-start S] [--noise POS,VEL --noise-seed N] [--path]
 //!          [--friction-viscous FV1,FV2,FV3] [--friction-coulomb FC1,FC2,FC3] [--plant-model M]
 //! rpp_tune compare --out DIR [--gains A.yaml,B.yaml] [--threads N]   # scenario matrix
+//! rpp_tune excite --out FILE [--fundamental HZ --harmonics H --duration S]  # excitation
+//! rpp_tune identify --bag BAG | --trace CSV [--out model.yaml]          # identification
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -42,10 +44,19 @@ struct Cli {
     tune: TuneArgs,
 }
 
+#[path = "rpp_tune/ident_cli.rs"]
+mod ident_cli;
+
 #[derive(Subcommand)]
 enum Cmd {
+    /// Write an excitation trajectory for identification (a finite Fourier series with a
+    /// minimal regressor condition number, inside the limits).
+    Excite(ident_cli::ExciteArgs),
+    /// Identify the arm's dynamic parameters and friction from a bag (or a trace) and write
+    /// a model file.
+    Identify(ident_cli::IdentifyArgs),
     /// Run one closed-loop episode with a gain file and print its metrics as JSON.
-    Evaluate(EvalArgs),
+    Evaluate(Box<EvalArgs>),
     /// Run every gain file through a matrix of scenarios; write compare.md, compare.json, PNGs.
     Compare(CompareArgs),
 }
@@ -274,6 +285,10 @@ struct EvalArgs {
     /// friction; default: the controller's (--model).
     #[arg(long)]
     plant_model: Option<String>,
+    /// Follow this trajectory (a trajectory_msgs/JointTrajectory as YAML, e.g. from
+    /// `rpp_tune excite`) from Table 4's start instead of the step; the horizon covers it.
+    #[arg(long, conflicts_with = "path")]
+    reference: Option<PathBuf>,
     /// Node name whose section of the gain file is read.
     #[arg(long, default_value = "/rpp_controller")]
     node: String,
@@ -796,12 +811,17 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         Some(m) => ModelParams::load(m).with_context(|| format!("--plant-model {m}"))?,
         None => params.clone(),
     };
+    let reference = match &a.reference {
+        Some(f) => Some(ident_cli::reference_file(f, &params)?),
+        None => None,
+    };
     let ev = evaluate_gain_set_on(
         &params,
         &plant,
         &set,
         &base,
         &spec,
+        reference.as_ref(),
         settings.objective.saturate,
         &mut trace,
         0,
@@ -925,8 +945,10 @@ fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Some(Cmd::Evaluate(a)) => evaluate(a),
+        Some(Cmd::Evaluate(a)) => evaluate(*a),
         Some(Cmd::Compare(a)) => compare(a),
+        Some(Cmd::Excite(a)) => ident_cli::excite(a),
+        Some(Cmd::Identify(a)) => ident_cli::identify_cmd(a),
         None => tune(cli.tune),
     }
 }

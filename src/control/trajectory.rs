@@ -5,8 +5,7 @@
 //!   (minimum-jerk) q_d(s) = q0 + (q1 − q0)(10 s³ − 15 s⁴ + 6 s⁵), s = t/T, which
 //!   starts and ends at rest with zero acceleration;
 //! * several points: a path; each segment is a quintic between successive knots with
-//!   the knot velocities given in the message (zero if absent) and zero knot
-//!   accelerations.
+//!   the knot velocities and accelerations given in the message (zero if absent).
 //!
 //! Joints a message does not name keep the reference they had (`NaN` marks them until
 //! [`Trajectory::activate`] fills them in).
@@ -15,15 +14,18 @@ use nalgebra::Vector3;
 
 use super::controller::Reference;
 
-/// Most points one trajectory holds.
-pub const MAX_POINTS: usize = 32;
+/// Most points one trajectory holds (a 20 s excitation at 0.1 s knots is 201; the
+/// trajectory is `Copy`, 256 × 80 B ≈ 20 kB).
+pub const MAX_POINTS: usize = 256;
 
-/// A knot: time from start (s), position and velocity per joint (NaN = not named).
+/// A knot: time from start (s), position, velocity and acceleration per joint (NaN = not
+/// named; a velocity or acceleration not given is 0).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Knot {
     pub time_s: f64,
     pub position: Vector3<f64>,
     pub velocity: Vector3<f64>,
+    pub acceleration: Vector3<f64>,
 }
 
 /// A trajectory ready to run.
@@ -57,6 +59,7 @@ impl Trajectory {
             time_s: 0.0,
             position,
             velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         };
         t
     }
@@ -92,6 +95,7 @@ impl Trajectory {
                 time_s: p.time_s,
                 position: p.position,
                 velocity: p.velocity.map(|v| if v.is_finite() { v } else { 0.0 }),
+                acceleration: p.acceleration.map(|v| if v.is_finite() { v } else { 0.0 }),
             };
         }
         Ok(t)
@@ -105,12 +109,14 @@ impl Trajectory {
             time_s: 0.0,
             position: *current,
             velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         };
         for k in 1..self.len {
             for j in 0..3 {
                 if !self.knots[k].position[j].is_finite() {
                     self.knots[k].position[j] = self.knots[k - 1].position[j];
                     self.knots[k].velocity[j] = 0.0;
+                    self.knots[k].acceleration[j] = 0.0;
                 }
             }
         }
@@ -147,11 +153,9 @@ impl Trajectory {
         }
         let t = t.max(0.0);
         // the segment [k-1, k] containing t (knot times strictly increase after knot 0,
-        // except a first point at t = 0: a step to it, then the path)
-        let mut k = 1;
-        while k < self.len - 1 && t >= self.knots[k].time_s {
-            k += 1;
-        }
+        // except a first point at t = 0: a step to it, then the path): the first knot
+        // k ≥ 1 with t < time_k (binary search, O(log n) per sample), at most the last
+        let k = 1 + self.knots[1..self.len - 1].partition_point(|kn| t >= kn.time_s);
         let (a, b) = (&self.knots[k - 1], &self.knots[k]);
         let h = b.time_s - a.time_s;
         if h <= 0.0 {
@@ -160,10 +164,8 @@ impl Trajectory {
         let mut r = Reference::default();
         for j in 0..3 {
             let (p, v, a2) = quintic(
-                a.position[j],
-                a.velocity[j],
-                b.position[j],
-                b.velocity[j],
+                [a.position[j], a.velocity[j], a.acceleration[j]],
+                [b.position[j], b.velocity[j], b.acceleration[j]],
                 h,
                 t - a.time_s,
             );
@@ -175,17 +177,68 @@ impl Trajectory {
     }
 }
 
-/// Quintic from (p0, v0, a = 0) to (p1, v1, a = 0) over h, at τ: (position, velocity, acceleration).
-fn quintic(p0: f64, v0: f64, p1: f64, v1: f64, h: f64, tau: f64) -> (f64, f64, f64) {
+/// Quintic Hermite from (p0, v0, a0) to (p1, v1, a1) over h, at τ: (position, velocity,
+/// acceleration): p(τ) = Σ c_i τ^i with c0 = p0, c1 = v0, c2 = a0/2 and
+/// c3 = [20 Δ − (8 v1 + 12 v0) h − (3 a0 − a1) h²] / (2 h³),
+/// c4 = [−30 Δ + (14 v1 + 16 v0) h + (3 a0 − 2 a1) h²] / (2 h⁴),
+/// c5 = [12 Δ − 6 (v1 + v0) h + (a1 − a0) h²] / (2 h⁵),  Δ = p1 − p0
+/// (zero knot accelerations give the rest-to-rest minimum-jerk segment).
+fn quintic(k0: [f64; 3], k1: [f64; 3], h: f64, tau: f64) -> (f64, f64, f64) {
+    let ([p0, v0, a0], [p1, v1, a1]) = (k0, k1);
     let d = p1 - p0;
+    let h2 = h * h;
     let c0 = p0;
     let c1 = v0;
-    let c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h) / (2.0 * h.powi(3));
-    let c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h) / (2.0 * h.powi(4));
-    let c5 = (12.0 * d - 6.0 * (v1 + v0) * h) / (2.0 * h.powi(5));
+    let c2 = 0.5 * a0;
+    let c3 = (20.0 * d - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h2) / (2.0 * h.powi(3));
+    let c4 = (-30.0 * d + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h2) / (2.0 * h.powi(4));
+    let c5 = (12.0 * d - 6.0 * (v1 + v0) * h + (a1 - a0) * h2) / (2.0 * h.powi(5));
     let t = tau;
-    let p = c0 + c1 * t + c3 * t.powi(3) + c4 * t.powi(4) + c5 * t.powi(5);
-    let v = c1 + 3.0 * c3 * t * t + 4.0 * c4 * t.powi(3) + 5.0 * c5 * t.powi(4);
-    let a = 6.0 * c3 * t + 12.0 * c4 * t * t + 20.0 * c5 * t.powi(3);
+    let p = c0 + c1 * t + c2 * t * t + c3 * t.powi(3) + c4 * t.powi(4) + c5 * t.powi(5);
+    let v = c1 + 2.0 * c2 * t + 3.0 * c3 * t * t + 4.0 * c4 * t.powi(3) + 5.0 * c5 * t.powi(4);
+    let a = 2.0 * c2 + 6.0 * c3 * t + 12.0 * c4 * t * t + 20.0 * c5 * t.powi(3);
     (p, v, a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_knots_with_accelerations_reproduce_a_sine_and_its_derivatives() {
+        // q = sin(πt) sampled at knots every 0.1 s (value, velocity, acceleration):
+        // the quintic Hermite between them is exact to O(h⁶)
+        let w = std::f64::consts::PI;
+        let knots: Vec<Knot> = (1..=200)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                Knot {
+                    time_s: t,
+                    position: Vector3::repeat((w * t).sin()),
+                    velocity: Vector3::repeat(w * (w * t).cos()),
+                    acceleration: Vector3::repeat(-w * w * (w * t).sin()),
+                }
+            })
+            .collect();
+        let mut tr = Trajectory::from_points(&knots).unwrap();
+        tr.activate(&Vector3::zeros());
+        for k in 0..2000 {
+            let t = 0.1137 + k as f64 * 0.01; // after the first knot (the start knot is the state at rest)
+            if t >= 20.0 {
+                break;
+            }
+            let r = tr.sample(t);
+            assert!((r.position[0] - (w * t).sin()).abs() < 1e-7, "t {t}");
+            assert!((r.velocity[1] - w * (w * t).cos()).abs() < 1e-5, "t {t}");
+            assert!((r.acceleration[2] + w * w * (w * t).sin()).abs() < 1e-3, "t {t}");
+        }
+        // every knot is hit exactly, with its velocity and acceleration
+        let r = tr.sample(7.0);
+        assert!((r.position[0] - (7.0 * w).sin()).abs() < 1e-12);
+        assert!((r.acceleration[0] + w * w * (7.0 * w).sin()).abs() < 1e-9);
+        assert_eq!(
+            Trajectory::from_points(&vec![knots[0]; MAX_POINTS + 1]).unwrap_err(),
+            TrajectoryError::TooManyPoints(MAX_POINTS + 1)
+        );
+    }
 }

@@ -13,6 +13,7 @@
 //! Checked against a bag written by the real ROS 2 Jazzy rosbag2 0.26.5
 //! (`shared/fixtures/rosbag2-jazzy-mcap`, `tests/record/fixture.rs`).
 
+pub mod bag_read;
 pub mod cli;
 pub mod mcap_scan;
 pub mod metadata;

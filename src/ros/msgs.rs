@@ -1219,3 +1219,30 @@ impl ros2_client::Message for TransformStamped {}
 impl ros2_client::Message for TfMessage {}
 impl ros2_client::Message for StringMsg {}
 impl ros2_client::Message for TransitionEvent {}
+
+// ---- the CDR codec of a sample as it is on the wire and in a bag ----
+
+/// Encapsulation header (CDR little endian, options 0) + CDR body of `value`.
+pub fn encode_cdr<T: serde::Serialize>(value: &T) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&ros2_client::dds::rustdds::RepresentationIdentifier::CDR_LE.to_bytes());
+    out.extend_from_slice(&[0, 0]);
+    ros2_client::dds::rustdds::serialization::to_writer_with_rep_id(
+        &mut out,
+        value,
+        ros2_client::dds::rustdds::RepresentationIdentifier::CDR_LE,
+    )
+    .map_err(|e| format!("cannot encode: {e}"))?;
+    Ok(out)
+}
+
+/// Decode a sample as it came off the wire (encapsulation header + CDR body).
+pub fn decode_cdr<T: serde::de::DeserializeOwned>(raw: &[u8]) -> Result<T, String> {
+    if raw.len() < 4 {
+        return Err(format!("{} bytes: no encapsulation header", raw.len()));
+    }
+    let rep = ros2_client::dds::rustdds::RepresentationIdentifier::from_bytes(&raw[0..2]).map_err(|e| e.to_string())?;
+    ros2_client::dds::rustdds::serialization::deserialize_from_cdr_with_rep_id::<T>(&raw[4..], rep)
+        .map(|(v, _)| v)
+        .map_err(|e| e.to_string())
+}

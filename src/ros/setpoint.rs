@@ -94,6 +94,7 @@ fn knot_from_point(
     let time_s = time_from_start_s(p, &pt.time_from_start)?;
     let mut position = Vector3::repeat(f64::NAN);
     let mut velocity = Vector3::repeat(f64::NAN);
+    let mut acceleration = Vector3::repeat(f64::NAN);
     for (k, &i) in idx.iter().enumerate() {
         let name = &names[k];
         position[i] = checked_position(p, name, pt.positions[k], limits.position_min[i], limits.position_max[i])?;
@@ -102,12 +103,14 @@ fn knot_from_point(
         }
         if let Some(&a) = pt.accelerations.get(k) {
             check_acceleration(p, name, a)?;
+            acceleration[i] = a;
         }
     }
     Ok(Knot {
         time_s,
         position,
         velocity,
+        acceleration,
     })
 }
 

@@ -43,6 +43,7 @@ pub fn shipped_path(s: &Scenario) -> Trajectory {
             time_s: k as f64 * seg,
             position: if k % 2 == 1 { b } else { a },
             velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         })
         .collect();
     let mut t = Trajectory::from_points(&knots).expect("at most 31 increasing knots");
@@ -314,12 +315,24 @@ pub fn evaluate_gain_set<R: Recorder>(
     recorder: &mut R,
     estimate_every: usize,
 ) -> Result<Evaluation, ControllerError> {
-    evaluate_gain_set_on(params, params, set, base, spec, saturate, recorder, estimate_every)
+    evaluate_gain_set_on(
+        params,
+        params,
+        set,
+        base,
+        spec,
+        None,
+        saturate,
+        recorder,
+        estimate_every,
+    )
 }
 
 /// [`evaluate_gain_set`] with a plant whose nominal model (`plant_params`, before the
 /// scenario's mismatch) differs from the controller's (`params`): e.g. an identified model
-/// in the controller, the physical preset with payload and friction as the plant.
+/// in the controller, the physical preset with payload and friction as the plant; and a
+/// `reference` trajectory (activated at the scenario's initial position, the horizon
+/// stretched to its end + 1 s) in place of the step or the path when given.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_gain_set_on<R: Recorder>(
     params: &ModelParams,
@@ -327,11 +340,16 @@ pub fn evaluate_gain_set_on<R: Recorder>(
     set: &GainSet,
     base: &Scenario,
     spec: &ScenarioSpec,
+    reference: Option<&Trajectory>,
     saturate: bool,
     recorder: &mut R,
     estimate_every: usize,
 ) -> Result<Evaluation, ControllerError> {
-    let scenario = spec.apply(base);
+    let mut scenario = spec.apply(base);
+    if let Some(r) = reference {
+        scenario.duration_s = scenario.duration_s.max(r.duration_s() + 1.0);
+        scenario.name = format!("reference+{}", scenario.name);
+    }
     let cfg = ControllerConfig {
         model: params.dynamics(),
         gains: set.gains,
@@ -358,7 +376,11 @@ pub fn evaluate_gain_set_on<R: Recorder>(
         }
         k += 1;
     };
-    let metrics = if spec.path {
+    let metrics = if let Some(r) = reference {
+        let mut r = *r;
+        r.activate(&scenario.initial_state().position);
+        run_episode_observed(&mut c, &plant, &scenario, &r, &names, recorder, observe)
+    } else if spec.path {
         let path = shipped_path(&scenario);
         run_episode_observed(&mut c, &plant, &scenario, &path, &names, recorder, observe)
     } else {

@@ -18,9 +18,6 @@
 //! is going beside where it is.
 
 use nalgebra::{Matrix4, UnitQuaternion, Vector3 as NVector3};
-use ros2_client::dds::rustdds::{self, RepresentationIdentifier};
-use serde::de::DeserializeOwned;
-use serde::Serialize;
 
 use crate::model::kinematics;
 use crate::ros::msgs::{Header, JointState, Quaternion, Time, Transform, TransformStamped, Vector3};
@@ -139,26 +136,7 @@ pub fn setpoint_transform(base_height_m: f64, q_ref: &NVector3<f64>, stamp: Time
     )
 }
 
-/// Encapsulation header (CDR little endian, options 0) + CDR body of `value`.
-pub fn encode_cdr<T: Serialize>(value: &T) -> Result<Vec<u8>, String> {
-    let mut out = Vec::new();
-    out.extend_from_slice(&RepresentationIdentifier::CDR_LE.to_bytes());
-    out.extend_from_slice(&[0, 0]);
-    rustdds::serialization::to_writer_with_rep_id(&mut out, value, RepresentationIdentifier::CDR_LE)
-        .map_err(|e| format!("cannot encode: {e}"))?;
-    Ok(out)
-}
-
-/// Decode a sample as it came off the wire (encapsulation header + CDR body).
-pub fn decode_cdr<T: DeserializeOwned>(raw: &[u8]) -> Result<T, String> {
-    if raw.len() < 4 {
-        return Err(format!("{} bytes: no encapsulation header", raw.len()));
-    }
-    let rep = RepresentationIdentifier::from_bytes(&raw[0..2]).map_err(|e| e.to_string())?;
-    rustdds::serialization::deserialize_from_cdr_with_rep_id::<T>(&raw[4..], rep)
-        .map(|(v, _)| v)
-        .map_err(|e| e.to_string())
-}
+pub use crate::ros::msgs::{decode_cdr, encode_cdr};
 
 #[cfg(test)]
 mod tests {

@@ -230,6 +230,7 @@ fn trajectories_step_move_and_path_hit_their_knots() {
         time_s: 0.0,
         position: Vector3::new(0.2, 0.5, 1.0),
         velocity: Vector3::repeat(nan),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     s.activate(&q0);
@@ -239,6 +240,7 @@ fn trajectories_step_move_and_path_hit_their_knots() {
         time_s: 2.0,
         position: Vector3::new(0.2, 0.5, nan),
         velocity: Vector3::repeat(nan),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     m.activate(&q0);
@@ -260,11 +262,13 @@ fn trajectories_step_move_and_path_hit_their_knots() {
         time_s: 1.0,
         position: Vector3::new(0.0, 0.3, 0.8),
         velocity: Vector3::new(0.1, 0.0, 0.2),
+        acceleration: Vector3::zeros(),
     };
     let end = Knot {
         time_s: 3.0,
         position: Vector3::new(-0.2, 0.6, 1.0),
         velocity: Vector3::repeat(nan),
+        acceleration: Vector3::zeros(),
     };
     let mut p = Trajectory::from_points(&[via, end]).unwrap();
     p.activate(&q0);

@@ -59,6 +59,7 @@ fn holds_the_first_state_then_follows_a_setpoint() {
         time_s: 0.0,
         position: Vector3::new(0.2, 0.5, 1.0),
         velocity: Vector3::repeat(f64::NAN),
+        acceleration: Vector3::zeros(),
     };
     let sp = SetpointCmd::Run(Trajectory::from_points(&[target]).unwrap());
     let CycleOutput::Command { reference, .. } = c.cycle(2 * MS, 1e-3, None, Some(sp), &mut ev) else {
@@ -75,6 +76,7 @@ fn stale_states_stop_commands_and_resume_holds_the_current_position() {
         time_s: 0.0,
         position: Vector3::new(0.2, 0.5, 1.0),
         velocity: Vector3::repeat(f64::NAN),
+        acceleration: Vector3::zeros(),
     };
     c.cycle(
         0,
@@ -285,6 +287,7 @@ fn an_action_goal_is_judged_every_cycle_and_ends_once() {
             time_s: 0.5,
             position: target,
             velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
         }])
         .unwrap()
     };
@@ -313,6 +316,7 @@ fn an_action_goal_is_judged_every_cycle_and_ends_once() {
         time_s: 0.5,
         position: Vector3::new(0.5, 0.1, 0.5),
         velocity: Vector3::zeros(),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     let v = run(
@@ -347,6 +351,7 @@ fn an_action_goal_is_judged_every_cycle_and_ends_once() {
         time_s: 2.0,
         position: Vector3::new(0.5, 0.8, 0.9),
         velocity: Vector3::zeros(),
+        acceleration: Vector3::zeros(),
     }])
     .unwrap();
     assert!(run(
