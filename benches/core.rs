@@ -5,6 +5,9 @@
 //! * plant step (RK4), ns/step
 //! * one 5 s episode at 1 kHz (fuzzy PD + computed torque + RK4), µs/episode
 //! * the paper preset's two tuning stages (2 × 10 × 101 episodes), wall time on all cores
+//! * identification of a 20 s recording at 1 kHz (filters, regressor, bounded fit), ms
+//!   (issue 20's target: a 20 s bag in under 1 s; `rpp_tune identify` prints the time with
+//!   the bag's reading too), and the excitation design, s
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -167,4 +170,47 @@ fn main() {
         2 * settings.pso.particles * (settings.pso.max_iterations + 1),
         rayon::current_num_threads()
     );
+    // identification: a closed loop following an excitation on a plant with payload and
+    // friction, 20 s at 1 kHz with the bus tests' noise, then identify() on it
+    use rpp_control::ident::excite::{design, ExciteConfig};
+    use rpp_control::ident::identify::{identify, IdentifyConfig, Segment};
+    let t0 = Instant::now();
+    let e = design(&p.dynamics(), &p.limits(), &ExciteConfig::default()).unwrap();
+    let design_s = t0.elapsed().as_secs_f64();
+    let truth = p
+        .dynamics()
+        .with_payload(5.0)
+        .with_friction(rpp_control::model::Friction {
+            viscous: [0.5, 20.0, 10.0],
+            coulomb: [0.3, 8.0, 4.0],
+            ..rpp_control::model::Friction::NONE
+        });
+    let mut c = Controller::new(cfg(pd)).unwrap();
+    let mut s = Scenario::table4();
+    s.duration_s = e.duration_s;
+    s.initial_position = e.sample(0.0).0.into();
+    s.noise_position_std = [1e-5; 3];
+    s.noise_velocity_std = [1e-4; 3];
+    let mut trace = rpp_control::sim::Trace::default();
+    rpp_control::sim::run_episode_observed(
+        &mut c,
+        &Plant::new(truth, p.limits(), 1),
+        &s,
+        &e,
+        &p.joint_names(),
+        &mut trace,
+        |_, _| {},
+    );
+    let seg = Segment {
+        q: trace.samples.iter().map(|x| x.measured.position).collect(),
+        qd: trace.samples.iter().map(|x| x.measured.velocity).collect(),
+        tau: trace.samples.iter().map(|x| x.command.effort).collect(),
+    };
+    let cfg_id = IdentifyConfig::new(1000.0, p.gravity_m_s2, &p.limits());
+    let ms = best_of(5, || {
+        let t0 = Instant::now();
+        black_box(identify(std::slice::from_ref(&seg), &cfg_id).unwrap());
+        t0.elapsed().as_secs_f64() * 1e3
+    });
+    println!("identify, 20 s at 1 kHz ({} samples, 11 parameters): {ms:.1} ms; excitation design (30 × 150 PSO): {design_s:.2} s", seg.q.len());
 }

@@ -135,6 +135,10 @@ def main() -> int:
         cmd += ["--particles", a.tune_particles]
     run(cmd, out / "tune.log", env)
     retuned = out / "tune" / "tuned_fuzzy_pd.yaml"
+    # what the tuning promises: the re-tuned gains on the identified model, offline
+    pred = json.loads(run([tune, "evaluate", "--gains", retuned, "--model", out / "identified.yaml"],
+                          out / "evaluate_identified.log", env))
+    predicted_iae = sum(pred["iae_si"])
 
     print("== 5. the Table 4 step, before and after", flush=True)
     step = ["--joints", TABLE4, "--topic"]
@@ -170,10 +174,14 @@ def main() -> int:
         b, c = runs["before"][j], runs["after"][j]
         md.append(f"| {j} | {fmt(b['final_error'])} | {fmt(c['final_error'])} | {fmt(b['settling_time_s'])} | "
                   f"{fmt(c['settling_time_s'])} | {fmt(b['iae'])} | {fmt(c['iae'])} |")
+    iae = {k: sum(v["iae"] for v in runs[k].values()) for k in runs}
+    md += ["", f"Σ IAE before {iae['before']:.4f}, after {iae['after']:.4f}; the tuning's offline prediction on the "
+               f"identified model {predicted_iae:.4f} (after / predicted = {iae['after'] / predicted_iae:.3f})"]
     text = "\n".join(md)
     (out / "summary.md").write_text(text + "\n")
     (out / "summary.json").write_text(json.dumps({"parameters": rows, "runs": runs, "identify": ident,
-                                                  "condition": ident["condition"]}, indent=2))
+                                                  "condition": ident["condition"], "iae_sum": iae,
+                                                  "predicted_iae_sum": predicted_iae}, indent=2))
     print("\n" + text)
     print(f"\nfigures: {out / 'compare'}/fig4_position.png fig5_effort.png fig6_velocity.png; "
           f"model: {out / 'identified.yaml'}; gains: {retuned}")

@@ -265,7 +265,7 @@ pub fn state_from_msg(msg: &JointState, joints: &[String; 3], recv_ns: i64) -> R
 
 /// An action goal's trajectory (`FollowJointTrajectory`), validated as joint_trajectory_controller's
 /// `validate_trajectory_msg` (Jazzy) with the setpoint rules above ([`trajectory_from_msg`]:
-/// names, sizes, finite values, limits, at most 32 points, strictly increasing times), plus:
+/// names, sizes, finite values, limits, at most `MAX_POINTS` (256) points, strictly increasing times), plus:
 /// at least one point, at rest at the last point, and — with a nonzero header stamp — not
 /// already ended. Partial joint sets are accepted (the others hold).
 /// The goal's trajectory, validated, or why it is rejected. `now_ns` is the controller's

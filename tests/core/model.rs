@@ -263,3 +263,117 @@ fn power_balance_de_dt_equals_qdot_tau() {
         );
     }
 }
+
+fn issue_friction() -> rpp_control::model::Friction {
+    rpp_control::model::Friction {
+        viscous: [0.5, 20.0, 10.0],
+        coulomb: [0.3, 8.0, 4.0],
+        ..rpp_control::model::Friction::NONE
+    }
+}
+
+#[test]
+fn the_plant_with_friction_integrates_the_models_forward_dynamics() {
+    // the plant's written-out step against RK4 of Dynamics::forward (friction inside both),
+    // with the substeps the plant chooses for the friction's rest slope
+    use rpp_control::sim::Plant;
+    let p = physical();
+    let d = p.dynamics().with_payload(5.0).with_friction(issue_friction());
+    let mut plant = Plant::new(d, p.limits(), 1);
+    plant.end_stops = false;
+    let n = plant.substeps_for(1e-3);
+    assert!(n >= 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..100 {
+        let x = JointState::new(
+            random_q(&mut rng, &p),
+            Vector3::from_fn(|_, _| rng.random_range(-0.5..0.5)),
+        );
+        let tau = Vector3::from_fn(|_, _| rng.random_range(-20.0..20.0)) + d.gravity(&x.position);
+        let a = plant.step(&x, &tau, 1e-3);
+        let b = integrate(&d, &x, &tau, 1e-3, n);
+        assert!((a.position - b.position).amax() < 1e-12 && (a.velocity - b.velocity).amax() < 1e-10);
+    }
+    // a stiff Coulomb term (ε = 1e-4 m/s on d3 with 2 kg) gets more substeps, so one
+    // substep's h · (F_c/ε)/m stays ≤ 0.5
+    let stiff = p.dynamics().with_friction(rpp_control::model::Friction {
+        epsilon: [1e-4; 3],
+        ..issue_friction()
+    });
+    let sp = Plant::new(stiff, p.limits(), 1);
+    let n = sp.substeps_for(1e-3);
+    assert!(
+        1e-3 / n as f64 * (4.0 / 1e-4) / stiff.m_rad <= 0.5 + 1e-12,
+        "{n} substeps"
+    );
+}
+
+#[test]
+fn at_rest_under_a_force_below_coulomb_the_plant_creeps_without_chattering() {
+    // d3 at rest, horizontal, pushed with 2 N < F_c = 4 N: the velocity rises monotonically to
+    // the creep speed v* of F_v v* + F_c tanh(v*/ε) = 2 N and never changes sign
+    use rpp_control::sim::Plant;
+    let p = physical();
+    let f = issue_friction();
+    let d = p.dynamics().with_friction(f);
+    let mut plant = Plant::new(d, p.limits(), 1);
+    plant.end_stops = false;
+    let mut x = JointState::new(Vector3::new(0.0, 0.5, 0.6), Vector3::zeros());
+    let tau = Vector3::new(0.0, d.m_lift * d.g, 2.0);
+    // v* by bisection on the friction law (independent of the integrator)
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..200 {
+        let v = 0.5 * (lo + hi);
+        if f.viscous[2] * v + f.coulomb[2] * (v / f.epsilon[2]).tanh() > 2.0 {
+            hi = v;
+        } else {
+            lo = v;
+        }
+    }
+    let v_star = 0.5 * (lo + hi);
+    let mut prev = 0.0;
+    for _ in 0..2000 {
+        x = plant.step(&x, &tau, 1e-3);
+        let v = x.velocity[2];
+        assert!(
+            v >= prev - 1e-15 && v <= v_star * (1.0 + 1e-9),
+            "v {v} after {prev} (v* {v_star})"
+        );
+        prev = v;
+    }
+    assert!((prev - v_star).abs() < 1e-6 * v_star, "{prev} vs {v_star}");
+    assert!(v_star < 0.01 * f.epsilon[2] * 100.0, "creep {v_star} m/s");
+}
+
+#[test]
+fn a_model_file_with_identified_and_friction_blocks_loads_and_refuses_bad_values() {
+    let base = std::fs::read_to_string("launch_scripts/config/model_physical.yaml").unwrap();
+    let good = format!(
+        "{base}\nidentified:\n  j0_kg_m2: 0.15\n  mu_kg: 7.0\n  c3_m: -0.06\n  m_lift_kg: 10.0\n  m_rad_kg: 7.0\n\
+         friction:\n  viscous: [0.5, 20.0, 10.0]\n  coulomb: [0.3, 8.0, 4.0]\n"
+    );
+    let m = ModelParams::from_yaml_str(&good, "test").unwrap();
+    let d = m.dynamics();
+    assert_eq!((d.j0, d.mu, d.c3, d.m_lift, d.m_rad), (0.15, 7.0, -0.06, 10.0, 7.0));
+    assert_eq!(d.friction, issue_friction());
+    // the links still give the formulation's coefficients where asked
+    assert_eq!(m.link_dynamics().m_lift, physical().dynamics().m_lift);
+    for (from, to, field) in [
+        ("m_lift_kg: 10.0", "m_lift_kg: 0.0", "identified.m_lift_kg"),
+        ("j0_kg_m2: 0.15", "j0_kg_m2: -0.1", "identified.j0_kg_m2"),
+        (
+            "coulomb: [0.3, 8.0, 4.0]",
+            "coulomb: [0.3, -8.0, 4.0]",
+            "friction.coulomb[1]",
+        ),
+        (
+            "viscous: [0.5, 20.0, 10.0]",
+            "viscous: [0.5, 20.0, 10.0]\n  epsilon: [0.01, 0.0, 0.01]",
+            "friction.epsilon[1]",
+        ),
+    ] {
+        let bad = good.replace(from, to);
+        let e = ModelParams::from_yaml_str(&bad, "test").unwrap_err().to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
+}

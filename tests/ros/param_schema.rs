@@ -316,7 +316,7 @@ fn refusal(schema: &str, name: &str, value: ParamValue) -> String {
 #[test]
 fn the_declared_rules_refuse_with_messages_that_name_them() {
     use ParamValue::*;
-    let cases: [(&str, &str, ParamValue, &str); 16] = [
+    let cases: [(&str, &str, ParamValue, &str); 18] = [
         ("ctl", "rate_hz", Double(0.0), "0 must be > 0"),
         ("ctl", "rate_hz", Double(20000.5), "20000.5 must be <= 20000"),
         ("ctl", "rate_hz", Integer(20001), "20001 must be <= 20000"),
@@ -362,6 +362,18 @@ fn the_declared_rules_refuse_with_messages_that_name_them() {
             "names must not be empty",
         ),
         ("sim", "noise.seed", Integer(-1), "-1 must be >= 0"),
+        (
+            "sim",
+            "friction.coulomb",
+            DoubleArray(vec![0.3, -8.0, 4.0]),
+            "friction.coulomb[1] = -8 must be >= 0",
+        ),
+        (
+            "sim",
+            "friction.epsilon",
+            DoubleArray(vec![0.01, 0.0, 0.01]),
+            "friction.epsilon[1] = 0 must be > 0",
+        ),
         (
             "sim",
             "timeout_action",
