@@ -358,6 +358,9 @@ def _run(args, env, timeout=30):
     (["--joints", "theta1=1", "--timeout", "0"], "--timeout"),
     (["--joints", "theta1=1", "--settle-time", "-1"], "--settle-time"),
     (["--joints", "theta1=1", "--ns", "bad ns"], "--ns"),
+    (["--file", "/nonexistent/exc.yaml"], "--file"),
+    (["--file", str(SEND.parents[1] / "README.md")], "--file"),
+    (["--file", str(SEND.parents[1] / "README.md"), "--joints", "theta1=1"], "--joints and --file"),
 ])
 def test_send_setpoint_bad_arguments(args, named, ros_env):
     r = _run(args, ros_env)
