@@ -163,7 +163,13 @@ fn errors_grow_gracefully_with_the_measurement_noise() {
         let e = rel_errors(id.fit.theta.as_slice(), &d);
         let base = e[..5].iter().map(|x| x.1).fold(0.0, f64::max);
         let fric = e[5..].iter().map(|x| x.1).fold(0.0, f64::max);
-        eprintln!("noise {pos:e} m / {:e} m/s: base max error {:.3} %, friction {:.3} %, condition {:.2}", 10.0 * pos, 100.0 * base, 100.0 * fric, id.fit.condition);
+        eprintln!(
+            "noise {pos:e} m / {:e} m/s: base max error {:.3} %, friction {:.3} %, condition {:.2}",
+            10.0 * pos,
+            100.0 * base,
+            100.0 * fric,
+            id.fit.condition
+        );
         rows.push((pos, base, fric));
     }
     // noise-free: the pipeline's own error; then at most ~linear growth in the noise
@@ -171,6 +177,9 @@ fn errors_grow_gracefully_with_the_measurement_noise() {
     for (pos, base, fric) in &rows[1..] {
         // measured (2026-12-23): 0.045/0.054, 0.041/0.046, 0.335/0.105 % at 1e-6, 1e-5, 1e-4 m
         let bound = 1e-3 + 50.0 * pos; // 1e-5 → 0.15 %, 1e-4 → 0.6 %
-        assert!(*base < bound && *fric < bound, "noise {pos}: {base} {fric} (bound {bound})");
+        assert!(
+            *base < bound && *fric < bound,
+            "noise {pos}: {base} {fric} (bound {bound})"
+        );
     }
 }
