@@ -14,9 +14,10 @@
 
 use nalgebra::{DMatrix, Vector3};
 
+use super::identify::id_rows;
 use super::lsq::NormalEquations;
 use super::IdentError;
-use crate::control::regressor::{id_regressor, N_ID};
+use crate::control::regressor::N_ID;
 use crate::model::{Dynamics, Limits};
 use crate::tune::pso::{minimize, FnObserver, Problem, PsoConfig};
 
@@ -152,15 +153,10 @@ impl Design<'_> {
         let mut tmax: Vector3<f64> = Vector3::zeros();
         for (q, qd, qdd) in &samples {
             let q = q + e.offset;
-            let y = id_regressor(&q, qd, qdd, self.model.g, &self.model.friction.epsilon);
-            let rows: [[f64; 16]; 3] = std::array::from_fn(|r| {
-                let mut row = [0.0; 16];
-                for (c, v) in row.iter_mut().take(N_ID).enumerate() {
-                    *v = y[(r, c)];
-                }
-                row
-            });
-            ne.add(&rows, &[0.0; 3]);
+            ne.add(
+                &id_rows(&q, qd, qdd, self.model.g, &self.model.friction.epsilon),
+                &[0.0; 3],
+            );
             vmax = vmax.sup(&qd.abs());
             tmax = tmax.sup(&self.model.inverse(&q, qd, qdd).abs());
         }

@@ -117,7 +117,8 @@ pub fn identify_exact(
     finish(&ne, g, epsilon, max_condition, 1.0, 0, 0.0, 0.0)
 }
 
-fn id_rows(q: &Vector3<f64>, qd: &Vector3<f64>, qdd: &Vector3<f64>, g: f64, eps: &[f64; 3]) -> [[f64; 16]; 3] {
+/// The rows of Y_id(q, q̇, q̈) in the fixed-width form [`NormalEquations::add`] takes.
+pub fn id_rows(q: &Vector3<f64>, qd: &Vector3<f64>, qdd: &Vector3<f64>, g: f64, eps: &[f64; 3]) -> [[f64; 16]; 3] {
     let y = id_regressor(q, qd, qdd, g, eps);
     std::array::from_fn(|r| {
         let mut row = [0.0; 16];
@@ -273,13 +274,8 @@ pub fn identify(segments: &[Segment], cfg: &IdentifyConfig) -> Result<Identifica
                 saturated += 1;
                 continue;
             }
-            let rows: [[f64; 16]; 3] = std::array::from_fn(|r| {
-                let mut row = [0.0; 16];
-                for (c, v) in row.iter_mut().take(N_ID).enumerate() {
-                    *v = cols[r * N_ID + c][i];
-                }
-                row
-            });
+            let rows: [[f64; 16]; 3] =
+                std::array::from_fn(|r| std::array::from_fn(|c| if c < N_ID { cols[r * N_ID + c][i] } else { 0.0 }));
             let tau = Vector3::new(cols[3 * N_ID][i], cols[3 * N_ID + 1][i], cols[3 * N_ID + 2][i]);
             add(&mut ne, &rows, &tau)?;
         }

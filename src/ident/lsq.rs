@@ -284,15 +284,21 @@ mod tests {
         y
     }
 
-    #[test]
-    fn exact_data_gives_the_parameters_back_and_bounds_hold_what_goes_negative() {
-        let truth = [1.5, -0.7, 2.0];
-        let mut ne = NormalEquations::new(3);
+    /// 500 samples of τ = `rows` · `truth` (all three columns), regressed on the first `p`.
+    fn exact(p: usize, truth: [f64; 3]) -> NormalEquations {
+        let mut ne = NormalEquations::new(p);
         for k in 0..500 {
             let y = rows(k as f64 * 0.01);
             let tau = std::array::from_fn(|j| (0..3).map(|c| y[j][c] * truth[c]).sum());
             ne.add(&y, &tau);
         }
+        ne
+    }
+
+    #[test]
+    fn exact_data_gives_the_parameters_back_and_bounds_hold_what_goes_negative() {
+        let truth = [1.5, -0.7, 2.0];
+        let ne = exact(3, truth);
         let f = ne.solve(&[true, false, true], 1e6, 1.0, &["a", "b", "c"]).unwrap();
         for (k, t) in truth.iter().enumerate() {
             assert!((f.theta[k] - t).abs() < 1e-9, "{:?}", f.theta);
@@ -300,24 +306,14 @@ mod tests {
         assert!(f.r2.iter().all(|r| (r - 1.0).abs() < 1e-9) && f.rms.iter().all(|r| *r < 1e-9));
         // a truth with c < 0 under c >= 0: c is held at 0 and the rest is the constrained optimum
         let truth = [1.5, -0.7, -0.4];
-        let mut ne = NormalEquations::new(3);
-        for k in 0..500 {
-            let y = rows(k as f64 * 0.01);
-            let tau = std::array::from_fn(|j| (0..3).map(|c| y[j][c] * truth[c]).sum());
-            ne.add(&y, &tau);
-        }
-        let f = ne.solve(&[true, false, true], 1e6, 1.0, &["a", "b", "c"]).unwrap();
+        let f = exact(3, truth)
+            .solve(&[true, false, true], 1e6, 1.0, &["a", "b", "c"])
+            .unwrap();
         assert_eq!(f.theta[2], 0.0);
         assert_eq!(f.at_bound, vec![false, false, true]);
         // KKT: the unbounded gradient is zero on the free entries (checked against the
         // unconstrained 2-parameter fit with c = 0)
-        let mut ne2 = NormalEquations::new(2);
-        for k in 0..500 {
-            let y = rows(k as f64 * 0.01);
-            let tau = std::array::from_fn(|j| (0..3).map(|c| y[j][c] * truth[c]).sum());
-            ne2.add(&y, &tau);
-        }
-        let f2 = ne2.solve(&[false, false], 1e6, 1.0, &["a", "b"]).unwrap();
+        let f2 = exact(2, truth).solve(&[false, false], 1e6, 1.0, &["a", "b"]).unwrap();
         assert!((f.theta[0] - f2.theta[0]).abs() < 1e-9 && (f.theta[1] - f2.theta[1]).abs() < 1e-9);
     }
 

@@ -691,7 +691,7 @@ impl Managed for Io {
 /// and, with `lifecycle.autostart` (the default), configures and activates itself.
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
-    let (ctx, domain) = make_context()?;
+    let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (node, node_params, services) = build_node(&ctx, &start)?;
     let mut io = Io {

@@ -197,7 +197,7 @@ pub fn main() -> i32 {
         Ok(code) => code,
         Err(e) => {
             eprintln!("rpp_record: error: {e:#}");
-            1
+            crate::ros::security::exit_code(&e)
         }
     }
 }

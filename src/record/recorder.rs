@@ -556,7 +556,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let wanted = wanted_topics(&opts, args, &ns);
     // Process-wide, before the participant (and its event loop) exists.
     rustdds::set_receive_coalescing(RECEIVE_COALESCING);
-    let (ctx, domain) = make_context()?;
+    let (ctx, domain) = make_context(args)?;
     let mut bag_opts = BagOptions::new(&opts.output);
     bag_opts.max_bag_size = opts.max_bag_size;
     bag_opts.max_bag_duration_ns = (opts.max_bag_duration_s.max(0.0) * 1e9) as u64;

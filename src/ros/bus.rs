@@ -25,11 +25,16 @@ pub fn localhost_only() -> bool {
         || std::env::var("ROS_LOCALHOST_ONLY").map(|v| v == "1").unwrap_or(false)
 }
 
-/// A DDS context on `ROS_DOMAIN_ID` (validated), loopback-only when asked.
+/// A DDS context on `ROS_DOMAIN_ID` (validated), loopback-only when asked, after SROS2's
+/// environment is checked for this node's enclave (`args.enclave`, [`super::security`]):
+/// under `ROS_SECURITY_STRATEGY=Enforce` a node that cannot be secured does not start.
 ///
 /// Every endpoint created on it afterwards announces its ROS 2 type hash in USER_DATA
 /// ([`super::type_hashes::announce_type_hashes`]).
-pub fn make_context() -> anyhow::Result<(Context, u16)> {
+pub fn make_context(args: &super::args::RosArgs) -> anyhow::Result<(Context, u16)> {
+    if let Some(warning) = super::security::apply(super::security::plan_for_process(args.enclave.as_deref())?)? {
+        tracing::warn!("{}: {warning}", args.fully_qualified_node_name("node"));
+    }
     let domain = domain_id_from_process_env()?;
     super::type_hashes::announce_type_hashes()?;
     let ctx = if localhost_only() {

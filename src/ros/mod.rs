@@ -9,6 +9,7 @@ pub mod msgs;
 pub mod node_params;
 pub mod param_services;
 pub mod param_store;
+pub mod security;
 pub mod services;
 pub mod setpoint;
 pub mod type_hashes;

@@ -98,7 +98,7 @@ pub fn main() -> i32 {
         Ok(Ok(code)) => code,
         Ok(Err(e)) => {
             eprintln!("rpp_view: error: {e:#}");
-            1
+            crate::ros::security::exit_code(&e)
         }
         Err(_) => {
             eprintln!("rpp_view: internal error (panic)");

@@ -480,7 +480,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
 
     // --- the DDS side
     rustdds::set_receive_coalescing(RECEIVE_COALESCING.min(opts.take_period));
-    let (ros_ctx, domain) = make_context()?;
+    let (ros_ctx, domain) = make_context(args)?;
     info!("{}: domain {domain}", args.fully_qualified_node_name("rpp_view"));
     let node = ros_ctx.new_node(
         NodeName::new(&ns, &name)?,

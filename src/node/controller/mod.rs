@@ -283,7 +283,7 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
 /// ([`io::Io`]'s [`Managed`](crate::node::shell::Managed) steps).
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
-    let (ctx, domain) = make_context()?;
+    let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (mut node, params, services) = build_node(&ctx, &start)?;
     let action = crate::ros::action_server::ActionServer::new(&mut node)?;
