@@ -115,13 +115,18 @@ def case_success(p: Probe) -> dict:
     q0 = p.position()
     target = [q0[0] + 0.2, 0.5, 0.9]
     fb = []
-    h = p.send(goal([(1.0, target)], goal_tol={j: 0.02 for j in JOINTS}, goal_time=2.0),
+    # a 2 s move: ≥ 10 feedbacks at 20 Hz even when the feedback reader matches a second late
+    # (the suite's first test, Fast DDS discovery under load: CI once saw 9 in a 1 s move)
+    h = p.send(goal([(2.0, target)], goal_tol={j: 0.02 for j in JOINTS}, goal_time=2.0),
                feedback=lambda m: fb.append(m.feedback))
     out = {"accepted": bool(h and h.accepted), "q0": q0, "target": target}
     if not out["accepted"]:
         return out
     res = p.result(h)
     out["result"] = res
+    # the arm holds the goal's last point after SUCCEEDED: read it once fresh states are in
+    # (rclpy's executor may still be handing over samples from before the result)
+    time.sleep(0.3)
     out["final"] = p.position()
     out["feedback_count"] = len(fb)
     if fb:

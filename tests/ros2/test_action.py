@@ -57,10 +57,10 @@ def test_action_rclpy(cfg, open_config, bins, tmp_path):
         s = got["success"]
         assert s["accepted"] and s["result"] == {"status": 4, "error_code": 0,
                                                  "error_string": "Goal successfully reached!"}, ctx
-        assert all(abs(a - b) <= 0.02 for a, b in zip(s["final"], s["target"])), s
-        assert s["feedback_count"] >= 10, s          # 20 Hz over a 1 s move and its settling
+        assert all(abs(a - b) <= 0.02 for a, b in zip(s["final"], s["target"])), (s["final"], s["target"], s)
+        assert s["feedback_count"] >= 10, s          # 20 Hz over a 2 s move and its settling
         f = s["feedback_sample"]
-        assert f["joint_names"] == ["theta1", "d2", "d3"] and 0 < f["t_desired"] < 1.0, f
+        assert f["joint_names"] == ["theta1", "d2", "d3"] and 0 < f["t_desired"] < 2.0, f
         assert all(abs(e - (d - a)) < 1e-12 for e, d, a in zip(f["error"], f["desired"], f["actual"])), f
         assert s["late_result"] == s["result"] and s["repeated_result"] == s["result"], s
         assert [s["goal_id"], 4] in s["late_status"], s
