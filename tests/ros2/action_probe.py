@@ -219,9 +219,12 @@ def case_cancel(p: Probe) -> dict:
     time.sleep(0.6)
     c = p.wait(h.cancel_goal_async())
     res = p.result(h, 5)
-    time.sleep(0.3)
+    # hold where the cancel found it: braking from ~0.6 m/s and settling back takes the PD
+    # loop a few tenths of a second (longer on a loaded CI host), so the drift is measured
+    # once settled, over the next half second
+    time.sleep(1.0)
     a = p.position()
-    time.sleep(0.7)
+    time.sleep(0.5)
     b = p.position()
     unknown = p.wait(p.cancel_client.call_async(CancelGoal.Request(goal_info=_info(b"\x07" * 16))))
     again = p.wait(p.cancel_client.call_async(CancelGoal.Request(goal_info=_info(bytes(h.goal_id.uuid)))))
