@@ -17,6 +17,7 @@
             <topic>joint_commands</topic>
             <topic>~/controller_state</topic>
             <topic>~/fuzzy_state</topic>
+            <topic>~/adaptive_state</topic>
             <topic>~/transition_event</topic>
             <topic>/diagnostics</topic>
           </topics>
@@ -60,6 +61,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>joint_commands</topic>
+            <topic>/clock</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
@@ -91,6 +93,7 @@
             <topic>rpp_controller/joint_trajectory</topic>
             <topic>rpp_controller/controller_state</topic>
             <topic>rpp_controller/fuzzy_state</topic>
+            <topic>rpp_controller/adaptive_state</topic>
             <topic>/diagnostics</topic>
             <topic>/clock</topic>
             <topic>/tf</topic>
@@ -105,6 +108,7 @@
           <topics publish="ALLOW">
             <topic>/rosout</topic>
             <topic>/parameter_events</topic>
+            <topic>/tf</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>joint_states</topic>
@@ -112,6 +116,7 @@
             <topic>rpp_controller/joint_trajectory</topic>
             <topic>rpp_controller/controller_state</topic>
             <topic>rpp_controller/fuzzy_state</topic>
+            <topic>rpp_controller/adaptive_state</topic>
             <topic>/diagnostics</topic>
             <topic>/clock</topic>
             <topic>/tf</topic>
@@ -133,6 +138,7 @@
             <topic>joint_states</topic>
             <topic>rpp_controller/controller_state</topic>
             <topic>rpp_controller/fuzzy_state</topic>
+            <topic>rpp_controller/adaptive_state</topic>
             <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
           </topics>
@@ -152,6 +158,16 @@
           <actions call="ALLOW">
             <action>rpp_controller/follow_joint_trajectory</action>
           </actions>
+          <services reply="ALLOW">
+            <!-- the tool's own node (rclpy starts these by itself) -->
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
+          </services>
         </profile>
       </profiles>
     </enclave>
@@ -160,17 +176,30 @@
         <!-- may only read: monitors, ros2 topic echo, dashboards -->
         <profile ns="/" node="*">
           <topics publish="ALLOW">
+            <!-- every rclpy node publishes these two of its own -->
             <topic>/rosout</topic>
+            <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>joint_states</topic>
             <topic>joint_commands</topic>
             <topic>rpp_controller/controller_state</topic>
             <topic>rpp_controller/fuzzy_state</topic>
+            <topic>rpp_controller/adaptive_state</topic>
             <topic>/diagnostics</topic>
             <topic>/tf</topic>
             <topic>robot_description</topic>
           </topics>
+          <services reply="ALLOW">
+            <!-- the tool's own node (rclpy starts these by itself) -->
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
+          </services>
         </profile>
       </profiles>
     </enclave>

@@ -10,6 +10,7 @@
 use std::net::Ipv4Addr;
 
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::ros2::Name;
 use ros2_client::{Context, MessageTypeName, Node, QosProfile};
@@ -32,20 +33,50 @@ pub fn localhost_only() -> bool {
 /// Every endpoint created on it afterwards announces its ROS 2 type hash in USER_DATA
 /// ([`super::type_hashes::announce_type_hashes`]).
 pub fn make_context(args: &super::args::RosArgs) -> anyhow::Result<(Context, u16)> {
-    if let Some(warning) = super::security::apply(super::security::plan_for_process(args.enclave.as_deref())?)? {
+    use super::security::{plan_for_process, secure_dir, SecurityError};
+    let plan = plan_for_process(args.enclave.as_deref())?;
+    let enclave = match &plan {
+        super::security::Plan::Secured { enclave, .. } => Some(enclave.clone()),
+        _ => None,
+    };
+    let (dir, warning) = secure_dir(plan);
+    if let Some(warning) = warning {
         tracing::warn!("{}: {warning}", args.fully_qualified_node_name("node"));
     }
     let domain = domain_id_from_process_env()?;
     super::type_hashes::announce_type_hashes()?;
-    let ctx = if localhost_only() {
-        let dp = DomainParticipantBuilder::new(domain)
-            .with_only_networks([Ipv4Addr::LOCALHOST])
-            .build()?;
-        Context::from_domain_participant(dp)?
-    } else {
-        Context::with_options(ros2_client::ContextOptions::new().domain_id(domain))?
-    };
-    Ok((ctx, domain))
+    // what rmw_dds_common puts in every participant's USER_DATA, secured or not:
+    // `enclave=<name>;` (the enclave in use, `/` by default)
+    let enclave_in_use = super::security::enclave_name(&|k| std::env::var(k).ok(), args.enclave.as_deref());
+    ros2_client::dds::rustdds::set_participant_user_data(format!("enclave={enclave_in_use};").into_bytes());
+    let mut builder = DomainParticipantBuilder::new(domain);
+    if localhost_only() {
+        builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
+    }
+    if let Some(dir) = &dir {
+        builder = builder.builtin_security(DomainParticipantSecurityConfigFiles::with_ros_default_names(
+            dir,
+            String::new(),
+        ));
+    }
+    let dp = builder.build().map_err(|e| -> anyhow::Error {
+        match (&dir, &enclave) {
+            (Some(dir), Some(enclave)) => SecurityError::Invalid {
+                enclave: enclave.clone(),
+                dir: dir.display().to_string(),
+                why: e.to_string(),
+            }
+            .into(),
+            _ => e.into(),
+        }
+    })?;
+    if let Some(enclave) = &enclave {
+        tracing::info!(
+            "{}: DDS Security on, enclave `{enclave}`",
+            args.fully_qualified_node_name("node")
+        );
+    }
+    Ok((Context::from_domain_participant(dp)?, domain))
 }
 
 /// Reliable, volatile, KeepLast(depth), never blocking.

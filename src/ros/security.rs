@@ -49,8 +49,10 @@ pub enum SecurityError {
     Enforced(String),
     #[error("SROS2: enclave `{0}` is not an absolute name (e.g. /rpp_controller)")]
     BadEnclave(String),
-    #[error("SROS2: enclave `{enclave}` found at {dir}, but this build of rpp_control cannot secure its participant yet (DDS Security is issue 21's work in progress); {what}")]
-    Unsupported { enclave: String, dir: String, what: String },
+    /// The files are there but DDS Security refused them (a certificate, key or signed
+    /// document that does not parse or verify): as with rcl, no strategy runs on.
+    #[error("SROS2: enclave `{enclave}` at {dir}: DDS Security refused its files: {why}")]
+    Invalid { enclave: String, dir: String, why: String },
 }
 
 /// The enclave in use: the override, else the ROS argument, else `/`.
@@ -105,22 +107,13 @@ pub fn plan(
     Ok(Plan::Secured { enclave, dir, enforce })
 }
 
-/// What a node does with a plan today: off or permissive-unsecured run (the warning
-/// returned for the log); secured cannot be honoured by this build yet, so Enforce refuses
-/// (never unsecured) and Permissive runs unsecured with a warning.
-pub fn apply(plan: Plan) -> Result<Option<String>, SecurityError> {
+/// What a node does with a plan: `None` (off, or permissive and unsecured, with the warning
+/// to log) or the enclave's directory to secure the participant with.
+pub fn secure_dir(plan: Plan) -> (Option<PathBuf>, Option<String>) {
     match plan {
-        Plan::Off => Ok(None),
-        Plan::Unsecured { warning } => Ok(Some(warning)),
-        Plan::Secured { enclave, dir, enforce: true } => Err(SecurityError::Unsupported {
-            enclave,
-            dir: dir.display().to_string(),
-            what: "with ROS_SECURITY_STRATEGY=Enforce it refuses to run unsecured".into(),
-        }),
-        Plan::Secured { enclave, dir, enforce: false } => Ok(Some(format!(
-            "SROS2 permissive: enclave `{enclave}` found at {}, but this build cannot secure its participant yet; running WITHOUT security",
-            dir.display()
-        ))),
+        Plan::Off => (None, None),
+        Plan::Unsecured { warning } => (None, Some(warning)),
+        Plan::Secured { dir, .. } => (Some(dir), None),
     }
 }
 
@@ -207,25 +200,18 @@ mod tests {
     }
 
     #[test]
-    fn a_secured_plan_this_build_cannot_honour_is_refused_under_enforce_and_warned_otherwise() {
-        let e = env(&[
-            ("ROS_SECURITY_ENABLE", "true"),
-            ("ROS_SECURITY_STRATEGY", "Enforce"),
-            ("ROS_SECURITY_KEYSTORE", "/ks"),
-        ]);
-        let err = apply(plan(&e, Some("/rpp_sim"), &all_files).unwrap())
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("/ks/enclaves/rpp_sim") && err.contains("refuses to run unsecured"),
-            "{err}"
-        );
-        let p = env(&[("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_KEYSTORE", "/ks")]);
-        assert!(apply(plan(&p, Some("/rpp_sim"), &all_files).unwrap())
-            .unwrap()
-            .unwrap()
-            .contains("WITHOUT security"));
-        assert_eq!(apply(Plan::Off), Ok(None));
+    fn a_secured_plan_yields_the_enclave_directory_whatever_the_strategy() {
+        for strategy in ["Enforce", "Permissive"] {
+            let e = env(&[
+                ("ROS_SECURITY_ENABLE", "true"),
+                ("ROS_SECURITY_STRATEGY", strategy),
+                ("ROS_SECURITY_KEYSTORE", "/ks"),
+            ]);
+            let (dir, warning) = secure_dir(plan(&e, Some("/rpp_sim"), &all_files).unwrap());
+            assert_eq!(dir, Some(PathBuf::from("/ks/enclaves/rpp_sim")));
+            assert_eq!(warning, None);
+        }
+        assert_eq!(secure_dir(Plan::Off), (None, None));
     }
 
     #[test]
