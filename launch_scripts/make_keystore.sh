@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # An SROS2 keystore for the rpp_control nodes: one enclave per node (/rpp_controller,
-# /rpp_sim, /rpp_record, /rpp_view) and two for people's tools (/operator: setpoints and
+# /rpp_sim, /rpp_record, /rpp_view), one for `ros2 launch` itself (/rpp_launch) and two for people's tools (/operator: setpoints and
 # parameters; /observer: read only), each with exactly the permissions of
 # launch_scripts/config/sros2_policy.xml, for ROS_DOMAIN_ID (default 0: the domain is baked
 # into the permissions). Needs `ros2 security` (a sourced ROS 2 Jazzy, or ../shared/ros2-jazzy).
@@ -10,12 +10,12 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 if [ $# -lt 1 ]; then
-  echo "usage: $0 KEYSTORE_DIR [ENCLAVE...]   (default enclaves: /rpp_controller /rpp_sim /rpp_record /rpp_view /operator /observer)" >&2
+  echo "usage: $0 KEYSTORE_DIR [ENCLAVE...]   (default enclaves: /rpp_controller /rpp_sim /rpp_record /rpp_view /rpp_launch /operator /observer)" >&2
   exit 2
 fi
 ks="$1"; shift
 enclaves=("$@")
-[ ${#enclaves[@]} -gt 0 ] || enclaves=(/rpp_controller /rpp_sim /rpp_record /rpp_view /operator /observer)
+[ ${#enclaves[@]} -gt 0 ] || enclaves=(/rpp_controller /rpp_sim /rpp_record /rpp_view /rpp_launch /operator /observer)
 if ! command -v ros2 >/dev/null 2>&1; then
   bundle="$here/../../shared/ros2-jazzy/env.sh"
   if [ -f "$bundle" ]; then

@@ -4,6 +4,7 @@ Installed (colcon build; the file is share/rpp_control/launch/rpp.launch.py):
 
     ros2 launch rpp_control rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
         [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [autostart:=true] [bin_dir:=]
+        [enclave_prefix:=]
 
 runs the package executables rpp_sim/rpp_sim and rpp_control/rpp_controller.
 
@@ -11,7 +12,7 @@ From a checkout (no colcon needed, binaries from `cargo build --release`):
 
     ros2 launch launch_scripts/rpp.launch.py [namespace:=/arm] [use_sim_time:=false]
         [gains_file:=FILE] [publish_tf:=true] [rviz:=false] [autostart:=true]
-        [bin_dir:=${CARGO_TARGET_DIR:-target}/release]
+        [bin_dir:=${CARGO_TARGET_DIR:-target}/release] [enclave_prefix:=]
 
 Both nodes are managed (lifecycle) nodes, started as launch_ros `LifecycleNode`s (launch sees
 their `transition_event`s and can send them `ChangeState` events). autostart:=true (default)
@@ -22,6 +23,14 @@ activate; the same for /rpp_controller) or a lifecycle manager.
 publish_tf: rpp_sim's /tf and robot_description (the arm in RViz or Foxglove without
 rpp_view). rviz:=true also starts `rviz2 -d config/rpp.rviz` (robot model, link frames,
 fixed frame base_link) where rviz2 is installed, and says so where it is not.
+
+enclave_prefix: SROS2 enclaves per node: a non-empty prefix P gives rpp_sim the enclave
+P/rpp_sim and rpp_controller P/rpp_controller (`--ros-args --enclave`; `/` for the enclaves
+launch_scripts/make_keystore.sh makes); empty (default): the root enclave `/`. Security
+itself is ROS_SECURITY_ENABLE / ROS_SECURITY_STRATEGY / ROS_SECURITY_KEYSTORE in the
+environment; `ros2 launch` needs an enclave of its own: secured, run it with
+ROS_SECURITY_ENCLAVE_OVERRIDE=/rpp_launch (make_keystore.sh makes it), which the launch then
+clears for the nodes when enclave_prefix is set (docs/security.md).
 
 A non-empty bin_dir (the default in a checkout) runs BIN_DIR/rpp_sim and
 BIN_DIR/rpp_controller by path; an empty one (the default when installed) the package
@@ -34,7 +43,7 @@ import shutil
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, LogInfo
 from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PythonExpression
 from launch_ros.actions import LifecycleNode
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -79,6 +88,18 @@ def generate_launch_description():
                               "Open " + rviz_config + " in RViz on a machine that has it, or watch with rpp_view "
                               "and Foxglove.", condition=IfCondition(rviz))
     autostart = PythonExpression(["'", LaunchConfiguration("autostart"), "' == 'true'"])
+    prefix = LaunchConfiguration("enclave_prefix")
+
+    def enclave(node):
+        # P/node for a non-empty prefix P (one slash between), else the root enclave
+        return ["--enclave", PythonExpression(["('", prefix, "'.rstrip('/') + '/", node, "') if '", prefix,
+                                               "' else '/'"])]
+
+    # `ros2 launch` is itself a node: secured, it runs with ROS_SECURITY_ENCLAVE_OVERRIDE=/rpp_launch,
+    # which the nodes would inherit and which would win over their --enclave; with a prefix the
+    # launch clears it for them (an empty override is no override)
+    node_env = {"ROS_SECURITY_ENCLAVE_OVERRIDE": PythonExpression(
+        ["'' if '", prefix, "' else '", EnvironmentVariable("ROS_SECURITY_ENCLAVE_OVERRIDE", default_value=""), "'"])}
     sim_params = [{"use_sim_time": use_sim_time, "publish_tf": publish_tf, "lifecycle.autostart": autostart}]
     ctl_params = [{"use_sim_time": use_sim_time, "gains_file": gains, "lifecycle.autostart": autostart}]
     return LaunchDescription([
@@ -101,6 +122,12 @@ def generate_launch_description():
             + os.path.join(CONFIG, "tuned_fuzzy_pd.yaml") + ", built in",
         ),
         DeclareLaunchArgument(
+            "enclave_prefix",
+            default_value="",
+            description="SROS2: a prefix P gives the nodes the enclaves P/rpp_sim and P/rpp_controller; "
+            "empty: the root enclave /",
+        ),
+        DeclareLaunchArgument(
             "bin_dir",
             default_value=BIN_DIR,
             description="directory holding rpp_sim and rpp_controller; empty: the installed package executables",
@@ -113,6 +140,8 @@ def generate_launch_description():
             namespace=ns,
             output="screen",
             parameters=sim_params,
+            ros_arguments=enclave("rpp_sim"),
+            additional_env=node_env,
             condition=UnlessCondition(by_path),
         ),
         LifecycleNode(
@@ -122,6 +151,8 @@ def generate_launch_description():
             namespace=ns,
             output="screen",
             parameters=ctl_params,
+            ros_arguments=enclave("rpp_controller"),
+            additional_env=node_env,
             condition=UnlessCondition(by_path),
         ),
         # executables by path (a checkout's cargo build, or an explicit bin_dir)
@@ -131,6 +162,8 @@ def generate_launch_description():
             namespace=ns,
             output="screen",
             parameters=sim_params,
+            ros_arguments=enclave("rpp_sim"),
+            additional_env=node_env,
             condition=IfCondition(by_path),
         ),
         LifecycleNode(
@@ -139,6 +172,8 @@ def generate_launch_description():
             namespace=ns,
             output="screen",
             parameters=ctl_params,
+            ros_arguments=enclave("rpp_controller"),
+            additional_env=node_env,
             condition=IfCondition(by_path),
         ),
     ])

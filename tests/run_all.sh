@@ -38,6 +38,14 @@ done
 ament=""
 [ -z "$ros2_env" ] || ament=$(bash -c 'source "$1" >/dev/null 2>&1; echo "${AMENT_PREFIX_PATH:-}"' _ "$ros2_env")
 AMENT_PREFIX_PATH="${ament:-${AMENT_PREFIX_PATH:-}}" cargo test --workspace 2>&1 | tee "$log/cargo.txt"
+echo "== third_party/rustdds: unit tests of the rpp_control patches (security feature)"
+# the vendored crate is not a workspace member: its own tests run in a copy outside the
+# workspace, with this workspace's Cargo.lock (the same dependency versions)
+rdds=$(mktemp -d)
+cp -r third_party/rustdds "$rdds/" && cp Cargo.lock "$rdds/rustdds/" && printf '\n[workspace]\n' >> "$rdds/rustdds/Cargo.toml"
+(cd "$rdds/rustdds" && RUSTC_WORKSPACE_WRAPPER= CARGO_TARGET_DIR="$rdds/target" \
+  cargo test --features security --lib -- rpp_control_patch_tests remote_vendor) 2>&1 | tee -a "$log/cargo.txt"
+rm -rf "$rdds"
 echo "== pytest tests/py (bus tests against target/debug nodes)"
 # --tests keeps the dev-dependency feature set of `cargo test`, so nothing is rebuilt.
 cargo build --workspace --bins --tests

@@ -125,6 +125,37 @@
         </profile>
       </profiles>
     </enclave>
+    <enclave path="/rpp_launch">
+      <profiles>
+        <!-- `ros2 launch launch_scripts/rpp.launch.py enclave_prefix:=/` itself (launch_ros's
+             node watches and drives the LifecycleNodes): ROS_SECURITY_ENCLAVE_OVERRIDE=/rpp_launch -->
+        <profile ns="/" node="*">
+          <topics publish="ALLOW">
+            <topic>/rosout</topic>
+            <topic>/parameter_events</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>rpp_sim/transition_event</topic>
+            <topic>rpp_controller/transition_event</topic>
+          </topics>
+          <services request="ALLOW">
+            <service>rpp_sim/change_state</service>
+            <service>rpp_sim/get_state</service>
+            <service>rpp_controller/change_state</service>
+            <service>rpp_controller/get_state</service>
+          </services>
+          <services reply="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
     <enclave path="/operator">
       <profiles>
         <!-- setpoint scripts (send_setpoint.py) and ros2 CLI calls under this enclave -->
@@ -191,13 +222,8 @@
             <topic>robot_description</topic>
           </topics>
           <services reply="ALLOW">
-            <!-- the tool's own node (rclpy starts these by itself) -->
-            <service>~/describe_parameters</service>
-            <service>~/get_parameter_types</service>
-            <service>~/get_parameters</service>
-            <service>~/list_parameters</service>
-            <service>~/set_parameters</service>
-            <service>~/set_parameters_atomically</service>
+            <!-- Jazzy's type-description service of the tool's own node (rcl starts it);
+                 read-only tools run without parameter services (ros2cli does so) -->
             <service>~/get_type_description</service>
           </services>
         </profile>

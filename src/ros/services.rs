@@ -140,6 +140,17 @@ pub fn vendor_of(guid: GUID) -> [u8; 2] {
     [bytes[0], bytes[1]]
 }
 
+/// The vendor of the participant that wrote `writer`'s samples: what it announced in SPDP
+/// (RustDDS patch 15), else the first two bytes of its GUID. Under DDS Security the GUID
+/// prefix is derived from the participant's certificate and says nothing about the vendor
+/// (a secured Cyclone client's prefix starts `9c 1f`, say), so the announcement decides.
+pub fn writer_vendor(writer: GUID) -> [u8; 2] {
+    let b = writer.to_bytes();
+    let mut prefix = [0u8; 12];
+    prefix.copy_from_slice(&b[..12]);
+    ros2_client::dds::rustdds::remote_participant_vendor(prefix).unwrap_or_else(|| vendor_of(writer))
+}
+
 /// The mapping in which a request written by `writer` is read: Cyclone for the Eclipse
 /// Cyclone DDS vendor id, Enhanced for every other vendor.
 pub fn mapping_for_vendor(vendor: [u8; 2]) -> RequestMapping {
@@ -487,7 +498,7 @@ impl DualServices {
         tracing::warn!(
             service = %endpoint.full_name,
             writer = ?writer,
-            vendor = %format_vendor(vendor_of(writer)),
+            vendor = %format_vendor(writer_vendor(writer)),
             "dropping service request: {reason}"
         );
     }
@@ -500,7 +511,7 @@ impl DualServices {
         waited: Duration,
         handle: &mut dyn FnMut(Request<'_>) -> Result<Answer, String>,
     ) -> bool {
-        let vendor = vendor_of(request.writer_guid);
+        let vendor = writer_vendor(request.writer_guid);
         let mapping = mapping_for_vendor(vendor);
         let RawSample { bytes, encoding } = &request.sample;
         let (reply_to, body) = match mapping {

@@ -1,20 +1,36 @@
-"""10. SROS2, the part that works today (issue 21 in progress): the keystore and policy ship,
-the nodes follow SROS2's environment and never run unsecured under Enforce.
+"""10. SROS2 (DDS Security): the keystore and policy ship, the nodes follow SROS2's environment,
+and secured nodes talk to Jazzy's secured rclpy and CLI under both RMWs, in a network
+namespace with default discovery, while those without the keys or the permissions get nothing
+through.
 
 * ``test_make_keystore_gives_each_enclave_exactly_its_permissions`` — launch_scripts/
   make_keystore.sh with the bundle's ``ros2 security`` (sros2 0.13.0): every enclave has its
   six files; the signed permissions grant the controller ``rt/joint_commands`` and the
-  action, ``/observer`` nothing to publish but rosout, ``/operator`` the setpoint topic and the
-  action's requests, on this test's ``ROS_DOMAIN_ID``.
+  action, ``/observer`` nothing to publish but rosout and its own parameter events,
+  ``/operator`` the setpoint topic and the action's requests, on this test's ``ROS_DOMAIN_ID``.
 * ``test_nodes_under_enforce_refuse_to_run_unsecured`` — the controller, the sim and the
-  recorder with ``ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce``: with its
-  enclave missing it exits 2 naming the enclave's path; with a valid enclave it exits 2
-  too (this build cannot secure its participant yet) and never publishes; with a
-  permissive strategy it warns and runs.
+  recorder under ``Enforce``: an enclave the keystore lacks → exit 2 naming its path (also
+  through ``ROS_SECURITY_ENCLAVE_OVERRIDE``); files DDS Security refuses (a corrupt
+  certificate) → exit 2 with the reason; permissive with a missing enclave → a warning, runs.
+* ``test_secured_bus`` (netns, each RMW) — a keystore made for the run; secured ``rpp_sim``
+  and ``rpp_controller``; a packet capture in the namespace throughout. Must work: a secured
+  rclpy ``/observer`` reads ``joint_states`` and ``controller_state`` (ten fresh
+  participants, one after another: ten handshakes with each node, in both roles — the lower
+  GUID initiates, and the enclaves' GUIDs put the tool below the sim and above the
+  controller); ``/operator`` moves the arm to Table 4's target by the topic and then by a
+  FollowJointTrajectory goal (SUCCEEDED); ``ros2 topic echo --no-daemon`` and ``ros2 param
+  get --no-daemon`` with ``ROS_SECURITY_ENCLAVE_OVERRIDE``; a secured ``rpp_record`` writes a
+  bag ``ros2 bag info`` reads. Must fail, arm unmoved and ``mode`` unchanged: an unsecured
+  rclpy node (trajectory, goal, parameter set), a node certified by another CA, ``/observer``
+  publishing a trajectory or setting ``mode`` (its permissions refuse the endpoints). The
+  capture holds no joint name in plaintext, and every RTPS message but SPDP and the
+  authentication handshake is SRTPS-protected. Nothing crashed.
 """
 from __future__ import annotations
 
+import json
 import re
+import shutil
 import time
 from pathlib import Path
 
@@ -60,7 +76,8 @@ def test_make_keystore_gives_each_enclave_exactly_its_permissions(keystore):
     assert "rq/rpp_controller/follow_joint_trajectory/_action/send_goalRequest" in _grant(ctl, "subscribe")
     assert "rt/joint_commands" not in _grant(ctl, "subscribe")
     obs = _permissions(ks, "/observer")
-    assert _grant(obs, "publish") <= {"rt/rosout", "ros_discovery_info"}, _grant(obs, "publish")
+    assert _grant(obs, "publish") <= {"rt/rosout", "rt/parameter_events", "ros_discovery_info",
+                                      "rr/*/get_type_descriptionReply"}, _grant(obs, "publish")
     assert "rt/joint_states" in _grant(obs, "subscribe")
     op = _permissions(ks, "/operator")
     assert "rt/rpp_controller/joint_trajectory" in _grant(op, "publish")
@@ -80,9 +97,13 @@ def test_nodes_under_enforce_refuse_to_run_unsecured(node, enclave, keystore, bi
         r = ros.run([bins[node], *extra, "--ros-args", "--enclave", "/nobody"], timeout=20, env=sec)
         assert r.rc == 2, r.describe()
         assert str(ks / "enclaves" / "nobody") in r.stderr and "refusing to run unsecured" in r.stderr, r.describe()
-        # its own enclave: still exit 2, never unsecured
-        r = ros.run([bins[node], *extra, "--ros-args", "--enclave", enclave], timeout=20, env=sec)
-        assert r.rc == 2 and "refuses to run unsecured" in r.stderr, r.describe()
+        # files DDS Security refuses: exit 2 with the reason, never unsecured
+        bad = tmp_path / "bad_ks"
+        shutil.copytree(ks, bad)
+        (bad / "enclaves" / enclave.strip("/") / "cert.pem").write_text("-----BEGIN CERTIFICATE-----\ngarbage\n")
+        r = ros.run([bins[node], *extra, "--ros-args", "--enclave", enclave], timeout=20,
+                    env={**sec, "ROS_SECURITY_KEYSTORE": str(bad)})
+        assert r.rc == 2 and "DDS Security refused its files" in r.stderr, r.describe()
         # the override wins over the argument
         r = ros.run([bins[node], *extra, "--ros-args", "--enclave", enclave], timeout=20,
                     env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/ghost"})
@@ -95,3 +116,170 @@ def test_nodes_under_enforce_refuse_to_run_unsecured(node, enclave, keystore, bi
             time.sleep(0.2)
         assert "WITHOUT security" in p.log() and p.poll() is None, p.log()
         p.stop()
+
+
+PROBE = ru.REPO_ROOT / "tests" / "ros2" / "security_probe.py"
+SNIFF = ru.REPO_ROOT / "tests" / "ros2" / "rtps_sniff.py"
+START = [0.5235987755982988, 0.1, 0.5]           # Table 4's start and target
+TARGET = [0.8726646259971648, 0.5, 1.0]
+GOAL = [0.7, 0.3, 0.7]
+NODE_ENCLAVES = ("/rpp_sim", "/rpp_controller")
+TOOL_ENCLAVES = ("/observer", "/operator")
+# RTPS entities whose messages DDS Security leaves unprotected: SPDP and the stateless
+# authentication handshake (writers and readers)
+UNPROTECTED_OK = {"000100c2", "000100c7", "000201c3", "000201c4", ""}
+
+
+def _guid_starts(ros, ks: Path, enclaves) -> dict:
+    """The first 6 bytes of each enclave's secured participants' GUID prefix (DDS Security 1.1
+    §9.3.3: top bit set, then 47 bits of SHA-256 of the certificate's subject name), computed
+    with the bundle's ``cryptography`` (sros2's dependency)."""
+    code = ("import hashlib, json, sys\nfrom cryptography import x509\nout = {}\n"
+            "for e in sys.argv[2:]:\n"
+            "    c = x509.load_pem_x509_certificate(open(f'{sys.argv[1]}/enclaves/{e.strip(\"/\")}/cert.pem', 'rb').read())\n"
+            "    h = int.from_bytes(hashlib.sha256(c.subject.public_bytes()).digest()[:8], 'big')\n"
+            "    out[e] = ((h >> 1) | (1 << 63)).to_bytes(8, 'big')[:6].hex()\n"
+            "print(json.dumps(out))\n")
+    r = ros.run(["python3", "-c", code, ks, *enclaves], timeout=30)
+    assert r.rc == 0, r.describe()
+    return json.loads(r.stdout)
+
+
+def _json(r) -> dict:
+    for ln in reversed(r.stdout.splitlines()):
+        if ln.startswith("{"):
+            return json.loads(ln)
+    return {}
+
+
+@pytest.mark.parametrize("cfg", [c for c in ru.ALL_CONFIGS if c.discovery == "netns"], ids=lambda c: c.id)
+def test_secured_bus(cfg, open_config, bins, tmp_path):
+    with open_config(cfg, tmp_path) as ros:
+        ks, other = tmp_path / "ks", tmp_path / "other_ca"
+        r = ros.run(["bash", MAKE, ks], timeout=240)
+        assert r.rc == 0, r.describe()
+        for cmd in (["create_keystore", other], ["create_enclave", other, "/operator"]):
+            r = ros.ros2("security", *cmd, timeout=60)
+            assert r.rc == 0, r.describe()
+        sec = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(ks)}
+        as_tool = lambda e: {**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": e}  # noqa: E731
+        cap_out = tmp_path / "capture.json"
+        cap = ros.spawn(["python3", SNIFF, "--out", cap_out, "--needle", "theta1"],
+                        name="rtps_sniff")
+        log = {"RUST_LOG": "warn,rustdds=off,ros2_client=error"}
+        sim = ros.spawn([bins["rpp_sim"], "--ros-args", "--enclave", "/rpp_sim"], name="rpp_sim", env={**sec, **log})
+        ctl = ros.spawn([bins["rpp_controller"], "--ros-args", "--enclave", "/rpp_controller"],
+                        name="rpp_controller", env={**sec, **log})
+        ctx = lambda: f"[{ros.describe()}]\n{sim.log()}\n{ctl.log()}"  # noqa: E731
+
+        # both handshake roles: the tool's GUID is below the sim's (the tool initiates) and
+        # above the controller's (the controller initiates)
+        starts = _guid_starts(ros, ks, NODE_ENCLAVES + TOOL_ENCLAVES)
+        assert starts["/observer"] < starts["/rpp_sim"] and starts["/observer"] > starts["/rpp_controller"], starts
+
+        # /observer reads both nodes' topics, ten fresh participants in a row (a handshake
+        # that loses a message is repeated after a back-off: seen once in 14 Fast DDS runs to
+        # take 13 s, so each waits up to 20 s)
+        seen = []
+        for i in range(10):
+            r = ros.run(["python3", PROBE, "observe", "--seconds", "0.3", "--timeout", "20"], timeout=60,
+                        env=as_tool("/observer"))
+            o = _json(r)
+            seen.append((o.get("joint_states", 0), o.get("controller_state", 0), o.get("first_state_after_s")))
+            assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (i, seen, r.describe(), ctx())
+            assert all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), o
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured observe x10 (states, controller states, first after s): {seen}")
+        # the CLI steps spin a fixed time: a second fresh participant if the first one's
+        # handshake was a slow one
+        attempts = 2
+
+        def until_ok(job, ok):
+            """``job()`` up to ``attempts`` times (fresh participants) until ``ok(result)``."""
+            for _ in range(attempts):
+                got = job()
+                if ok(got):
+                    break
+            return got
+
+        # must fail: unsecured, another CA, /observer's permissions; the arm stays, mode too
+        attackers = {"unsecured": {"ROS_SECURITY_ENABLE": None},
+                     "other CA": {**sec, "ROS_SECURITY_KEYSTORE": str(other), "ROS_SECURITY_ENCLAVE_OVERRIDE": "/operator"},
+                     "observer": as_tool("/observer")}
+        for who, env in attackers.items():
+            r = ros.run(["python3", PROBE, "attack", "--target", *map(str, TARGET), "--seconds", "2"], timeout=60, env=env)
+            a = _json(r)
+            assert a, (who, r.describe())
+            if who == "observer":       # its permissions refuse the endpoints when they are created
+                assert all(a[k].startswith("refused") for k in ("topic", "goal", "param")), a
+            else:                       # nothing of ours is visible to it
+                assert not a.get("topic_matched") and not a.get("server") and not a.get("param_service"), (who, a)
+                assert a.get("position") is None, (who, a)
+        o = _json(ros.run(["python3", PROBE, "observe", "--seconds", "0.3"], timeout=60, env=as_tool("/observer")))
+        assert o and all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), ("the arm moved", o, ctx())
+        # secure discovery takes a few seconds more than the CLI's default 2 s spin
+        r = until_ok(lambda: ros.ros2("param", "get", "--no-daemon", "--spin-time", "8", "/rpp_controller", "mode",
+                                      timeout=40, env=as_tool("/operator")), lambda r: r.rc == 0)
+        assert r.rc == 0 and "fuzzy_pd" in r.stdout, r.describe()
+
+        # must work: /operator's topic and goal; the CLI under the override; a secured bag
+        r = until_ok(lambda: ros.run(["python3", PROBE, "operate", "--target", *map(str, TARGET), "--goal",
+                                      *map(str, GOAL), "--timeout", "20"], timeout=120, env=as_tool("/operator")),
+                     lambda r: _json(r).get("goal_status") == 4)
+        op = _json(r)
+        assert op.get("topic_matched") and op.get("topic_reached"), (op, r.describe(), ctx())
+        assert op.get("goal_accepted") and op.get("goal_status") == 4 and op.get("goal_reached"), (op, ctx())
+        r = until_ok(lambda: ros.ros2("topic", "echo", "--no-daemon", "--once", "/rpp_controller/controller_state",
+                                      "control_msgs/msg/JointTrajectoryControllerState", timeout=30,
+                                      env=as_tool("/observer")), lambda r: r.rc == 0)
+        assert r.rc == 0 and "theta1" in r.stdout, r.describe()
+        bag = tmp_path / "bag"
+        rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"], name="rpp_record",
+                        env={**sec, **log})
+        time.sleep(6)
+        rec.stop()
+        r = ros.ros2("bag", "info", bag, timeout=30)
+        m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
+        assert r.rc == 0 and m and int(m.group(1)) > 100, (r.describe(), rec.log())
+
+        assert sim.poll() is None and ctl.poll() is None, ctx()
+        cap.stop()
+        c = json.loads(cap_out.read_text())
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured capture: " + json.dumps(c))
+        assert c["rtps"] > 1000 and c["protected"] > 0.9 * c["rtps"], c
+        # the joint names are in every joint_states, controller_state and robot_description
+        assert c["needles"] == {"theta1": 0}, c
+        # what is not RTPS-protected: SPDP and the stateless handshake, submessage-protected
+        # submessages (SEC_PREFIX/BODY/POSTFIX: the volatile key exchange, which cannot use
+        # the keys it carries), and INFO_TS/INFO_DST/INFO_SRC/PAD or vendor submessages
+        # around them; the unsecured attacker's own plain traffic is the exception this
+        # check allows by vendor-independent means: it names none of our entities
+        bad = {k: n for k, n in c["plain_kinds"].items()
+               if int(k.split(" ")[1], 16) in (0x15, 0x16, 0x07, 0x06, 0x08, 0x12, 0x13)
+               and k.split(" ")[2] not in UNPROTECTED_OK and k.split(" ")[0] == "0112"}
+        assert not bad, c
+
+
+def test_secured_launch_with_enclave_prefix(open_config, bins, tmp_path):
+    """``ROS_SECURITY_ENCLAVE_OVERRIDE=/rpp_launch ros2 launch launch_scripts/rpp.launch.py
+    enclave_prefix:=/`` under Enforce: the launch's own node runs in /rpp_launch, each rpp
+    node in its own enclave (/rpp_sim, /rpp_controller: the launch clears the override for
+    them), and a secured /observer reads both nodes' topics."""
+    with open_config(CFG, tmp_path) as ros:
+        ks = tmp_path / "ks"
+        r = ros.run(["bash", MAKE, ks, "/rpp_sim", "/rpp_controller", "/rpp_launch", "/observer"], timeout=240)
+        assert r.rc == 0, r.describe()
+        sec = {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(ks),
+               "RUST_LOG": "info,rustdds=off,ros2_client=error"}
+        bin_dir = bins["rpp_controller"].parent
+        launch = ros.spawn(["ros2", "launch", ru.LAUNCH_SCRIPTS / "rpp.launch.py", f"bin_dir:={bin_dir}",
+                            "enclave_prefix:=/"], name="ros2_launch",
+                           env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/rpp_launch"})
+        r = ros.run(["python3", PROBE, "observe", "--seconds", "0.3", "--timeout", "30"], timeout=60,
+                    env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/observer"})
+        o = _json(r)
+        assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (r.describe(), launch.log(4000))
+        out = launch.output()
+        assert "DDS Security on, enclave `/rpp_sim`" in out and "DDS Security on, enclave `/rpp_controller`" in out, \
+            launch.log(4000)
+        assert str(ks / "enclaves" / "rpp_launch") in out, launch.log(4000)     # rcl: "Found security directory"
+        launch.stop()

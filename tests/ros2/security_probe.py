@@ -1,0 +1,180 @@
+#!/usr/bin/env python3
+"""An rclpy participant for tests/ros2/test_security.py: run with the Jazzy environment and,
+for a secured run, ``ROS_SECURITY_*`` and ``ROS_SECURITY_ENCLAVE_OVERRIDE`` (never imported
+by pytest itself). Prints one JSON object, exit 0 when it ran (the test judges it).
+
+    security_probe.py observe  [--seconds 3]
+        wait (--timeout) until /joint_states and /rpp_controller/controller_state both arrive,
+        count them for --seconds more, report the last position
+    security_probe.py operate  --target THETA1 D2 D3 [--goal THETA1 D2 D3] [--timeout 30]
+        publish the target on /rpp_controller/joint_trajectory (after the subscription has
+        matched) and wait until /joint_states is there; then, with --goal, send it as a
+        FollowJointTrajectory goal and wait for the result
+    security_probe.py attack   --target THETA1 D2 D3 [--seconds 3]
+        what someone not allowed would try: publish the target on the trajectory topic, send
+        it as a goal, set the controller's ``mode`` to ``pd``; reports what each attempt got
+        (an exception when creating the endpoint, matched peers, accepted, a response)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import threading
+import time
+
+import rclpy
+from builtin_interfaces.msg import Duration
+from control_msgs.action import FollowJointTrajectory
+from control_msgs.msg import JointTrajectoryControllerState
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+JOINTS = ["theta1", "d2", "d3"]
+TOPIC = "/rpp_controller/joint_trajectory"
+ACTION = "/rpp_controller/follow_joint_trajectory"
+
+
+def trajectory(q, t: float = 1.0) -> JointTrajectory:
+    m = JointTrajectory(joint_names=JOINTS)
+    m.points = [JointTrajectoryPoint(positions=[float(x) for x in q],
+                                     time_from_start=Duration(sec=int(t), nanosec=int((t % 1) * 1e9)))]
+    return m
+
+
+class Probe:
+    def __init__(self):
+        rclpy.init()
+        # no parameter services of its own: /observer may not answer them (as ros2cli's nodes)
+        self.node = rclpy.create_node("rpp_security_probe", start_parameter_services=False)
+        self.js, self.n_js, self.n_cs = None, 0, 0
+        self.node.create_subscription(JointState, "/joint_states", self._js, 10)
+        self.node.create_subscription(JointTrajectoryControllerState, "/rpp_controller/controller_state",
+                                      self._cs, 10)
+        self.exec = MultiThreadedExecutor(num_threads=3)
+        self.exec.add_node(self.node)
+        threading.Thread(target=self.exec.spin, daemon=True).start()
+
+    def _js(self, m):
+        self.js, self.n_js = list(m.position), self.n_js + 1
+
+    def _cs(self, _m):
+        self.n_cs += 1
+
+    @staticmethod
+    def until(pred, timeout: float, poll: float = 0.02) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return True
+            time.sleep(poll)
+        return bool(pred())
+
+    def wait(self, fut, timeout: float):
+        self.until(fut.done, timeout)
+        return fut.result() if fut.done() else None
+
+
+def observe(p: Probe, a) -> dict:
+    t0 = time.monotonic()
+    first = p.until(lambda: p.n_js > 0 and p.n_cs > 0, a.timeout)   # both nodes authenticated
+    t_first = time.monotonic() - t0
+    time.sleep(a.seconds)
+    return {"joint_states": p.n_js, "controller_state": p.n_cs, "position": p.js,
+            "first_state_after_s": round(t_first, 3) if first else None}
+
+
+def operate(p: Probe, a) -> dict:
+    out = {"first_state": p.until(lambda: p.js is not None, a.timeout)}
+    pub = p.node.create_publisher(JointTrajectory, TOPIC, 10)
+    out["topic_matched"] = p.until(lambda: pub.get_subscription_count() > 0, a.timeout)
+    # matched is not yet delivered under DDS Security: the writer may still wait for the
+    # reader's keys (Fast DDS drops a volatile sample sent before them), so the target is
+    # sent again each second until the arm has started towards it (the same trajectory
+    # again only restarts the move from where the arm is)
+    q0 = list(p.js or [])
+    near = lambda q: p.js is not None and all(abs(x - y) < q for x, y in zip(p.js, q_target))  # noqa: E731
+    moved = lambda: p.js is not None and q0 and max(abs(x - y) for x, y in zip(p.js, q0)) > 1e-3  # noqa: E731
+    q_target = a.target
+    t0, sends = time.monotonic(), 0
+    while time.monotonic() - t0 < a.timeout and not moved():
+        pub.publish(trajectory(a.target))
+        sends += 1
+        p.until(moved, 1.0)
+    out["topic_sends"], out["moving_after_s"] = sends, round(time.monotonic() - t0, 3)
+    out["topic_reached"] = p.until(lambda: near(0.01), a.timeout)
+    out["after_topic"] = p.js
+    if a.goal:
+        client = ActionClient(p.node, FollowJointTrajectory, ACTION)
+        out["server"] = client.wait_for_server(timeout_sec=a.timeout)
+        g = FollowJointTrajectory.Goal(trajectory=trajectory(a.goal))
+        h = p.wait(client.send_goal_async(g), a.timeout) if out["server"] else None
+        out["goal_accepted"] = bool(h and h.accepted)
+        r = p.wait(h.get_result_async(), a.timeout) if h and h.accepted else None
+        out["goal_status"] = r.status if r else None
+        q_target = a.goal
+        out["goal_reached"] = p.until(lambda: near(0.02), 5.0)
+        out["after_goal"] = p.js
+    return out
+
+
+def attack(p: Probe, a) -> dict:
+    out = {}
+    try:
+        pub = p.node.create_publisher(JointTrajectory, TOPIC, 10)
+        out["topic_matched"] = p.until(lambda: pub.get_subscription_count() > 0, a.seconds)
+        end = time.monotonic() + a.seconds
+        while time.monotonic() < end:
+            pub.publish(trajectory(a.target, 0.2))
+            time.sleep(0.1)
+        out["topic"] = "published"
+    except Exception as e:  # noqa: BLE001 (the refusal is the finding)
+        out["topic"] = f"refused: {type(e).__name__}: {e}"
+    try:
+        client = ActionClient(p.node, FollowJointTrajectory, ACTION)
+        out["server"] = client.wait_for_server(timeout_sec=a.seconds)
+        if out["server"]:
+            h = p.wait(client.send_goal_async(FollowJointTrajectory.Goal(trajectory=trajectory(a.target))), a.seconds)
+            out["goal_accepted"] = bool(h and h.accepted)
+        out["goal"] = "tried"
+    except Exception as e:  # noqa: BLE001
+        out["goal"] = f"refused: {type(e).__name__}: {e}"
+    try:
+        cli = p.node.create_client(SetParameters, "/rpp_controller/set_parameters")
+        out["param_service"] = cli.wait_for_service(timeout_sec=a.seconds)
+        if out["param_service"]:
+            req = SetParameters.Request(parameters=[Parameter(name="mode", value=ParameterValue(
+                type=ParameterType.PARAMETER_STRING, string_value="pd"))])
+            out["param_response"] = p.wait(cli.call_async(req), a.seconds) is not None
+        out["param"] = "tried"
+    except Exception as e:  # noqa: BLE001
+        out["param"] = f"refused: {type(e).__name__}: {e}"
+    time.sleep(0.5)
+    out["position"] = p.js
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("mode", choices=["observe", "operate", "attack"])
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--timeout", type=float, default=30.0)
+    ap.add_argument("--target", type=float, nargs=3)
+    ap.add_argument("--goal", type=float, nargs=3)
+    a = ap.parse_args()
+    try:
+        p = Probe()
+    except Exception as e:  # noqa: BLE001 (a node the permissions do not allow)
+        print(json.dumps({"mode": a.mode, "node": f"refused: {type(e).__name__}: {e}"}), flush=True)
+        return 0
+    out = {"observe": observe, "operate": operate, "attack": attack}[a.mode](p, a)
+    print(json.dumps({"mode": a.mode, "node": "created", **out}), flush=True)
+    p.exec.shutdown(timeout_sec=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
