@@ -34,7 +34,10 @@ runs each rate N times (floor, run, floor, run, ..., floor) and adds a row of me
 stall in one run, the controller's or a floor's, then moves neither side. `--load N` runs N CPU-bound
 processes (`yes > /dev/null`) at normal priority during all of it, floors included.
 
-Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0]
+With `--secure`: every node under SROS2 (ROS_SECURITY_ENABLE=true, Enforce) with a keystore
+the bench makes (`ros2 security`, an allow-all enclave per domain): the cost of DDS Security.
+
+Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0] [--secure]
        [--floor-seconds SECONDS/2] [--floor-during] [--repeats 1] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
        [--json out.json]
@@ -167,10 +170,34 @@ class ViewClient:
                 self.proc.wait(5)
 
 
+# --secure: where the bench's keystores go (one per domain, each with an allow-all enclave
+# /bench<domain>)
+SECURE = {"keystore": None, "enclaves": set()}
+
+
+def secure_env(domain):
+    """SROS2 environment for the nodes of a run on `domain` (`--secure`), making the domain's
+    enclave on first use with the ROS 2 bundle's `ros2 security` (permissions are per domain)."""
+    if SECURE["keystore"] is None:
+        return {}
+    # governance and permissions both name the domain: a keystore per domain
+    ks = SECURE["keystore"] / f"domain{domain}"
+    enclave = f"/bench{domain}"
+    if enclave not in SECURE["enclaves"]:
+        env_sh = REPO.parent / "shared" / "ros2-jazzy" / "env.sh"
+        src = f'source "{env_sh}" >/dev/null 2>&1;' if env_sh.is_file() else ""
+        cmd = (f'{src} export ROS_DOMAIN_ID={domain}; ros2 security create_keystore "{ks}" >/dev/null && '
+               f'ros2 security create_enclave "{ks}" {enclave} >/dev/null')
+        subprocess.run(["bash", "-c", cmd], check=True, stderr=subprocess.DEVNULL, timeout=120)
+        SECURE["enclaves"].add(enclave)
+    return {"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce", "ROS_SECURITY_KEYSTORE": str(ks),
+            "ROS_SECURITY_ENCLAVE_OVERRIDE": enclave}
+
+
 def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False,
         floor_during=False):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               RUST_LOG="warn,rustdds=off,ros2_client=off")
+               RUST_LOG="warn,rustdds=off,ros2_client=off", **secure_env(domain))
     rec = rec_dir = rec_log = ctl = sim = fl = None
     if record:
         rec_dir = Path(tempfile.mkdtemp(prefix="bus_bench_rec_"))
@@ -206,11 +233,14 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             rec = viewer.proc       # its CPU is measured like the recorder's
         # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
         rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        # the controller's and the plant's CPU over the same steady part
+        nodes0 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         n0 = viewer.n if viewer else 0
         time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
         rss = vm_hwm_kb(ctl.pid)
         wall = time.monotonic() - t0
         rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        nodes1 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         n1 = viewer.n if viewer else 0
         for p in (ctl, sim):
             os.killpg(p.pid, signal.SIGINT)
@@ -236,7 +266,11 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             shutil.rmtree(rec_dir, ignore_errors=True)
     m = SUMMARY.search(out_ctl)
     res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
-           "recorder": bool(record), "view": bool(view)}
+           "recorder": bool(record), "view": bool(view), "secure": SECURE["keystore"] is not None}
+    if None not in nodes0 + nodes1 and nodes1[2] > nodes0[2]:
+        dt = nodes1[2] - nodes0[2]
+        res["controller_cpu_pct"] = round(100.0 * (nodes1[0] - nodes0[0]) / CLK_TCK / dt, 1)
+        res["sim_cpu_pct"] = round(100.0 * (nodes1[1] - nodes0[1]) / CLK_TCK / dt, 1)
     if viewer and rc0 is not None and rc1 is not None and rt1 > rt0:
         res["view_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
         res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
@@ -287,8 +321,12 @@ def main():
                          "a 'median' row per rate gives the medians of the runs and of all their floors")
     ap.add_argument("--load", type=int, default=0, help="CPU-bound processes at normal priority during the bench")
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
+    ap.add_argument("--secure", action="store_true",
+                    help="run the nodes under SROS2 (DDS Security, Enforce) with a keystore made for the bench")
     ap.add_argument("--json")
     a = ap.parse_args()
+    if a.secure:
+        SECURE["keystore"] = Path(tempfile.mkdtemp(prefix="bus_bench_ks_"))
     if a.floor_seconds is None:
         a.floor_seconds = a.seconds / 2
     bin_dir = Path(a.bin_dir)
