@@ -33,16 +33,16 @@ pub fn localhost_only() -> bool {
 /// Every endpoint created on it afterwards announces its ROS 2 type hash in USER_DATA
 /// ([`super::type_hashes::announce_type_hashes`]).
 pub fn make_context(args: &super::args::RosArgs) -> anyhow::Result<(Context, u16)> {
-    use super::security::{plan_for_process, secure_dir, SecurityError};
-    let plan = plan_for_process(args.enclave.as_deref())?;
-    let enclave = match &plan {
-        super::security::Plan::Secured { enclave, .. } => Some(enclave.clone()),
-        _ => None,
+    use super::security::{plan_for_process, Plan, SecurityError};
+    // the enclave and its directory when the participant is to be secured
+    let secured = match plan_for_process(args.enclave.as_deref())? {
+        Plan::Off => None,
+        Plan::Unsecured { warning } => {
+            tracing::warn!("{}: {warning}", args.fully_qualified_node_name("node"));
+            None
+        }
+        Plan::Secured { enclave, dir, .. } => Some((enclave, dir)),
     };
-    let (dir, warning) = secure_dir(plan);
-    if let Some(warning) = warning {
-        tracing::warn!("{}: {warning}", args.fully_qualified_node_name("node"));
-    }
     let domain = domain_id_from_process_env()?;
     super::type_hashes::announce_type_hashes()?;
     // what rmw_dds_common puts in every participant's USER_DATA, secured or not:
@@ -53,24 +53,24 @@ pub fn make_context(args: &super::args::RosArgs) -> anyhow::Result<(Context, u16
     if localhost_only() {
         builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
     }
-    if let Some(dir) = &dir {
+    if let Some((_, dir)) = &secured {
         builder = builder.builtin_security(DomainParticipantSecurityConfigFiles::with_ros_default_names(
             dir,
             String::new(),
         ));
     }
     let dp = builder.build().map_err(|e| -> anyhow::Error {
-        match (&dir, &enclave) {
-            (Some(dir), Some(enclave)) => SecurityError::Invalid {
+        match &secured {
+            Some((enclave, dir)) => SecurityError::Invalid {
                 enclave: enclave.clone(),
                 dir: dir.display().to_string(),
                 why: e.to_string(),
             }
             .into(),
-            _ => e.into(),
+            None => e.into(),
         }
     })?;
-    if let Some(enclave) = &enclave {
+    if let Some((enclave, _)) = &secured {
         tracing::info!(
             "{}: DDS Security on, enclave `{enclave}`",
             args.fully_qualified_node_name("node")

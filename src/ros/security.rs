@@ -107,16 +107,6 @@ pub fn plan(
     Ok(Plan::Secured { enclave, dir, enforce })
 }
 
-/// What a node does with a plan: `None` (off, or permissive and unsecured, with the warning
-/// to log) or the enclave's directory to secure the participant with.
-pub fn secure_dir(plan: Plan) -> (Option<PathBuf>, Option<String>) {
-    match plan {
-        Plan::Off => (None, None),
-        Plan::Unsecured { warning } => (None, Some(warning)),
-        Plan::Secured { dir, .. } => (Some(dir), None),
-    }
-}
-
 /// The exit status for a node's start-up error: 2 for SROS2's refusals (as for bad
 /// arguments), 1 otherwise.
 pub fn exit_code(e: &anyhow::Error) -> i32 {
@@ -201,17 +191,21 @@ mod tests {
 
     #[test]
     fn a_secured_plan_yields_the_enclave_directory_whatever_the_strategy() {
-        for strategy in ["Enforce", "Permissive"] {
+        for (strategy, enforce) in [("Enforce", true), ("Permissive", false)] {
             let e = env(&[
                 ("ROS_SECURITY_ENABLE", "true"),
                 ("ROS_SECURITY_STRATEGY", strategy),
                 ("ROS_SECURITY_KEYSTORE", "/ks"),
             ]);
-            let (dir, warning) = secure_dir(plan(&e, Some("/rpp_sim"), &all_files).unwrap());
-            assert_eq!(dir, Some(PathBuf::from("/ks/enclaves/rpp_sim")));
-            assert_eq!(warning, None);
+            assert_eq!(
+                plan(&e, Some("/rpp_sim"), &all_files),
+                Ok(Plan::Secured {
+                    enclave: "/rpp_sim".into(),
+                    dir: PathBuf::from("/ks/enclaves/rpp_sim"),
+                    enforce
+                })
+            );
         }
-        assert_eq!(secure_dir(Plan::Off), (None, None));
     }
 
     #[test]
