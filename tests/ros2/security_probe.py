@@ -165,10 +165,22 @@ def main() -> int:
     ap.add_argument("--target", type=float, nargs=3)
     ap.add_argument("--goal", type=float, nargs=3)
     a = ap.parse_args()
-    try:
-        p = Probe()
-    except Exception as e:  # noqa: BLE001 (a node the permissions do not allow)
-        print(json.dumps({"mode": a.mode, "node": f"refused: {type(e).__name__}: {e}"}), flush=True)
+    # a secured Cyclone participant now and then fails to be created ("error creating node:
+    # error not set", seen in one CI run for two tests in a row): tried three times; a refusal
+    # by the permissions is the same every time and is reported after the last
+    for attempt in range(3):
+        try:
+            p = Probe()
+            break
+        except Exception as e:  # noqa: BLE001 (a node the permissions do not allow)
+            err = f"refused: {type(e).__name__}: {e}"
+            try:
+                rclpy.shutdown()
+            except Exception:  # noqa: BLE001
+                pass
+            time.sleep(1.0)
+    else:
+        print(json.dumps({"mode": a.mode, "node": err, "attempts": 3}), flush=True)
         return 0
     out = {"observe": observe, "operate": operate, "attack": attack}[a.mode](p, a)
     print(json.dumps({"mode": a.mode, "node": "created", **out}), flush=True)
