@@ -82,7 +82,10 @@ def test_action_rclpy(cfg, open_config, bins, tmp_path):
         assert pre["accepted"] == [True, True], pre
         assert pre["first"] == {"status": 6, "error_code": -1,
                                 "error_string": "Current goal preempted by new incoming action."}, pre
-        assert pre["first_result_after_s"] < 1.0 and pre["second"]["status"] == 4, pre
+            # the first goal would end 2.5 s after the second was sent: its preempted result must
+        # come well before that (the time includes the second's acceptance round trip and
+        # rclpy's get_result on a loaded host, seen at 1.16 s in CI)
+        assert pre["first_result_after_s"] < 2.0 and pre["second"]["status"] == 4, pre
 
         c = got["cancel"]
         assert (c["cancel_code"], c["canceling"]) == (0, 1), c
