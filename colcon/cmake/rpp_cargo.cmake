@@ -84,6 +84,40 @@ else()
 endif()
 set(RPP_CARGO_OUT_DIR "${RPP_CARGO_TARGET_DIR_RESOLVED}/${_rpp_profile_dir}")
 
+# cargo runs without the ROS 2 prefixes' entries in PKG_CONFIG_PATH. The Rust crates link
+# no ROS library, but openssl-sys (DDS Security, via rustdds) finds OpenSSL with pkg-config
+# and reruns its build script whenever PKG_CONFIG_PATH changes: the sourced ROS 2
+# environment (and colcon, per package) changed it, so every colcon build after a plain
+# `cargo build` rebuilt openssl and everything above it twice (≈ 3 min), and the next plain
+# build rebuilt them again. Entries under $AMENT_PREFIX_PATH / $CMAKE_PREFIX_PATH are
+# dropped; the user's own entries stay.
+set(_rpp_pcp_kept)
+string(REPLACE ":" ";" _rpp_pcp_in "$ENV{PKG_CONFIG_PATH}")
+string(REPLACE ":" ";" _rpp_ros_prefixes "$ENV{AMENT_PREFIX_PATH}:$ENV{CMAKE_PREFIX_PATH}")
+foreach(_entry IN LISTS _rpp_pcp_in)
+  if(_entry STREQUAL "")
+    continue()
+  endif()
+  set(_rpp_is_ros FALSE)
+  foreach(_prefix IN LISTS _rpp_ros_prefixes)
+    if(NOT _prefix STREQUAL "")
+      string(FIND "${_entry}/" "${_prefix}/" _at)
+      if(_at EQUAL 0)
+        set(_rpp_is_ros TRUE)
+      endif()
+    endif()
+  endforeach()
+  if(NOT _rpp_is_ros)
+    list(APPEND _rpp_pcp_kept "${_entry}")
+  endif()
+endforeach()
+if(_rpp_pcp_kept)
+  string(REPLACE ";" ":" _rpp_pcp_kept "${_rpp_pcp_kept}")
+  set(RPP_CARGO_ENV "PKG_CONFIG_PATH=${_rpp_pcp_kept}")
+else()
+  set(RPP_CARGO_ENV --unset=PKG_CONFIG_PATH)
+endif()
+
 function(rpp_cargo_build)
   cmake_parse_arguments(ARG "" "PACKAGE" "BINARIES" ${ARGN})
   if(NOT ARG_PACKAGE OR NOT ARG_BINARIES)
@@ -107,13 +141,13 @@ function(rpp_cargo_build)
   list(APPEND _args ${RPP_CARGO_ARGS})
 
   string(REPLACE ";" " " _shown "${_args}")
-  message(STATUS "${PROJECT_NAME}: cargo ${_shown}")
+  message(STATUS "${PROJECT_NAME}: cargo ${_shown} (env ${RPP_CARGO_ENV})")
   message(STATUS "${PROJECT_NAME}: installs ${ARG_BINARIES} from ${RPP_CARGO_OUT_DIR}")
 
   # A custom target has no output file, so it is always out of date: cargo runs on
   # every build and does nothing when nothing changed.
   add_custom_target(${PROJECT_NAME}_cargo ALL
-    COMMAND "${RPP_CARGO}" ${_args}
+    COMMAND "${CMAKE_COMMAND}" -E env ${RPP_CARGO_ENV} "${RPP_CARGO}" ${_args}
     WORKING_DIRECTORY "${RPP_REPO_ROOT}"
     COMMENT "cargo build (${RPP_CARGO_PROFILE}) of ${ARG_PACKAGE}"
     USES_TERMINAL
