@@ -137,3 +137,97 @@ fn urdf_read_back_gives_the_same_fk_and_dynamics() {
     assert_eq!(links[1].0 + links[2].0, d.m_lift);
     assert_eq!(links[2].1[1], d.c3);
 }
+
+/// `(link, [visual geometry element], [collision geometry element], material rgba)` read back.
+fn shapes_read_back(text: &str) -> Vec<(String, String, String, Option<String>)> {
+    let doc = roxmltree::Document::parse(text).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("link"))
+        .map(|l| {
+            let geom = |tag: &str| -> String {
+                let e = l
+                    .children()
+                    .find(|c| c.has_tag_name(tag))
+                    .unwrap_or_else(|| panic!("link {:?} has no <{tag}>", l.attribute("name")));
+                let o = e.children().find(|c| c.has_tag_name("origin")).unwrap();
+                let g = e.children().find(|c| c.has_tag_name("geometry")).unwrap();
+                let shape = g.children().find(|c| c.is_element()).unwrap();
+                let attrs: Vec<String> = shape
+                    .attributes()
+                    .map(|a| format!("{}={}", a.name(), a.value()))
+                    .collect();
+                format!(
+                    "{} {} @{}",
+                    shape.tag_name().name(),
+                    attrs.join(" "),
+                    o.attribute("xyz").unwrap()
+                )
+            };
+            let rgba = l
+                .children()
+                .find(|c| c.has_tag_name("visual"))
+                .and_then(|v| v.descendants().find(|c| c.has_tag_name("color")))
+                .and_then(|c| c.attribute("rgba"))
+                .map(str::to_string);
+            (
+                l.attribute("name").unwrap().to_string(),
+                geom("visual"),
+                geom("collision"),
+                rgba,
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_link_has_a_visual_and_an_equal_collision_primitive_sized_from_the_geometry() {
+    use rpp_control::model::urdf::{ArmShapes, Shape, MATERIALS};
+    for p in [physical(), rpp_control::model::ModelParams::load("paper").unwrap()] {
+        let parts = shapes_read_back(&to_urdf(&p));
+        let names: Vec<&str> = parts.iter().map(|(l, ..)| l.as_str()).collect();
+        assert_eq!(names, ["base_link", "link1", "link2", "link3", "tool0"]);
+        for (link, vis, col, rgba) in &parts {
+            assert_eq!(vis, col, "{link}: collision differs from visual");
+            assert!(rgba.is_some(), "{link}: visual without a colour");
+        }
+        let colours: Vec<&str> = parts.iter().map(|(.., c)| c.as_deref().unwrap()).collect();
+        assert_eq!(colours[3], "1.0 0.45 0.0 1.0", "the radial arm is orange");
+        assert_eq!(MATERIALS[2].0, "rpp_orange");
+        let s = ArmShapes::of(&p);
+        let (lo2, hi2) = (p.joints[1].position_min, p.joints[1].position_max);
+        let (lo3, hi3) = (p.joints[2].position_min, p.joints[2].position_max);
+        // the pedestal reaches from the floor to joint 1
+        let (o, Shape::Cylinder { length, .. }, _) = s.part("base_link").unwrap() else {
+            panic!("pedestal is not a cylinder")
+        };
+        assert!((o[2] - length / 2.0).abs() < 1e-12 && (o[2] + length / 2.0 - p.base_height_m).abs() < 1e-12);
+        // the column carries the carriage over d2's whole travel
+        let (oc, Shape::Cylinder { length: lc, radius: rc }, _) = s.part("link1").unwrap() else {
+            panic!("column is not a cylinder")
+        };
+        let (_, Shape::Box { size: carriage }, _) = s.part("link2").unwrap() else {
+            panic!("carriage is not a box")
+        };
+        assert!(oc[2] - lc / 2.0 <= lo2 + 1e-12 && oc[2] + lc / 2.0 >= hi2 + carriage[2] / 2.0 - 1e-12);
+        assert!(
+            carriage[0] > 2.0 * rc && carriage[1] > 2.0 * rc,
+            "the carriage encloses the column"
+        );
+        // the bar ends at the tool point and passes through the carriage at every d3
+        let (ob, Shape::Box { size: bar }, _) = s.part("link3").unwrap() else {
+            panic!("arm is not a box")
+        };
+        assert!((ob[1] + bar[1] / 2.0).abs() < 1e-12 && (bar[1] - hi3).abs() < 1e-12);
+        for d3 in [lo3, hi3] {
+            let (tail, tip) = (d3 + ob[1] - bar[1] / 2.0, d3 + ob[1] + bar[1] / 2.0);
+            assert!(
+                tail <= 0.0 && tip > 0.0,
+                "d3 = {d3}: bar [{tail}, {tip}] misses the column"
+            );
+        }
+        assert!(matches!(
+            s.part("tool0"),
+            Some(([0.0, 0.0, 0.0], Shape::Sphere { .. }, 3))
+        ));
+    }
+}
