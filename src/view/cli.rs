@@ -5,7 +5,7 @@ use std::time::Duration;
 use anyhow::{bail, Result};
 use clap::Parser;
 
-use super::relay::{self, ViewOptions, DEFAULT_CLIENT_QUEUE, DEFAULT_TAKE_PERIOD};
+use super::relay::{self, ViewOptions, DEFAULT_CLIENT_QUEUE, DEFAULT_MAX_RATE_HZ, DEFAULT_TAKE_PERIOD};
 use crate::model::ModelParams;
 use crate::ros::args::RosArgs;
 
@@ -44,12 +44,27 @@ pub struct Cli {
     /// Parameter set of the running model (robot_description, /tf): physical, paper or a YAML file.
     #[arg(long, default_value = "physical")]
     pub model: String,
+    /// At most this many messages per second per relayed topic, the newest sample kept
+    /// (0: every message). /tf has its own bound (--tf-period).
+    #[arg(long = "max-rate", default_value_t = DEFAULT_MAX_RATE_HZ, value_name = "HZ")]
+    pub max_rate: f64,
     /// Messages each client may have queued before the oldest is dropped.
     #[arg(long = "client-queue", default_value_t = DEFAULT_CLIENT_QUEUE)]
     pub client_queue: usize,
     /// Stop after this many seconds (default: at SIGINT/SIGTERM).
     #[arg(long, value_name = "SECONDS")]
     pub duration: Option<f64>,
+}
+
+/// The pause between passes over the readers: [`DEFAULT_TAKE_PERIOD`], shorter when /tf or
+/// the topics' bound asks for more (half the bound's period, so a topic can go out at its
+/// rate), at least 1 ms.
+pub fn take_period(tf_period: Duration, max_rate_hz: f64) -> Duration {
+    let mut p = DEFAULT_TAKE_PERIOD.min(tf_period);
+    if max_rate_hz > 0.0 {
+        p = p.min(Duration::from_secs_f64(0.5 / max_rate_hz));
+    }
+    p.max(Duration::from_millis(1))
 }
 
 fn run(argv: Vec<String>) -> Result<i32> {
@@ -67,6 +82,9 @@ fn run(argv: Vec<String>) -> Result<i32> {
     if !(cli.tf_period >= 0.0 && cli.tf_period.is_finite()) {
         bail!("--tf-period must be a non-negative number of seconds");
     }
+    if !(cli.max_rate >= 0.0 && cli.max_rate.is_finite()) {
+        bail!("--max-rate must be a non-negative number of messages per second (0: every message)");
+    }
     if cli.duration.is_some_and(|d| !(d >= 0.0 && d.is_finite())) {
         bail!("--duration must be a non-negative number of seconds");
     }
@@ -81,7 +99,8 @@ fn run(argv: Vec<String>) -> Result<i32> {
         topics,
         all: cli.all,
         tf_period,
-        take_period: DEFAULT_TAKE_PERIOD.min(tf_period).max(Duration::from_millis(1)),
+        take_period: take_period(tf_period, cli.max_rate),
+        max_rate_hz: cli.max_rate,
         client_queue: cli.client_queue,
         model,
         duration_s: cli.duration,

@@ -6,8 +6,10 @@
 //! * [`tf`]: the link transforms of a joint state, the setpoint frame, CDR helpers — pure.
 //! * [`relay`]: the DDS readers (the recorder's raw readers) and the WebSocket server
 //!   (the official Foxglove SDK, crate `foxglove`).
+//! * [`rate`]: the per-stream rate bound (`--max-rate`, `/tf`) — pure.
 //! * [`cli`]: the command line.
 
 pub mod cli;
+pub mod rate;
 pub mod relay;
 pub mod tf;

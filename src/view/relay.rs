@@ -9,7 +9,11 @@
 //!   ([`ros2msg_schema`]). Every [`ViewOptions::take_period`] the readers are emptied and
 //!   each sample's bytes — encapsulation header + CDR, as they came off the wire — are
 //!   logged on its channel with the DDS receive time as log time. Nothing is decoded or
-//!   re-encoded on the relayed path.
+//!   re-encoded on the relayed path. With [`ViewOptions::max_rate_hz`] > 0 each topic goes
+//!   out at most that often ([`super::rate::RateGate`]): a pass keeps only the newest
+//!   sample of a topic and sends it when the topic's gate opens, so the clients get the
+//!   newest sample at a rate a browser can draw (never an average, never a queue); every
+//!   client gets the same stream.
 //! * Served by the view itself: `robot_description` (std_msgs/String, the URDF of
 //!   [`ViewOptions::model`], sent to each client when it subscribes — Foxglove has no
 //!   latching, so this stands in for transient local) and `/tf` (tf2_msgs/TFMessage,
@@ -39,6 +43,7 @@ use ros2_client::dds::rustdds::{self, no_key, DomainParticipant, QosPolicies, Qo
 use ros2_client::{NodeName, NodeOptions};
 use tracing::{info, warn};
 
+use super::rate::RateGate;
 use super::tf;
 use crate::model::{urdf, ModelParams};
 use crate::record::recorder::{
@@ -60,6 +65,9 @@ pub const DEFAULT_TAKE_PERIOD: Duration = Duration::from_millis(20);
 pub const DEFAULT_TF_PERIOD: Duration = Duration::from_millis(20);
 /// Default per-client queue (messages): 0.34 s of 3 topics at 1 kHz.
 pub const DEFAULT_CLIENT_QUEUE: usize = 1024;
+/// Default bound on each relayed topic's rate (Hz): what a browser plots without falling
+/// behind (Foxglove and Lichtblick warn of "high frequency topics" above 60 Hz).
+pub const DEFAULT_MAX_RATE_HZ: f64 = 60.0;
 /// Samples taken from one reader per pass, at most.
 const MAX_TAKE_PER_PASS: usize = 20_000;
 
@@ -76,6 +84,8 @@ pub struct ViewOptions {
     pub all: bool,
     pub tf_period: Duration,
     pub take_period: Duration,
+    /// At most this many messages per second per relayed topic (0: every message).
+    pub max_rate_hz: f64,
     pub client_queue: usize,
     pub model: ModelParams,
     /// Stop after this long (else at SIGINT/SIGTERM).
@@ -85,8 +95,9 @@ pub struct ViewOptions {
 /// Counts at exit.
 #[derive(Clone, Debug, Default)]
 pub struct ViewSummary {
-    /// `(topic, received)`.
-    pub topics: Vec<(String, u64)>,
+    /// `(topic, received, sent to the clients)`: sent < received under `--max-rate` (and
+    /// 0 for a topic read only for `/tf`).
+    pub topics: Vec<(String, u64, u64)>,
     pub tf_published: u64,
     pub clients_seen: u64,
     /// Messages dropped for clients whose outbox (`--client-queue`) was full.
@@ -96,7 +107,11 @@ pub struct ViewSummary {
 impl ViewSummary {
     /// The line printed at exit.
     pub fn line(&self) -> String {
-        let per: Vec<String> = self.topics.iter().map(|(t, n)| format!("{t} {n}")).collect();
+        let per: Vec<String> = self
+            .topics
+            .iter()
+            .map(|(t, n, sent)| format!("{t} {n} (relayed {sent})"))
+            .collect();
         format!(
             "rpp_view: received: {}; tf published: {}; clients: {}; dropped for slow clients: {}",
             if per.is_empty() { "none".into() } else { per.join(", ") },
@@ -178,6 +193,11 @@ struct Slot {
     channel: Option<Arc<RawChannel>>,
     role: Role,
     received: u64,
+    /// Relayed to the clients (after the rate bound).
+    sent: u64,
+    gate: RateGate,
+    /// The newest sample not yet sent (bytes, log time ns) while the gate is shut.
+    pending: Option<(Vec<u8>, u64)>,
 }
 
 struct Relay {
@@ -194,9 +214,9 @@ struct Relay {
     joint_names: [String; 3],
     tf_channel: Arc<RawChannel>,
     last_tf: Arc<Mutex<Option<Vec<u8>>>>,
-    tf_period: Duration,
-    /// When the next `/tf` may go out.
-    next_tf_at: Option<Instant>,
+    /// The bound on `/tf`'s rate.
+    tf_gate: RateGate,
+    max_rate_hz: f64,
     newest_js: Option<Vec<u8>>,
     newest_reference: Option<(Time, NVector3<f64>)>,
     tf_published: u64,
@@ -205,6 +225,7 @@ struct Relay {
 
 impl Relay {
     fn take_all(&mut self) {
+        let now = Instant::now();
         for slot in &mut self.slots {
             slot.reader.drain_read_notifications();
             for _ in 0..MAX_TAKE_PER_PASS {
@@ -218,12 +239,8 @@ impl Relay {
                 };
                 slot.received += 1;
                 let data = dcc.sample.0;
-                if let Some(ch) = &slot.channel {
-                    let log_ns = timestamp_ns(dcc.receive_instant).max(0) as u64;
-                    ch.log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
-                }
                 match slot.role {
-                    Role::JointStates => self.newest_js = Some(data),
+                    Role::JointStates => self.newest_js = Some(data.clone()),
                     Role::ControllerState => {
                         if let Ok(cs) = tf::decode_cdr::<JointTrajectoryControllerState>(&data) {
                             let js = JointState {
@@ -238,18 +255,31 @@ impl Relay {
                     }
                     Role::Plain => {}
                 }
+                if let Some(ch) = &slot.channel {
+                    let log_ns = timestamp_ns(dcc.receive_instant).max(0) as u64;
+                    if slot.gate.period().is_zero() {
+                        ch.log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+                        slot.sent += 1;
+                    } else {
+                        // rate-bound: the newest sample waits for the gate
+                        slot.pending = Some((data, log_ns));
+                    }
+                }
+            }
+            if let (Some(ch), true) = (&slot.channel, slot.gate.ready(now)) {
+                if let Some((data, log_ns)) = slot.pending.take() {
+                    ch.log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+                    slot.sent += 1;
+                    slot.gate.sent(now);
+                }
             }
         }
         self.maybe_publish_tf();
     }
 
     fn maybe_publish_tf(&mut self) {
-        // a schedule of deadlines, not "period since the last one": the take passes come
-        // every take period with jitter, and the bound is on the rate
-        // (half a period early is fine: the deadlines advance by whole periods, so the mean
-        // rate stays at most 1/period)
         let now = Instant::now();
-        if self.next_tf_at.is_some_and(|t| now + self.tf_period / 2 < t) {
+        if !self.tf_gate.ready(now) {
             return;
         }
         let Some(raw) = self.newest_js.take() else {
@@ -289,13 +319,7 @@ impl Relay {
                     *g = Some(bytes);
                 }
                 self.tf_published += 1;
-                let next = self.next_tf_at.map_or(now, |t| t + self.tf_period);
-                // behind by more than a period (no joint states for a while): start afresh
-                self.next_tf_at = Some(if next + self.tf_period < now {
-                    now + self.tf_period
-                } else {
-                    next
-                });
+                self.tf_gate.sent(now);
             }
             Err(e) => warn!("/tf: {e}"),
         }
@@ -385,6 +409,9 @@ impl Relay {
             channel,
             role,
             received: 0,
+            sent: 0,
+            gate: RateGate::per_second(self.max_rate_hz),
+            pending: None,
         });
         Ok(())
     }
@@ -503,8 +530,8 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
         joint_names: opts.model.joint_names(),
         tf_channel,
         last_tf,
-        tf_period: opts.tf_period,
-        next_tf_at: None,
+        tf_gate: RateGate::new(opts.tf_period),
+        max_rate_hz: opts.max_rate_hz,
         newest_js: None,
         newest_reference: None,
         tf_published: 0,
@@ -564,7 +591,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
     let summary = {
         let r = relay.borrow();
         ViewSummary {
-            topics: r.slots.iter().map(|s| (s.name.clone(), s.received)).collect(),
+            topics: r.slots.iter().map(|s| (s.name.clone(), s.received, s.sent)).collect(),
             tf_published: r.tf_published,
             clients_seen: clients_seen.load(Relaxed),
             dropped_for_slow_clients: foxglove::websocket::dropped_message_count(),

@@ -42,8 +42,8 @@ from node_util import JS, Peer, ros_cmd, stamp_ns, with_env  # noqa: E402
 from rpp_bus import msgdefs  # noqa: E402
 
 # The protocol is foxglove.websocket.v1; the Foxglove SDK (and foxglove_bridge 3.x, built on
-# it) name it "foxglove.sdk.v1" in the handshake and accept only that name. The Foxglove app
-# offers both, so this client does too.
+# it) names it "foxglove.sdk.v1" in the handshake; rpp_view accepts both names (vendored SDK,
+# rpp_control patch 2). The Foxglove app offers both, so this client does too.
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 BASE_HEIGHT = 0.5  # launch_scripts/config/model_physical.yaml base_height_m
 
@@ -55,6 +55,9 @@ DOMAINS = {
     "test_bad_arguments_and_busy_port_exit_cleanly": 84,
     "test_sim_publishes_tf_and_a_latched_robot_description": 85,
     "test_controller_publish_tf_adds_the_setpoint_frame": 86,
+    "test_max_rate_sends_the_newest_sample_at_most_that_often": 87,
+    "test_both_subprotocols_are_accepted": 88,
+    "test_npm_ws_protocol_client_subscribes_and_decodes": 89,
 }
 
 
@@ -238,9 +241,14 @@ class FoxgloveClient:
         return out
 
 
-def start_view(spawn, rust_bin, ros_env, port: int, *extra: str):
+def start_view(spawn, rust_bin, ros_env, port: int, *extra: str, relay_all: bool = True):
+    """rpp_view on ``port``; with ``relay_all`` every message relayed (``--max-rate 0``)
+    unless ``extra`` sets a ``--max-rate``: most tests compare the relayed stream sample for
+    sample. ``relay_all=False``: rpp_view's defaults."""
     # INFO: client connects/disconnects and the SDK's "outbox full" are logged at info
     env = with_env(ros_env, RUST_LOG="info,rustdds=off,ros2_client=error")
+    if relay_all and not any(a.startswith("--max-rate") for a in extra):
+        extra = ("--max-rate", "0", *extra)
     view = spawn([str(rust_bin("rpp_view")), "--port", str(port), *extra], name="rpp_view", env=env)
     url = f"ws://127.0.0.1:{port}"
     end = time.monotonic() + 15
@@ -580,11 +588,11 @@ def test_malformed_client_messages_get_a_status(spawn, rust_bin, ros_env):
         c2 = FoxgloveClient(url)
         c2.wait_topics(["/robot_description"], 5)
         c2.close()
-        # a client offering only the old subprotocol name is refused in the handshake (as by
-        # foxglove_bridge 3.x), and the server goes on
+        # a client offering no subprotocol we speak is refused in the handshake, and the
+        # server goes on (test_both_subprotocols_are_accepted: the two we speak)
         from websockets.exceptions import InvalidStatus
         with pytest.raises(InvalidStatus):
-            websockets_sync.connect(url, subprotocols=["foxglove.websocket.v1"], open_timeout=5)
+            websockets_sync.connect(url, subprotocols=["foxglove.websocket.v2"], open_timeout=5)
     finally:
         c.close()
     assert view.returncode is None, view.log()
@@ -644,6 +652,8 @@ def test_bad_arguments_and_busy_port_exit_cleanly(rust_bin, ros_env):
         port = busy.getsockname()[1]
         cases = [(["--port", str(port)], "Address already in use"),
                  (["--tf-period", "nan"], "--tf-period"),
+                 (["--max-rate=-1"], "--max-rate"),
+                 (["--max-rate", "inf"], "--max-rate"),
                  (["--model", "/nonexistent.yaml"], "--model"),
                  (["--ns", "bad ns!"], "--ns")]
         for args, text in cases:
@@ -755,3 +765,148 @@ def test_shipped_rviz_config_matches_the_urdf_and_topics(repo_root):
     assert frames and frames <= links | {"tool0_setpoint"}, frames - links
     launch = (repo_root / "launch_scripts" / "rpp.launch.py").read_text()
     assert '"rpp.rviz"' in launch and '"-d"' in launch
+
+
+def test_max_rate_sends_the_newest_sample_at_most_that_often(spawn, rust_bin, ros_env):
+    """``--max-rate`` (default 60 Hz): each relayed topic reaches a client at most that often
+    and always as its newest sample — a 1 kHz joint_states decimated by keeping the newest
+    shows stamp steps of about one send interval and a lag (arrival − stamp) that does not
+    grow; queueing the oldest would show 1 ms steps and a growing lag. /tf keeps its own
+    bound; the exit line counts received and relayed per topic."""
+    start_nodes(spawn, rust_bin)
+    for rate in (60.0, 25.0):
+        args = () if rate == 60.0 else ("--max-rate", str(rate))   # 60: the default
+        view, url = start_view(spawn, rust_bin, ros_env, free_port(), *args, "--duration", "9", relay_all=False)
+        c = FoxgloveClient(url, max_queue=None)
+        try:
+            c.wait_topics(["/joint_states", "/rpp_controller/controller_state", "/tf"], 15)
+            sid = c.subscribe("/joint_states")
+            sid_cs = c.subscribe("/rpp_controller/controller_state")
+            c.collect(sid, 5, 10)                     # streaming
+            got: List[Tuple[float, int]] = []         # (arrival wall ns, stamp ns)
+            n_cs = 0
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 3.0:
+                f = c.recv(0.2)
+                if f and f[0] == "data" and f[1] == sid:
+                    got.append((time.time_ns(), stamp_ns_d(c.decoders[sid].decode(f[3])["header"]["stamp"])))
+                elif f and f[0] == "data" and f[1] == sid_cs:
+                    n_cs += 1
+            span = time.monotonic() - t0
+        finally:
+            c.close()
+        n = len(got)
+        assert n <= rate * span + 2, (rate, n, span)
+        assert n >= 0.6 * rate * span, (rate, n, span)            # about the bound, not far below
+        assert n_cs <= rate * span + 2 and n_cs >= 0.6 * rate * span, (rate, n_cs)
+        steps = [b[1] - a[1] for a, b in zip(got, got[1:])]
+        assert min(steps) > 0, "stamps not increasing"
+        assert sorted(steps)[len(steps) // 2] >= 0.7e9 / rate, ("median stamp step", sorted(steps)[len(steps) // 2])
+        lags = [a - st for a, st in got]
+        assert max(lags) < 100e6, ("a relayed sample was old", max(lags) / 1e6, "ms")
+        assert abs(sum(lags[-10:]) / 10 - sum(lags[:10]) / 10) < 30e6, "the lag grew"
+        view.wait(timeout=20)
+        line = [ln for ln in view.stdout().splitlines() if ln.startswith("rpp_view: received:")][-1]
+        m = re.search(r"/joint_states (\d+) \(relayed (\d+)\)", line)
+        assert m and int(m.group(1)) > 5 * int(m.group(2)), line
+
+
+def test_both_subprotocols_are_accepted(spawn, rust_bin, ros_env):
+    """The handshake (third_party/README.md, foxglove patch 2): ``foxglove.sdk.v1`` (the SDK's
+    name) and ``foxglove.websocket.v1`` (npm @foxglove/ws-protocol, Foxglove Studio 1.x,
+    foxglove_bridge's clients) are each accepted and echoed, the SDK's name preferred when
+    both are offered; anything else is refused with HTTP 400 and the server goes on."""
+    view, url = start_view(spawn, rust_bin, ros_env, free_port())
+    for offer, chosen in ([["foxglove.websocket.v1"], "foxglove.websocket.v1"],
+                          [["foxglove.sdk.v1"], "foxglove.sdk.v1"],
+                          [["foxglove.websocket.v1", "foxglove.sdk.v1"], "foxglove.sdk.v1"],
+                          [["x.y", "foxglove.websocket.v1"], "foxglove.websocket.v1"]):
+        with websockets_sync.connect(url, subprotocols=offer, open_timeout=10) as ws:
+            assert ws.subprotocol == chosen, (offer, ws.subprotocol)
+            info = json.loads(ws.recv(timeout=10))
+            assert info["op"] == "serverInfo" and info["name"] == "rpp_view", info
+    for offer in (["foxglove.websocket.v2"], ["foxglove.sdk.v2", "x"]):
+        with pytest.raises(Exception) as e:
+            websockets_sync.connect(url, subprotocols=offer, open_timeout=10)
+        assert "400" in str(e.value), (offer, e.value)
+    with websockets_sync.connect(url, subprotocols=["foxglove.websocket.v1"], open_timeout=10) as ws:
+        assert json.loads(ws.recv(timeout=10))["op"] == "serverInfo"
+    assert view.returncode is None, view.log()
+
+
+NPM_CLIENT = r"""
+// A client built on npm @foxglove/ws-protocol (FoxgloveClient offers only
+// foxglove.websocket.v1) and @foxglove/rosmsg2-serialization: subscribe to /joint_states,
+// decode N messages with the advertised ros2msg schema, print them as JSON lines.
+const { FoxgloveClient } = require("@foxglove/ws-protocol");
+const { parse } = require("@foxglove/rosmsg");
+const { MessageReader } = require("@foxglove/rosmsg2-serialization");
+const WebSocket = require("ws");
+const [url, want] = [process.argv[2], Number(process.argv[3])];
+const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]);
+const client = new FoxgloveClient({ ws });
+const readers = new Map();
+let n = 0;
+const timer = setTimeout(() => { console.error("timeout"); process.exit(3); }, 20000);
+client.on("serverInfo", (info) => console.log(JSON.stringify({ serverInfo: info.name, protocol: ws.protocol })));
+client.on("advertise", (channels) => {
+  for (const ch of channels) {
+    if (ch.topic !== "/joint_states") continue;
+    const defs = parse(ch.schema, { ros2: true });
+    const sid = client.subscribe(ch.id);
+    readers.set(sid, new MessageReader(defs));
+    console.log(JSON.stringify({ channel: ch.topic, encoding: ch.encoding, schemaName: ch.schemaName }));
+  }
+});
+client.on("message", ({ subscriptionId, timestamp, data }) => {
+  const r = readers.get(subscriptionId);
+  if (!r) return;
+  const m = r.readMessage(new Uint8Array(data.buffer, data.byteOffset, data.byteLength));
+  console.log(JSON.stringify({ stamp: m.header.stamp, name: m.name, position: Array.from(m.position),
+                               logTime: timestamp.toString() }));
+  if (++n >= want) { clearTimeout(timer); client.close(); process.exit(0); }
+});
+client.on("error", (e) => { console.error("error", e?.message ?? e); });
+"""
+
+
+def test_npm_ws_protocol_client_subscribes_and_decodes(spawn, rust_bin, ros_env, local_bus, tmp_path):
+    """A client from npm (@foxglove/ws-protocol, the library of Foxglove Studio 1.x and of
+    foxglove_bridge's clients; installed into the test's temporary directory) connects with
+    ``foxglove.websocket.v1``, subscribes to /joint_states and decodes the CDR with
+    @foxglove/rosmsg2-serialization from the advertised schema: every decoded message equals
+    the one a DDS peer received with the same header stamp."""
+    import shutil
+    npm = shutil.which("npm")
+    node = shutil.which("node")
+    if not npm or not node:
+        pytest.skip("node/npm not installed")
+    r = subprocess.run([npm, "install", "--no-audit", "--no-fund", "--silent", "--prefix", str(tmp_path),
+                        "@foxglove/ws-protocol@0.8", "@foxglove/rosmsg@5", "@foxglove/rosmsg2-serialization@2",
+                        "ws@8"], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (tmp_path / "client.js").write_text(NPM_CLIENT)
+    start_nodes(spawn, rust_bin)
+    view, url = start_view(spawn, rust_bin, ros_env, free_port(), "--max-rate", "50")
+    peer = Peer(local_bus("npm"))
+    peer.listen("js", "joint_states", JS, depth=5000)
+    r = subprocess.run([node, str(tmp_path / "client.js"), url, "30"], capture_output=True, text=True, timeout=60,
+                       cwd=str(tmp_path))
+    assert r.returncode == 0, (r.returncode, r.stdout[-2000:], r.stderr[-2000:], view.log())
+    lines = [json.loads(ln) for ln in r.stdout.splitlines() if ln.startswith("{")]
+    assert lines[0] == {"serverInfo": "rpp_view", "protocol": "foxglove.websocket.v1"}, lines[0]
+    assert {"channel": "/joint_states", "encoding": "cdr", "schemaName": "sensor_msgs/msg/JointState"} in lines
+    msgs = [m for m in lines if "stamp" in m]
+    assert len(msgs) == 30
+    peer.spin(0.5)
+    dds = {stamp_ns(s.header.stamp): s for _, s in peer.rec["js"]}
+    matched = 0
+    for m in msgs:
+        assert m["name"] == ["theta1", "d2", "d3"], m
+        st = m["stamp"]                     # @foxglove/rosmsg2-serialization names it nsec
+        key = st["sec"] * 1_000_000_000 + st.get("nanosec", st.get("nsec"))
+        if key in dds:
+            assert m["position"] == list(dds[key].position), (m, dds[key])
+            matched += 1
+    assert matched >= 25, (matched, len(dds))
+

@@ -5,4 +5,5 @@
 mod common;
 
 mod plot;
+mod rate;
 mod tf;
