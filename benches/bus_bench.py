@@ -4,8 +4,25 @@ on loopback, for `--seconds` at each rate in `--rates`, then a lockstep run.
 
 Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute time,
 state->command latency p50/p99 (from each state to the first command computed from it; cycles
-that found no new state and held the last one: "held %"), controller peak RSS (VmHWM), and for lockstep the
-real-time factor (plant time / wall time).
+that found no new state and held the last one: "held %"), controller peak RSS (VmHWM), the CPU of
+each process (controller and sim: utime + stime from /proc/PID/stat over the steady part of the run,
+after start-up and the setpoint, in % of one core), and for lockstep the real-time factor (plant
+time / wall time).
+
+With `--anchor`: the controller's CPU against a bare rclcpp node's, in the same run. Right after
+the 1 kHz wall-clock runs (without 1000 in `--rates`: each round after a controller run at 1 kHz of its own),
+`rpp_sim` at 1 kHz is answered by `rpp_anchor` (benches/rclcpp_anchor: one rclcpp node, one
+joint_commands per joint_states, no timer) instead of the controller, once under each RMW of
+`--anchor-rmws` (default rmw_fastrtps_cpp and rmw_cyclonedds_cpp), `--repeats` times, each
+`--seconds` long and measured like the controller (CPU over the same steady part). The anchor is
+built first with colcon against the ROS 2 bundle (`--ros2-env`, default ../shared/ros2-jazzy/env.sh;
+benches/rclcpp_anchor/build.sh into `--anchor-build-dir`, rebuilt only when its sources change);
+without a ROS 2 to build against the bench prints "anchor: skipped (<reason>)" and runs the rest.
+Each anchor run checks that every state was answered (states received, commands sent, against
+the sim's steps) and that the sim took the commands (its "commands resumed" / "no command" log).
+`--domain-base B` (default 150) moves every run's ROS_DOMAIN_ID: rates B+i, lockstep B+9, the
+anchor's controller run B+6 and its RMWs B+7, B+8, recorder pairs B+10.., phase pairs B+30..,
+view pairs B+50...
 
 With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
 (`phase_lock.enabled`), for the state->command latency with and without it.
@@ -40,7 +57,8 @@ the bench makes (`ros2 security`, an allow-all enclave per domain): the cost of 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0] [--secure]
        [--floor-seconds SECONDS/2] [--floor-during] [--repeats 1] [--load 0]
        [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
-       [--json out.json]
+       [--anchor] [--anchor-rmws rmw_fastrtps_cpp,rmw_cyclonedds_cpp] [--anchor-build-dir out/rclcpp_anchor_ws]
+       [--ros2-env ../shared/ros2-jazzy/env.sh] [--domain-base 150] [--json out.json]
 """
 import argparse
 import json
@@ -194,10 +212,35 @@ def secure_env(domain):
             "ROS_SECURITY_ENCLAVE_OVERRIDE": enclave}
 
 
+# the sim's "commands resumed" (info) and "no command for" (warn) lines: did it take the commands;
+# its lifecycle lines (info): when its plant started publishing (configuring → inactive)
+SIM_LOG = "warn,rustdds=off,ros2_client=off,rpp_control::node::sim=info,rpp_control::ros::lifecycle_services=info"
+SIM_LOG_TIME = re.compile(r"^(\d{4}-\d\d-\d\dT[\d:.]+)Z\s+INFO .*?(configuring → inactive|commands resumed)", re.M)
+
+
+def sim_first_command_ms(out_sim):
+    """ms from the sim's plant starting (configuring → inactive) to its first command (commands
+    resumed), from the timestamps of its log; None without both lines."""
+    from datetime import datetime
+    t = {}
+    for m in SIM_LOG_TIME.finditer(out_sim):
+        t.setdefault(m.group(2), datetime.fromisoformat(m.group(1)))
+    if len(t) < 2:
+        return None
+    return round((t["commands resumed"] - t["configuring → inactive"]).total_seconds() * 1000, 1)
+
+
+# rpp_anchor's line at exit
+ANCHOR_LINE = re.compile(r"rpp_anchor: (\S+): received (\d+) states, sent (\d+) commands, skipped (\d+)")
+
+
 def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False,
-        floor_during=False):
+        floor_during=False, anchor=None):
+    """One run of the sim with the controller; with `anchor` = {"exe", "rmw", "env"} (the ROS 2
+    bundle's environment), with rpp_anchor under that RMW instead (wall clock, no setpoint)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                RUST_LOG="warn,rustdds=off,ros2_client=off", **secure_env(domain))
+    sim_env = dict(env, RUST_LOG=SIM_LOG)
     rec = rec_dir = rec_log = ctl = sim = fl = None
     if record:
         rec_dir = Path(tempfile.mkdtemp(prefix="bus_bench_rec_"))
@@ -209,8 +252,17 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
     try:
         viewer = ViewClient(bin_dir, env, 8790 + domain % 100) if view else None
         common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
-        ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}", *extra_ctl],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
+        if anchor:
+            # the anchor in the bundle's environment, under its RMW; the rest of the run's (domain,
+            # discovery range, security) on top
+            a_env = dict(anchor["env"], **{k: v for k, v in env.items() if k.startswith("ROS_")},
+                         RMW_IMPLEMENTATION=anchor["rmw"])
+            ctl = subprocess.Popen([str(anchor["exe"])], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                   env=a_env, start_new_session=True)
+        else:
+            ctl = subprocess.Popen([str(bin_dir / "rpp_controller"), *common, "-p", f"realtime.priority:={priority}",
+                                    *extra_ctl], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                                   start_new_session=True)
         # the floor beside the controller, for as long as the controller's statistics run (its
         # whole life): a stall of the whole VM hits both at the same moment
         fl = subprocess.Popen([str(bin_dir / "rpp_floor"), "--rate", str(rate), "--seconds", str(seconds + 1.0),
@@ -222,10 +274,11 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
                             "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
         sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               env=env, start_new_session=True)
+                               env=sim_env, start_new_session=True)
         t0 = time.monotonic()
         if not sim_time:
             time.sleep(1.0)
+        if not sim_time and not anchor:
             subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
                             "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
         if viewer:
@@ -267,10 +320,26 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
     m = SUMMARY.search(out_ctl)
     res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
            "recorder": bool(record), "view": bool(view), "secure": SECURE["keystore"] is not None}
-    if None not in nodes0 + nodes1 and nodes1[2] > nodes0[2]:
+    if anchor:
+        res.update(node="rpp_anchor", rmw=anchor["rmw"])
+    # no CPU figure from a window under 1 s (10 ms ticks; a short run whose setpoint took its time)
+    if None not in nodes0 + nodes1 and nodes1[2] - nodes0[2] >= 1.0:
         dt = nodes1[2] - nodes0[2]
-        res["controller_cpu_pct"] = round(100.0 * (nodes1[0] - nodes0[0]) / CLK_TCK / dt, 1)
+        res["cpu_window_s"] = round(dt, 2)
+        res["anchor_cpu_pct" if anchor else "controller_cpu_pct"] = round(100.0 * (nodes1[0] - nodes0[0]) / CLK_TCK / dt, 1)
         res["sim_cpu_pct"] = round(100.0 * (nodes1[1] - nodes0[1]) / CLK_TCK / dt, 1)
+    res["sim_commands_resumed"] = out_sim.count("commands resumed")
+    res["sim_command_timeouts"] = out_sim.count("no command for")
+    first = sim_first_command_ms(out_sim)
+    if first is not None and not sim_time:
+        res["sim_first_command_ms"] = first
+    if anchor:
+        am = ANCHOR_LINE.search(out_ctl)
+        if am:
+            res.update(anchor_rmw_reported=am.group(1), anchor_received=int(am.group(2)), anchor_sent=int(am.group(3)),
+                       anchor_skipped=int(am.group(4)))
+        else:
+            print(f"rpp_anchor ({anchor['rmw']}) printed no counts: {out_ctl[-2000:]}", file=sys.stderr)
     if viewer and rc0 is not None and rc1 is not None and rt1 > rt0:
         res["view_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
         res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
@@ -292,6 +361,15 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
     if sm:
         res["plant_time_s"] = float(sm.group(2))
         res["real_time_factor"] = float(sm.group(2)) / wall
+        res["sim_steps"] = int(sm.group(1))
+        if "anchor_sent" in res and res["sim_steps"]:
+            # states answered: the anchor starts first and stops with the sim; the states the sim
+            # published before the first command came back (discovery: its writer had not matched
+            # the anchor yet) are unanswered by construction, the rest should all be answered
+            res["answered_pct"] = round(100.0 * res["anchor_sent"] / res["sim_steps"], 3)
+            res["unanswered"] = res["sim_steps"] - res["anchor_sent"]
+            if "sim_first_command_ms" in res:
+                res["unanswered_after_first"] = res["unanswered"] - round(res["sim_first_command_ms"] * rate / 1000)
     return res
 
 
@@ -323,6 +401,16 @@ def main():
     ap.add_argument("--bin-dir", default=str(REPO / "target" / "release"))
     ap.add_argument("--secure", action="store_true",
                     help="run the nodes under SROS2 (DDS Security, Enforce) with a keystore made for the bench")
+    ap.add_argument("--anchor", action="store_true",
+                    help="also run rpp_sim at 1 kHz with rpp_anchor (a bare rclcpp node, benches/rclcpp_anchor) "
+                         "instead of the controller, under each of --anchor-rmws: the CPU of both side by side")
+    ap.add_argument("--anchor-rmws", default="rmw_fastrtps_cpp,rmw_cyclonedds_cpp")
+    ap.add_argument("--anchor-build-dir", default=str(REPO / "out" / "rclcpp_anchor_ws"),
+                    help="colcon workspace of the anchor (benches/rclcpp_anchor/build.sh OUT_DIR; cached)")
+    ap.add_argument("--ros2-env", default=str(REPO.parent / "shared" / "ros2-jazzy" / "env.sh"),
+                    help="the ROS 2 environment script the anchor is built and run with")
+    ap.add_argument("--domain-base", type=int, default=150,
+                    help="ROS_DOMAIN_ID of the first rate's run; every other run's moves with it")
     ap.add_argument("--json")
     a = ap.parse_args()
     if a.secure:
@@ -375,32 +463,143 @@ def rate_runs(a, bin_dir, rate, domain, extra):
     return runs + ([median_row(runs, floors)] if len(runs) > 1 else [])
 
 
+def prepare_anchor(a):
+    """Build rpp_anchor (cached) and read the ROS 2 bundle's environment: ({"exe", "env", "rmws"}, None),
+    or (None, the reason it cannot run)."""
+    env_sh = Path(a.ros2_env)
+    if not env_sh.is_file():
+        return None, f"no ROS 2: {env_sh} not found"
+    build = REPO / "benches" / "rclcpp_anchor" / "build.sh"
+    t = time.monotonic()
+    try:
+        r = subprocess.run(["bash", str(build), a.anchor_build_dir], capture_output=True, text=True, timeout=900,
+                           env=dict(os.environ, ROS2_JAZZY_ENV=str(env_sh)))
+    except subprocess.TimeoutExpired:
+        return None, "colcon build of benches/rclcpp_anchor timed out"
+    if r.returncode != 0:
+        why = r.stderr.strip().splitlines()
+        return None, (why[0] if r.returncode == 2 and why else
+                      f"colcon build of benches/rclcpp_anchor failed (exit {r.returncode}): " + " | ".join(why[-5:]))
+    exe = Path(r.stdout.strip().splitlines()[-1])
+    print(f"anchor: {exe} ({r.stderr.strip().splitlines()[-1] if r.stderr.strip() else 'ok'}; "
+          f"{time.monotonic() - t:.1f} s)", flush=True)
+    # the bundle's environment, as env.sh makes it, for the anchor's processes
+    e = subprocess.run(["bash", "-c", f'source "{env_sh}" >/dev/null && env -0'], capture_output=True, check=True,
+                       timeout=60, env={k: v for k, v in os.environ.items() if k != "RMW_IMPLEMENTATION"})
+    ros_env = dict(kv.split("=", 1) for kv in e.stdout.decode().split("\0") if "=" in kv)
+    lib = Path(ros_env.get("ROS2_JAZZY_ROOT", env_sh.parent)) / "ros" / "lib"
+    rmws, missing = [], []
+    for rmw in (x for x in a.anchor_rmws.split(",") if x):
+        (rmws if (lib / f"lib{rmw}.so").is_file() else missing).append(rmw)
+    for rmw in missing:
+        print(f"anchor {rmw}: skipped (no {lib / f'lib{rmw}.so'})", flush=True)
+    if not rmws:
+        return None, "none of the RMWs of --anchor-rmws is in the bundle"
+    # the anchor's ROS logs beside its build, not in ~/.ros
+    ros_env.setdefault("ROS_LOG_DIR", str(Path(a.anchor_build_dir) / "ros_log"))
+    return {"exe": exe, "env": ros_env, "rmws": rmws}, None
+
+
+def anchor_runs(a, bin_dir, anchor, ctl_runs, base, extra):
+    """The anchor block: `--repeats` rounds of one anchor run per RMW (RMWs alternating), after the
+    controller's 1 kHz runs of the rates (`ctl_runs`); without those, each round starts with a
+    controller run at 1 kHz of its own (no floors). Returns (controller runs, those made here,
+    anchor runs)."""
+    ctl = [r for r in ctl_runs if not r.get("median_of")]
+    own = not ctl
+    made = []
+    runs = []
+    for _ in range(a.repeats):
+        if own:
+            ctl.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 6, extra))
+            ctl[-1]["load"] = a.load
+            print(json.dumps(ctl[-1]), flush=True)
+            made.append(ctl[-1])
+        for i, rmw in enumerate(anchor["rmws"]):
+            res = run(bin_dir, 1000, a.seconds, 0, False, base + 7 + i, anchor=dict(anchor, rmw=rmw))
+            res["load"] = a.load
+            runs.append(res)
+            print(json.dumps(res), flush=True)
+    return ctl, made, runs
+
+
+def print_anchor(ctl, runs, rmws):
+    """The anchor table: the controller's and the anchor's CPU (and the sim's beside each)."""
+    print()
+    print("anchor: rpp_sim at 1000 Hz (wall clock) answered by rpp_controller or by rpp_anchor (bare rclcpp, one "
+          "joint_commands per joint_states); CPU = utime+stime over the steady part, % of one core")
+    print("  (states/commands: the anchor's counts, the controller's cycles; answered % = commands / the sim's steps;"
+          " 1st cmd ms: from the sim's plant start to its first command; unanswered after: the sim's steps without"
+          " a command, less those before the first command)")
+    print(f"{'node':>15} {'rmw':>19} {'node CPU %':>10} {'sim CPU %':>9} {'window s':>8} {'states':>7} {'commands':>8} "
+          f"{'answered %':>10} {'1st cmd ms':>10} {'unanswered after':>16} {'RSS MB':>7} {'sim resumed':>11} "
+          f"{'sim timeouts':>12}")
+    nan = float("nan")
+
+    def row(name, rmw, r):
+        # the controller answers no state: it commands once a cycle (its cycles under 'commands')
+        cpu = r.get("anchor_cpu_pct", r.get("controller_cpu_pct", nan))
+        states = r.get("anchor_received", "-")
+        print(f"{name:>15} {rmw:>19} {cpu:>10.1f} {r.get('sim_cpu_pct', nan):>9.1f} {r.get('cpu_window_s', nan):>8.1f} "
+              f"{states:>7} {r.get('anchor_sent', r.get('cycles', 0)):>8} "
+              f"{r.get('answered_pct', nan):>10.3f} {r.get('sim_first_command_ms', nan):>10.1f} "
+              f"{r.get('unanswered_after_first', '-'):>16} {r.get('rss_mb') or 0:>7.1f} {r.get('sim_commands_resumed', 0):>11} "
+              f"{r.get('sim_command_timeouts', 0):>12}")
+    for r in ctl:
+        row("rpp_controller", "rustdds", r)
+    for r in runs:
+        row("rpp_anchor", r["rmw"], r)
+    if len(ctl) > 1 or len(runs) > len(rmws):
+        def med(rs, k):
+            v = [r[k] for r in rs if k in r]
+            return statistics.median(v) if v else nan
+        print(f"{'median ctl':>15} {'rustdds':>19} {med(ctl, 'controller_cpu_pct'):>10.1f} {med(ctl, 'sim_cpu_pct'):>9.1f}")
+        for rmw in rmws:
+            rs = [r for r in runs if r["rmw"] == rmw]
+            print(f"{'median anchor':>15} {rmw:>19} {med(rs, 'anchor_cpu_pct'):>10.1f} {med(rs, 'sim_cpu_pct'):>9.1f}")
+
+
 def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
+    base = a.domain_base
+    anchor = skipped = None
+    if a.anchor:
+        anchor, skipped = prepare_anchor(a)
+        if skipped:
+            print(f"anchor: skipped ({skipped})", flush=True)
     results = []
+    ctl_1k = None
     for i, r in enumerate(int(x) for x in a.rates.split(",") if x):
-        results += rate_runs(a, bin_dir, r, 150 + i, extra)
+        results += rate_runs(a, bin_dir, r, base + i, extra)
+        if r == 1000 and ctl_1k is None:
+            ctl_1k = [x for x in results if x["rate_hz"] == 1000 and not x["sim_time"]]
+            if anchor:
+                # right after the controller's 1 kHz runs, so both meet the same machine
+                ctl_1k, _, anchored = anchor_runs(a, bin_dir, anchor, ctl_1k, base, extra)
+    if anchor and ctl_1k is None:
+        ctl_1k, made, anchored = anchor_runs(a, bin_dir, anchor, [], base, extra)
+        results += made + ([median_row(made, [])] if len(made) > 1 else [])
     if a.lockstep_seconds > 0:
         steps = []
         for _ in range(a.repeats):
-            steps.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, 159, extra))
+            steps.append(run(bin_dir, 1000, a.lockstep_seconds, 0, True, base + 9, extra))
             print(json.dumps(steps[-1]), flush=True)
         results += steps + ([median_row(steps, [])] if len(steps) > 1 else [])
     pairs = []
     for i in range(a.recorder_pairs):
         for rec in (False, True):
-            pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, 160 + 2 * i + int(rec), extra, record=rec))
+            pairs.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 10 + 2 * i + int(rec), extra, record=rec))
             print(json.dumps(pairs[-1]), flush=True)
     views = []
     for i in range(a.view_pairs):
         for v in (False, True):
-            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, 200 + 2 * i + int(v), extra, view=v))
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 50 + 2 * i + int(v), extra, view=v))
             print(json.dumps(views[-1]), flush=True)
     phase = []
     for i in range(a.phase_pairs):
         for on in (False, True):
             lock = ["-p", f"phase_lock.enabled:={'true' if on else 'false'}"]
-            phase.append(run(bin_dir, 1000, a.seconds, a.priority, False, 180 + 2 * i + int(on), extra + lock))
+            phase.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 30 + 2 * i + int(on), extra + lock))
             phase[-1]["phase_lock"] = on
             print(json.dumps(phase[-1]), flush=True)
     results += pairs + views + phase
@@ -408,7 +607,8 @@ def bench(a, bin_dir):
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
     print(f"{'mode':>15} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
           f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
-          f"{'RT factor':>9} {'held %':>7}" + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
+          f"{'RT factor':>9} {'held %':>7} {'ctl CPU %':>9} {'sim CPU %':>9}"
+          + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
     for r in results:
         f = r.get("floor", {})
         fp99 = f.get("lateness_p99_us", float("nan"))
@@ -418,7 +618,8 @@ def bench(a, bin_dir):
               f"{f.get('missed_pct', float('nan')):>8.3f} {r.get('jitter_p99_us', 0):>11.1f} {fp99:>9.1f} {ratio:>6.2f} "
               f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f} "
-              f"{r.get('held_pct', float('nan')):>7.3f}"
+              f"{r.get('held_pct', float('nan')):>7.3f} {r.get('controller_cpu_pct', float('nan')):>9.1f} "
+              f"{r.get('sim_cpu_pct', float('nan')):>9.1f}"
               + (f" {r.get('floor_during', {}).get('missed_pct', float('nan')):>9.3f}"
                  f" {r.get('floor_during', {}).get('lateness_p99_us', float('nan')):>10.1f}" if a.floor_during else ""))
     if pairs:
@@ -468,6 +669,12 @@ def bench(a, bin_dir):
             if v:
                 print(f"{'median ' + ('on' if side else 'off'):>10} {'':>9} {'':>11} {statistics.median(v):>11.1f} "
                       f"{statistics.median(w):>11.1f}")
+    if anchor:
+        print_anchor(ctl_1k, anchored, anchor["rmws"])
+        results += anchored
+    elif a.anchor:
+        print(f"\nanchor: skipped ({skipped})")
+        results.append({"anchor": "skipped", "reason": skipped})
     if a.json:
         Path(a.json).write_text(json.dumps(results, indent=2))
 
