@@ -19,6 +19,15 @@ if ! command -v nft >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "
     || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q nftables >/dev/null 2>&1; } \
     || echo "nftables not installed: tests/py/test_two_hosts.py will skip"
 fi
+# chromium for the real-browser suite (tests/browser: Lichtblick in headless chromium, driven
+# by Playwright for Python from requirements.txt); that suite skips with the reason where it
+# cannot be installed
+if ! command -v chromium >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  echo "== chromium (apt-get)"
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1 \
+    || { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium >/dev/null 2>&1; } \
+    || echo "chromium not installed: tests/browser will skip"
+fi
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy + cargo test: every target built once, through clippy-driver (-D warnings)"
@@ -53,6 +62,11 @@ set +e
 python3 -m pytest -q -p no:cacheprovider tests/py 2>&1 | tee "$log/pytest.txt"
 py=${PIPESTATUS[0]}
 set -e
+echo "== real browser: tests/browser (Lichtblick + rpp_view, headless chromium)"
+set +e
+bash tests/browser/run.sh 2>&1 | tee "$log/browser.txt"
+br=${PIPESTATUS[0]}
+set -e
 echo "== real ROS 2 Jazzy: tests/ros2 (ros2 CLI, rclpy, ros2 bag, ros2 launch, colcon; both RMWs)"
 # skipped with its reason when no Jazzy is found (tests/ros2/run.sh); uses the debug
 # binaries built above, so what is tested is what this checkout builds
@@ -75,7 +89,9 @@ pp=$(last passed "$log/pytest.txt")
 pf=$(last failed "$log/pytest.txt")
 r2p=$(last passed "$log/ros2.txt")
 r2f=$(last failed "$log/ros2.txt")
-pp=${pp:-0}; pf=${pf:-0}; r2p=${r2p:-0}; r2f=${r2f:-0}
-echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed; real ROS 2: ${r2p} passed, ${r2f} failed"
-echo "total: $((rp + pp + r2p)) passed, $((rf + pf + r2f)) failed"
-[ "$py" -eq 0 ] && [ "$rf" -eq 0 ] && [ "$r2" -eq 0 ]
+bp=$(last passed "$log/browser.txt")
+bf=$(last failed "$log/browser.txt")
+pp=${pp:-0}; pf=${pf:-0}; r2p=${r2p:-0}; r2f=${r2f:-0}; bp=${bp:-0}; bf=${bf:-0}
+echo "rust: ${rp} passed, ${rf} failed; python: ${pp} passed, ${pf} failed; browser: ${bp} passed, ${bf} failed; real ROS 2: ${r2p} passed, ${r2f} failed"
+echo "total: $((rp + pp + bp + r2p)) passed, $((rf + pf + bf + r2f)) failed"
+[ "$py" -eq 0 ] && [ "$rf" -eq 0 ] && [ "$br" -eq 0 ] && [ "$r2" -eq 0 ]
