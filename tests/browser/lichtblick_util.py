@@ -20,7 +20,6 @@ import socket
 import sys
 import tempfile
 import threading
-import time
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -58,21 +57,20 @@ NOT_LOOPBACK = re.compile(r"^(https?|wss?)://(?!127\.0\.0\.1([:/?#]|$))")
 
 
 def chromium_path() -> Optional[str]:
-    """$RPP_CHROMIUM, else chromium / chromium-browser on PATH, else /usr/bin/chromium."""
-    for c in (os.environ.get("RPP_CHROMIUM"), shutil.which("chromium"), shutil.which("chromium-browser"),
-              "/usr/bin/chromium"):
+    """$RPP_CHROMIUM when set (only that), else chromium / chromium-browser on PATH, else
+    /usr/bin/chromium."""
+    env = os.environ.get("RPP_CHROMIUM")
+    for c in ([env] if env else [shutil.which("chromium"), shutil.which("chromium-browser"), "/usr/bin/chromium"]):
         if c and os.path.isfile(c) and os.access(c, os.X_OK):
             return c
     return None
 
 
 def app_dir() -> Optional[Path]:
-    """The Lichtblick web build: $RPP_LICHTBLICK_APP, else ../shared/lichtblick-web/app beside
-    the checkout (a directory with index.html)."""
-    for c in (os.environ.get("RPP_LICHTBLICK_APP"), str(REPO.parent / "shared" / "lichtblick-web" / "app")):
-        if c and (Path(c) / "index.html").is_file():
-            return Path(c).resolve()
-    return None
+    """The Lichtblick web build: $RPP_LICHTBLICK_APP when set (only that), else
+    ../shared/lichtblick-web/app beside the checkout (a directory with index.html)."""
+    c = os.environ.get("RPP_LICHTBLICK_APP") or str(REPO.parent / "shared" / "lichtblick-web" / "app")
+    return Path(c).resolve() if (Path(c) / "index.html").is_file() else None
 
 
 def missing_reason() -> Optional[str]:
@@ -87,10 +85,11 @@ def missing_reason() -> Optional[str]:
         except ImportError:
             return f"python package {mod} missing (python3 -m pip install -r requirements.txt)"
     if chromium_path() is None:
-        return "no chromium (apt-get install -y chromium, or set RPP_CHROMIUM)"
+        return (f"no chromium at $RPP_CHROMIUM={os.environ['RPP_CHROMIUM']}" if os.environ.get("RPP_CHROMIUM")
+                else "no chromium (apt-get install -y chromium, or set RPP_CHROMIUM)")
     if app_dir() is None:
-        return (f"no Lichtblick web build at {REPO.parent / 'shared' / 'lichtblick-web' / 'app'} "
-                "(or set RPP_LICHTBLICK_APP)")
+        where = os.environ.get("RPP_LICHTBLICK_APP") or REPO.parent / "shared" / "lichtblick-web" / "app"
+        return f"no Lichtblick web build (index.html) at {where} (or set RPP_LICHTBLICK_APP)"
     missing = [b for b in ("rpp_sim", "rpp_controller", "rpp_view") if rt.find_binary(b) is None]
     if missing:
         return f"not built: {', '.join(missing)} (cargo build --workspace --bins)"
@@ -168,14 +167,18 @@ def _on_signal(signum, _frame) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def install_signal_handlers() -> None:
-    """Called once by the test module (main thread only)."""
+def install_signal_handlers(deadline_s: Optional[float] = None) -> None:
+    """Called once by the test module (main thread only): SIGTERM/SIGHUP stop what was started
+    and interrupt the run; with ``deadline_s`` a SIGALRM does the same after that long (the
+    bound on the calls that take no timeout, such as Playwright's ``evaluate``)."""
     import atexit
     import signal
     atexit.register(_close_all)
     if threading.current_thread() is threading.main_thread():
-        for s in (signal.SIGTERM, signal.SIGHUP):
+        for s in (signal.SIGTERM, signal.SIGHUP, signal.SIGALRM):
             signal.signal(s, _on_signal)
+        if deadline_s:
+            signal.alarm(int(deadline_s))
 
 
 class Stack:

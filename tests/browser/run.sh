@@ -33,7 +33,7 @@ esac
 mkdir -p out/browser
 start=$(date +%s)
 set +e
-timeout -k 10 300 python3 -m pytest -q -p no:cacheprovider tests/browser "$@"
+timeout -k 10 300 python3 -m pytest -q -p no:cacheprovider --durations=5 tests/browser "$@"
 rc=$?
 set -e
 echo "tests/browser: $(( $(date +%s) - start )) s; screenshots in out/browser/ (lichtblick_live.png for docs/figures/)"

@@ -21,7 +21,6 @@ Run: bash tests/browser/run.sh   (or python3 -m pytest -q tests/browser)
 """
 from __future__ import annotations
 
-import copy
 import json
 import math
 import os
@@ -33,7 +32,10 @@ import pytest
 import lichtblick_util as u
 
 REASON = u.missing_reason()
-u.install_signal_handlers()
+# the whole module's bound (RPP_BROWSER_DEADLINE s): then everything is stopped and the run ends
+DEADLINE_S = float(os.environ.get("RPP_BROWSER_DEADLINE", "240"))
+if REASON is None:
+    u.install_signal_handlers(DEADLINE_S)
 pytestmark = pytest.mark.skipif(REASON is not None, reason=REASON or "")
 
 # the demo's setpoint (launch_scripts/demo.py, the paper's Table 4 step)
@@ -76,9 +78,19 @@ def shipped_layout() -> dict:
 # fixtures
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _deadline():
+    """The alarm armed at import is this module's only: cancelled when its tests are done."""
+    yield
+    import signal
+    signal.alarm(0)
+
+
 @pytest.fixture(scope="module")
 def out_dir() -> Path:
     u.OUT_DIR.mkdir(parents=True, exist_ok=True)
+    for old in u.OUT_DIR.glob("failed_*.png"):  # a former run's
+        old.unlink()
     return u.OUT_DIR
 
 
@@ -136,13 +148,22 @@ def live(stack, browser, out_dir, timings, request):
     page = open_app(stack, browser, shipped_layout(), "shipped_layout.json")
     try:
         timings["page_load_s"] = round(time.monotonic() - page.rpp_t0, 2)
-        polls = []
-        first = wait_for(lambda: (lambda n: n if (polls.append(n) or n >= 150) else None)(curve_pixels(page, POS_PANEL)), 60, "a curve drawn in the positions plot",
-                         interval=0.2)
-        timings["first_curve_s"] = round(time.monotonic() - page.rpp_t0, 2)
+        polls = []  # (s since goto when a poll began, when it ended, line pixels)
+
+        def drawn():
+            t = time.monotonic() - page.rpp_t0
+            n = curve_pixels(page, POS_PANEL)
+            polls.append((round(t, 2), round(time.monotonic() - page.rpp_t0, 2), n))
+            return n if n >= 150 else None
+        first = wait_for(drawn, 60, "a curve drawn in the positions plot", interval=0.2)
+        # a poll (a clip screenshot) takes 1-7 s here: the curve was first drawn after the last
+        # empty poll ended (or the first poll began) and by the time the successful one ended
+        empty = [p for p in polls if p[2] < 150]
+        timings["first_curve_after_s"] = empty[-1][1] if empty else polls[0][0]
+        timings["first_curve_by_s"] = polls[-1][1]
         timings["first_curve_pixels"] = first
-        # the detector's baseline: the polls before the curve (the canvas before data) count ~0
-        timings["curve_pixels_polls"] = polls[:20]
+        # the detector's baseline: polls before the curve (the canvas before data) count ~0
+        timings["curve_pixel_polls"] = polls[-20:]
         yield page
     except BaseException:
         save_failure_shot(page, out_dir, "live_setup")
@@ -257,13 +278,19 @@ def arm_pixels(page, path: Path) -> tuple:
 
 def test_empty_scene_has_no_arm_colour(stack, browser, out_dir, timings):
     """Negative control of the pixel test: the shipped layout with the 3D panel's
-    /robot_description hidden — same camera, same /tf, grid drawn — has ~no orange."""
+    /robot_description hidden — same panel geometry, same camera, same /tf, grid drawn — has ~no
+    orange. (Its plots are emptied: they would only cost time here.)"""
     layout = shipped_layout()
+    for pid, cfg in layout["configById"].items():
+        if pid.startswith("Plot!"):
+            cfg["paths"] = []
     arm_cfg = layout["configById"][ARM_PANEL]
     arm_cfg.setdefault("topics", {})["/robot_description"] = {"visible": False}
     page = open_app(stack, browser, layout, "no_robot_layout.json")
     t0 = page.rpp_t0
     try:
+        # the sidebar closed as in the live page's 3D check: the same canvas size and framing
+        page.locator('[data-testid="sidebar-close-left"]').click(timeout=PAGE_TIMEOUT_MS)
         counts = wait_for(lambda: (lambda c: c if c[1] >= 200 else None)(
             arm_pixels(page, out_dir / "3d_no_robot.png")), 60, "the 3D panel drawing its grid (in base_link)",
             interval=0.5)
@@ -299,7 +326,14 @@ def test_relayed_topics_are_listed(live):
         assert n > 10, f"{t}: {rows[t]['count']!r} messages received"
 
 
-def test_step_setpoint_shown_in_plot_legend(live, stack, timings):
+def test_step_setpoint_shown_in_plot_legend(live, stack, out_dir, timings):
+    # the sidebar is done with (Alerts, Topics): closed now, the layout gets the full width for the
+    # figure and the panels' resize is over before the step, which then sits mid-window
+    w0 = panel_rect(live, ARM_PANEL, 'canvas[data-engine^="three.js"]')["width"]
+    live.locator('[data-testid="sidebar-close-left"]').click(timeout=PAGE_TIMEOUT_MS)
+    wait_for(lambda: panel_rect(live, ARM_PANEL, 'canvas[data-engine^="three.js"]')["width"] > w0 + 50
+             and arm_pixels(live, out_dir / "3d_arm.png")[1] >= 200, 30,
+             "the 3D panel wider and drawn again after the sidebar closed", interval=1.0)
     res = stack.send_setpoint(STEP)
     assert res.get("_rc") == 0 and res.get("sent", True), f"send_setpoint.py: {res}"
     t0 = time.monotonic()
@@ -327,6 +361,7 @@ def test_3d_panel_draws_the_arm(live, out_dir, timings):
 
 
 def test_full_page_screenshot(live, out_dir, timings):
+    """The figure for docs/figures/: the layout at full width a few seconds after the step."""
     t0 = time.monotonic()
     path = out_dir / "lichtblick_live.png"
     live.screenshot(path=str(path), timeout=120_000, animations="disabled", caret="hide")
