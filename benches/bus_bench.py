@@ -38,6 +38,10 @@ machine hits both sides; the table ends with the medians of each side.
 With `--view-pairs N`: the same with `rpp_view` (the Foxglove relay) instead of the recorder,
 with one Foxglove WebSocket client (tests/py/test_view.py's) subscribed to the same three
 topics and reading everything; also the relay's CPU and the client's message rate.
+With `--browser-pairs N`: the same with the Lichtblick web app (../shared/lichtblick-web, as
+tests/browser runs it: headless chromium via Playwright) showing the shipped layout
+(launch_scripts/foxglove_layout.json) from `rpp_view` at its default `--max-rate`; also the
+browser's CPU (all its processes). Domains B+70...
 
 The floor: before and after each wall-clock run, `rpp_floor` (the controller's absolute-deadline
 loop with nothing in it, same rate and priority) runs for `--floor-seconds` (default: half of
@@ -56,7 +60,7 @@ the bench makes (`ros2 security`, an allow-all enclave per domain): the cost of 
 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0] [--secure]
        [--floor-seconds SECONDS/2] [--floor-during] [--repeats 1] [--load 0]
-       [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--bin-dir target/release]
+       [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--browser-pairs 0] [--bin-dir target/release]
        [--anchor] [--anchor-rmws rmw_fastrtps_cpp,rmw_cyclonedds_cpp] [--anchor-build-dir out/rclcpp_anchor_ws]
        [--ros2-env ../shared/ros2-jazzy/env.sh] [--domain-base 150] [--json out.json]
 """
@@ -136,18 +140,28 @@ def cpu_ticks(pid):
 
 
 class ViewClient:
-    """rpp_view plus one Foxglove client reading RECORDED (in a thread of this process)."""
+    """rpp_view plus one client: a Foxglove client reading RECORDED (in a thread of this
+    process), or with `browser` the Lichtblick web app (../shared/lichtblick-web) in headless
+    chromium with the shipped layout (launch_scripts/foxglove_layout.json), as
+    tests/browser does. rpp_view runs with its defaults (`--max-rate` 60 Hz) in both."""
 
-    def __init__(self, bin_dir, env, port):
+    def __init__(self, bin_dir, env, port, browser=False):
         self.port = port
+        self.browser = browser
         self.proc = subprocess.Popen([str(bin_dir / "rpp_view"), "--port", str(port)], env=env,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                     start_new_session=True)
         self.n = 0
         self.cl = None
         self.stop = None
         self.th = None
+        self.pw = self.br = self.http = self.page = None
+        self.tmp = None
+        self.relayed = None
 
     def connect(self):
+        if self.browser:
+            return self._open_browser()
         import threading
         sys.path.insert(0, str(REPO / "tests" / "py"))
         from test_view import FoxgloveClient
@@ -174,15 +188,69 @@ class ViewClient:
         self.th = threading.Thread(target=reader, daemon=True)
         self.th.start()
 
+    def _open_browser(self):
+        """Lichtblick connected to this rpp_view with the shipped layout; returns when its
+        positions plot has drawn (the app is subscribed and drawing)."""
+        from urllib.parse import quote
+        sys.path.insert(0, str(REPO / "tests" / "browser"))
+        import lichtblick_util as u
+        why = u.missing_reason()
+        if why:
+            raise RuntimeError(f"--browser-pairs: {why}")
+        from playwright.sync_api import sync_playwright
+        self.tmp = Path(tempfile.mkdtemp(prefix="bus_bench_browser_"))
+        shutil.copy(u.LAYOUT, self.tmp / "layout.json")
+        self.http = u.HttpServer(u.app_dir(), self.tmp)
+        self.pw = sync_playwright().start()
+        self.br = u.launch_browser(self.pw)
+        self.page = u.new_page(self.br)
+        ws = f"ws://127.0.0.1:{self.port}"
+        url = (f"{self.http.base}/?ds=foxglove-websocket&ds.url={quote(ws, safe='')}"
+               f"&layoutUrl={quote(self.http.base + '/rpp/layout.json', safe='')}")
+        self.page.goto(url, timeout=60_000, wait_until="load")
+        # connected: the app bar names the data source; then a few seconds for the panels to subscribe
+        self.page.get_by_text("rpp_view").first.wait_for(timeout=60_000)
+        time.sleep(5.0)
+
+    def browser_ticks(self):
+        """utime + stime of the browser's processes (every descendant of the Playwright driver)."""
+        if not self.pw:
+            return None
+        me = os.getpid()
+        kids = {}
+        for d in Path("/proc").iterdir():
+            if d.name.isdigit():
+                try:
+                    st = (d / "stat").read_text()
+                except OSError:
+                    continue
+                kids.setdefault(int(st[st.rindex(")") + 2:].split()[1]), []).append(int(d.name))
+        total, todo = 0, list(kids.get(me, []))
+        while todo:
+            pid = todo.pop()
+            t = cpu_ticks(pid)
+            total += t or 0
+            todo += kids.get(pid, [])
+        return total
+
     def close(self):
         if self.stop:
             self.stop.set()
             self.th.join(5)
             self.cl.close()
+        for f in (lambda: self.br.close(), lambda: self.pw.stop(), lambda: self.http.close()):
+            try:
+                f()
+            except Exception:  # noqa: BLE001 - teardown goes on
+                pass
+        if self.tmp:
+            shutil.rmtree(self.tmp, ignore_errors=True)
         if self.proc.poll() is None:
             os.killpg(self.proc.pid, signal.SIGINT)
             try:
-                self.proc.wait(10)
+                out = self.proc.communicate(timeout=10)[0]
+                m = re.findall(r"\(relayed (\d+)\)", out or "")
+                self.relayed = sum(int(x) for x in m) if m else None
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(5)
@@ -250,7 +318,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
                                stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
     viewer = None
     try:
-        viewer = ViewClient(bin_dir, env, 8790 + domain % 100) if view else None
+        viewer = ViewClient(bin_dir, env, 8790 + domain % 100, browser=view == "browser") if view else None
         common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
         if anchor:
             # the anchor in the bundle's environment, under its RMW; the rest of the run's (domain,
@@ -286,6 +354,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             rec = viewer.proc       # its CPU is measured like the recorder's
         # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
         rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        bt0 = viewer.browser_ticks() if viewer else None
         # the controller's and the plant's CPU over the same steady part
         nodes0 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         n0 = viewer.n if viewer else 0
@@ -293,6 +362,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         rss = vm_hwm_kb(ctl.pid)
         wall = time.monotonic() - t0
         rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
+        bt1 = viewer.browser_ticks() if viewer else None
         nodes1 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         n1 = viewer.n if viewer else 0
         for p in (ctl, sim):
@@ -319,7 +389,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             shutil.rmtree(rec_dir, ignore_errors=True)
     m = SUMMARY.search(out_ctl)
     res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
-           "recorder": bool(record), "view": bool(view), "secure": SECURE["keystore"] is not None}
+           "recorder": bool(record), "view": view or False, "secure": SECURE["keystore"] is not None}
     if anchor:
         res.update(node="rpp_anchor", rmw=anchor["rmw"])
     # no CPU figure from a window under 1 s (10 ms ticks; a short run whose setpoint took its time)
@@ -342,7 +412,13 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             print(f"rpp_anchor ({anchor['rmw']}) printed no counts: {out_ctl[-2000:]}", file=sys.stderr)
     if viewer and rc0 is not None and rc1 is not None and rt1 > rt0:
         res["view_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
-        res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
+        if viewer.browser:
+            if bt0 is not None and bt1 is not None:
+                res["browser_cpu_pct"] = round(100.0 * (bt1 - bt0) / CLK_TCK / (rt1 - rt0), 1)
+            if viewer.relayed is not None:
+                res["view_relayed"] = viewer.relayed
+        else:
+            res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
     elif rec:
         if rc0 is not None and rc1 is not None and rt1 > rt0:
             res["recorder_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
@@ -383,6 +459,8 @@ def main():
                     help="pairs of 1 kHz runs without/with rpp_record (0 = none)")
     ap.add_argument("--view-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs without/with rpp_view and one Foxglove client (0 = none)")
+    ap.add_argument("--browser-pairs", type=int, default=0,
+                    help="pairs of 1 kHz runs without/with rpp_view and Lichtblick in headless chromium (shipped layout)")
     ap.add_argument("--phase-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
@@ -592,8 +670,12 @@ def bench(a, bin_dir):
             print(json.dumps(pairs[-1]), flush=True)
     views = []
     for i in range(a.view_pairs):
-        for v in (False, True):
-            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 50 + 2 * i + int(v), extra, view=v))
+        for v in (False, "client"):
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 50 + 2 * i + int(bool(v)), extra, view=v))
+            print(json.dumps(views[-1]), flush=True)
+    for i in range(a.browser_pairs):
+        for v in (False, "browser"):
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 70 + 2 * i + int(bool(v)), extra, view=v))
             print(json.dumps(views[-1]), flush=True)
     phase = []
     for i in range(a.phase_pairs):
@@ -643,20 +725,25 @@ def bench(a, bin_dir):
     if views:
         print()
         print(f"{'view':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
-              f"{'view CPU %':>10} {'client msg/s':>12}")
+              f"{'ctl CPU %':>9} {'sim CPU %':>9} {'view CPU %':>10} {'client msg/s':>12} {'browser CPU %':>13}")
         for r in views:
-            print(f"{'with' if r['view'] else 'without':>9} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p50_us', 0):>11.1f} "
+            print(f"{r['view'] or 'without':>9} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p50_us', 0):>11.1f} "
                   f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} {r.get('latency_p99_us', 0):>11.1f} "
-                  f"{r.get('view_cpu_pct', float('nan')):>10.2f} {r.get('view_client_msg_s', 0):>12}")
-        for side in (False, True):
+                  f"{r.get('controller_cpu_pct', float('nan')):>9.1f} {r.get('sim_cpu_pct', float('nan')):>9.1f} "
+                  f"{r.get('view_cpu_pct', float('nan')):>10.2f} {r.get('view_client_msg_s', ''):>12} "
+                  f"{r.get('browser_cpu_pct', float('nan')):>13.1f}")
+        for side in (False, "client", "browser"):
             rs = [r for r in views if r["view"] == side]
+            if not rs:
+                continue
 
             def vmed(k):
                 v = [r[k] for r in rs if k in r]
                 return statistics.median(v) if v else float("nan")
-            print(f"{'median ' + ('with' if side else 'w/o'):>9} {vmed('missed_pct'):>9.3f} {vmed('jitter_p50_us'):>11.1f} "
+            print(f"{'med ' + (side or 'w/o'):>9} {vmed('missed_pct'):>9.3f} {vmed('jitter_p50_us'):>11.1f} "
                   f"{vmed('jitter_p99_us'):>11.1f} {vmed('latency_p50_us'):>11.1f} {vmed('latency_p99_us'):>11.1f} "
-                  f"{vmed('view_cpu_pct'):>10.2f}")
+                  f"{vmed('controller_cpu_pct'):>9.1f} {vmed('sim_cpu_pct'):>9.1f} {vmed('view_cpu_pct'):>10.2f} "
+                  f"{'':>12} {vmed('browser_cpu_pct'):>13.1f}")
     if phase:
         print()
         print(f"{'phase lock':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11}")

@@ -14,11 +14,19 @@ by pytest itself). Prints one JSON object, exit 0 when it ran (the test judges i
         what someone not allowed would try: publish the target on the trajectory topic, send
         it as a goal, set the controller's ``mode`` to ``pd``; reports what each attempt got
         (an exception when creating the endpoint, matched peers, accepted, a response)
+
+``--repeat N``: the same N times, each time with a fresh participant (rclpy initialised and
+shut down again: a new GUID, new handshakes with every node); prints
+``{"mode": …, "runs": [one object per time]}``. ``--attempts K`` (observe, operate): a time
+that did not succeed (``succeeded``) is tried again with another fresh participant, up to K
+participants; its object is the last one's, with ``"tries"`` and the failed ones' objects in
+``"failed"``.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import threading
 import time
 
@@ -108,13 +116,16 @@ def operate(p: Probe, a) -> dict:
     out["topic_reached"] = p.until(lambda: near(0.01), a.timeout)
     out["after_topic"] = p.js
     if a.goal:
+        out["goal"] = a.goal
         client = ActionClient(p.node, FollowJointTrajectory, ACTION)
         out["server"] = client.wait_for_server(timeout_sec=a.timeout)
         g = FollowJointTrajectory.Goal(trajectory=trajectory(a.goal))
         h = p.wait(client.send_goal_async(g), a.timeout) if out["server"] else None
         out["goal_accepted"] = bool(h and h.accepted)
+        t_goal = time.monotonic()
         r = p.wait(h.get_result_async(), a.timeout) if h and h.accepted else None
         out["goal_status"] = r.status if r else None
+        out["result_after_s"] = round(time.monotonic() - t_goal, 3)
         q_target = a.goal
         out["goal_reached"] = p.until(lambda: near(0.02), 5.0)
         out["after_goal"] = p.js
@@ -157,14 +168,8 @@ def attack(p: Probe, a) -> dict:
     return out
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("mode", choices=["observe", "operate", "attack"])
-    ap.add_argument("--seconds", type=float, default=3.0)
-    ap.add_argument("--timeout", type=float, default=30.0)
-    ap.add_argument("--target", type=float, nargs=3)
-    ap.add_argument("--goal", type=float, nargs=3)
-    a = ap.parse_args()
+def run_once(a) -> dict:
+    """One participant: created (tried three times), the mode run, torn down."""
     # a secured Cyclone participant now and then fails to be created ("error creating node:
     # error not set", seen in one CI run for two tests in a row): tried three times; a refusal
     # by the permissions is the same every time and is reported after the last
@@ -180,11 +185,62 @@ def main() -> int:
                 pass
             time.sleep(1.0)
     else:
-        print(json.dumps({"mode": a.mode, "node": err, "attempts": 3}), flush=True)
+        return {"mode": a.mode, "node": err, "attempts": 3}
+    try:
+        out = {"observe": observe, "operate": operate, "attack": attack}[a.mode](p, a)
+        return {"mode": a.mode, "node": "created", "attempts": attempt + 1, **out}
+    finally:
+        p.exec.shutdown(timeout_sec=1)
+        try:
+            p.node.destroy_node()
+            rclpy.shutdown()
+        except Exception:  # noqa: BLE001 - the next repetition starts anyway
+            pass
+
+
+def succeeded(mode: str, out: dict) -> bool:
+    """What a must-work time has to show (attack: nothing to retry)."""
+    if mode == "observe":
+        return out.get("joint_states", 0) > 0 and out.get("controller_state", 0) > 0
+    if mode == "operate":
+        return bool(out.get("topic_matched") and out.get("topic_reached")
+                    and (out.get("goal") is None or (out.get("goal_accepted") and out.get("goal_status") == 4
+                                                      and out.get("goal_reached"))))
+    return True
+
+
+def run_tries(a) -> dict:
+    """One time: up to --attempts fresh participants until one succeeds."""
+    failed = []
+    t0 = time.monotonic()
+    for k in range(max(1, a.attempts)):
+        out = run_once(a)
+        out["seconds"] = round(time.monotonic() - t0, 2)
+        if succeeded(a.mode, out) or k + 1 == max(1, a.attempts):
+            break
+        failed.append(out)
+    return {**out, "tries": k + 1, "failed": failed}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("mode", choices=["observe", "operate", "attack"])
+    ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--timeout", type=float, default=30.0)
+    ap.add_argument("--target", type=float, nargs=3)
+    ap.add_argument("--goal", type=float, nargs=3)
+    ap.add_argument("--repeat", type=int, default=1, help="fresh participants, one after another")
+    ap.add_argument("--attempts", type=int, default=1, help="participants per time until it succeeds")
+    a = ap.parse_args()
+    if a.repeat == 1 and a.attempts == 1:
+        print(json.dumps(run_once(a)), flush=True)
         return 0
-    out = {"observe": observe, "operate": operate, "attack": attack}[a.mode](p, a)
-    print(json.dumps({"mode": a.mode, "node": "created", **out}), flush=True)
-    p.exec.shutdown(timeout_sec=1)
+    runs = []
+    for _ in range(a.repeat):
+        runs.append(run_tries(a))
+        # each run as it ends (stderr), so a test that times out still shows how far it got
+        print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
+    print(json.dumps({"mode": a.mode, "runs": runs}), flush=True)
     return 0
 
 

@@ -13,16 +13,19 @@ through.
   through ``ROS_SECURITY_ENCLAVE_OVERRIDE``); files DDS Security refuses (a corrupt
   certificate) → exit 2 with the reason; permissive with a missing enclave → a warning, runs.
 * ``test_secured_bus`` (netns, each RMW) — a keystore made for the run; secured ``rpp_sim``
-  and ``rpp_controller``; a packet capture in the namespace throughout. Must work: a secured
-  rclpy ``/observer`` reads ``joint_states`` and ``controller_state`` (ten fresh
-  participants, one after another: ten handshakes with each node, in both roles — the lower
-  GUID initiates, and the enclaves' GUIDs put the tool below the sim and above the
-  controller); ``/operator`` moves the arm to Table 4's target by the topic and then by a
-  FollowJointTrajectory goal (SUCCEEDED); ``ros2 topic echo --no-daemon`` and ``ros2 param
-  get --no-daemon`` with ``ROS_SECURITY_ENCLAVE_OVERRIDE``; a secured ``rpp_record`` writes a
-  bag ``ros2 bag info`` reads. Must fail, arm unmoved and ``mode`` unchanged: an unsecured
-  rclpy node (trajectory, goal, parameter set), a node certified by another CA, ``/observer``
-  publishing a trajectory or setting ``mode`` (its permissions refuse the endpoints). The
+  and ``rpp_controller``; a packet capture in the namespace throughout. Every case below runs
+  ``REPEATS`` (10) times, each time with a fresh participant (new GUID, new handshakes with
+  each node). Must work: a secured rclpy ``/observer`` reads ``joint_states`` and
+  ``controller_state`` (one after another; in both handshake roles — the lower GUID
+  initiates, and the enclaves' GUIDs put the tool below the sim and above the controller);
+  ``/operator`` moves the arm to Table 4's target by the topic and then by a
+  FollowJointTrajectory goal (SUCCEEDED), one after another; ``ros2 topic echo --no-daemon``
+  and ``ros2 param get --no-daemon`` with ``ROS_SECURITY_ENCLAVE_OVERRIDE`` (five processes
+  at a time); a secured ``rpp_record`` writes a bag ``ros2 bag info`` reads (five at a
+  time). Must fail, arm unmoved and ``mode`` unchanged: an unsecured rclpy node
+  (trajectory, goal, parameter set), a node certified by another CA, ``/observer``
+  publishing a trajectory or setting ``mode`` (its permissions refuse the endpoints); the
+  three attackers at once, each one after another. The
   capture holds no joint name in plaintext, and every RTPS message but SPDP and the
   authentication handshake is SRTPS-protected. Nothing crashed.
 """
@@ -32,6 +35,7 @@ import json
 import re
 import shutil
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -124,6 +128,8 @@ START = [0.5235987755982988, 0.1, 0.5]           # Table 4's start and target
 TARGET = [0.8726646259971648, 0.5, 1.0]
 GOAL = [0.7, 0.3, 0.7]
 NODE_ENCLAVES = ("/rpp_sim", "/rpp_controller")
+# how many times each case of test_secured_bus runs (fresh participants each time)
+REPEATS = 10
 TOOL_ENCLAVES = ("/observer", "/operator")
 # RTPS entities whose messages DDS Security leaves unprotected: SPDP and the stateless
 # authentication handshake (writers and readers)
@@ -181,71 +187,120 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         # that loses a message is repeated after a back-off: seen once in 14 Fast DDS runs to
         # take 13 s, so each waits up to 20 s)
         seen = []
-        for i in range(10):
+        for i in range(REPEATS):
             r = ros.run(["python3", PROBE, "observe", "--seconds", "0.3", "--timeout", "20"], timeout=60,
                         env=as_tool("/observer"))
             o = _json(r)
             seen.append((o.get("joint_states", 0), o.get("controller_state", 0), o.get("first_state_after_s")))
             assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (i, seen, r.describe(), ctx())
             assert all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), o
-        ru.EXTRA_REPORT.append(f"{cfg.id}: secured observe x10 (states, controller states, first after s): {seen}")
-        # the CLI steps spin a fixed time: a second fresh participant if the first one's
-        # handshake was a slow one
-        attempts = 2
-
-        def until_ok(job, ok):
-            """``job()`` up to ``attempts`` times (fresh participants) until ``ok(result)``."""
-            for _ in range(attempts):
-                got = job()
-                if ok(got):
-                    break
-            return got
-
-        # must fail: unsecured, another CA, /observer's permissions; the arm stays, mode too
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured observe x{REPEATS} (states, controller states, first after s): {seen}")
+        # must fail, each attacker REPEATS times (fresh participants one after another; the
+        # three attackers at once): unsecured, another CA, /observer's permissions
         attackers = {"unsecured": {"ROS_SECURITY_ENABLE": None},
                      "other CA": {**sec, "ROS_SECURITY_KEYSTORE": str(other), "ROS_SECURITY_ENCLAVE_OVERRIDE": "/operator"},
                      "observer": as_tool("/observer")}
-        for who, env in attackers.items():
-            r = ros.run(["python3", PROBE, "attack", "--target", *map(str, TARGET), "--seconds", "2"], timeout=60, env=env)
-            a = _json(r)
-            assert a, (who, r.describe())
-            if who == "observer":       # its permissions refuse the endpoints when they are created
-                assert all(a[k].startswith("refused") for k in ("topic", "goal", "param")), a
-            else:                       # nothing of ours is visible to it
-                assert not a.get("topic_matched") and not a.get("server") and not a.get("param_service"), (who, a)
-                assert a.get("position") is None, (who, a)
+
+        def attack(env):
+            return ros.run(["python3", PROBE, "attack", "--target", *map(str, TARGET), "--seconds", "1",
+                            "--repeat", str(REPEATS)], timeout=300, env=env)
+        t0 = time.monotonic()
+        with ThreadPoolExecutor(len(attackers)) as pool:
+            got = dict(zip(attackers, pool.map(attack, attackers.values())))
+        t_attack = time.monotonic() - t0
+        for who, r in got.items():
+            runs = _json(r).get("runs", [])
+            assert len(runs) == REPEATS, (who, r.describe())
+            for i, a in enumerate(runs):
+                if who == "observer":       # its permissions refuse the endpoints when they are created
+                    assert all(a[k].startswith("refused") for k in ("topic", "goal", "param")), (who, i, a)
+                else:                       # nothing of ours is visible to it
+                    assert a.get("node") == "created", (who, i, a)
+                    assert not a.get("topic_matched") and not a.get("server") and not a.get("param_service"), (who, i, a)
+                    assert a.get("position") is None, (who, i, a)
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured attackers x{REPEATS} each refused in {t_attack:.0f} s: {sorted(got)}")
         o = _json(ros.run(["python3", PROBE, "observe", "--seconds", "0.3"], timeout=60, env=as_tool("/observer")))
         assert o and all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), ("the arm moved", o, ctx())
-        # secure discovery takes a few seconds more than the CLI's default 2 s spin
-        r = until_ok(lambda: ros.ros2("param", "get", "--no-daemon", "--spin-time", "8", "/rpp_controller", "mode",
-                                      timeout=40, env=as_tool("/operator")), lambda r: r.rc == 0)
-        assert r.rc == 0 and "fuzzy_pd" in r.stdout, r.describe()
 
-        # must work: /operator's topic and goal; the CLI under the override; a secured bag
-        r = until_ok(lambda: ros.run(["python3", PROBE, "operate", "--target", *map(str, TARGET), "--goal",
-                                      *map(str, GOAL), "--timeout", "20"], timeout=120, env=as_tool("/operator")),
-                     lambda r: _json(r).get("goal_status") == 4)
-        op = _json(r)
-        assert op.get("topic_matched") and op.get("topic_reached"), (op, r.describe(), ctx())
-        assert op.get("goal_accepted") and op.get("goal_status") == 4 and op.get("goal_reached"), (op, ctx())
-        r = until_ok(lambda: ros.ros2("topic", "echo", "--no-daemon", "--once", "/rpp_controller/controller_state",
-                                      "control_msgs/msg/JointTrajectoryControllerState", timeout=30,
-                                      env=as_tool("/observer")), lambda r: r.rc == 0)
-        assert r.rc == 0 and "theta1" in r.stdout, r.describe()
-        bag = tmp_path / "bag"
-        rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"], name="rpp_record",
-                        env={**sec, **log})
-        time.sleep(6)
-        rec.stop()
-        r = ros.ros2("bag", "info", bag, timeout=30)
-        m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
-        assert r.rc == 0 and m and int(m.group(1)) > 100, (r.describe(), rec.log())
+        # the CLI from /operator and /observer, REPEATS fresh processes each, two at a time:
+        # `ros2 param get` (mode unchanged by the attackers) and `ros2 topic echo`. Each spins a
+        # fixed time, and secure discovery takes a few seconds more than the CLI's default 2 s:
+        # a time whose first process found nothing is tried once more (a second fresh
+        # participant; counted and reported)
+        def until_ok(job, ok):
+            def one(_i):
+                first = job()
+                return (first, False) if ok(first) else (job(), True)
+            return one
+
+        def param_get():
+            return ros.ros2("param", "get", "--no-daemon", "--spin-time", "10", "/rpp_controller", "mode",
+                            timeout=60, env=as_tool("/operator"))
+
+        def echo():
+            return ros.ros2("topic", "echo", "--no-daemon", "--once", "/rpp_controller/controller_state",
+                            "control_msgs/msg/JointTrajectoryControllerState", timeout=60, env=as_tool("/observer"))
+        for name, job, ok in (("param get", param_get, lambda r: r.rc == 0 and "fuzzy_pd" in r.stdout),
+                              ("topic echo", echo, lambda r: r.rc == 0 and "theta1" in r.stdout)):
+            t0 = time.monotonic()
+            with ThreadPoolExecutor(2) as pool:
+                rs = list(pool.map(until_ok(job, ok), range(REPEATS)))
+            bad = [r.describe() for r, _ in rs if not ok(r)]
+            assert not bad, (f"{name}: {len(bad)} of {REPEATS} failed twice", bad[:2])
+            ru.EXTRA_REPORT.append(f"{cfg.id}: secured {name} x{REPEATS} in {time.monotonic() - t0:.0f} s, "
+                                   f"{sum(again for _, again in rs)} needed a second process")
+
+        # must work: /operator's topic and goal, REPEATS fresh participants one after another
+        # (each moves the arm from the goal of the one before to Table 4's target by the topic,
+        # then to GOAL by a FollowJointTrajectory goal); a time that failed is tried with a
+        # second fresh participant (counted and reported, with what the first one saw)
+        t0 = time.monotonic()
+        runs = []
+        for i in range(REPEATS):
+            # one process per time (rclpy re-initialised in one process grew to 10 GB under
+            # Cyclone DDS with security over a few times)
+            r = ros.run(["python3", PROBE, "operate", "--target", *map(str, TARGET), "--goal", *map(str, GOAL),
+                         "--timeout", "20", "--repeat", "1", "--attempts", "2"], timeout=150, env=as_tool("/operator"))
+            got = _json(r).get("runs", [])
+            assert len(got) == 1, (i, r.describe(), ctx())
+            runs += got
+        retried = [(i, f) for i, op in enumerate(runs) for f in op["failed"]]
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured operate x{REPEATS} in {time.monotonic() - t0:.0f} s "
+                               f"(s each: {[op['seconds'] for op in runs]}); retried: {json.dumps(retried)}")
+        for i, op in enumerate(runs):
+            assert op.get("topic_matched") and op.get("topic_reached"), (i, op, ctx())
+            assert op.get("goal_accepted") and op.get("goal_status") == 4 and op.get("goal_reached"), (i, op, ctx())
+
+        # a secured bag, REPEATS recorders (fresh participants), five at a time
+        t0 = time.monotonic()
+        def record(i):
+            bag = tmp_path / f"bag{i}"
+            rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"],
+                            name=f"rpp_record{i}", env={**sec, **log})
+            time.sleep(5)
+            rec.stop()
+            r = ros.ros2("bag", "info", bag, timeout=30)
+            m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
+            return (r.rc == 0 and m is not None and int(m.group(1)) > 100), int(m.group(1)) if m else None, \
+                r.describe() + rec.log()
+        with ThreadPoolExecutor(5) as pool:
+            recs = list(pool.map(record, range(REPEATS)))
+        assert all(ok for ok, _, _ in recs), [d for ok, _, d in recs if not ok][:2]
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured bags x{REPEATS} in {time.monotonic() - t0:.0f} s "
+                               f"(joint_states): {[n for _, n, _ in recs]}")
 
         assert sim.poll() is None and ctl.poll() is None, ctx()
+        # not asserted (issue 21, open): while the fresh participants joined, the plant went
+        # without a command for its 0.25 s timeout (and braked) 17-38 times per run
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured bus: the sim's command timeouts {sim.stderr().count('no command for')}"
+                               f", the controller's refused (late) states {ctl.stderr().count('not newer than')}")
         cap.stop()
         c = json.loads(cap_out.read_text())
         ru.EXTRA_REPORT.append(f"{cfg.id}: secured capture: " + json.dumps(c))
-        assert c["rtps"] > 1000 and c["protected"] > 0.9 * c["rtps"], c
+        # (the share: with every case run ten times, SPDP and handshakes of ~90 participants
+        # came to 10.6 % of the RTPS messages in a Fast DDS run; what may be plain is checked
+        # kind by kind below)
+        assert c["rtps"] > 1000 and c["protected"] > 0.8 * c["rtps"], c
         # the joint names are in every joint_states, controller_state and robot_description
         assert c["needles"] == {"theta1": 0}, c
         # what is not RTPS-protected: SPDP and the stateless handshake, submessage-protected
