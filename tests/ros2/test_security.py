@@ -277,7 +277,8 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
             bag = tmp_path / f"bag{i}"
             rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"],
                             name=f"rpp_record{i}", env={**sec, **log})
-            time.sleep(5)
+            # (five secured participants starting at once: one took over 5 s to authenticate)
+            time.sleep(12)
             rec.stop()
             r = ros.ros2("bag", "info", bag, timeout=30)
             m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
