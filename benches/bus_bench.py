@@ -191,7 +191,6 @@ class ViewClient:
     def _open_browser(self):
         """Lichtblick connected to this rpp_view with the shipped layout; returns when its
         positions plot has drawn (the app is subscribed and drawing)."""
-        from urllib.parse import quote
         sys.path.insert(0, str(REPO / "tests" / "browser"))
         import lichtblick_util as u
         why = u.missing_reason()
@@ -204,9 +203,7 @@ class ViewClient:
         self.pw = sync_playwright().start()
         self.br = u.launch_browser(self.pw)
         self.page = u.new_page(self.br)
-        ws = f"ws://127.0.0.1:{self.port}"
-        url = (f"{self.http.base}/?ds=foxglove-websocket&ds.url={quote(ws, safe='')}"
-               f"&layoutUrl={quote(self.http.base + '/rpp/layout.json', safe='')}")
+        url = u.app_url(self.http.base, f"ws://127.0.0.1:{self.port}", f"{self.http.base}/rpp/layout.json")
         self.page.goto(url, timeout=60_000, wait_until="load")
         # connected: the app bar names the data source; then a few seconds for the panels to subscribe
         self.page.get_by_text("rpp_view").first.wait_for(timeout=60_000)

@@ -125,6 +125,13 @@ class _Handler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
+def app_url(base: str, ws_url: str, layout_url: str) -> str:
+    """The app at ``base`` connected to the Foxglove WebSocket ``ws_url`` with the layout at
+    ``layout_url`` (Lichtblick's ``?ds=foxglove-websocket`` deep link)."""
+    from urllib.parse import quote
+    return f"{base}/?ds=foxglove-websocket&ds.url={quote(ws_url, safe='')}&layoutUrl={quote(layout_url, safe='')}"
+
+
 class HttpServer:
     """The app directory at http://127.0.0.1:PORT/ and ``extra_dir``'s files at /rpp/NAME."""
 
@@ -235,9 +242,7 @@ class Stack:
         return f"{self.http.base}/rpp/{name}"
 
     def app_url(self, layout_url: str) -> str:
-        from urllib.parse import quote
-        return (f"{self.http.base}/?ds=foxglove-websocket&ds.url={quote(self.ws_url, safe='')}"
-                f"&layoutUrl={quote(layout_url, safe='')}")
+        return app_url(self.http.base, self.ws_url, layout_url)
 
     def send_setpoint(self, joints: str = "theta1=10deg,d2=0.5,d3=1.0", timeout: float = 15.0) -> dict:
         """launch_scripts/send_setpoint.py --topic (the demo's Table 4 step), not waiting for it
