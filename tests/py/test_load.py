@@ -34,6 +34,8 @@ import pytest
 
 pytest.importorskip("cyclonedds")
 
+from rpp_testutil import LAUNCH_SCRIPTS  # noqa: E402
+
 from fault_util import (next_domain_id, EffortGuard, FaultPeer, cs_settled, ctrl_diag, dur, feedback, figures,  # noqa: E402
                         final_checks, missed_pct, reference, rss_kb, sim_diag, traj_pub, wait_cs_settled,
                         wait_running)
@@ -559,3 +561,89 @@ def test_clean_shutdown_under_load_with_recorder(spawn, rust_bin, local_bus, ros
     cyc = re.search(r"loop summary: (\d+) cycles", summary[-1])
     assert cyc and int(cyc.group(1)) > 1000 * run_s * 0.8, summary[-1]
     print(f"[limits] {guard.check()}")
+
+
+# a reliable subscriber that stops answering (SIGSTOP) -------------------------------------
+
+_STOPPED_READER = r"""
+import sys, time
+from rpp_bus import Bus
+bus = Bus("stopped_reader", domain_id=int(sys.argv[1]), backend="cyclonedds")
+got = {}
+for topic, t in (("joint_states", "sensor_msgs/msg/JointState"), ("joint_commands", "sensor_msgs/msg/JointState"),
+                 ("rpp_controller/controller_state", "control_msgs/msg/JointTrajectoryControllerState")):
+    got[topic] = []
+    bus.subscription(topic, t, got[topic], reliable=True, depth=10)
+t0 = time.monotonic()
+while time.monotonic() - t0 < 20 and not all(len(v) > 100 for v in got.values()):
+    bus.spin_once(0.05)
+print("receiving" if all(len(v) > 100 for v in got.values()) else f"NOT receiving {[len(v) for v in got.values()]}",
+      flush=True)
+# after a stop (a jump in wall time between two turns): the newest stamp per topic taken
+# within 2 s of the resume, as "resumed <topic> <stamp s>" lines
+resumed_at, last = None, time.time()
+while True:
+    bus.spin_once(0.05)
+    now = time.time()
+    if now - last > 1.0 and resumed_at is None:
+        resumed_at = now
+    last = now
+    if resumed_at is not None and now - resumed_at > 2.0:
+        for topic, v in got.items():
+            print("resumed", topic, max((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in v), default=0.0),
+                  flush=True)
+        resumed_at = float("inf")
+    if resumed_at is None or resumed_at == float("inf"):
+        for v in got.values():
+            v.clear()
+"""
+
+
+def test_a_stopped_reliable_subscriber_does_not_hold_the_loop(spawn, rust_bin, local_bus, ros_env, domain_id):
+    """A reliable reader of ``joint_states``, ``joint_commands`` and ``controller_state`` in
+    another process is stopped (SIGSTOP) for 9.5 s: its participant stays alive to discovery
+    (Cyclone DDS's default lease is 10 s) but it acknowledges nothing. The writers are
+    KEEP_LAST(10), and DDS lets a KEEP_LAST writer drop what a reader has not acknowledged,
+    never wait for it. Before RustDDS patch 20 (third_party/README.md) each writer refused
+    every sample once 8 192 were unacknowledged (8.2 s at 1 kHz): the controller dropped
+    ~500 commands and the sim braked. Judged by the nodes' own counters over the stopped
+    seconds; after SIGCONT the reader must get samples written while it was stopped or
+    later (the writer dropped the oldest it held for it: a GAP, not a stall)."""
+    ctrl, sim = _pair(spawn, rust_bin, ctrl_params={"state_publish_every": 1})
+    peer, guard = _peer(local_bus, "stopped_reader_test")
+    wait_running(peer)
+    pub = traj_pub(peer)
+    pub.publish(peer.bus.make(JT, **trajectory(JOINTS, TARGET)))
+    wait_cs_settled(peer, TARGET, 15.0)
+    env = dict(ros_env, PYTHONPATH=os.pathsep.join([str(LAUNCH_SCRIPTS), ros_env.get("PYTHONPATH", "")]))
+    reader = spawn([sys.executable, "-c", _STOPPED_READER, str(domain_id)], name="stopped_reader", env=env)
+    peer.wait(lambda: "receiving" in reader.output(), 25.0, "the reader's verdict")
+    assert "NOT receiving" not in reader.output(), reader.log()
+    stopped = 9.5      # past the 8 192-sample window at 1 kHz, within the reader's lease
+    t0 = time.time()
+    peer.spin(0.5)
+    t_stop = time.time()
+    reader.popen.send_signal(signal.SIGSTOP)
+    try:
+        peer.spin(stopped)
+    finally:
+        reader.popen.send_signal(signal.SIGCONT)
+    t1 = time.time()
+    peer.wait(lambda: reader.output().count("resumed") == 3, 10.0, "the reader's newest stamps after the resume")
+    resumed = {ln.split()[1]: float(ln.split()[2]) for ln in reader.output().splitlines() if ln.startswith("resumed")}
+    c0, c1 = _window(peer, ctrl_diag(), t0, t1)
+    s0, s1 = _window(peer, sim_diag(), t0, t1)
+    d = {k: c1.num(k) - c0.num(k) for k in ("cycles", "held_cycles", "outgoing_dropped", "commands_sent")}
+    d["sim_command_timeouts"] = s1.num("command_timeouts") - s0.num("command_timeouts")
+    figures("stopped reliable subscriber", stopped_s=stopped, **d,
+            newest_stamp_within_2s_of_sigcont_s={k: round(v - t1, 3) for k, v in resumed.items()})
+    assert d["cycles"] > 800 * stopped, d
+    assert d["outgoing_dropped"] == 0, f"the controller's writers refused samples while a reader was stopped: {d}"
+    assert d["sim_command_timeouts"] == 0, f"the sim went without commands while a reader was stopped: {d}"
+    assert d["held_cycles"] < 0.05 * d["cycles"], f"the controller held (no new state) while a reader was stopped: {d}"
+    assert all(v > t_stop + 1.0 for v in resumed.values()), \
+        f"the stopped reader got nothing written after its stop (stamps - SIGSTOP: " \
+        f"{ {k: round(v - t_stop, 3) for k, v in resumed.items()} })"
+    final_checks(peer, guard)
+    assert_alive(ctrl)
+    assert_alive(sim)

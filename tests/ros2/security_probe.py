@@ -29,6 +29,7 @@ import json
 import sys
 import threading
 import time
+from pathlib import Path
 
 import rclpy
 from builtin_interfaces.msg import Duration
@@ -231,17 +232,29 @@ def main() -> int:
     ap.add_argument("--goal", type=float, nargs=3)
     ap.add_argument("--repeat", type=int, default=1, help="fresh participants, one after another")
     ap.add_argument("--attempts", type=int, default=1, help="participants per time until it succeeds")
+    ap.add_argument("--result", type=Path, help="also write the result (JSON) here: the DDS libraries "
+                    "log to the same stdout, and a line of theirs can share the result's line")
     a = ap.parse_args()
     if a.repeat == 1 and a.attempts == 1:
-        print(json.dumps(run_once(a)), flush=True)
+        _emit(run_once(a), a.result)
         return 0
     runs = []
     for _ in range(a.repeat):
         runs.append(run_tries(a))
         # each run as it ends (stderr), so a test that times out still shows how far it got
         print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
-    print(json.dumps({"mode": a.mode, "runs": runs}), flush=True)
+    _emit({"mode": a.mode, "runs": runs}, a.result)
     return 0
+
+
+def _emit(result: dict, path: Path | None) -> None:
+    """The result on stdout, and whole in ``path`` (written beside and renamed) when given."""
+    text = json.dumps(result)
+    print(text, flush=True)
+    if path is not None:
+        tmp = path.with_name(path.name + ".part")
+        tmp.write_text(text)
+        tmp.replace(path)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,9 @@ through.
 """
 from __future__ import annotations
 
+import itertools
 import json
+import os
 import re
 import shutil
 import time
@@ -151,11 +153,16 @@ def _guid_starts(ros, ks: Path, enclaves) -> dict:
     return json.loads(r.stdout)
 
 
-def _json(r) -> dict:
-    for ln in reversed(r.stdout.splitlines()):
-        if ln.startswith("{"):
-            return json.loads(ln)
-    return {}
+_PROBE_RUNS = itertools.count()
+
+
+def _probe(ros, tmp_path, *args, timeout: float, env: dict):
+    """``security_probe.py`` with ``args``; (the run, its result). The result is read from the
+    file the probe writes (``--result``), not its stdout: Fast DDS's security plugin logs to the
+    same stdout, and in CI a line of its shared the result's line. ``{}`` when it wrote none."""
+    out = tmp_path / f"probe_{next(_PROBE_RUNS)}.json"
+    r = ros.run(["python3", PROBE, *args, "--result", out], timeout=timeout, env=env)
+    return r, (json.loads(out.read_text()) if out.exists() else {})
 
 
 @pytest.mark.parametrize("cfg", [c for c in ru.ALL_CONFIGS if c.discovery == "netns"], ids=lambda c: c.id)
@@ -172,7 +179,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         cap_out = tmp_path / "capture.json"
         cap = ros.spawn(["python3", SNIFF, "--out", cap_out, "--needle", "theta1"],
                         name="rtps_sniff")
-        log = {"RUST_LOG": "warn,rustdds=off,ros2_client=error"}
+        log = {"RUST_LOG": os.environ.get("RPP_DIAG_RUST_LOG", "warn,rustdds=off,ros2_client=error")}
         sim = ros.spawn([bins["rpp_sim"], "--ros-args", "--enclave", "/rpp_sim"], name="rpp_sim", env={**sec, **log})
         ctl = ros.spawn([bins["rpp_controller"], "--ros-args", "--enclave", "/rpp_controller"],
                         name="rpp_controller", env={**sec, **log})
@@ -188,9 +195,8 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         # take 13 s, so each waits up to 20 s)
         seen = []
         for i in range(REPEATS):
-            r = ros.run(["python3", PROBE, "observe", "--seconds", "0.3", "--timeout", "20"], timeout=60,
-                        env=as_tool("/observer"))
-            o = _json(r)
+            r, o = _probe(ros, tmp_path, "observe", "--seconds", "0.3", "--timeout", "20", timeout=60,
+                          env=as_tool("/observer"))
             seen.append((o.get("joint_states", 0), o.get("controller_state", 0), o.get("first_state_after_s")))
             assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (i, seen, r.describe(), ctx())
             assert all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), o
@@ -202,14 +208,14 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
                      "observer": as_tool("/observer")}
 
         def attack(env):
-            return ros.run(["python3", PROBE, "attack", "--target", *map(str, TARGET), "--seconds", "1",
-                            "--repeat", str(REPEATS)], timeout=300, env=env)
+            return _probe(ros, tmp_path, "attack", "--target", *map(str, TARGET), "--seconds", "1",
+                          "--repeat", str(REPEATS), timeout=300, env=env)
         t0 = time.monotonic()
         with ThreadPoolExecutor(len(attackers)) as pool:
             got = dict(zip(attackers, pool.map(attack, attackers.values())))
         t_attack = time.monotonic() - t0
-        for who, r in got.items():
-            runs = _json(r).get("runs", [])
+        for who, (r, res) in got.items():
+            runs = res.get("runs", [])
             assert len(runs) == REPEATS, (who, r.describe())
             for i, a in enumerate(runs):
                 if who == "observer":       # its permissions refuse the endpoints when they are created
@@ -219,7 +225,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
                     assert not a.get("topic_matched") and not a.get("server") and not a.get("param_service"), (who, i, a)
                     assert a.get("position") is None, (who, i, a)
         ru.EXTRA_REPORT.append(f"{cfg.id}: secured attackers x{REPEATS} each refused in {t_attack:.0f} s: {sorted(got)}")
-        o = _json(ros.run(["python3", PROBE, "observe", "--seconds", "0.3"], timeout=60, env=as_tool("/observer")))
+        _, o = _probe(ros, tmp_path, "observe", "--seconds", "0.3", timeout=60, env=as_tool("/observer"))
         assert o and all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), ("the arm moved", o, ctx())
 
         # the CLI from /operator and /observer, REPEATS fresh processes each, two at a time:
@@ -259,9 +265,10 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         for i in range(REPEATS):
             # one process per time (rclpy re-initialised in one process grew to 10 GB under
             # Cyclone DDS with security over a few times)
-            r = ros.run(["python3", PROBE, "operate", "--target", *map(str, TARGET), "--goal", *map(str, GOAL),
-                         "--timeout", "20", "--repeat", "1", "--attempts", "2"], timeout=150, env=as_tool("/operator"))
-            got = _json(r).get("runs", [])
+            r, res = _probe(ros, tmp_path, "operate", "--target", *map(str, TARGET), "--goal", *map(str, GOAL),
+                            "--timeout", "20", "--repeat", "1", "--attempts", "2", timeout=150,
+                            env=as_tool("/operator"))
+            got = res.get("runs", [])
             assert len(got) == 1, (i, r.describe(), ctx())
             runs += got
         retried = [(i, f) for i, op in enumerate(runs) for f in op["failed"]]
@@ -330,9 +337,8 @@ def test_secured_launch_with_enclave_prefix(open_config, bins, tmp_path):
         launch = ros.spawn(["ros2", "launch", ru.LAUNCH_SCRIPTS / "rpp.launch.py", f"bin_dir:={bin_dir}",
                             "enclave_prefix:=/"], name="ros2_launch",
                            env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/rpp_launch"})
-        r = ros.run(["python3", PROBE, "observe", "--seconds", "0.3", "--timeout", "30"], timeout=60,
-                    env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/observer"})
-        o = _json(r)
+        r, o = _probe(ros, tmp_path, "observe", "--seconds", "0.3", "--timeout", "30", timeout=60,
+                      env={**sec, "ROS_SECURITY_ENCLAVE_OVERRIDE": "/observer"})
         assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (r.describe(), launch.log(4000))
         out = launch.output()
         assert "DDS Security on, enclave `/rpp_sim`" in out and "DDS Security on, enclave `/rpp_controller`" in out, \
