@@ -9,6 +9,8 @@
   mode), each with its own setpoint: each settles at its own; none hears another's topics
   (arm3's controller stays stale with commands_sent 0 while the other sims run, and when
   arm3's sim is killed only arm3 goes stale);
+* a stopped reliable subscriber (SIGSTOP 9.5 s) of the three 1 kHz topics -> the writers
+  refuse nothing, the sim never brakes, and the reader resumes on SIGCONT (RustDDS patch 20);
 * clean shutdown under load: controller, sim and rpp_record on the loop's topics while
   setpoints stream at 1 kHz; SIGINT to all of them at once -> the controller prints its
   loop summary, the recorder exits 0 and its bag reads back with the rosbags package.

@@ -179,6 +179,8 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         cap_out = tmp_path / "capture.json"
         cap = ros.spawn(["python3", SNIFF, "--out", cap_out, "--needle", "theta1"],
                         name="rtps_sniff")
+        # (RPP_DIAG_RUST_LOG: the nodes' log filter, e.g. "warn,rustdds=warn" to see RustDDS's
+        # refused writes and failed encodings; the nodes' logs stay in the test's tmp_path)
         log = {"RUST_LOG": os.environ.get("RPP_DIAG_RUST_LOG", "warn,rustdds=off,ros2_client=error")}
         sim = ros.spawn([bins["rpp_sim"], "--ros-args", "--enclave", "/rpp_sim"], name="rpp_sim", env={**sec, **log})
         ctl = ros.spawn([bins["rpp_controller"], "--ros-args", "--enclave", "/rpp_controller"],
