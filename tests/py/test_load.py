@@ -581,23 +581,27 @@ while time.monotonic() - t0 < 20 and not all(len(v) > 100 for v in got.values())
     bus.spin_once(0.05)
 print("receiving" if all(len(v) > 100 for v in got.values()) else f"NOT receiving {[len(v) for v in got.values()]}",
       flush=True)
-# after a stop (a jump in wall time between two turns): the newest stamp per topic taken
-# within 2 s of the resume, as "resumed <topic> <stamp s>" lines
-resumed_at, last = None, time.time()
+# after a stop (a jump in wall time between two turns): for 20 s, every 0.5 s, the newest
+# stamp taken so far per topic, as "resumed <topic> <stamp s>" lines
+resumed_at, last, newest, next_print = None, time.time(), {}, 0.0
 while True:
     bus.spin_once(0.05)
     now = time.time()
     if now - last > 1.0 and resumed_at is None:
         resumed_at = now
     last = now
-    if resumed_at is not None and now - resumed_at > 2.0:
-        for topic, v in got.items():
-            print("resumed", topic, max((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in v), default=0.0),
-                  flush=True)
-        resumed_at = float("inf")
-    if resumed_at is None or resumed_at == float("inf"):
+    if resumed_at is None:
         for v in got.values():
             v.clear()
+        continue
+    for topic, v in got.items():
+        for m in v:
+            newest[topic] = max(newest.get(topic, 0.0), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
+        v.clear()
+    if now >= next_print and now - resumed_at < 20.0:
+        next_print = now + 0.5
+        for topic in got:
+            print("resumed", topic, newest.get(topic, 0.0), now, flush=True)
 """
 
 
@@ -631,21 +635,36 @@ def test_a_stopped_reliable_subscriber_does_not_hold_the_loop(spawn, rust_bin, l
     finally:
         reader.popen.send_signal(signal.SIGCONT)
     t1 = time.time()
-    peer.wait(lambda: reader.output().count("resumed") == 3, 10.0, "the reader's newest stamps after the resume")
-    resumed = {ln.split()[1]: float(ln.split()[2]) for ln in reader.output().splitlines() if ln.startswith("resumed")}
+
+    def newest():     # per topic: (newest stamp taken, when the reader said so), the last report
+        out = {}
+        for ln in reader.output().splitlines():
+            if ln.startswith("resumed "):
+                _, topic, stamp, at = ln.split()
+                out[topic] = (float(stamp), float(at))
+        return out
+
+    def caught_up():
+        n = newest()
+        return len(n) == 3 and all(st > t_stop + 1.0 for st, _ in n.values())
+    # (the writer repairs what it kept for the reader, up to 8 192 samples per topic: in order,
+    # so the stamps catch up over some seconds; > t_stop + 1 s is past what the socket held)
+    deadline = time.monotonic() + 25.0
+    while not caught_up() and time.monotonic() < deadline:
+        peer.spin(0.2)
+    assert caught_up(), ("the resumed reader got nothing written during its stop within 25 s "
+                         f"(newest stamps - SIGSTOP: { {k: round(st - t_stop, 3) for k, (st, _) in newest().items()} })")
+    resumed = {k: st for k, (st, _) in newest().items()}
     c0, c1 = _window(peer, ctrl_diag(), t0, t1)
     s0, s1 = _window(peer, sim_diag(), t0, t1)
     d = {k: c1.num(k) - c0.num(k) for k in ("cycles", "held_cycles", "outgoing_dropped", "commands_sent")}
     d["sim_command_timeouts"] = s1.num("command_timeouts") - s0.num("command_timeouts")
     figures("stopped reliable subscriber", stopped_s=stopped, **d,
-            newest_stamp_within_2s_of_sigcont_s={k: round(v - t1, 3) for k, v in resumed.items()})
+            newest_stamp_when_caught_up_minus_sigcont_s={k: round(v - t1, 3) for k, v in resumed.items()})
     assert d["cycles"] > 800 * stopped, d
     assert d["outgoing_dropped"] == 0, f"the controller's writers refused samples while a reader was stopped: {d}"
     assert d["sim_command_timeouts"] == 0, f"the sim went without commands while a reader was stopped: {d}"
     assert d["held_cycles"] < 0.05 * d["cycles"], f"the controller held (no new state) while a reader was stopped: {d}"
-    assert all(v > t_stop + 1.0 for v in resumed.values()), \
-        f"the stopped reader got nothing written after its stop (stamps - SIGSTOP: " \
-        f"{ {k: round(v - t_stop, 3) for k, v in resumed.items()} })"
     final_checks(peer, guard)
     assert_alive(ctrl)
     assert_alive(sim)
