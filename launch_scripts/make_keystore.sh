@@ -16,6 +16,13 @@ fi
 ks="$1"; shift
 enclaves=("$@")
 [ ${#enclaves[@]} -gt 0 ] || enclaves=(/rpp_controller /rpp_sim /rpp_record /rpp_view /rpp_launch /operator /observer)
+domain="${ROS_DOMAIN_ID:-0}"
+# Cyclone DDS (rmw_cyclonedds_cpp) cannot parse a governance document whose domain is above
+# 230 ("Can not parse governance file", code 137) and creates no secured participant at all
+if ! [[ "$domain" =~ ^[0-9]+$ ]] || [ "$domain" -gt 230 ]; then
+  echo "$0: ROS_DOMAIN_ID=$domain: the governance needs a domain in 0..230 (Cyclone DDS refuses a governance file naming a higher one)" >&2
+  exit 2
+fi
 if ! command -v ros2 >/dev/null 2>&1; then
   bundle="$here/../../shared/ros2-jazzy/env.sh"
   if [ -f "$bundle" ]; then
@@ -33,4 +40,4 @@ for e in "${enclaves[@]}"; do
   ros2 security create_permission "$ks" "$e" "$policy" >/dev/null
   echo "enclave $e: $ks/enclaves${e}"
 done
-echo "domain ${ROS_DOMAIN_ID:-0}; use: export ROS_SECURITY_KEYSTORE=$ks ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce"
+echo "domain $domain; use: export ROS_SECURITY_KEYSTORE=$ks ROS_SECURITY_ENABLE=true ROS_SECURITY_STRATEGY=Enforce"

@@ -31,7 +31,7 @@ import rpp_testutil as rt  # noqa: E402
 LAYOUT = REPO / "launch_scripts" / "foxglove_layout.json"
 OUT_DIR = REPO / "out" / "browser"
 LO_XML = REPO / "tests" / "py" / "cyclonedds_lo.xml"
-# tests/py: 80..89 (test_view), 100..199; tests/ros2 and fault_util: 200..232
+# tests/py: 80..89 (test_view), 100..199; tests/ros2 and fault_util: 200..230
 DOMAIN_POOL = rt.DomainPool(range(90, 100), stride=7, lock_path="/tmp/rpp_browser_domain_{}.lock")
 
 # Flags that make WebGL (the 3D panel) work in headless chromium here (SwiftShader through

@@ -47,7 +47,7 @@ LO_XML = TESTS_PY / "cyclonedds_lo.xml"
 if str(LAUNCH_SCRIPTS) not in sys.path:
     sys.path.insert(0, str(LAUNCH_SCRIPTS))
 
-DOMAIN_POOL = rt.DomainPool(range(100, 200), stride=17)   # tests/ros2: 200..232, fault_util: 200..229
+DOMAIN_POOL = rt.DomainPool(range(100, 200), stride=17)   # tests/ros2: 200..230, fault_util: 200..229
 
 
 def pytest_configure(config):

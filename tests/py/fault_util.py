@@ -51,7 +51,7 @@ def next_domain_id() -> int:
     the other bus tests (maybe running at the same time on this machine) take, so that
     two tests never share a domain (a second sim on joint_states would be a fault of its
     own). Override of the ``domain_id`` fixture in test_faults.py and test_load.py. No lock
-    file is taken: tests/ros2 (200..232, locked) running at the same time could pick one."""
+    file is taken: tests/ros2 (200..230, locked) running at the same time could pick one."""
     return _DOMAINS.next()
 
 

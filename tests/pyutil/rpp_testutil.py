@@ -53,7 +53,7 @@ on; each suite's defaults are passed by its own module):
   at all (run.sh has already refused that case).
 * Domains: tests/py ``next_domain_id`` = 100 + (pid·17 + n) mod 100, with no lock (a test's
   domain is a number; a collision needs two runs at once); tests/py/fault_util.py 200 +
-  (pid·7 + n) mod 30, no lock; tests/ros2 200..232 held by an flock on
+  (pid·7 + n) mod 30, no lock; tests/ros2 200..230 held by an flock on
   /tmp/rpp_ros2_domain_N.lock, the scan starting at (pid·7 + n). All three are
   ``DomainPool(range, stride)``: ``.next()`` is the counter, ``DomainLease(pool)`` the lock
   (same file names as before, so an older checkout's run still excludes a newer one's).

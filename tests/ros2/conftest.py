@@ -9,7 +9,7 @@ Every test skips with the reason when there is no Jazzy.
   from target/release, else target/debug ($RPP_ROS2_PROFILE: that profile only; skips if
   one is missing).
 * ``open_config`` (session) — ``open_config(cfg, tmp, base_env=None)``: a context manager
-  giving a ``ros_util.RosEnv`` for the configuration on its own ROS domain (200..232,
+  giving a ``ros_util.RosEnv`` for the configuration on its own ROS domain (200..230,
   exclusive across concurrent runs: a lock file per domain),
   inside a fresh network namespace for ``netns`` configurations (skips when ``ip netns
   add`` is not permitted); at exit every process it started is killed (process groups,

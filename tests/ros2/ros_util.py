@@ -12,7 +12,7 @@ Everything here is bounded in time and cleans up after itself:
   discovery is ever used, so no traffic leaves the machine).
 * ``Netns`` — ``ip netns add``, loopback up, a veth pair with both ends inside, a
   multicast route; ``delete()`` at teardown (also from an atexit safety net).
-* ``RosEnv`` — one configuration's world: env (RMW, a ROS domain of its own in 200..232
+* ``RosEnv`` — one configuration's world: env (RMW, a ROS domain of its own in 200..230
   held by a lock file, ROS_HOME/ROS_LOG_DIR in a tmp dir, a unique tag), optional netns. ``spawn()`` starts a background process in its own
   process group, ``run()`` runs one to completion (bounded), ``close()`` kills everything
   it started and every process still carrying its tag (a ros2 daemon, a launch child).
@@ -129,12 +129,15 @@ ALL_CONFIGS = [Config(FASTRTPS, "localhost"), Config(CYCLONE, "localhost"),
                Config(FASTRTPS, "netns"), Config(CYCLONE, "netns")]
 LOCALHOST_CONFIGS = [c for c in ALL_CONFIGS if c.discovery == "localhost"]
 
-DOMAINS = range(200, 233)           # tests/py: 100..199 (conftest), 200..229 (fault_util, no lock)
+# 200..230: Cyclone DDS refuses a governance document naming a domain above 230 ("Can not
+# parse governance file", code 137: rclpy's secured node is never created), so a secured test
+# on 231 or 232 failed under rmw_cyclonedds_cpp whatever the nodes did
+DOMAINS = range(200, 231)           # tests/py: 100..199 (conftest), 200..229 (fault_util, no lock)
 DOMAIN_POOL = rt.DomainPool(DOMAINS, stride=7)
 
 
 class DomainLease(rt.DomainLease):
-    """A ROS domain in 200..232 held exclusively (an flock on /tmp/rpp_ros2_domain_N.lock)
+    """A ROS domain in 200..230 held exclusively (an flock on /tmp/rpp_ros2_domain_N.lock)
     while this object lives, so two runs of the suite on one machine (or two fixtures of
     one run) never share a domain. Released by ``release()`` or at process exit."""
 

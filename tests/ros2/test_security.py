@@ -8,6 +8,9 @@ through.
   six files; the signed permissions grant the controller ``rt/joint_commands`` and the
   action, ``/observer`` nothing to publish but rosout and its own parameter events,
   ``/operator`` the setpoint topic and the action's requests, on this test's ``ROS_DOMAIN_ID``.
+* ``test_make_keystore_refuses_a_domain_cyclone_cannot_parse`` — ``ROS_DOMAIN_ID`` 231, 232
+  or not a number: exit 2 naming it, no keystore made (Cyclone DDS cannot parse a governance
+  document naming a domain above 230).
 * ``test_nodes_under_enforce_refuse_to_run_unsecured`` — the controller, the sim and the
   recorder under ``Enforce``: an enclave the keystore lacks → exit 2 naming its path (also
   through ``ROS_SECURITY_ENCLAVE_OVERRIDE``); files DDS Security refuses (a corrupt
@@ -38,6 +41,7 @@ import re
 import shutil
 import time
 from concurrent.futures import ThreadPoolExecutor
+from datetime import datetime, timezone
 from pathlib import Path
 
 import pytest
@@ -91,6 +95,19 @@ def test_make_keystore_gives_each_enclave_exactly_its_permissions(keystore):
     assert "rt/joint_commands" not in _grant(op, "publish")
 
 
+def test_make_keystore_refuses_a_domain_cyclone_cannot_parse(open_config, tmp_path):
+    """Cyclone DDS refuses a governance document naming a domain above 230 ("Can not parse
+    governance file", code 137: no secured participant, rclpy "error creating node"; seen
+    when tests/ros2 leased 231), so make_keystore.sh refuses such a ROS_DOMAIN_ID before
+    making anything, naming it (the fixture above makes one for this suite's own domain,
+    200..230)."""
+    with open_config(CFG, tmp_path) as ros:
+        for dom in ("231", "232", "x1"):
+            r = ros.run(["bash", MAKE, tmp_path / f"ks{dom}"], env={"ROS_DOMAIN_ID": dom}, timeout=30)
+            assert r.rc == 2 and f"ROS_DOMAIN_ID={dom}" in r.stderr and "0..230" in r.stderr, r.describe()
+            assert not (tmp_path / f"ks{dom}").exists()
+
+
 # (rpp_view makes its participant the same way, through ros::bus::make_context)
 @pytest.mark.parametrize("node,enclave", [("rpp_controller", "/rpp_controller"), ("rpp_sim", "/rpp_sim"),
                                           ("rpp_record", "/rpp_record")])
@@ -132,6 +149,7 @@ GOAL = [0.7, 0.3, 0.7]
 NODE_ENCLAVES = ("/rpp_sim", "/rpp_controller")
 # how many times each case of test_secured_bus runs (fresh participants each time)
 REPEATS = 10
+BAGS_AT_ONCE = 2
 TOOL_ENCLAVES = ("/observer", "/operator")
 # RTPS entities whose messages DDS Security leaves unprotected: SPDP and the stateless
 # authentication handshake (writers and readers)
@@ -154,6 +172,27 @@ def _guid_starts(ros, ks: Path, enclaves) -> dict:
 
 
 _PROBE_RUNS = itertools.count()
+
+_BRAKE = re.compile(r"^(\S+)\s+WARN\s+\S+: no command for", re.M)
+
+
+def _brakes_by_phase(sim_log: str, phases: list[tuple[str, datetime]]) -> dict[str, int]:
+    """The sim's command timeouts ("no command for …", tracing's UTC time stamps) counted by
+    the test phase they fell in; ``phases`` are (name, start) in order, the last runs to the
+    end of the log."""
+    counts = {name: 0 for name, _ in phases}
+    for m in _BRAKE.finditer(sim_log):
+        at = datetime.fromisoformat(m.group(1).replace("Z", "+00:00"))
+        phase = "start"
+        for name, start in phases:
+            if start <= at:
+                phase = name
+        counts[phase] = counts.get(phase, 0) + 1
+    return counts
+
+
+def _now() -> datetime:
+    return datetime.now(timezone.utc)
 
 
 def _probe(ros, tmp_path, *args, timeout: float, env: dict):
@@ -195,6 +234,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         # /observer reads both nodes' topics, ten fresh participants in a row (a handshake
         # that loses a message is repeated after a back-off: seen once in 14 Fast DDS runs to
         # take 13 s, so each waits up to 20 s)
+        phases = [("observe", _now())]
         seen = []
         for i in range(REPEATS):
             r, o = _probe(ros, tmp_path, "observe", "--seconds", "0.3", "--timeout", "20", timeout=60,
@@ -212,6 +252,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         def attack(env):
             return _probe(ros, tmp_path, "attack", "--target", *map(str, TARGET), "--seconds", "1",
                           "--repeat", str(REPEATS), timeout=300, env=env)
+        phases.append(("attack", _now()))
         t0 = time.monotonic()
         with ThreadPoolExecutor(len(attackers)) as pool:
             got = dict(zip(attackers, pool.map(attack, attackers.values())))
@@ -250,6 +291,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
                             "control_msgs/msg/JointTrajectoryControllerState", timeout=60, env=as_tool("/observer"))
         for name, job, ok in (("param get", param_get, lambda r: r.rc == 0 and "fuzzy_pd" in r.stdout),
                               ("topic echo", echo, lambda r: r.rc == 0 and "theta1" in r.stdout)):
+            phases.append((name, _now()))
             t0 = time.monotonic()
             with ThreadPoolExecutor(2) as pool:
                 rs = list(pool.map(until_ok(job, ok), range(REPEATS)))
@@ -262,6 +304,7 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         # (each moves the arm from the goal of the one before to Table 4's target by the topic,
         # then to GOAL by a FollowJointTrajectory goal); a time that failed is tried with a
         # second fresh participant (counted and reported, with what the first one saw)
+        phases.append(("operate", _now()))
         t0 = time.monotonic()
         runs = []
         for i in range(REPEATS):
@@ -280,30 +323,38 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
             assert op.get("topic_matched") and op.get("topic_reached"), (i, op, ctx())
             assert op.get("goal_accepted") and op.get("goal_status") == 4 and op.get("goal_reached"), (i, op, ctx())
 
-        # a secured bag, REPEATS recorders (fresh participants), five at a time
+        # a secured bag, REPEATS recorders (fresh participants), BAGS_AT_ONCE at a time
+        phases.append(("bags", _now()))
         t0 = time.monotonic()
         def record(i):
             bag = tmp_path / f"bag{i}"
             rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"],
                             name=f"rpp_record{i}", env={**sec, **log})
-            # (five secured participants starting at once: one took over 5 s to authenticate)
-            time.sleep(12)
+            # (five secured participants starting at once: one took over 5 s to authenticate;
+            # five at once recording the 1 kHz topics also took enough of the 2 cores that the
+            # plant braked: 33 times in a Fast DDS run, hence BAGS_AT_ONCE)
+            time.sleep(8)
             rec.stop()
             r = ros.ros2("bag", "info", bag, timeout=30)
             m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
             return (r.rc == 0 and m is not None and int(m.group(1)) > 100), int(m.group(1)) if m else None, \
                 r.describe() + rec.log()
-        with ThreadPoolExecutor(5) as pool:
+        with ThreadPoolExecutor(BAGS_AT_ONCE) as pool:
             recs = list(pool.map(record, range(REPEATS)))
         assert all(ok for ok, _, _ in recs), [d for ok, _, d in recs if not ok][:2]
         ru.EXTRA_REPORT.append(f"{cfg.id}: secured bags x{REPEATS} in {time.monotonic() - t0:.0f} s "
                                f"(joint_states): {[n for _, n, _ in recs]}")
 
         assert sim.poll() is None and ctl.poll() is None, ctx()
-        # not asserted (issue 21, open): while the fresh participants joined, the plant went
-        # without a command for its 0.25 s timeout (and braked) 17-38 times per run
-        ru.EXTRA_REPORT.append(f"{cfg.id}: secured bus: the sim's command timeouts {sim.stderr().count('no command for')}"
+        # the plant never went its 0.25 s command timeout (and braked) while the tools'
+        # ~70 fresh secured participants joined and left (RustDDS patch 21: before it, 15-56
+        # times per run). The recording phase is reported, not asserted: two secured
+        # recorders of the 1 kHz topics starting together, next to the Python capture of
+        # every datagram, still stall the bus for 1-3 s now and then (issue 21's note)
+        brakes = _brakes_by_phase(sim.stderr(), phases)
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured bus: the sim's command timeouts by phase {json.dumps(brakes)}"
                                f", the controller's refused (late) states {ctl.stderr().count('not newer than')}")
+        assert all(n == 0 for phase, n in brakes.items() if phase != "bags"), (brakes, ctx())
         cap.stop()
         c = json.loads(cap_out.read_text())
         ru.EXTRA_REPORT.append(f"{cfg.id}: secured capture: " + json.dumps(c))
