@@ -217,6 +217,8 @@ struct Relay {
     /// The bound on `/tf`'s rate.
     tf_gate: RateGate,
     max_rate_hz: f64,
+    /// The TIME_BASED_FILTER the rate-bound readers ask for ([`view_reader_qos`]).
+    time_filter: Option<Duration>,
     newest_js: Option<Vec<u8>>,
     newest_reference: Option<(Time, NVector3<f64>)>,
     tf_published: u64,
@@ -375,7 +377,7 @@ impl Relay {
     }
 
     fn subscribe(&mut self, name: &str, info: &'static MessageInfo, offers: &[QosPolicies], relay: bool) -> Result<()> {
-        let qos = reader_qos(offers);
+        let qos = view_reader_qos(offers, self.time_filter);
         let dds_name = format!("rt{name}");
         let topic = self
             .participant
@@ -414,6 +416,32 @@ impl Relay {
             pending: None,
         });
         Ok(())
+    }
+}
+
+/// The view's reader QoS: the recorder's rule ([`reader_qos`]); with a rate bound
+/// (`time_filter` = the pause between passes, [`ViewOptions::take_period`]) a volatile
+/// topic is read best-effort with TIME_BASED_FILTER `minimum_separation` = that pause. A
+/// view relays only the newest sample per pass, so more would be taken and dropped, and a
+/// lost sample is replaced by the next. RustDDS writers (the rpp nodes; patch 22 in
+/// third_party/README.md) then send this reader at most one sample per separation: at the
+/// defaults (60 Hz, a pass every 8.3 ms) 120 of the 1 kHz topics' 1 000 datagrams a second.
+/// Other DDS writers may send every sample; the view's gate still bounds what it relays.
+/// Transient-local topics keep the recorder's QoS (their history matters).
+pub fn view_reader_qos(offers: &[QosPolicies], time_filter: Option<Duration>) -> QosPolicies {
+    use rustdds::policy;
+    let qos = reader_qos(offers);
+    match time_filter {
+        Some(t) if !t.is_zero() && matches!(qos.durability(), None | Some(policy::Durability::Volatile)) => qos
+            .modify_by(
+                &QosPolicyBuilder::new()
+                    .reliability(policy::Reliability::BestEffort)
+                    .time_based_filter(policy::TimeBasedFilter {
+                        minimum_separation: rustdds::Duration::from(t),
+                    })
+                    .build(),
+            ),
+        _ => qos,
     }
 }
 
@@ -532,6 +560,7 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
         last_tf,
         tf_gate: RateGate::new(opts.tf_period),
         max_rate_hz: opts.max_rate_hz,
+        time_filter: (opts.max_rate_hz > 0.0).then_some(opts.take_period),
         newest_js: None,
         newest_reference: None,
         tf_published: 0,

@@ -772,7 +772,8 @@ def test_max_rate_sends_the_newest_sample_at_most_that_often(spawn, rust_bin, ro
     and always as its newest sample — a 1 kHz joint_states decimated by keeping the newest
     shows stamp steps of about one send interval and a lag (arrival − stamp) that does not
     grow; queueing the oldest would show 1 ms steps and a growing lag. /tf keeps its own
-    bound; the exit line counts received and relayed per topic."""
+    bound; the exit line counts received and relayed per topic, and what it received shows the
+    sim's writer filtering for it (TIME_BASED_FILTER, RustDDS patch 22)."""
     start_nodes(spawn, rust_bin)
     for rate in (60.0, 25.0):
         args = () if rate == 60.0 else ("--max-rate", str(rate))   # 60: the default
@@ -808,7 +809,15 @@ def test_max_rate_sends_the_newest_sample_at_most_that_often(spawn, rust_bin, ro
         view.wait(timeout=20)
         line = [ln for ln in view.stdout().splitlines() if ln.startswith("rpp_view: received:")][-1]
         m = re.search(r"/joint_states (\d+) \(relayed (\d+)\)", line)
-        assert m and int(m.group(1)) > 5 * int(m.group(2)), line
+        assert m, line
+        received, relayed = int(m.group(1)), int(m.group(2))
+        # the view reads the rate-bound topics best-effort with TIME_BASED_FILTER = its pass
+        # period (min(20 ms, 0.5 / rate): 8.3 ms at 60 Hz, 20 ms at 25 Hz), which the sim's
+        # RustDDS writer applies (patch 22): at most one sample per pass reaches it over the
+        # 9 s, not the 9 000 the sim wrote; the view's gate then halves that again
+        per_pass = min(0.020, 0.5 / rate)
+        assert received <= 9.0 / per_pass * 1.1 + 5, (line, "the writer did not filter")
+        assert received >= 1.5 * relayed, line
 
 
 def test_both_subprotocols_are_accepted(spawn, rust_bin, ros_env):
