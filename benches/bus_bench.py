@@ -299,6 +299,12 @@ def sim_first_command_ms(out_sim):
 ANCHOR_LINE = re.compile(r"rpp_anchor: (\S+): received (\d+) states, sent (\d+) commands, skipped (\d+)")
 
 
+def floor_med(runs, key):
+    """The median of ``key`` of the floors run beside ``runs`` (``--floor-during``)."""
+    v = [r["floor_during"][key] for r in runs if r.get("floor_during") and key in r["floor_during"]]
+    return statistics.median(v) if v else float("nan")
+
+
 def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False,
         floor_during=False, anchor=None):
     """One run of the sim with the controller; with `anchor` = {"exe", "rmw", "env"} (the ROS 2
@@ -668,11 +674,13 @@ def bench(a, bin_dir):
     views = []
     for i in range(a.view_pairs):
         for v in (False, "client"):
-            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 50 + 2 * i + int(bool(v)), extra, view=v))
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 50 + 2 * i + int(bool(v)), extra, view=v,
+                             floor_during=a.floor_during))
             print(json.dumps(views[-1]), flush=True)
     for i in range(a.browser_pairs):
         for v in (False, "browser"):
-            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 70 + 2 * i + int(bool(v)), extra, view=v))
+            views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 70 + 2 * i + int(bool(v)), extra, view=v,
+                             floor_during=a.floor_during))
             print(json.dumps(views[-1]), flush=True)
     phase = []
     for i in range(a.phase_pairs):
@@ -722,13 +730,16 @@ def bench(a, bin_dir):
     if views:
         print()
         print(f"{'view':>9} {'missed %':>9} {'jit p50 µs':>11} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
-              f"{'ctl CPU %':>9} {'sim CPU %':>9} {'view CPU %':>10} {'client msg/s':>12} {'browser CPU %':>13}")
+              f"{'ctl CPU %':>9} {'sim CPU %':>9} {'view CPU %':>10} {'client msg/s':>12} {'browser CPU %':>13}"
+              + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
         for r in views:
             print(f"{r['view'] or 'without':>9} {r.get('missed_pct', 0):>9.3f} {r.get('jitter_p50_us', 0):>11.1f} "
                   f"{r.get('jitter_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} {r.get('latency_p99_us', 0):>11.1f} "
                   f"{r.get('controller_cpu_pct', float('nan')):>9.1f} {r.get('sim_cpu_pct', float('nan')):>9.1f} "
                   f"{r.get('view_cpu_pct', float('nan')):>10.2f} {r.get('view_client_msg_s', ''):>12} "
-                  f"{r.get('browser_cpu_pct', float('nan')):>13.1f}")
+                  f"{r.get('browser_cpu_pct', float('nan')):>13.1f}"
+                  + (f" {r.get('floor_during', {}).get('missed_pct', float('nan')):>9.3f}"
+                     f" {r.get('floor_during', {}).get('lateness_p99_us', float('nan')):>10.1f}" if a.floor_during else ""))
         for side in (False, "client", "browser"):
             rs = [r for r in views if r["view"] == side]
             if not rs:
@@ -740,7 +751,9 @@ def bench(a, bin_dir):
             print(f"{'med ' + (side or 'w/o'):>9} {vmed('missed_pct'):>9.3f} {vmed('jitter_p50_us'):>11.1f} "
                   f"{vmed('jitter_p99_us'):>11.1f} {vmed('latency_p50_us'):>11.1f} {vmed('latency_p99_us'):>11.1f} "
                   f"{vmed('controller_cpu_pct'):>9.1f} {vmed('sim_cpu_pct'):>9.1f} {vmed('view_cpu_pct'):>10.2f} "
-                  f"{'':>12} {vmed('browser_cpu_pct'):>13.1f}")
+                  f"{'':>12} {vmed('browser_cpu_pct'):>13.1f}"
+                  + (f" {floor_med(rs, 'missed_pct'):>9.3f} {floor_med(rs, 'lateness_p99_us'):>10.1f}"
+                     if a.floor_during else ""))
     if phase:
         print()
         print(f"{'phase lock':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11}")

@@ -393,7 +393,11 @@ impl Shared {
         let room = self.capacity.saturating_sub(self.queued.load(Relaxed));
         let mut batch = Vec::new();
         for slot in &mut self.readers {
-            slot.reader.drain_read_notifications();
+            // Not drained: the readers are polled on a timer, never woken, and RustDDS's
+            // notifications coalesce (one byte written until drained; a full channel is
+            // "harmless"), so undrained they cost nothing. Draining cost a recvfrom per
+            // reader per pass (1 050 a second in rpp_view) and re-armed a write in the
+            // participant thread for the next sample.
             for _ in 0..MAX_TAKE_PER_TICK {
                 let dcc = match slot.reader.try_take_one() {
                     Ok(Some(d)) => d,

@@ -229,7 +229,11 @@ impl Relay {
     fn take_all(&mut self) {
         let now = Instant::now();
         for slot in &mut self.slots {
-            slot.reader.drain_read_notifications();
+            // Not drained: the readers are polled on a timer, never woken, and RustDDS's
+            // notifications coalesce (one byte written until drained; a full channel is
+            // "harmless"), so undrained they cost nothing. Draining cost a recvfrom per
+            // reader per pass (1 050 a second in rpp_view) and re-armed a write in the
+            // participant thread for the next sample.
             for _ in 0..MAX_TAKE_PER_PASS {
                 let dcc = match slot.reader.try_take_one() {
                     Ok(Some(d)) => d,
