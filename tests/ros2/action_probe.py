@@ -37,7 +37,7 @@ from builtin_interfaces.msg import Duration
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
@@ -73,7 +73,11 @@ class Probe:
         self.action = action
         self.js = None
         self.node.create_subscription(JointState, "/joint_states", self._js, 10)
-        self.exec = MultiThreadedExecutor(num_threads=3)
+        # single-threaded: Jazzy's MultiThreadedExecutor under rmw_fastrtps_cpp busy-waits while a
+        # worker holds a 1 kHz subscription's callback (ros2/rclpy#1223, fixed by rclpy#1547
+        # after Jazzy's release): it took 21-28 of 1000 joint states/s and delayed service
+        # responses by up to 1.7 s (the goal's own end overtook a cancel in CI)
+        self.exec = SingleThreadedExecutor()
         self.exec.add_node(self.node)
         self.thread = threading.Thread(target=self.exec.spin, daemon=True)
         self.thread.start()
@@ -215,9 +219,13 @@ def case_preempt(p: Probe) -> dict:
 
 def case_cancel(p: Probe) -> dict:
     q0 = p.position()
+    t0 = time.monotonic()
     h = p.send(goal([(2.0, [q0[0], 0.9 if q0[1] < 0.5 else 0.1, q0[2]])]))
+    t_accepted = time.monotonic() - t0
     time.sleep(0.6)
+    t1 = time.monotonic()
     c = p.wait(h.cancel_goal_async())
+    t_cancel = time.monotonic() - t1
     res = p.result(h, 5)
     # hold where the cancel found it: braking from ~0.6 m/s and settling back takes the PD
     # loop a few tenths of a second (longer on a loaded CI host), so the drift is measured
@@ -231,7 +239,8 @@ def case_cancel(p: Probe) -> dict:
     return {"cancel_code": c.return_code if c else None, "canceling": len(c.goals_canceling) if c else None,
             "result": res, "hold_drift": max(abs(x - y) for x, y in zip(a, b)),
             "unknown_code": unknown.return_code if unknown else None,
-            "terminated_code": again.return_code if again else None}
+            "terminated_code": again.return_code if again else None,
+            "accepted_after_s": round(t_accepted, 3), "cancel_answered_after_s": round(t_cancel, 3)}
 
 
 def case_deactivate(p: Probe) -> dict:

@@ -38,7 +38,7 @@ from control_msgs.msg import JointTrajectoryControllerState
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -63,7 +63,11 @@ class Probe:
         self.node.create_subscription(JointState, "/joint_states", self._js, 10)
         self.node.create_subscription(JointTrajectoryControllerState, "/rpp_controller/controller_state",
                                       self._cs, 10)
-        self.exec = MultiThreadedExecutor(num_threads=3)
+        # single-threaded: Jazzy's MultiThreadedExecutor under rmw_fastrtps_cpp busy-waits while a
+        # worker holds a 1 kHz subscription's callback (ros2/rclpy#1223, fixed by rclpy#1547
+        # after Jazzy's release): it took 21-28 of 1000 joint states/s and delayed service
+        # responses by up to 1.7 s (the goal's own end overtook a cancel in CI)
+        self.exec = SingleThreadedExecutor()
         self.exec.add_node(self.node)
         threading.Thread(target=self.exec.spin, daemon=True).start()
 

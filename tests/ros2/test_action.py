@@ -51,7 +51,7 @@ def test_action_rclpy(cfg, open_config, bins, tmp_path):
         ctx = f"[{ros.describe()}]\n{r.describe()}\n{ctl.log()}"
         assert set(got) == set(CASES) and all(c["ready"] for c in got.values()), ctx
         ru.EXTRA_REPORT.append(f"{cfg.id}: action: " + json.dumps(
-            {k: {x: y for x, y in v.items() if x in ("result", "feedback_count", "hold_drift", "first_result_after_s")}
+            {k: {x: y for x, y in v.items() if x in ("result", "feedback_count", "hold_drift", "first_result_after_s", "accepted_after_s", "cancel_answered_after_s")}
              for k, v in got.items()}))
 
         s = got["success"]
@@ -92,6 +92,9 @@ def test_action_rclpy(cfg, open_config, bins, tmp_path):
         assert c["result"] == {"status": 5, "error_code": 0, "error_string": ""}, c
         assert c["hold_drift"] < 2e-3, c
         assert (c["unknown_code"], c["terminated_code"]) == (2, 3), c
+        # the goal's and the cancel's round trips: ~10 ms (two service ticks of 5 ms); 1.5 s
+        # when the probe's executor starved (rclpy#1223), and the goal ended before its cancel
+        assert c["accepted_after_s"] < 0.5 and c["cancel_answered_after_s"] < 0.5, c
 
         t = got["topic_during_goal"]
         assert t["accepted"] and t["result"]["status"] == 4, t
