@@ -26,7 +26,8 @@ view pairs B+50...
 
 With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
 (`phase_lock.enabled`), for the state->command latency with and without it.
-`--ctl-param NAME:=VALUE` (repeatable) passes a parameter to the controller in every run.
+`--ctl-param NAME:=VALUE` (repeatable) passes a parameter to the controller in every run,
+`--sim-param NAME:=VALUE` one to the plant (after the bench's own `realtime.priority`).
 
 With `--recorder-pairs N`: N pairs of 1 kHz wall-clock runs, each pair once without and
 once with `rpp_record` recording joint_states, joint_commands and controller_state (3
@@ -299,6 +300,9 @@ def sim_first_command_ms(out_sim):
 ANCHOR_LINE = re.compile(r"rpp_anchor: (\S+): received (\d+) states, sent (\d+) commands, skipped (\d+)")
 
 
+# `--sim-param`s, as -p pairs (set by main)
+SIM_EXTRA: list = []
+
 def floor_med(runs, key):
     """The median of ``key`` of the floors run beside ``runs`` (``--floor-during``)."""
     v = [r["floor_during"][key] for r in runs if r.get("floor_during") and key in r["floor_during"]]
@@ -344,7 +348,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             # the setpoint first, then the plant (lockstep starts with the first state)
             subprocess.run([sys.executable, str(REPO / "launch_scripts" / "send_setpoint.py"), "--joints",
                             "theta1=10deg,d2=0.5,d3=1.0", "--topic", "--no-watch", "--timeout", "5"], env=env, capture_output=True)
-        sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        sim = subprocess.Popen([str(bin_dir / "rpp_sim"), *common, "-p", f"realtime.priority:={priority}", *SIM_EXTRA], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                env=sim_env, start_new_session=True)
         t0 = time.monotonic()
         if not sim_time:
@@ -456,7 +460,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--rates", default="1000,2000,5000")
-    ap.add_argument("--priority", type=int, default=0, help="realtime.priority of the controller loop (0 = off)")
+    ap.add_argument("--priority", type=int, default=0,
+                    help="realtime.priority of the controller's and the plant's loops (0 = off; their realtime.io_priority "
+                         "is automatic: priority - 10)")
     ap.add_argument("--lockstep-seconds", type=float, default=20)
     ap.add_argument("--recorder-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs without/with rpp_record (0 = none)")
@@ -468,6 +474,8 @@ def main():
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra controller parameter for every run (repeatable)")
+    ap.add_argument("--sim-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="extra rpp_sim parameter for every run (repeatable)")
     ap.add_argument("--floor-seconds", type=float, default=None,
                     help="rpp_floor before and after each wall-clock run (0 = no floor; default: half of "
                          "--seconds each, so the floor is measured as long as the run)")
@@ -642,6 +650,7 @@ def print_anchor(ctl, runs, rmws):
 
 def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
+    SIM_EXTRA[:] = [x for p in a.sim_param for x in ("-p", p)]
     base = a.domain_base
     anchor = skipped = None
     if a.anchor:

@@ -200,6 +200,19 @@ impl Lifecycle {
     }
 }
 
+/// Step 0, before the DDS participant exists: this thread (the I/O thread) at
+/// `realtime.io_priority`, which the threads it creates inherit — RustDDS's event loop and
+/// discovery threads, and the loop threads until they set their own. Wall clock only; one
+/// warning when the system refuses it.
+pub fn apply_io_priority(io_priority: i32, use_sim_time: bool) {
+    if use_sim_time {
+        return;
+    }
+    if let Some(w) = crate::rt::realtime::apply_io(io_priority) {
+        warn!("{w}");
+    }
+}
+
 /// How often the parameter and lifecycle services are answered (s).
 pub const SERVICE_PERIOD: Duration = Duration::from_millis(5);
 

@@ -470,8 +470,14 @@ fn start_thread(shared: &Arc<Shared>, p: &SimParams, pubs: SimPubs) -> Result<Pl
     if p.use_sim_time && p.lockstep {
         return Ok(PlantRun::Lockstep(Box::new(Lockstep::start(pl))));
     }
+    // wall clock: the plant loop at `realtime.priority` (0: the default scheduler, also when
+    // the I/O thread's was inherited); in simulated time the default scheduler
+    let priority = if p.use_sim_time { 0 } else { p.realtime_priority };
     let handle = std::thread::Builder::new().name("rpp_sim_loop".into()).spawn(move || {
         set_min_timer_slack();
+        for w in crate::rt::realtime::apply(priority, -1, false) {
+            warn!("{w}");
+        }
         pl.run_free()
     })?;
     Ok(PlantRun::Thread(handle))
@@ -691,6 +697,7 @@ impl Managed for Io {
 /// and, with `lifecycle.autostart` (the default), configures and activates itself.
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
+    shell::apply_io_priority(start.params.realtime_io_priority, start.params.use_sim_time);
     let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (node, node_params, services) = build_node(&ctx, &start)?;

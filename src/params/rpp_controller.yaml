@@ -66,6 +66,14 @@ rpp_controller:
       additional_constraints: "0 = the default scheduler"
       validation:
         bounds<>: [0, 99]
+    io_priority:
+      type: int
+      default_value: -1
+      read_only: true
+      description: "SCHED_FIFO priority of the node's other threads: the I/O thread (subscriptions, services, lifecycle, diagnostics) and RustDDS's event-loop and discovery threads, which inherit it (it is set before the DDS participant is created; Fast DDS's ThreadSettings set the same for its threads), so a busy machine delays neither a state on its way to the loop nor a command on its way out; below `priority`, so the loop preempts them; wall clock only"
+      additional_constraints: "automatic = `priority` − 10 (40 at the default, 0 with `priority` 0), 0 = the default scheduler, else below `priority`"
+      validation:
+        bounds<>: [-1, 98]
     cpu:
       type: int
       default_value: -1

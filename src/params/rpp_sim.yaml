@@ -141,6 +141,23 @@ rpp_sim:
     validation:
       rpp::finite: null
       gt<>: [0.0]
+  realtime:
+    priority:
+      type: int
+      default_value: 50
+      read_only: true
+      description: "SCHED_FIFO priority of the plant loop thread (it stands in for the hardware, which `ros2_control_node` reads and writes in its real-time thread); when not permitted, the node runs on with one warning; wall clock only"
+      additional_constraints: "0 = the default scheduler"
+      validation:
+        bounds<>: [0, 99]
+    io_priority:
+      type: int
+      default_value: -1
+      read_only: true
+      description: "SCHED_FIFO priority of the node's other threads (the I/O thread and RustDDS's, as `rpp_controller`'s `realtime.io_priority`); below `priority`; wall clock only"
+      additional_constraints: "automatic = `priority` − 10 (40 at the default, 0 with `priority` 0), 0 = the default scheduler, else below `priority`"
+      validation:
+        bounds<>: [-1, 98]
   disturbance:
     effort:
       type: double_array

@@ -54,6 +54,24 @@ fn sub_period(v: f64, automatic: f64) -> f64 {
     }
 }
 
+/// `realtime.io_priority` resolved against the loop's `realtime.priority`: -1 (automatic)
+/// gives `priority` − 10 (0 with `priority` ≤ 10); an explicit value must be 0 or below
+/// `priority`, so the loop always preempts the node's I/O and DDS threads.
+pub fn io_priority(io: i64, priority: i64) -> Result<i32, NodeParamError> {
+    if io == -1 {
+        return Ok((priority - 10).max(0) as i32);
+    }
+    if io != 0 && io >= priority {
+        return Err(invalid(
+            "realtime.io_priority",
+            format!(
+                "{io} must be below realtime.priority ({priority}) or 0: the loop must preempt the I/O and DDS threads"
+            ),
+        ));
+    }
+    Ok(io as i32)
+}
+
 fn invalid(param: &str, problem: impl Into<String>) -> NodeParamError {
     NodeParamError::Invalid {
         param: param.to_string(),
@@ -326,6 +344,9 @@ pub struct ControllerParams {
     pub realtime_priority: i32,
     pub realtime_cpu: i32,
     pub realtime_mlockall: bool,
+    /// SCHED_FIFO priority of the I/O and DDS threads (0 = the default scheduler), resolved by
+    /// [`io_priority`].
+    pub realtime_io_priority: i32,
     /// Busy-wait this long before each deadline instead of sleeping through it (s; 0 = off).
     pub realtime_spin_s: f64,
     /// How long a wall-clock cycle whose state has not arrived by its deadline waits for it
@@ -563,6 +584,7 @@ impl ControllerParams {
             realtime_priority: p.realtime_priority as i32,
             realtime_cpu: p.realtime_cpu as i32,
             realtime_mlockall: p.realtime_mlockall,
+            realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
             // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
             realtime_spin_s: sub_period(p.realtime_spin, 2e-5_f64.min(0.05 / rate_hz)),
             // 250 µs, at most a quarter period
@@ -630,6 +652,10 @@ pub struct SimParams {
     pub friction: crate::model::Friction,
     pub use_sim_time: bool,
     pub lockstep: bool,
+    /// SCHED_FIFO priority of the plant loop thread (0 = the default scheduler).
+    pub realtime_priority: i32,
+    /// SCHED_FIFO priority of the I/O and DDS threads, resolved by [`io_priority`].
+    pub realtime_io_priority: i32,
     pub diagnostics_period_s: f64,
     /// Constant generalized force (N·m, N, N) added to the actuators' effort (after their
     /// limits) from plant time `disturbance_start_s` on.
@@ -710,6 +736,8 @@ impl SimParams {
             friction,
             use_sim_time: p.use_sim_time,
             lockstep: p.lockstep,
+            realtime_priority: p.realtime_priority as i32,
+            realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
             diagnostics_period_s: p.diagnostics_period,
             disturbance_effort: vec3(&p.disturbance_effort),
             disturbance_start_s: p.disturbance_start,

@@ -413,132 +413,36 @@ pub fn minimize<P: Problem + ?Sized, O: Observer + ?Sized>(
 ) -> Result<PsoResult, PsoError> {
     config.validate()?;
     validate_problem(problem)?;
-
-    let dim = problem.dim();
-    let (lower, upper) = (problem.lower(), problem.upper());
-    let n = config.particles;
     let total = config.max_iterations;
-    let range: Vec<f64> = lower.iter().zip(upper).map(|(l, u)| u - l).collect();
-    let vmax: Option<Vec<f64>> = config
-        .velocity_clamp_frac
-        .map(|f| range.iter().map(|r| f * r).collect());
-
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
 
-    // --- Iteration 0: initial swarm -------------------------------------------------------
-    let mut x = vec![0.0; n * dim];
-    let mut v = vec![0.0; n * dim];
-    for i in 0..n {
-        for d in 0..dim {
-            let k = i * dim + d;
-            let rx: f64 = rng.random();
-            let rv: f64 = rng.random();
-            x[k] = (lower[d] + rx * range[d]).clamp(lower[d], upper[d]);
-            let mut vk = (rv - 0.5) * range[d];
-            if let Some(vmax) = &vmax {
-                vk = vk.clamp(-vmax[d], vmax[d]);
-            }
-            v[k] = vk;
-        }
-    }
-
-    let mut costs = Vec::with_capacity(n);
-    evaluate(problem, &x, dim, &mut costs);
-    let mut evaluations = n;
-
-    let mut pbest_x = x.clone();
-    let mut pbest_cost = costs.clone();
-    let mut g = 0usize;
-    for i in 1..n {
-        if pbest_cost[i] < pbest_cost[g] {
-            g = i;
-        }
-    }
-    let mut gbest_x = pbest_x[g * dim..(g + 1) * dim].to_vec();
-    let mut gbest_cost = pbest_cost[g];
-
+    // iteration 0: the initial swarm
+    let mut swarm = Swarm::scatter(problem, config, &mut rng);
+    swarm.evaluate(problem);
+    swarm.init_bests();
     let mut history = Vec::with_capacity(total + 1);
-    let record = IterationRecord {
-        iteration: 0,
-        best_cost: gbest_cost,
-        mean_cost: mean_finite(&costs),
-        evaluations,
-    };
-    observer.observe(&record, &gbest_x);
-    history.push(record);
+    history.push(swarm.record(0, observer));
 
     let target_reached = |best: f64| config.target_cost.is_some_and(|t| best <= t);
-
     let mut stop = StopReason::MaxIterations;
     let mut stalled_for = 0usize;
-
-    if target_reached(gbest_cost) {
+    if target_reached(swarm.gbest_cost) {
         stop = StopReason::TargetReached;
     } else {
         for t in 1..=total {
-            // --- Move (sequential, all randomness here) ----------------------------------
-            let w = config.inertia.weight(t, total);
-            for i in 0..n {
-                let base = i * dim;
-                for d in 0..dim {
-                    let k = base + d;
-                    let r1: f64 = rng.random();
-                    let r2: f64 = rng.random();
-                    let xk = x[k];
-                    let mut vk = w * v[k] + config.c1 * r1 * (pbest_x[k] - xk) + config.c2 * r2 * (gbest_x[d] - xk);
-                    if let Some(vmax) = &vmax {
-                        vk = vk.clamp(-vmax[d], vmax[d]);
-                    }
-                    let mut xn = xk + vk;
-                    if xn < lower[d] {
-                        xn = lower[d];
-                        vk = 0.0;
-                    } else if xn > upper[d] {
-                        xn = upper[d];
-                        vk = 0.0;
-                    }
-                    x[k] = xn;
-                    v[k] = vk;
-                }
-            }
+            swarm.fly(config.inertia.weight(t, total), config.c1, config.c2, &mut rng);
+            swarm.evaluate(problem);
+            let prev_best = swarm.gbest_cost;
+            swarm.update_bests();
+            history.push(swarm.record(t, observer));
 
-            // --- Evaluate (parallel, order-preserving) ------------------------------------
-            evaluate(problem, &x, dim, &mut costs);
-            evaluations += n;
-
-            // --- pbest / gbest (strict <, index order) -----------------------------------
-            let prev_best = gbest_cost;
-            let mut new_g = None;
-            for i in 0..n {
-                if costs[i] < pbest_cost[i] {
-                    pbest_cost[i] = costs[i];
-                    pbest_x[i * dim..(i + 1) * dim].copy_from_slice(&x[i * dim..(i + 1) * dim]);
-                }
-                if pbest_cost[i] < gbest_cost {
-                    gbest_cost = pbest_cost[i];
-                    new_g = Some(i);
-                }
-            }
-            if let Some(i) = new_g {
-                gbest_x.copy_from_slice(&pbest_x[i * dim..(i + 1) * dim]);
-            }
-
-            let record = IterationRecord {
-                iteration: t,
-                best_cost: gbest_cost,
-                mean_cost: mean_finite(&costs),
-                evaluations,
-            };
-            observer.observe(&record, &gbest_x);
-            history.push(record);
-
-            // --- Stopping -----------------------------------------------------------------
-            if target_reached(gbest_cost) {
+            // stopping
+            if target_reached(swarm.gbest_cost) {
                 stop = StopReason::TargetReached;
                 break;
             }
             if let Some(limit) = config.stall_iterations {
-                if is_stalled(prev_best, gbest_cost, config.stall_tolerance) {
+                if is_stalled(prev_best, swarm.gbest_cost, config.stall_tolerance) {
                     stalled_for += 1;
                     if stalled_for >= limit {
                         stop = StopReason::Stalled;
@@ -552,10 +456,150 @@ pub fn minimize<P: Problem + ?Sized, O: Observer + ?Sized>(
     }
 
     Ok(PsoResult {
-        best_x: gbest_x,
-        best_cost: gbest_cost,
+        best_x: swarm.gbest_x,
+        best_cost: swarm.gbest_cost,
         history,
-        evaluations,
+        evaluations: swarm.evaluations,
         stop,
     })
+}
+
+/// The swarm between iterations: `n` particles of `dim` coordinates, row-major (particle `i`
+/// is `[i·dim, (i+1)·dim)`), their velocities, last costs and personal bests, and the global
+/// best. Every random number is drawn in [`Swarm::scatter`] and [`Swarm::fly`], sequentially
+/// in particle-then-coordinate order (so a seed gives one run, bit for bit).
+struct Swarm<'a> {
+    dim: usize,
+    lower: &'a [f64],
+    upper: &'a [f64],
+    /// Per-coordinate velocity bound `velocity_clamp_frac · (upper − lower)`.
+    vmax: Option<Vec<f64>>,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    costs: Vec<f64>,
+    evaluations: usize,
+    pbest_x: Vec<f64>,
+    pbest_cost: Vec<f64>,
+    gbest_x: Vec<f64>,
+    gbest_cost: f64,
+}
+
+impl<'a> Swarm<'a> {
+    /// Uniform positions in the box and velocities uniform in ±range/2 (clamped to `vmax`).
+    fn scatter<P: Problem + ?Sized>(problem: &'a P, config: &PsoConfig, rng: &mut ChaCha8Rng) -> Self {
+        let dim = problem.dim();
+        let (lower, upper) = (problem.lower(), problem.upper());
+        let n = config.particles;
+        let range: Vec<f64> = lower.iter().zip(upper).map(|(l, u)| u - l).collect();
+        let vmax: Option<Vec<f64>> = config
+            .velocity_clamp_frac
+            .map(|f| range.iter().map(|r| f * r).collect());
+        let mut x = vec![0.0; n * dim];
+        let mut v = vec![0.0; n * dim];
+        for i in 0..n {
+            for d in 0..dim {
+                let k = i * dim + d;
+                let rx: f64 = rng.random();
+                let rv: f64 = rng.random();
+                x[k] = (lower[d] + rx * range[d]).clamp(lower[d], upper[d]);
+                let mut vk = (rv - 0.5) * range[d];
+                if let Some(vmax) = &vmax {
+                    vk = vk.clamp(-vmax[d], vmax[d]);
+                }
+                v[k] = vk;
+            }
+        }
+        Self {
+            dim,
+            lower,
+            upper,
+            vmax,
+            x,
+            v,
+            costs: Vec::with_capacity(n),
+            evaluations: 0,
+            pbest_x: Vec::new(),
+            pbest_cost: Vec::new(),
+            gbest_x: Vec::new(),
+            gbest_cost: f64::INFINITY,
+        }
+    }
+
+    /// Every particle's cost (parallel, order-preserving).
+    fn evaluate<P: Problem + ?Sized>(&mut self, problem: &P) {
+        evaluate(problem, &self.x, self.dim, &mut self.costs);
+        self.evaluations += self.costs.len();
+    }
+
+    /// After the first evaluation: the personal bests are the positions, the global best
+    /// the first of the lowest cost.
+    fn init_bests(&mut self) {
+        self.pbest_x = self.x.clone();
+        self.pbest_cost = self.costs.clone();
+        let mut g = 0usize;
+        for i in 1..self.pbest_cost.len() {
+            if self.pbest_cost[i] < self.pbest_cost[g] {
+                g = i;
+            }
+        }
+        self.gbest_x = self.pbest_x[g * self.dim..(g + 1) * self.dim].to_vec();
+        self.gbest_cost = self.pbest_cost[g];
+    }
+
+    /// One move: `v ← w·v + c1·r1·(pbest − x) + c2·r2·(gbest − x)` (clamped to `vmax`),
+    /// `x ← x + v`; a coordinate leaving the box stops at its bound with zero velocity.
+    fn fly(&mut self, w: f64, c1: f64, c2: f64, rng: &mut ChaCha8Rng) {
+        let dim = self.dim;
+        for k in 0..self.x.len() {
+            let d = k % dim;
+            let r1: f64 = rng.random();
+            let r2: f64 = rng.random();
+            let xk = self.x[k];
+            let mut vk = w * self.v[k] + c1 * r1 * (self.pbest_x[k] - xk) + c2 * r2 * (self.gbest_x[d] - xk);
+            if let Some(vmax) = &self.vmax {
+                vk = vk.clamp(-vmax[d], vmax[d]);
+            }
+            let mut xn = xk + vk;
+            if xn < self.lower[d] {
+                xn = self.lower[d];
+                vk = 0.0;
+            } else if xn > self.upper[d] {
+                xn = self.upper[d];
+                vk = 0.0;
+            }
+            self.x[k] = xn;
+            self.v[k] = vk;
+        }
+    }
+
+    /// Personal and global bests from the last costs (strict `<`, in index order).
+    fn update_bests(&mut self) {
+        let dim = self.dim;
+        let mut new_g = None;
+        for i in 0..self.costs.len() {
+            if self.costs[i] < self.pbest_cost[i] {
+                self.pbest_cost[i] = self.costs[i];
+                self.pbest_x[i * dim..(i + 1) * dim].copy_from_slice(&self.x[i * dim..(i + 1) * dim]);
+            }
+            if self.pbest_cost[i] < self.gbest_cost {
+                self.gbest_cost = self.pbest_cost[i];
+                new_g = Some(i);
+            }
+        }
+        if let Some(i) = new_g {
+            self.gbest_x.copy_from_slice(&self.pbest_x[i * dim..(i + 1) * dim]);
+        }
+    }
+
+    /// Iteration `t`'s record, shown to the observer with the global best.
+    fn record<O: Observer + ?Sized>(&self, t: usize, observer: &mut O) -> IterationRecord {
+        let record = IterationRecord {
+            iteration: t,
+            best_cost: self.gbest_cost,
+            mean_cost: mean_finite(&self.costs),
+            evaluations: self.evaluations,
+        };
+        observer.observe(&record, &self.gbest_x);
+        record
+    }
 }

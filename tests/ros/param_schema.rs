@@ -295,6 +295,51 @@ fn state_grace_and_spin_are_bounded_by_the_period() {
     );
 }
 
+#[test]
+fn io_priority_is_below_the_loops_in_both_nodes() {
+    let ctl = |pairs: &[(&str, i64)]| {
+        let mut m = controller_defaults();
+        for (k, v) in pairs {
+            m.insert(k.to_string(), ParamValue::Integer(*v));
+        }
+        ControllerParams::from_map(&m).map(|p| (p.realtime_priority, p.realtime_io_priority))
+    };
+    let sim = |pairs: &[(&str, i64)]| {
+        let mut m = sim_defaults();
+        for (k, v) in pairs {
+            m.insert(k.to_string(), ParamValue::Integer(*v));
+        }
+        SimParams::from_map(&m).map(|p| (p.realtime_priority, p.realtime_io_priority))
+    };
+    // automatic: priority - 10, 0 below 11
+    assert_eq!(ctl(&[]).unwrap(), (50, 40));
+    assert_eq!(sim(&[]).unwrap(), (50, 40));
+    assert_eq!(ctl(&[("realtime.priority", 20)]).unwrap(), (20, 10));
+    assert_eq!(sim(&[("realtime.priority", 5)]).unwrap(), (5, 0));
+    assert_eq!(ctl(&[("realtime.priority", 0)]).unwrap(), (0, 0));
+    // explicit: 0, or below the loop's
+    assert_eq!(ctl(&[("realtime.io_priority", 0)]).unwrap(), (50, 0));
+    assert_eq!(sim(&[("realtime.io_priority", 49)]).unwrap(), (50, 49));
+    for (p, io) in [(50, 50), (50, 70), (0, 10)] {
+        let pairs = [("realtime.priority", p), ("realtime.io_priority", io)];
+        for e in [
+            ctl(&pairs).unwrap_err().to_string(),
+            sim(&pairs).unwrap_err().to_string(),
+        ] {
+            assert!(
+                e.contains("realtime.io_priority")
+                    && e.contains(&format!("{io} must be below realtime.priority ({p})")),
+                "{e}"
+            );
+        }
+    }
+    // the declaration's bounds
+    assert!(ctl(&[("realtime.io_priority", -2)])
+        .unwrap_err()
+        .to_string()
+        .contains("realtime.io_priority"));
+}
+
 /// What the generated reading refuses, with the message naming the parameter and the rule
 /// of the declaration (`src/params/*.yaml`).
 fn refusal(schema: &str, name: &str, value: ParamValue) -> String {

@@ -258,9 +258,8 @@ fn spawn_publisher(p: &ControllerParams, publishing: Publishing) -> Result<std::
     Ok(std::thread::Builder::new()
         .name("rpp_publisher".into())
         .spawn(move || {
-            if pub_priority > 0 {
-                let _ = realtime::apply(pub_priority, -1, false);
-            }
+            // 0: the default scheduler, also when the I/O thread's priority was inherited
+            let _ = realtime::apply(pub_priority.max(0), -1, false);
             publisher::run_publisher(publishing)
         })?)
 }
@@ -283,6 +282,7 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
 /// ([`io::Io`]'s [`Managed`](crate::node::shell::Managed) steps).
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
+    super::shell::apply_io_priority(start.params.realtime_io_priority, start.params.use_sim_time);
     let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (mut node, params, services) = build_node(&ctx, &start)?;
