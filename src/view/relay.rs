@@ -449,93 +449,16 @@ pub fn view_reader_qos(offers: &[QosPolicies], time_filter: Option<Duration>) ->
     }
 }
 
-/// Serve until SIGINT/SIGTERM or `opts.duration_s`.
+/// Serve until SIGINT/SIGTERM or `opts.duration_s`: the topics to relay, the WebSocket
+/// server, the DDS side, then the pass loop ([`serve`]).
 pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
     let name = args.node_name_or("rpp_view").to_string();
     let ns = match &opts.ns {
         Some(ns) => crate::ros::args::normalize_namespace(ns).map_err(|e| anyhow::anyhow!("--ns: {e}"))?,
         None => args.namespace_or_root().to_string(),
     };
-    let mut wanted: Vec<Wanted> = resolve_wanted(&opts.topics, opts.all, args, &ns)
-        .into_iter()
-        .map(|(name, expected)| Wanted {
-            name,
-            expected,
-            relay: true,
-            subscribed: false,
-            warned: false,
-        })
-        .collect();
-    let joint_states_topic = args.resolve_topic("joint_states", &ns);
-    let controller_state_topic = args.resolve_topic("rpp_controller/controller_state", &ns);
-    for (topic, ty) in [
-        (&joint_states_topic, JointState::ros_type()),
-        (&controller_state_topic, JointTrajectoryControllerState::ros_type()),
-    ] {
-        if !wanted.iter().any(|w| w.name == *topic) {
-            wanted.push(Wanted {
-                name: topic.clone(),
-                expected: find_message(&ty),
-                relay: false,
-                subscribed: false,
-                warned: false,
-            });
-        }
-    }
-    let description_topic = args.resolve_topic("robot_description", &ns);
-    let tf_topic = "/tf".to_string();
-
-    // --- the WebSocket server, on its own runtime
-    let ws_rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .thread_name("rpp_view_ws")
-        .enable_all()
-        .build()?;
-    let ctx = foxglove::Context::new();
-    let description = raw_channel(&ctx, &description_topic, &StringMsg::ros_type())?;
-    let description_cdr = tf::encode_cdr(&StringMsg {
-        data: urdf::to_urdf(&opts.model),
-    })
-    .map_err(|e| anyhow::anyhow!("robot_description: {e}"))?;
-    let tf_channel = raw_channel(&ctx, &tf_topic, &TfMessage::ros_type())?;
-    let last_tf = Arc::new(Mutex::new(None));
-    let clients_seen = Arc::new(AtomicU64::new(0));
-    let listener = Arc::new(Listener {
-        description_topic: description_topic.clone(),
-        description: description.clone(),
-        description_cdr,
-        tf: tf_channel.clone(),
-        last_tf: last_tf.clone(),
-        clients: AtomicUsize::new(0),
-        clients_seen: clients_seen.clone(),
-    });
-    let server = WebSocketServer::new()
-        .name("rpp_view")
-        .bind(opts.address.clone(), opts.port)
-        .context(&ctx)
-        .message_backlog_size(opts.client_queue.max(1))
-        .listener(listener)
-        .tokio_runtime(ws_rt.handle());
-    let handle = ws_rt
-        .block_on(server.start())
-        .map_err(|e| anyhow::anyhow!("cannot serve on {}:{}: {e}", opts.address, opts.port))?;
-    let port = handle.port();
-    // the line scripts and tests wait for
-    println!("rpp_view: serving ws://{}:{port}", opts.address);
-    info!(
-        "relaying {} (+ {description_topic}, {tf_topic}) with the {} model",
-        if opts.all && opts.topics.is_empty() {
-            "all topics of known types".to_string()
-        } else {
-            wanted
-                .iter()
-                .filter(|w| w.relay)
-                .map(|w| w.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        },
-        opts.model.name
-    );
+    let topics = Topics::resolve(&opts, args, &ns);
+    let server = Server::start(&opts, &topics)?;
 
     // --- the DDS side
     rustdds::set_receive_coalescing(RECEIVE_COALESCING.min(opts.take_period));
@@ -547,21 +470,28 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
     )?;
     let participant = ros_ctx.domain_participant();
     let subscriber = participant.create_subscriber(&QosPolicyBuilder::new().build())?;
-    wanted.retain(|w| w.name != tf_topic && w.name != description_topic);
+    let Topics {
+        mut wanted,
+        joint_states,
+        controller_state,
+        description,
+        tf,
+    } = topics;
+    wanted.retain(|w| w.name != tf && w.name != description);
     let relay = Rc::new(RefCell::new(Relay {
         participant,
         subscriber,
-        ctx: ctx.clone(),
+        ctx: server.ctx.clone(),
         wanted,
         all: opts.all,
         slots: Vec::new(),
-        joint_states_topic,
-        controller_state_topic,
-        description_topic: description_topic.clone(),
+        joint_states_topic: joint_states,
+        controller_state_topic: controller_state,
+        description_topic: description,
         base_height_m: opts.model.base_height_m,
         joint_names: opts.model.joint_names(),
-        tf_channel,
-        last_tf,
+        tf_channel: server.tf_channel.clone(),
+        last_tf: server.last_tf.clone(),
         tf_gate: RateGate::new(opts.tf_period),
         max_rate_hz: opts.max_rate_hz,
         time_filter: (opts.max_rate_hz > 0.0).then_some(opts.take_period),
@@ -573,69 +503,227 @@ pub fn run(opts: ViewOptions, args: &RosArgs) -> Result<ViewSummary> {
 
     let (rt, local) = crate::ros::bus::runtime()?;
     let mut node = node;
-    let take_period = opts.take_period.max(Duration::from_millis(1));
-    let loop_result: Result<()> = local.block_on(&rt, async {
-        let spinner = node.spinner()?;
-        tokio::task::spawn_local(async move {
-            let _ = spinner.spin().await;
-        });
-        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
-        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-        let mut tick = tokio::time::interval(take_period);
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        let mut last_discovery: Option<Instant> = None;
-        let stop_at = opts
-            .duration_s
-            .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
-        let until = async move {
-            match stop_at {
-                Some(t) => tokio::time::sleep_until(t).await,
-                None => std::future::pending::<()>().await,
-            }
-        };
-        tokio::pin!(until);
-        // drops for slow clients (counted by the SDK, patched): reported at most once a second
-        let (mut dropped_reported, mut last_drop_report) = (0u64, Instant::now());
-        loop {
-            tokio::select! {
-                _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
-                _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
-                _ = &mut until => { info!("duration reached: stopping"); break; }
-                _ = tick.tick() => {
-                    if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
-                        relay.borrow_mut().poll_discovery();
-                        last_discovery = Some(Instant::now());
-                    }
-                    let dropped = foxglove::websocket::dropped_message_count();
-                    if dropped > dropped_reported && last_drop_report.elapsed() >= Duration::from_secs(1) {
-                        warn!(
-                            "dropped {} messages for slow clients (outbox of --client-queue full; {dropped} in all)",
-                            dropped - dropped_reported
-                        );
-                        dropped_reported = dropped;
-                        last_drop_report = Instant::now();
-                    }
-                    relay.borrow_mut().take_all();
-                }
-            }
-        }
-        Ok(())
-    });
+    let loop_result: Result<()> = local.block_on(&rt, serve(&relay, &mut node, &opts));
     let summary = {
         let r = relay.borrow();
         ViewSummary {
             topics: r.slots.iter().map(|s| (s.name.clone(), s.received, s.sent)).collect(),
             tf_published: r.tf_published,
-            clients_seen: clients_seen.load(Relaxed),
+            clients_seen: server.clients_seen.load(Relaxed),
             dropped_for_slow_clients: foxglove::websocket::dropped_message_count(),
         }
     };
     drop(node);
     drop(local);
     drop(relay);
-    let shutdown = handle.stop();
-    let _ = ws_rt.block_on(async { tokio::time::timeout(Duration::from_secs(2), shutdown.wait()).await });
-    ws_rt.shutdown_timeout(Duration::from_secs(1));
+    server.stop();
     loop_result?;
     Ok(summary)
+}
+
+/// The topics of a view: those asked for (relayed), the joint states and the controller's
+/// state (read for `/tf` and the setpoint frame, relayed only when asked for), and the two it
+/// serves itself.
+struct Topics {
+    wanted: Vec<Wanted>,
+    joint_states: String,
+    controller_state: String,
+    description: String,
+    tf: String,
+}
+
+impl Topics {
+    fn resolve(opts: &ViewOptions, args: &RosArgs, ns: &str) -> Self {
+        let mut wanted: Vec<Wanted> = resolve_wanted(&opts.topics, opts.all, args, ns)
+            .into_iter()
+            .map(|(name, expected)| Wanted {
+                name,
+                expected,
+                relay: true,
+                subscribed: false,
+                warned: false,
+            })
+            .collect();
+        let joint_states = args.resolve_topic("joint_states", ns);
+        let controller_state = args.resolve_topic("rpp_controller/controller_state", ns);
+        for (topic, ty) in [
+            (&joint_states, JointState::ros_type()),
+            (&controller_state, JointTrajectoryControllerState::ros_type()),
+        ] {
+            if !wanted.iter().any(|w| w.name == *topic) {
+                wanted.push(Wanted {
+                    name: topic.clone(),
+                    expected: find_message(&ty),
+                    relay: false,
+                    subscribed: false,
+                    warned: false,
+                });
+            }
+        }
+        Self {
+            wanted,
+            joint_states,
+            controller_state,
+            description: args.resolve_topic("robot_description", ns),
+            tf: "/tf".to_string(),
+        }
+    }
+
+    /// What the start-up line says is relayed.
+    fn relayed(&self, opts: &ViewOptions) -> String {
+        if opts.all && opts.topics.is_empty() {
+            return "all topics of known types".to_string();
+        }
+        self.wanted
+            .iter()
+            .filter(|w| w.relay)
+            .map(|w| w.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// The Foxglove WebSocket server, on its own runtime, with the channels the view serves
+/// itself (`robot_description`, `/tf`).
+struct Server {
+    ws_rt: tokio::runtime::Runtime,
+    handle: foxglove::WebSocketServerHandle,
+    ctx: Arc<foxglove::Context>,
+    tf_channel: Arc<foxglove::RawChannel>,
+    last_tf: Arc<Mutex<Option<Vec<u8>>>>,
+    clients_seen: Arc<AtomicU64>,
+}
+
+impl Server {
+    fn start(opts: &ViewOptions, topics: &Topics) -> Result<Self> {
+        let ws_rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("rpp_view_ws")
+            .enable_all()
+            .build()?;
+        let ctx = foxglove::Context::new();
+        let description = raw_channel(&ctx, &topics.description, &StringMsg::ros_type())?;
+        let description_cdr = tf::encode_cdr(&StringMsg {
+            data: urdf::to_urdf(&opts.model),
+        })
+        .map_err(|e| anyhow::anyhow!("robot_description: {e}"))?;
+        let tf_channel = raw_channel(&ctx, &topics.tf, &TfMessage::ros_type())?;
+        let last_tf = Arc::new(Mutex::new(None));
+        let clients_seen = Arc::new(AtomicU64::new(0));
+        let listener = Arc::new(Listener {
+            description_topic: topics.description.clone(),
+            description: description.clone(),
+            description_cdr,
+            tf: tf_channel.clone(),
+            last_tf: last_tf.clone(),
+            clients: AtomicUsize::new(0),
+            clients_seen: clients_seen.clone(),
+        });
+        let server = WebSocketServer::new()
+            .name("rpp_view")
+            .bind(opts.address.clone(), opts.port)
+            .context(&ctx)
+            .message_backlog_size(opts.client_queue.max(1))
+            .listener(listener)
+            .tokio_runtime(ws_rt.handle());
+        let handle = ws_rt
+            .block_on(server.start())
+            .map_err(|e| anyhow::anyhow!("cannot serve on {}:{}: {e}", opts.address, opts.port))?;
+        let port = handle.port();
+        // the line scripts and tests wait for
+        println!("rpp_view: serving ws://{}:{port}", opts.address);
+        info!(
+            "relaying {} (+ {}, {}) with the {} model",
+            topics.relayed(opts),
+            topics.description,
+            topics.tf,
+            opts.model.name
+        );
+        Ok(Self {
+            ws_rt,
+            handle,
+            ctx,
+            tf_channel,
+            last_tf,
+            clients_seen,
+        })
+    }
+
+    /// Stop serving (the clients are told), at most ~3 s.
+    fn stop(self) {
+        let shutdown = self.handle.stop();
+        let _ = self
+            .ws_rt
+            .block_on(async { tokio::time::timeout(Duration::from_secs(2), shutdown.wait()).await });
+        self.ws_rt.shutdown_timeout(Duration::from_secs(1));
+    }
+}
+
+/// The pass loop: every `take_period` the newest samples relayed, discovery polled every
+/// [`DISCOVERY_PERIOD`], drops for slow clients reported; until a signal or `duration_s`.
+async fn serve(relay: &RefCell<Relay>, node: &mut ros2_client::Node, opts: &ViewOptions) -> Result<()> {
+    let spinner = node.spinner()?;
+    tokio::task::spawn_local(async move {
+        let _ = spinner.spin().await;
+    });
+    let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
+    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    let mut tick = tokio::time::interval(opts.take_period.max(Duration::from_millis(1)));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut last_discovery: Option<Instant> = None;
+    let stop_at = opts
+        .duration_s
+        .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+    let until = async move {
+        match stop_at {
+            Some(t) => tokio::time::sleep_until(t).await,
+            None => std::future::pending::<()>().await,
+        }
+    };
+    tokio::pin!(until);
+    let mut drops = DropReport::default();
+    loop {
+        tokio::select! {
+            _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
+            _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
+            _ = &mut until => { info!("duration reached: stopping"); break; }
+            _ = tick.tick() => {
+                if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
+                    relay.borrow_mut().poll_discovery();
+                    last_discovery = Some(Instant::now());
+                }
+                drops.report(foxglove::websocket::dropped_message_count());
+                relay.borrow_mut().take_all();
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Drops for slow clients (counted by the SDK, patched): reported at most once a second.
+struct DropReport {
+    reported: u64,
+    at: Instant,
+}
+
+impl Default for DropReport {
+    fn default() -> Self {
+        Self {
+            reported: 0,
+            at: Instant::now(),
+        }
+    }
+}
+
+impl DropReport {
+    fn report(&mut self, dropped: u64) {
+        if dropped > self.reported && self.at.elapsed() >= Duration::from_secs(1) {
+            warn!(
+                "dropped {} messages for slow clients (outbox of --client-queue full; {dropped} in all)",
+                dropped - self.reported
+            );
+            self.reported = dropped;
+            self.at = Instant::now();
+        }
+    }
 }
