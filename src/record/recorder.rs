@@ -561,12 +561,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     // Process-wide, before the participant (and its event loop) exists.
     rustdds::set_receive_coalescing(RECEIVE_COALESCING);
     let (ctx, domain) = make_context(args)?;
-    let mut bag_opts = BagOptions::new(&opts.output);
-    bag_opts.max_bag_size = opts.max_bag_size;
-    bag_opts.max_bag_duration_ns = (opts.max_bag_duration_s.max(0.0) * 1e9) as u64;
-    bag_opts.flush_interval = opts.flush_interval;
-    bag_opts.chunk_size = opts.chunk_size;
-    let bag = BagWriter::create(bag_opts)?;
+    let bag = BagWriter::create(bag_options(&opts))?;
     let dir = bag.dir().to_path_buf();
     info!(
         "{fqn}: domain {domain}, recording to {}: {}",
@@ -621,43 +616,20 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let (rt, local) = crate::ros::bus::runtime()?;
     let mut node = node;
     let loop_result: Result<()> = local.block_on(&rt, async {
-        let spinner = node.spinner()?;
-        tokio::task::spawn_local(async move {
-            let _ = spinner.spin().await;
-        });
-        let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
-        let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        // one timer for both, so this thread wakes 20 times a second
         let mut passes = 0u32;
-        let mut take_tick = tokio::time::interval(TAKE_PERIOD);
-        take_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        let stop_at = opts
-            .duration_s
-            .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
-        let until = async move {
-            match stop_at {
-                Some(t) => tokio::time::sleep_until(t).await,
-                None => std::future::pending::<()>().await,
-            }
-        };
-        tokio::pin!(until);
-        loop {
-            tokio::select! {
-                _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
-                _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
-                _ = &mut until => { info!("duration reached: stopping"); break; }
-                // one timer for both, so this thread wakes 20 times a second
-                _ = take_tick.tick() => {
-                    if passes % TAKES_PER_DISCOVERY == 0 {
-                        shared.borrow_mut().poll_discovery();
-                        if failed.load(Relaxed) {
-                            anyhow::bail!("the bag could not be written");
-                        }
-                    }
-                    passes = passes.wrapping_add(1);
-                    shared.borrow_mut().take_all();
+        crate::ros::bus::passes_until_stopped(&mut node, TAKE_PERIOD, opts.duration_s, || {
+            if passes % TAKES_PER_DISCOVERY == 0 {
+                shared.borrow_mut().poll_discovery();
+                if failed.load(Relaxed) {
+                    anyhow::bail!("the bag could not be written");
                 }
             }
-        }
+            passes = passes.wrapping_add(1);
+            shared.borrow_mut().take_all();
+            Ok(())
+        })
+        .await?;
         // what the readers hold already was received: record it too
         shared.borrow_mut().take_all();
         Ok(())
@@ -684,6 +656,30 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let (bag, write_error) = writer
         .join()
         .map_err(|_| anyhow::anyhow!("the writer thread panicked"))?;
+    let error = loop_result.err().map(|e| format!("{e:#}")).or(write_error);
+    Ok(summarize(bag, dir, &received, dropped.load(Relaxed), error))
+}
+
+/// The bag's options from the command line's.
+fn bag_options(opts: &RecordOptions) -> BagOptions {
+    let mut bag_opts = BagOptions::new(&opts.output);
+    bag_opts.max_bag_size = opts.max_bag_size;
+    bag_opts.max_bag_duration_ns = (opts.max_bag_duration_s.max(0.0) * 1e9) as u64;
+    bag_opts.flush_interval = opts.flush_interval;
+    bag_opts.chunk_size = opts.chunk_size;
+    bag_opts
+}
+
+/// Finish the bag and count: per topic received (`received`) and written; dropped is what
+/// was received and not written, at least what the take passes dropped (`dropped`). The
+/// first error (the loop's, the writer's, then finishing the bag) is the summary's.
+fn summarize(
+    bag: BagWriter,
+    dir: std::path::PathBuf,
+    received: &[(String, u64)],
+    dropped: u64,
+    error: Option<String>,
+) -> RecordSummary {
     let counts = bag.counts();
     let (metadata, finish_error) = match bag.finish() {
         Ok(m) => (Some(m), None),
@@ -698,18 +694,13 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
         .collect();
     let total_received: u64 = topics.iter().map(|t| t.1).sum();
     let written: u64 = topics.iter().map(|t| t.2).sum();
-    let error = loop_result
-        .err()
-        .map(|e| format!("{e:#}"))
-        .or(write_error)
-        .or(finish_error);
-    Ok(RecordSummary {
+    RecordSummary {
         dir,
         topics,
         received: total_received,
         written,
-        dropped: total_received.saturating_sub(written).max(dropped.load(Relaxed)),
+        dropped: total_received.saturating_sub(written).max(dropped),
         metadata,
-        error,
-    })
+        error: error.or(finish_error),
+    }
 }

@@ -157,3 +157,37 @@ pub fn spin(node: &mut Node) -> anyhow::Result<()> {
     });
     Ok(())
 }
+
+/// A tool's loop (`rpp_record`, `rpp_view`): `node`'s spinner started, then `pass` every
+/// `period` (a late tick delays the next, none are replayed) until SIGINT, SIGTERM or
+/// `duration_s`; an error from `pass` ends it with that error. Call inside the
+/// [`runtime`]'s local set.
+pub async fn passes_until_stopped(
+    node: &mut Node,
+    period: std::time::Duration,
+    duration_s: Option<f64>,
+    mut pass: impl FnMut() -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    use tokio::signal::unix::{signal, SignalKind};
+    spin(node)?;
+    let mut sigint = signal(SignalKind::interrupt())?;
+    let mut sigterm = signal(SignalKind::terminate())?;
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let stop_at = duration_s.map(|s| tokio::time::Instant::now() + std::time::Duration::from_secs_f64(s.max(0.0)));
+    let until = async move {
+        match stop_at {
+            Some(t) => tokio::time::sleep_until(t).await,
+            None => std::future::pending::<()>().await,
+        }
+    };
+    tokio::pin!(until);
+    loop {
+        tokio::select! {
+            _ = sigint.recv() => { tracing::info!("SIGINT: stopping"); return Ok(()); }
+            _ = sigterm.recv() => { tracing::info!("SIGTERM: stopping"); return Ok(()); }
+            _ = &mut until => { tracing::info!("duration reached: stopping"); return Ok(()); }
+            _ = tick.tick() => pass()?,
+        }
+    }
+}

@@ -662,42 +662,19 @@ impl Server {
 /// The pass loop: every `take_period` the newest samples relayed, discovery polled every
 /// [`DISCOVERY_PERIOD`], drops for slow clients reported; until a signal or `duration_s`.
 async fn serve(relay: &RefCell<Relay>, node: &mut ros2_client::Node, opts: &ViewOptions) -> Result<()> {
-    let spinner = node.spinner()?;
-    tokio::task::spawn_local(async move {
-        let _ = spinner.spin().await;
-    });
-    let mut sigint = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::interrupt())?;
-    let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-    let mut tick = tokio::time::interval(opts.take_period.max(Duration::from_millis(1)));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut last_discovery: Option<Instant> = None;
-    let stop_at = opts
-        .duration_s
-        .map(|s| tokio::time::Instant::now() + Duration::from_secs_f64(s.max(0.0)));
-    let until = async move {
-        match stop_at {
-            Some(t) => tokio::time::sleep_until(t).await,
-            None => std::future::pending::<()>().await,
-        }
-    };
-    tokio::pin!(until);
     let mut drops = DropReport::default();
-    loop {
-        tokio::select! {
-            _ = sigint.recv() => { info!("SIGINT: stopping"); break; }
-            _ = sigterm.recv() => { info!("SIGTERM: stopping"); break; }
-            _ = &mut until => { info!("duration reached: stopping"); break; }
-            _ = tick.tick() => {
-                if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
-                    relay.borrow_mut().poll_discovery();
-                    last_discovery = Some(Instant::now());
-                }
-                drops.report(foxglove::websocket::dropped_message_count());
-                relay.borrow_mut().take_all();
-            }
+    let period = opts.take_period.max(Duration::from_millis(1));
+    crate::ros::bus::passes_until_stopped(node, period, opts.duration_s, || {
+        if last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_PERIOD) {
+            relay.borrow_mut().poll_discovery();
+            last_discovery = Some(Instant::now());
         }
-    }
-    Ok(())
+        drops.report(foxglove::websocket::dropped_message_count());
+        relay.borrow_mut().take_all();
+        Ok(())
+    })
+    .await
 }
 
 /// Drops for slow clients (counted by the SDK, patched): reported at most once a second.
