@@ -162,6 +162,27 @@ impl Limits {
     }
 }
 
+/// The errors [`ModelParams::validate`] gives, naming the file (or preset) and the field.
+struct Check<'a>(&'a str);
+
+impl Check<'_> {
+    fn bad(&self, field: String, problem: &str) -> ParamsError {
+        ParamsError::Invalid {
+            source_name: self.0.to_string(),
+            field,
+            problem: problem.to_string(),
+        }
+    }
+
+    fn finite(&self, v: f64, field: String) -> Result<(), ParamsError> {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(self.bad(field, "must be a finite number"))
+        }
+    }
+}
+
 impl ModelParams {
     /// Parse and validate YAML text; `source_name` (a file path or preset name) goes into
     /// every error message.
@@ -203,31 +224,39 @@ impl ModelParams {
 
     /// Physical plausibility checks; each failure names the field.
     pub fn validate(&self, source_name: &str) -> Result<(), ParamsError> {
-        let bad = |field: String, problem: &str| ParamsError::Invalid {
-            source_name: source_name.to_string(),
-            field,
-            problem: problem.to_string(),
-        };
-        let finite = |v: f64, field: String| -> Result<(), ParamsError> {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(bad(field, "must be a finite number"))
-            }
-        };
-        finite(self.gravity_m_s2, "gravity_m_s2".into())?;
+        let c = Check(source_name);
+        c.finite(self.gravity_m_s2, "gravity_m_s2".into())?;
         if self.gravity_m_s2 < 0.0 {
-            return Err(bad("gravity_m_s2".into(), "must be >= 0"));
+            return Err(c.bad("gravity_m_s2".into(), "must be >= 0"));
         }
-        finite(self.base_height_m, "base_height_m".into())?;
+        c.finite(self.base_height_m, "base_height_m".into())?;
+        self.validate_joints(&c)?;
+        self.validate_links(&c)?;
+        self.validate_com(&c)?;
+        self.validate_paper(&c)?;
+        self.validate_identified(&c)?;
+        if let Some(f) = &self.friction {
+            f.validate("friction").map_err(|p| {
+                let (field, problem) = p.split_once(" = ").unwrap_or(("friction", p.as_str()));
+                c.bad(field.to_string(), &format!("= {problem}"))
+            })?;
+        }
+        // D must be positive definite over the whole workspace: J0 + μ r² > 0 always holds
+        // with J0 > 0; the radial and lift masses are sums of positive masses.
+        Ok(())
+    }
+
+    /// Names, kinds (R, P, P), finite limits with min < max, positive velocity and effort
+    /// limits, no name twice.
+    fn validate_joints(&self, c: &Check) -> Result<(), ParamsError> {
         let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Prismatic];
         for (i, j) in self.joints.iter().enumerate() {
             let f = |s: &str| format!("joints[{i}].{s}");
             if j.name.trim().is_empty() {
-                return Err(bad(f("name"), "must not be empty"));
+                return Err(c.bad(f("name"), "must not be empty"));
             }
             if j.kind != kinds[i] {
-                return Err(bad(
+                return Err(c.bad(
                     f("kind"),
                     &format!("an RPP arm needs joint {i} to be {:?}", kinds[i]).to_lowercase(),
                 ));
@@ -238,10 +267,10 @@ impl ModelParams {
                 (j.velocity_max, "velocity_max"),
                 (j.effort_max, "effort_max"),
             ] {
-                finite(v, f(n))?;
+                c.finite(v, f(n))?;
             }
             if j.position_min >= j.position_max {
-                return Err(bad(
+                return Err(c.bad(
                     f("position_min"),
                     &format!(
                         "lower limit {} is not below upper limit {}",
@@ -250,55 +279,65 @@ impl ModelParams {
                 ));
             }
             if j.velocity_max <= 0.0 {
-                return Err(bad(f("velocity_max"), "must be > 0"));
+                return Err(c.bad(f("velocity_max"), "must be > 0"));
             }
             if j.effort_max <= 0.0 {
-                return Err(bad(f("effort_max"), "must be > 0"));
+                return Err(c.bad(f("effort_max"), "must be > 0"));
             }
         }
         for a in 0..3 {
             for b in (a + 1)..3 {
                 if self.joints[a].name == self.joints[b].name {
-                    return Err(bad(
+                    return Err(c.bad(
                         format!("joints[{b}].name"),
                         &format!("duplicate joint name `{}`", self.joints[b].name),
                     ));
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Positive masses, finite centres of mass, principal moments > 0 that a rigid body can
+    /// have (the triangle inequality).
+    fn validate_links(&self, c: &Check) -> Result<(), ParamsError> {
         for (i, l) in self.links.iter().enumerate() {
             let f = |s: &str| format!("links[{i}].{s}");
-            finite(l.mass_kg, f("mass_kg"))?;
+            c.finite(l.mass_kg, f("mass_kg"))?;
             if l.mass_kg <= 0.0 {
-                return Err(bad(f("mass_kg"), &format!("mass must be > 0 kg, got {}", l.mass_kg)));
+                return Err(c.bad(f("mass_kg"), &format!("mass must be > 0 kg, got {}", l.mass_kg)));
             }
             for (k, v) in l.com_m.iter().enumerate() {
-                finite(*v, format!("links[{i}].com_m[{k}]"))?;
+                c.finite(*v, format!("links[{i}].com_m[{k}]"))?;
             }
             for (k, v) in l.inertia_kg_m2.iter().enumerate() {
-                finite(*v, format!("links[{i}].inertia_kg_m2[{k}]"))?;
+                c.finite(*v, format!("links[{i}].inertia_kg_m2[{k}]"))?;
             }
             let [ixx, iyy, izz] = l.inertia_kg_m2;
             if ixx <= 0.0 || iyy <= 0.0 || izz <= 0.0 {
-                return Err(bad(
+                return Err(c.bad(
                     f("inertia_kg_m2"),
                     "inertia tensor is not positive definite (every principal moment must be > 0)",
                 ));
             }
             let tol = 1e-12;
             if ixx + iyy < izz - tol || iyy + izz < ixx - tol || izz + ixx < iyy - tol {
-                return Err(bad(
+                return Err(c.bad(
                     f("inertia_kg_m2"),
                     "principal moments violate the triangle inequality (no rigid body has them)",
                 ));
             }
         }
-        // The lumped model assumes the column and carriage centres of mass on the vertical
-        // axis and the arm's centre of mass on its reach axis.
+        Ok(())
+    }
+
+    /// The lumped model assumes the column and carriage centres of mass on the vertical
+    /// axis and the arm's centre of mass on its reach axis.
+    fn validate_com(&self, c: &Check) -> Result<(), ParamsError> {
         for i in 0..2 {
-            let c = self.links[i].com_m;
-            if c[0] != 0.0 || c[1] != 0.0 {
-                return Err(bad(
+            let com = self.links[i].com_m;
+            if com[0] != 0.0 || com[1] != 0.0 {
+                return Err(c.bad(
                     format!("links[{i}].com_m"),
                     "x and y must be 0: the model assumes this link's centre of mass on the vertical axis",
                 ));
@@ -306,61 +345,62 @@ impl ModelParams {
         }
         let c3 = self.links[2].com_m;
         if c3[0] != 0.0 || c3[2] != 0.0 {
-            return Err(bad(
+            return Err(c.bad(
                 "links[2].com_m".into(),
                 "x and z must be 0: the model assumes the arm's centre of mass on its reach axis (y)",
             ));
         }
+        Ok(())
+    }
+
+    /// Formulation `paper` needs its `paper:` block, with positive inertias.
+    fn validate_paper(&self, c: &Check) -> Result<(), ParamsError> {
         match (self.formulation, &self.paper) {
-            (Formulation::Paper, None) => {
-                return Err(bad(
-                    "paper".into(),
-                    "formulation `paper` needs a `paper:` block with iyy_kg_m2 and izz_kg_m2",
-                ))
-            }
+            (Formulation::Paper, None) => Err(c.bad(
+                "paper".into(),
+                "formulation `paper` needs a `paper:` block with iyy_kg_m2 and izz_kg_m2",
+            )),
             (Formulation::Paper, Some(p)) => {
-                finite(p.iyy_kg_m2, "paper.iyy_kg_m2".into())?;
-                finite(p.izz_kg_m2, "paper.izz_kg_m2".into())?;
+                c.finite(p.iyy_kg_m2, "paper.iyy_kg_m2".into())?;
+                c.finite(p.izz_kg_m2, "paper.izz_kg_m2".into())?;
                 if p.iyy_kg_m2 <= 0.0 {
-                    return Err(bad("paper.iyy_kg_m2".into(), "must be > 0"));
+                    return Err(c.bad("paper.iyy_kg_m2".into(), "must be > 0"));
                 }
                 if p.izz_kg_m2 <= 0.0 {
-                    return Err(bad("paper.izz_kg_m2".into(), "must be > 0"));
+                    return Err(c.bad("paper.izz_kg_m2".into(), "must be > 0"));
                 }
+                Ok(())
             }
-            _ => {}
+            _ => Ok(()),
         }
-        if let Some(id) = &self.identified {
-            for (v, n) in [
-                (id.j0_kg_m2, "j0_kg_m2"),
-                (id.mu_kg, "mu_kg"),
-                (id.c3_m, "c3_m"),
-                (id.m_lift_kg, "m_lift_kg"),
-                (id.m_rad_kg, "m_rad_kg"),
-            ] {
-                finite(v, format!("identified.{n}"))?;
-            }
-            if id.j0_kg_m2 < 0.0 {
-                return Err(bad("identified.j0_kg_m2".into(), "must be >= 0 (an inertia)"));
-            }
-            for (v, n) in [
-                (id.mu_kg, "mu_kg"),
-                (id.m_lift_kg, "m_lift_kg"),
-                (id.m_rad_kg, "m_rad_kg"),
-            ] {
-                if v <= 0.0 {
-                    return Err(bad(format!("identified.{n}"), "must be > 0 (a mass)"));
-                }
+    }
+
+    /// The `identified:` block: finite, J0 ≥ 0, the masses > 0.
+    fn validate_identified(&self, c: &Check) -> Result<(), ParamsError> {
+        let Some(id) = &self.identified else {
+            return Ok(());
+        };
+        for (v, n) in [
+            (id.j0_kg_m2, "j0_kg_m2"),
+            (id.mu_kg, "mu_kg"),
+            (id.c3_m, "c3_m"),
+            (id.m_lift_kg, "m_lift_kg"),
+            (id.m_rad_kg, "m_rad_kg"),
+        ] {
+            c.finite(v, format!("identified.{n}"))?;
+        }
+        if id.j0_kg_m2 < 0.0 {
+            return Err(c.bad("identified.j0_kg_m2".into(), "must be >= 0 (an inertia)"));
+        }
+        for (v, n) in [
+            (id.mu_kg, "mu_kg"),
+            (id.m_lift_kg, "m_lift_kg"),
+            (id.m_rad_kg, "m_rad_kg"),
+        ] {
+            if v <= 0.0 {
+                return Err(c.bad(format!("identified.{n}"), "must be > 0 (a mass)"));
             }
         }
-        if let Some(f) = &self.friction {
-            f.validate("friction").map_err(|p| {
-                let (field, problem) = p.split_once(" = ").unwrap_or(("friction", p.as_str()));
-                bad(field.to_string(), &format!("= {problem}"))
-            })?;
-        }
-        // D must be positive definite over the whole workspace: J0 + μ r² > 0 always holds
-        // with J0 > 0; the radial and lift masses are sums of positive masses.
         Ok(())
     }
 
