@@ -9,7 +9,7 @@
   mode), each with its own setpoint: each settles at its own; none hears another's topics
   (arm3's controller stays stale with commands_sent 0 while the other sims run, and when
   arm3's sim is killed only arm3 goes stale);
-* a stopped reliable subscriber (SIGSTOP 9.5 s) of the three 1 kHz topics -> the writers
+* a stopped reliable subscriber (SIGSTOP 9 s) of the three 1 kHz topics -> the writers
   refuse nothing, the sim never brakes, and the reader resumes on SIGCONT (RustDDS patch 20);
 * clean shutdown under load: controller, sim and rpp_record on the loop's topics while
   setpoints stream at 1 kHz; SIGINT to all of them at once -> the controller prints its
@@ -605,9 +605,15 @@ while True:
 """
 
 
+# past the 8 192-sample window at 1 kHz (8.19 s), and a second inside the reader's lease (Cyclone
+# DDS's default 10 s): at 9.5 s, on a loaded machine, 2 of 13 runs (and 1 of 5 of the build
+# before the I/O threads' priority) resumed a reader that then got nothing for 25 s
+STOPPED_S = float(os.environ.get("RPP_STOPPED_READER_S", "9.0"))
+
+
 def test_a_stopped_reliable_subscriber_does_not_hold_the_loop(spawn, rust_bin, local_bus, ros_env, domain_id):
     """A reliable reader of ``joint_states``, ``joint_commands`` and ``controller_state`` in
-    another process is stopped (SIGSTOP) for 9.5 s: its participant stays alive to discovery
+    another process is stopped (SIGSTOP) for 9 s: its participant stays alive to discovery
     (Cyclone DDS's default lease is 10 s) but it acknowledges nothing. The writers are
     KEEP_LAST(10), and DDS lets a KEEP_LAST writer drop what a reader has not acknowledged,
     never wait for it. Before RustDDS patch 20 (third_party/README.md) each writer refused
@@ -625,7 +631,7 @@ def test_a_stopped_reliable_subscriber_does_not_hold_the_loop(spawn, rust_bin, l
     reader = spawn([sys.executable, "-c", _STOPPED_READER, str(domain_id)], name="stopped_reader", env=env)
     peer.wait(lambda: "receiving" in reader.output(), 25.0, "the reader's verdict")
     assert "NOT receiving" not in reader.output(), reader.log()
-    stopped = 9.5      # past the 8 192-sample window at 1 kHz, within the reader's lease
+    stopped = STOPPED_S
     t0 = time.time()
     peer.spin(0.5)
     t_stop = time.time()
