@@ -406,107 +406,11 @@ fn describe_objective(o: &ObjectiveConfig) -> String {
 
 fn tune(a: TuneArgs) -> Result<()> {
     let (mut settings, params) = settings_for(&a.common, a.seed)?;
-    if let Some(n) = a.particles {
-        settings.pso.particles = n;
-    }
-    if let Some(n) = a.iterations {
-        settings.pso.max_iterations = n;
-    }
-    if let InertiaArg::Decreasing = a.inertia {
-        settings = settings.with_decreasing_inertia();
-    }
-    if a.robust {
-        let base = settings.objective.scenarios[0].clone();
-        settings.objective.scenarios = ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
-    }
-    if a.nominal_only {
-        settings.objective.scenarios.truncate(1);
-        settings.modes.mismatch_scenarios = false;
-    }
-    if let Some(w) = a.effort_weight {
-        if !w.is_finite() || w < 0.0 {
-            bail!("--effort-weight must be finite and >= 0, got {w}");
-        }
-        settings.objective.effort_weight = w;
-    }
-    if a.stall.is_some() {
-        settings.pso.stall_iterations = a.stall;
-        settings.pso.stall_tolerance = 1e-9;
-    }
-    settings.pso.validate()?;
-    if let Some(t) = a.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build_global()
-            .context("--threads")?;
-    }
-    let stages: Vec<Stage> = if a.controllers.is_empty() {
-        settings.default_stages()
-    } else {
-        let mut v = Vec::new();
-        for name in &a.controllers {
-            let st = Stage::from_mode_name(name.trim()).with_context(|| {
-                format!(
-                    "--controllers: unknown mode `{name}` (one of {})",
-                    MODE_NAMES.join(", ")
-                )
-            })?;
-            if v.contains(&st) {
-                bail!("--controllers: `{name}` is listed twice");
-            }
-            v.push(st);
-        }
-        v
-    };
+    apply_tune_args(&mut settings, &params, &a)?;
+    let stages = stages_of(&a.controllers, &settings)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
-    let mut results = Vec::new();
-    let mut timings = Vec::new();
-    for &stage in &stages {
-        let bar = ProgressBar::new(settings.pso.max_iterations as u64);
-        bar.set_style(style.clone());
-        bar.set_prefix(stage.mode_name());
-        let mut obs = Progress {
-            bar,
-            csv_rows: Vec::new(),
-        };
-        let t0 = Instant::now();
-        let r = run_stage(&settings, &params, stage, &mut obs)?;
-        let dt = t0.elapsed().as_secs_f64();
-        obs.bar.finish();
-        eprintln!(
-            "stage {:?}: objective {:.6} after {} evaluations in {:.3} s ({:.1} µs/episode·scenario)",
-            stage,
-            r.cost,
-            r.pso.evaluations,
-            dt,
-            1e6 * dt / (r.pso.evaluations * settings.objective_for(stage).scenarios.len()) as f64
-        );
-        timings.push(dt);
-        results.push(r);
-    }
-    // gain files: tuned_<mode>.yaml for every stage (and the old names for PD / fuzzy PD)
-    for (r, dt) in results.iter().zip(&timings) {
-        let set = GainSet {
-            gains: r.gains,
-            scheduler: settings.scheduler,
-            provenance: provenance(&settings, r, *dt),
-        };
-        let mode = r.stage.mode_name();
-        let mut files = vec![format!("tuned_{mode}.yaml")];
-        if matches!(r.stage, Stage::Pd | Stage::FuzzyPd) {
-            files.push(format!("{mode}_gains.yaml"));
-        }
-        for file in files {
-            let header = format!(
-                "Gains tuned by rpp_tune (preset `{}`, seed {}), stage {:?}.\nLoad with: rpp_controller --ros-args --params-file {file}",
-                settings.preset, settings.pso.seed, r.stage
-            );
-            write(&a.out.join(&file), &set.to_yaml("rpp_controller", &header))?;
-        }
-    }
+    let (results, timings) = run_stages(&settings, &params, &stages)?;
+    write_gain_files(&a.out, &settings, &results, &timings)?;
     let histories: Vec<(&str, &[IterationRecord])> = results
         .iter()
         .map(|r| (r.stage.mode_name(), r.pso.history.as_slice()))
@@ -583,31 +487,7 @@ fn tune(a: TuneArgs) -> Result<()> {
     };
     md.push_str(&modes_markdown(&settings, &results, &nominal, &timings));
     write(&a.out.join("report.md"), &md)?;
-    let mut stages_js = serde_json::Map::new();
-    let mut nominal_js = serde_json::Map::new();
-    let mut timing_js = serde_json::Map::new();
-    for ((r, (_, m)), dt) in results.iter().zip(&nominal).zip(&timings) {
-        let mode = r.stage.mode_name();
-        stages_js.insert(
-            mode.into(),
-            json!({ "gains": r.gains, "cost": r.cost, "x": r.pso.best_x, "variables": r.stage.variable_names(), "evaluations": r.pso.evaluations, "stop": r.pso.stop, "scenario_metrics": r.metrics }),
-        );
-        nominal_js.insert(mode.into(), json!(m));
-        timing_js.insert(format!("{mode}_stage"), json!(dt));
-    }
-    nominal_js.insert("paper_table3_pd".into(), json!(t3_m));
-    nominal_js.insert("paper_table5_fuzzy_pd".into(), json!(t5_m));
-    timing_js.insert("tuning_total".into(), json!(timings.iter().sum::<f64>()));
-    timing_js.insert("plots".into(), json!(plot_s));
-    let js = json!({
-        "settings": settings,
-        "objective": describe_objective(&settings.objective),
-        "controllers": results.iter().map(|r| r.stage.mode_name()).collect::<Vec<_>>(),
-        "stages": stages_js,
-        "nominal_metrics": nominal_js,
-        "paper_table5": { "iae_theta1": 43.89, "iae_d2": 0.11, "iae_d3": 1.25 },
-        "timing_s": timing_js,
-    });
+    let js = report_json(&settings, &results, &nominal, &timings, (&t3_m, &t5_m), plot_s);
     write(&a.out.join("report.json"), &serde_json::to_string_pretty(&js)?)?;
     eprintln!(
         "tuning {:.3} s ({}), plots {:.3} s; wrote {}",
@@ -623,6 +503,162 @@ fn tune(a: TuneArgs) -> Result<()> {
     );
     println!("{}", md);
     Ok(())
+}
+
+/// `rpp_tune`'s options over the preset's settings: swarm size, iterations, inertia,
+/// robust or nominal-only scenarios, effort weight, stall rule, threads.
+fn apply_tune_args(settings: &mut TuneSettings, params: &ModelParams, a: &TuneArgs) -> Result<()> {
+    if let Some(n) = a.particles {
+        settings.pso.particles = n;
+    }
+    if let Some(n) = a.iterations {
+        settings.pso.max_iterations = n;
+    }
+    if let InertiaArg::Decreasing = a.inertia {
+        *settings = settings.clone().with_decreasing_inertia();
+    }
+    if a.robust {
+        let base = settings.objective.scenarios[0].clone();
+        settings.objective.scenarios = ObjectiveConfig::robust_scenarios(&base, params.links[2].mass_kg);
+    }
+    if a.nominal_only {
+        settings.objective.scenarios.truncate(1);
+        settings.modes.mismatch_scenarios = false;
+    }
+    if let Some(w) = a.effort_weight {
+        if !w.is_finite() || w < 0.0 {
+            bail!("--effort-weight must be finite and >= 0, got {w}");
+        }
+        settings.objective.effort_weight = w;
+    }
+    if a.stall.is_some() {
+        settings.pso.stall_iterations = a.stall;
+        settings.pso.stall_tolerance = 1e-9;
+    }
+    settings.pso.validate()?;
+    if let Some(t) = a.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .context("--threads")?;
+    }
+    Ok(())
+}
+
+/// The stages `--controllers` names (each once), else the preset's.
+fn stages_of(controllers: &[String], settings: &TuneSettings) -> Result<Vec<Stage>> {
+    if controllers.is_empty() {
+        return Ok(settings.default_stages());
+    }
+    let mut v = Vec::new();
+    for name in controllers {
+        let st = Stage::from_mode_name(name.trim()).with_context(|| {
+            format!(
+                "--controllers: unknown mode `{name}` (one of {})",
+                MODE_NAMES.join(", ")
+            )
+        })?;
+        if v.contains(&st) {
+            bail!("--controllers: `{name}` is listed twice");
+        }
+        v.push(st);
+    }
+    Ok(v)
+}
+
+/// Tune every stage in turn, with a progress bar each; their results and wall times (s).
+fn run_stages(settings: &TuneSettings, params: &ModelParams, stages: &[Stage]) -> Result<(Vec<StageResult>, Vec<f64>)> {
+    let style = ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} {msg} ({elapsed})")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    let mut results = Vec::new();
+    let mut timings = Vec::new();
+    for &stage in stages {
+        let bar = ProgressBar::new(settings.pso.max_iterations as u64);
+        bar.set_style(style.clone());
+        bar.set_prefix(stage.mode_name());
+        let mut obs = Progress {
+            bar,
+            csv_rows: Vec::new(),
+        };
+        let t0 = Instant::now();
+        let r = run_stage(settings, params, stage, &mut obs)?;
+        let dt = t0.elapsed().as_secs_f64();
+        obs.bar.finish();
+        eprintln!(
+            "stage {:?}: objective {:.6} after {} evaluations in {:.3} s ({:.1} µs/episode·scenario)",
+            stage,
+            r.cost,
+            r.pso.evaluations,
+            dt,
+            1e6 * dt / (r.pso.evaluations * settings.objective_for(stage).scenarios.len()) as f64
+        );
+        timings.push(dt);
+        results.push(r);
+    }
+    Ok((results, timings))
+}
+
+/// `tuned_<mode>.yaml` for every stage (and the old names `pd_gains.yaml`,
+/// `fuzzy_pd_gains.yaml`), with their provenance.
+fn write_gain_files(out: &Path, settings: &TuneSettings, results: &[StageResult], timings: &[f64]) -> Result<()> {
+    for (r, dt) in results.iter().zip(timings) {
+        let set = GainSet {
+            gains: r.gains,
+            scheduler: settings.scheduler,
+            provenance: provenance(settings, r, *dt),
+        };
+        let mode = r.stage.mode_name();
+        let mut files = vec![format!("tuned_{mode}.yaml")];
+        if matches!(r.stage, Stage::Pd | Stage::FuzzyPd) {
+            files.push(format!("{mode}_gains.yaml"));
+        }
+        for file in files {
+            let header = format!(
+                "Gains tuned by rpp_tune (preset `{}`, seed {}), stage {:?}.\nLoad with: rpp_controller --ros-args --params-file {file}",
+                settings.preset, settings.pso.seed, r.stage
+            );
+            write(&out.join(&file), &set.to_yaml("rpp_controller", &header))?;
+        }
+    }
+    Ok(())
+}
+
+/// `report.json`: the settings, every stage's gains, cost and metrics, the nominal metrics
+/// of the winners and of the paper's Tables 3 and 5 (`paper`), and the timings.
+fn report_json(
+    settings: &TuneSettings,
+    results: &[StageResult],
+    nominal: &[(Trace, EpisodeMetrics)],
+    timings: &[f64],
+    paper: (&EpisodeMetrics, &EpisodeMetrics),
+    plot_s: f64,
+) -> serde_json::Value {
+    let mut stages_js = serde_json::Map::new();
+    let mut nominal_js = serde_json::Map::new();
+    let mut timing_js = serde_json::Map::new();
+    for ((r, (_, m)), dt) in results.iter().zip(nominal).zip(timings) {
+        let mode = r.stage.mode_name();
+        stages_js.insert(
+            mode.into(),
+            json!({ "gains": r.gains, "cost": r.cost, "x": r.pso.best_x, "variables": r.stage.variable_names(), "evaluations": r.pso.evaluations, "stop": r.pso.stop, "scenario_metrics": r.metrics }),
+        );
+        nominal_js.insert(mode.into(), json!(m));
+        timing_js.insert(format!("{mode}_stage"), json!(dt));
+    }
+    nominal_js.insert("paper_table3_pd".into(), json!(paper.0));
+    nominal_js.insert("paper_table5_fuzzy_pd".into(), json!(paper.1));
+    timing_js.insert("tuning_total".into(), json!(timings.iter().sum::<f64>()));
+    timing_js.insert("plots".into(), json!(plot_s));
+    json!({
+        "settings": settings,
+        "objective": describe_objective(&settings.objective),
+        "controllers": results.iter().map(|r| r.stage.mode_name()).collect::<Vec<_>>(),
+        "stages": stages_js,
+        "nominal_metrics": nominal_js,
+        "paper_table5": { "iae_theta1": 43.89, "iae_d2": 0.11, "iae_d3": 1.25 },
+        "timing_s": timing_js,
+    })
 }
 
 /// Every tuned mode's nominal metrics and objective.
