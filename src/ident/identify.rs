@@ -182,6 +182,88 @@ fn finish(
     })
 }
 
+/// Samples left out of the fit: within `w` samples of an effort at its limit (counted per
+/// joint in `sat_per_joint`) or a position at an end stop — there the plant did not feel
+/// what was commanded.
+fn excluded_samples(seg: &Segment, cfg: &IdentifyConfig, w: usize, sat_per_joint: &mut [usize; 3]) -> Vec<bool> {
+    let n = seg.q.len();
+    let mut excluded = vec![false; n];
+    for k in 0..n {
+        let mut out = false;
+        for (j, sat) in sat_per_joint.iter_mut().enumerate() {
+            if seg.tau[k][j].abs() >= cfg.effort_max[j] * (1.0 - 1e-9) {
+                *sat += 1;
+                out = true;
+            }
+            let tol = 1e-9 * (cfg.position_max[j] - cfg.position_min[j]);
+            if seg.q[k][j] <= cfg.position_min[j] + tol || seg.q[k][j] >= cfg.position_max[j] - tol {
+                out = true;
+            }
+        }
+        if out {
+            for e in excluded.iter_mut().take((k + w + 1).min(n)).skip(k.saturating_sub(w)) {
+                *e = true;
+            }
+        }
+    }
+    excluded
+}
+
+/// One column of samples per joint.
+type Columns3 = [Vec<f64>; 3];
+
+/// Per joint: q and q̇ through the derivative low-pass `der_lp` (zero phase; none: as
+/// recorded), and q̈ = d(q̇)/dt of the filtered q̇ (rad, m; /s; /s²).
+fn smoothed_states(seg: &Segment, der_lp: Option<&ZeroPhaseLowPass>, dt: f64) -> (Columns3, Columns3, Columns3) {
+    let n = seg.q.len();
+    let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n).map(f).collect() };
+    let mut q = [vec![], vec![], vec![]];
+    let mut qd = [vec![], vec![], vec![]];
+    let mut qdd = [vec![], vec![], vec![]];
+    for j in 0..3 {
+        let (qj, qdj) = (col(&|k| seg.q[k][j]), col(&|k| seg.qd[k][j]));
+        let (qf, qdf) = match der_lp {
+            Some(lp) => (lp.apply(&qj), lp.apply(&qdj)),
+            None => (qj, qdj),
+        };
+        qdd[j] = derivative(&qdf, dt);
+        q[j] = qf;
+        qd[j] = qdf;
+    }
+    (q, qd, qdd)
+}
+
+/// The regressor Y (3 × `N_ID` entries, row-major) and τ as columns over t_k, k = 1..n−1 (τ
+/// as the mean of the two holds around t_k, so k − 1 is needed), each through the fit
+/// low-pass `fit_lp` when there is one (an all-zero column stays as it is).
+fn regressor_columns(
+    seg: &Segment,
+    cfg: &IdentifyConfig,
+    (q, qd, qdd): (&Columns3, &Columns3, &Columns3),
+    fit_lp: Option<&ZeroPhaseLowPass>,
+) -> Vec<Vec<f64>> {
+    let n = seg.q.len();
+    let mut cols: Vec<Vec<f64>> = (0..3 * N_ID + 3).map(|_| Vec::with_capacity(n - 1)).collect();
+    for k in 1..n {
+        let v = |a: &Columns3| Vector3::new(a[0][k], a[1][k], a[2][k]);
+        let y = id_regressor(&v(q), &v(qd), &v(qdd), cfg.g, &cfg.epsilon);
+        for r in 0..3 {
+            for c in 0..N_ID {
+                cols[r * N_ID + c].push(y[(r, c)]);
+            }
+            cols[3 * N_ID + r].push(0.5 * (seg.tau[k - 1][r] + seg.tau[k][r]));
+        }
+    }
+    if let Some(lp) = fit_lp {
+        for c in cols.iter_mut() {
+            if c.iter().any(|v| *v != 0.0) {
+                *c = lp.apply(c);
+            }
+        }
+    }
+    cols
+}
+
 /// Identify from recorded segments (see the module doc).
 pub fn identify(segments: &[Segment], cfg: &IdentifyConfig) -> Result<Identification, IdentError> {
     let fs = cfg.rate_hz;
@@ -213,60 +295,11 @@ pub fn identify(segments: &[Segment], cfg: &IdentifyConfig) -> Result<Identifica
             continue;
         }
         // saturation: the plant got less than the command around these samples
-        let mut excluded = vec![false; n];
         let w = if filtering { (fs / fc).ceil() as usize } else { 1 };
-        for k in 0..n {
-            let mut out = false;
-            for (j, sat) in sat_per_joint.iter_mut().enumerate() {
-                if seg.tau[k][j].abs() >= cfg.effort_max[j] * (1.0 - 1e-9) {
-                    *sat += 1;
-                    out = true;
-                }
-                let tol = 1e-9 * (cfg.position_max[j] - cfg.position_min[j]);
-                if seg.q[k][j] <= cfg.position_min[j] + tol || seg.q[k][j] >= cfg.position_max[j] - tol {
-                    out = true;
-                }
-            }
-            if out {
-                for e in excluded.iter_mut().take((k + w + 1).min(n)).skip(k.saturating_sub(w)) {
-                    *e = true;
-                }
-            }
-        }
-        let col = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..n).map(f).collect() };
-        let mut q = [vec![], vec![], vec![]];
-        let mut qd = [vec![], vec![], vec![]];
-        let mut qdd = [vec![], vec![], vec![]];
-        for j in 0..3 {
-            let (qj, qdj) = (col(&|k| seg.q[k][j]), col(&|k| seg.qd[k][j]));
-            let (qf, qdf) = match &der_lp {
-                Some(lp) => (lp.apply(&qj), lp.apply(&qdj)),
-                None => (qj, qdj),
-            };
-            qdd[j] = derivative(&qdf, dt);
-            q[j] = qf;
-            qd[j] = qdf;
-        }
-        // Y (33 entries) and τ at t_k, k = 1..n−1 (τ's hold mean needs k − 1)
+        let excluded = excluded_samples(seg, cfg, w, &mut sat_per_joint);
+        let (q, qd, qdd) = smoothed_states(seg, der_lp.as_ref(), dt);
         let m = n - 1;
-        let mut cols: Vec<Vec<f64>> = (0..3 * N_ID + 3).map(|_| Vec::with_capacity(m)).collect();
-        for k in 1..n {
-            let v = |a: &[Vec<f64>; 3]| Vector3::new(a[0][k], a[1][k], a[2][k]);
-            let y = id_regressor(&v(&q), &v(&qd), &v(&qdd), cfg.g, &cfg.epsilon);
-            for r in 0..3 {
-                for c in 0..N_ID {
-                    cols[r * N_ID + c].push(y[(r, c)]);
-                }
-                cols[3 * N_ID + r].push(0.5 * (seg.tau[k - 1][r] + seg.tau[k][r]));
-            }
-        }
-        if let Some(lp) = &fit_lp {
-            for c in cols.iter_mut() {
-                if c.iter().any(|v| *v != 0.0) {
-                    *c = lp.apply(c);
-                }
-            }
-        }
+        let cols = regressor_columns(seg, cfg, (&q, &qd, &qdd), fit_lp.as_ref());
         #[allow(clippy::needless_range_loop)]
         for i in trim..m.saturating_sub(trim) {
             let k = i + 1;
