@@ -306,52 +306,7 @@ impl GainSet {
             }
             None => return Err(param_err(file, "mode", "missing (pd or fuzzy_pd)")),
         };
-        let gains = match mode.as_str() {
-            "pd" => Gains::Pd(PdGains {
-                kp: req3(file, params, "pd.kp", "pd")?,
-                kd: req3(file, params, "pd.kd", "pd")?,
-            }),
-            "fuzzy_pd" => Gains::FuzzyPd(FuzzyPdGains {
-                kp_base: req3(file, params, "fuzzy_pd.kp_base", "fuzzy_pd")?,
-                kp_reg: req3(file, params, "fuzzy_pd.kp_reg", "fuzzy_pd")?,
-                kd_base: req3(file, params, "fuzzy_pd.kd_base", "fuzzy_pd")?,
-                kd_reg: req3(file, params, "fuzzy_pd.kd_reg", "fuzzy_pd")?,
-            }),
-            "fuzzy_pid" => Gains::FuzzyPid(FuzzyPidGains {
-                pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "fuzzy_pid")?,
-                ki: req3(file, params, "fuzzy_pid.ki", "fuzzy_pid")?,
-                integral_limit: req3(file, params, "fuzzy_pid.integral_limit", "fuzzy_pid")?,
-            }),
-            "robust" => Gains::Robust(RobustGains {
-                pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "robust")?,
-                robust: RobustParams {
-                    lambda: req3(file, params, "robust.lambda", "robust")?,
-                    boundary_layer: req3(file, params, "robust.boundary_layer", "robust")?,
-                    margin: vec3(file, params, "robust.margin")?.unwrap_or_else(Vector3::zeros),
-                    bounds: ThetaBounds {
-                        lower: vec_theta(file, params, "robust.theta_min", "robust")?,
-                        upper: vec_theta(file, params, "robust.theta_max", "robust")?,
-                    },
-                },
-            }),
-            "adaptive" => Gains::Adaptive(AdaptiveGains {
-                lambda: req3(file, params, "adaptive.lambda", "adaptive")?,
-                kd: req3(file, params, "adaptive.kd", "adaptive")?,
-                gamma: vec_theta(file, params, "adaptive.gamma", "adaptive")?,
-                bounds: ThetaBounds {
-                    lower: vec_theta(file, params, "adaptive.theta_min", "adaptive")?,
-                    upper: vec_theta(file, params, "adaptive.theta_max", "adaptive")?,
-                },
-            }),
-            "fuzzy_direct" => Gains::FuzzyDirect(fuzzy_pd_gains(file, params, "fuzzy_direct", "fuzzy_direct")?),
-            other => {
-                return Err(param_err(
-                    file,
-                    "mode",
-                    format!("unknown mode `{other}` (pd, fuzzy_pd, fuzzy_pid, robust, adaptive or fuzzy_direct)"),
-                ))
-            }
-        };
+        let gains = gains_of_mode(&mode, params, file)?;
         gains.validate().map_err(|p| {
             let name = p.split(['[', ' ']).next().unwrap_or("").to_string();
             let name = match gains {
@@ -362,57 +317,10 @@ impl GainSet {
             };
             param_err(file, &name, p)
         })?;
-        let mut scheduler = SchedulerConfig::default();
-        if let Some(v) = vec3(file, params, "fuzzy.error_scale")? {
-            scheduler.error_scale = v;
-        }
-        if let Some(v) = vec3(file, params, "fuzzy.rate_scale")? {
-            scheduler.rate_scale = v;
-        }
-        if let Some(v) = scalar(file, params, "fuzzy.width")? {
-            scheduler.width = v;
-        }
-        if let Some(v) = scalar(file, params, "fuzzy.outer")? {
-            scheduler.outer = v;
-        }
-        if let Some(v) = scalar(file, params, "fuzzy.centre")? {
-            scheduler.centre = v;
-        }
-        match params.get("fuzzy.dw2_input") {
-            None => {}
-            Some(ParamValue::String(s)) if s == "error" => scheduler.dw2_input = Dw2Input::Error,
-            Some(ParamValue::String(s)) if s == "error_rate" => scheduler.dw2_input = Dw2Input::ErrorRate,
-            Some(other) => {
-                return Err(param_err(
-                    file,
-                    "fuzzy.dw2_input",
-                    format!("must be `error` or `error_rate`, got {other:?}"),
-                ))
-            }
-        }
-        scheduler.validate().map_err(|p| {
-            let name = p.split([' ', '[']).next().unwrap_or("").to_string();
-            param_err(file, &format!("fuzzy.{name}"), p)
-        })?;
-        let provenance = params
-            .iter()
-            .filter_map(|(k, v)| {
-                k.strip_prefix("provenance.").map(|name| {
-                    let text = match v {
-                        ParamValue::String(s) => s.clone(),
-                        ParamValue::Double(d) => format!("{d:?}"),
-                        ParamValue::Integer(i) => i.to_string(),
-                        ParamValue::Bool(b) => b.to_string(),
-                        other => format!("{other:?}"),
-                    };
-                    (name.to_string(), text)
-                })
-            })
-            .collect();
         Ok(Self {
             gains,
-            scheduler,
-            provenance,
+            scheduler: scheduler_of(params, file)?,
+            provenance: provenance_of(params),
         })
     }
 
@@ -522,4 +430,114 @@ impl GainSet {
         }
         s
     }
+}
+
+/// The gains of `mode` from the flat parameter map (each value required where the mode
+/// needs it; `file` names the source in errors).
+fn gains_of_mode(mode: &str, params: &ParamMap, file: &str) -> Result<Gains, GainFileError> {
+    match mode {
+        "pd" => Ok(Gains::Pd(PdGains {
+            kp: req3(file, params, "pd.kp", "pd")?,
+            kd: req3(file, params, "pd.kd", "pd")?,
+        })),
+        "fuzzy_pd" => Ok(Gains::FuzzyPd(FuzzyPdGains {
+            kp_base: req3(file, params, "fuzzy_pd.kp_base", "fuzzy_pd")?,
+            kp_reg: req3(file, params, "fuzzy_pd.kp_reg", "fuzzy_pd")?,
+            kd_base: req3(file, params, "fuzzy_pd.kd_base", "fuzzy_pd")?,
+            kd_reg: req3(file, params, "fuzzy_pd.kd_reg", "fuzzy_pd")?,
+        })),
+        "fuzzy_pid" => Ok(Gains::FuzzyPid(FuzzyPidGains {
+            pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "fuzzy_pid")?,
+            ki: req3(file, params, "fuzzy_pid.ki", "fuzzy_pid")?,
+            integral_limit: req3(file, params, "fuzzy_pid.integral_limit", "fuzzy_pid")?,
+        })),
+        "robust" => Ok(Gains::Robust(RobustGains {
+            pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "robust")?,
+            robust: RobustParams {
+                lambda: req3(file, params, "robust.lambda", "robust")?,
+                boundary_layer: req3(file, params, "robust.boundary_layer", "robust")?,
+                margin: vec3(file, params, "robust.margin")?.unwrap_or_else(Vector3::zeros),
+                bounds: ThetaBounds {
+                    lower: vec_theta(file, params, "robust.theta_min", "robust")?,
+                    upper: vec_theta(file, params, "robust.theta_max", "robust")?,
+                },
+            },
+        })),
+        "adaptive" => Ok(Gains::Adaptive(AdaptiveGains {
+            lambda: req3(file, params, "adaptive.lambda", "adaptive")?,
+            kd: req3(file, params, "adaptive.kd", "adaptive")?,
+            gamma: vec_theta(file, params, "adaptive.gamma", "adaptive")?,
+            bounds: ThetaBounds {
+                lower: vec_theta(file, params, "adaptive.theta_min", "adaptive")?,
+                upper: vec_theta(file, params, "adaptive.theta_max", "adaptive")?,
+            },
+        })),
+        "fuzzy_direct" => Ok(Gains::FuzzyDirect(fuzzy_pd_gains(
+            file,
+            params,
+            "fuzzy_direct",
+            "fuzzy_direct",
+        )?)),
+        other => Err(param_err(
+            file,
+            "mode",
+            format!("unknown mode `{other}` (pd, fuzzy_pd, fuzzy_pid, robust, adaptive or fuzzy_direct)"),
+        )),
+    }
+}
+
+/// The scheduler's `fuzzy.*` settings over the defaults, validated.
+fn scheduler_of(params: &ParamMap, file: &str) -> Result<SchedulerConfig, GainFileError> {
+    let mut scheduler = SchedulerConfig::default();
+    if let Some(v) = vec3(file, params, "fuzzy.error_scale")? {
+        scheduler.error_scale = v;
+    }
+    if let Some(v) = vec3(file, params, "fuzzy.rate_scale")? {
+        scheduler.rate_scale = v;
+    }
+    if let Some(v) = scalar(file, params, "fuzzy.width")? {
+        scheduler.width = v;
+    }
+    if let Some(v) = scalar(file, params, "fuzzy.outer")? {
+        scheduler.outer = v;
+    }
+    if let Some(v) = scalar(file, params, "fuzzy.centre")? {
+        scheduler.centre = v;
+    }
+    match params.get("fuzzy.dw2_input") {
+        None => {}
+        Some(ParamValue::String(s)) if s == "error" => scheduler.dw2_input = Dw2Input::Error,
+        Some(ParamValue::String(s)) if s == "error_rate" => scheduler.dw2_input = Dw2Input::ErrorRate,
+        Some(other) => {
+            return Err(param_err(
+                file,
+                "fuzzy.dw2_input",
+                format!("must be `error` or `error_rate`, got {other:?}"),
+            ))
+        }
+    }
+    scheduler.validate().map_err(|p| {
+        let name = p.split([' ', '[']).next().unwrap_or("").to_string();
+        param_err(file, &format!("fuzzy.{name}"), p)
+    })?;
+    Ok(scheduler)
+}
+
+/// `provenance.*` entries, as text.
+fn provenance_of(params: &ParamMap) -> BTreeMap<String, String> {
+    params
+        .iter()
+        .filter_map(|(k, v)| {
+            k.strip_prefix("provenance.").map(|name| {
+                let text = match v {
+                    ParamValue::String(s) => s.clone(),
+                    ParamValue::Double(d) => format!("{d:?}"),
+                    ParamValue::Integer(i) => i.to_string(),
+                    ParamValue::Bool(b) => b.to_string(),
+                    other => format!("{other:?}"),
+                };
+                (name.to_string(), text)
+            })
+        })
+        .collect()
 }
