@@ -493,6 +493,84 @@ fn channel_body(c: &ChannelRec) -> Vec<u8> {
     b
 }
 
+/// Message Index records for `chunk` (one per channel, entries in log-time order), appended
+/// to `out` (which starts at file offset `base`); the chunk's index offsets and length are
+/// set to them.
+fn index_chunk(chunk: &mut ChunkInfo, out: &mut Vec<u8>, base: u64) {
+    let pos = |out: &Vec<u8>| base + out.len() as u64;
+    let start = pos(out);
+    let mut per_channel: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
+    for m in &chunk.messages {
+        per_channel
+            .entry(m.channel_id)
+            .or_default()
+            .push((m.log_time, m.offset_in_chunk));
+    }
+    chunk.index_offsets.clear();
+    for (ch, mut entries) in per_channel {
+        entries.sort_by_key(|e| e.0);
+        chunk.index_offsets.insert(ch, pos(out));
+        let mut b = Vec::new();
+        put_u16(&mut b, ch);
+        put_u32(&mut b, (entries.len() * 16) as u32);
+        for (t, o) in entries {
+            put_u64(&mut b, t);
+            put_u64(&mut b, o);
+        }
+        record(out, op::MESSAGE_INDEX, &b);
+    }
+    chunk.index_length = pos(out) - start;
+}
+
+/// The Statistics record's body: counts, the time range, messages per channel.
+fn statistics_body(scan: &ScannedFile, metadata_count: usize, chunk_count: usize) -> Vec<u8> {
+    let counts = scan.channel_counts();
+    let (t0, t1) = scan.time_range().unwrap_or((0, 0));
+    let mut st = Vec::new();
+    put_u64(&mut st, scan.message_count());
+    put_u16(&mut st, scan.schemas.len() as u16);
+    put_u32(&mut st, scan.channels.len() as u32);
+    put_u32(&mut st, 0); // attachments
+    put_u32(&mut st, metadata_count as u32);
+    put_u32(&mut st, chunk_count as u32);
+    put_u64(&mut st, t0);
+    put_u64(&mut st, t1);
+    put_u32(&mut st, (counts.len() * 10) as u32);
+    for (ch, n) in &counts {
+        put_u16(&mut st, *ch);
+        put_u64(&mut st, *n);
+    }
+    st
+}
+
+/// A Chunk Index record's body.
+fn chunk_index_body(c: &ChunkInfo) -> Vec<u8> {
+    let mut b = Vec::new();
+    put_u64(&mut b, c.message_start_time);
+    put_u64(&mut b, c.message_end_time);
+    put_u64(&mut b, c.offset);
+    put_u64(&mut b, c.length);
+    put_u32(&mut b, (c.index_offsets.len() * 10) as u32);
+    for (ch, o) in &c.index_offsets {
+        put_u16(&mut b, *ch);
+        put_u64(&mut b, *o);
+    }
+    put_u64(&mut b, c.index_length);
+    put_str(&mut b, &c.compression);
+    put_u64(&mut b, c.compressed_size);
+    put_u64(&mut b, c.uncompressed_size);
+    b
+}
+
+/// A Metadata Index record's body.
+fn metadata_index_body(m: &MetadataRec) -> Vec<u8> {
+    let mut b = Vec::new();
+    put_u64(&mut b, m.offset);
+    put_u64(&mut b, m.length);
+    put_str(&mut b, &m.name);
+    b
+}
+
 /// The bytes to append at [`ScannedFile::good_end`] to make the file a complete MCAP.
 /// `final_metadata`: Metadata records to add before DataEnd (e.g. the `rosbag2` one).
 pub fn repair_tail(scan: &ScannedFile, final_metadata: &[(String, BTreeMap<String, String>)]) -> Vec<u8> {
@@ -503,28 +581,7 @@ pub fn repair_tail(scan: &ScannedFile, final_metadata: &[(String, BTreeMap<Strin
     // Message Indexes for a last chunk that lacks them
     if let Some(last) = chunks.last_mut() {
         if !last.fully_indexed() {
-            let start = pos(&out);
-            let mut per_channel: BTreeMap<u16, Vec<(u64, u64)>> = BTreeMap::new();
-            for m in &last.messages {
-                per_channel
-                    .entry(m.channel_id)
-                    .or_default()
-                    .push((m.log_time, m.offset_in_chunk));
-            }
-            last.index_offsets.clear();
-            for (ch, mut entries) in per_channel {
-                entries.sort_by_key(|e| e.0);
-                last.index_offsets.insert(ch, pos(&out));
-                let mut b = Vec::new();
-                put_u16(&mut b, ch);
-                put_u32(&mut b, (entries.len() * 16) as u32);
-                for (t, o) in entries {
-                    put_u64(&mut b, t);
-                    put_u64(&mut b, o);
-                }
-                record(&mut out, op::MESSAGE_INDEX, &b);
-            }
-            last.index_length = pos(&out) - start;
+            index_chunk(last, &mut out, base);
         }
     }
     let mut metadata = scan.metadata.clone();
@@ -563,56 +620,17 @@ pub fn repair_tail(scan: &ScannedFile, final_metadata: &[(String, BTreeMap<Strin
         op::CHANNEL,
         scan.channels.values().map(channel_body).collect(),
     );
-    // Statistics
-    let counts = scan.channel_counts();
-    let (t0, t1) = scan.time_range().unwrap_or((0, 0));
-    let mut st = Vec::new();
-    put_u64(&mut st, scan.message_count());
-    put_u16(&mut st, scan.schemas.len() as u16);
-    put_u32(&mut st, scan.channels.len() as u32);
-    put_u32(&mut st, 0); // attachments
-    put_u32(&mut st, metadata.len() as u32);
-    put_u32(&mut st, chunks.len() as u32);
-    put_u64(&mut st, t0);
-    put_u64(&mut st, t1);
-    put_u32(&mut st, (counts.len() * 10) as u32);
-    for (ch, n) in &counts {
-        put_u16(&mut st, *ch);
-        put_u64(&mut st, *n);
-    }
-    group(&mut out, op::STATISTICS, vec![st]);
-    let chunk_bodies = chunks
-        .iter()
-        .map(|c| {
-            let mut b = Vec::new();
-            put_u64(&mut b, c.message_start_time);
-            put_u64(&mut b, c.message_end_time);
-            put_u64(&mut b, c.offset);
-            put_u64(&mut b, c.length);
-            put_u32(&mut b, (c.index_offsets.len() * 10) as u32);
-            for (ch, o) in &c.index_offsets {
-                put_u16(&mut b, *ch);
-                put_u64(&mut b, *o);
-            }
-            put_u64(&mut b, c.index_length);
-            put_str(&mut b, &c.compression);
-            put_u64(&mut b, c.compressed_size);
-            put_u64(&mut b, c.uncompressed_size);
-            b
-        })
-        .collect();
-    group(&mut out, op::CHUNK_INDEX, chunk_bodies);
-    let meta_bodies = metadata
-        .iter()
-        .map(|m| {
-            let mut b = Vec::new();
-            put_u64(&mut b, m.offset);
-            put_u64(&mut b, m.length);
-            put_str(&mut b, &m.name);
-            b
-        })
-        .collect();
-    group(&mut out, op::METADATA_INDEX, meta_bodies);
+    group(
+        &mut out,
+        op::STATISTICS,
+        vec![statistics_body(scan, metadata.len(), chunks.len())],
+    );
+    group(&mut out, op::CHUNK_INDEX, chunks.iter().map(chunk_index_body).collect());
+    group(
+        &mut out,
+        op::METADATA_INDEX,
+        metadata.iter().map(metadata_index_body).collect(),
+    );
     let summary_offset_start = pos(&out);
     for (opcode, start, len) in offsets.clone() {
         let mut b = vec![opcode];
