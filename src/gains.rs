@@ -440,12 +440,7 @@ fn gains_of_mode(mode: &str, params: &ParamMap, file: &str) -> Result<Gains, Gai
             kp: req3(file, params, "pd.kp", "pd")?,
             kd: req3(file, params, "pd.kd", "pd")?,
         })),
-        "fuzzy_pd" => Ok(Gains::FuzzyPd(FuzzyPdGains {
-            kp_base: req3(file, params, "fuzzy_pd.kp_base", "fuzzy_pd")?,
-            kp_reg: req3(file, params, "fuzzy_pd.kp_reg", "fuzzy_pd")?,
-            kd_base: req3(file, params, "fuzzy_pd.kd_base", "fuzzy_pd")?,
-            kd_reg: req3(file, params, "fuzzy_pd.kd_reg", "fuzzy_pd")?,
-        })),
+        "fuzzy_pd" => Ok(Gains::FuzzyPd(fuzzy_pd_gains(file, params, "fuzzy_pd", "fuzzy_pd")?)),
         "fuzzy_pid" => Ok(Gains::FuzzyPid(FuzzyPidGains {
             pd: fuzzy_pd_gains(file, params, "fuzzy_pd", "fuzzy_pid")?,
             ki: req3(file, params, "fuzzy_pid.ki", "fuzzy_pid")?,
