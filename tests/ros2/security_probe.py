@@ -15,18 +15,25 @@ by pytest itself). Prints one JSON object, exit 0 when it ran (the test judges i
         it as a goal, set the controller's ``mode`` to ``pd``; reports what each attempt got
         (an exception when creating the endpoint, matched peers, accepted, a response)
 
-``--repeat N``: the same N times, each time with a fresh participant (rclpy initialised and
-shut down again: a new GUID, new handshakes with every node); prints
+``--repeat N``: the same N times, each time with a fresh participant in a fresh process (this
+script again, ``--one``: a new GUID, new handshakes with every node); prints
 ``{"mode": …, "runs": [one object per time]}``. ``--attempts K`` (observe, operate): a time
 that did not succeed (``succeeded``) is tried again with another fresh participant, up to K
 participants; its object is the last one's, with ``"tries"`` and the failed ones' objects in
-``"failed"``.
+``"failed"``. A participant whose process ended without a result (a crash) gives
+``{"node": "crashed: <how it ended>", "stderr": <its tail>}`` (with Python's faulthandler on).
+
+Why a process each: Cyclone DDS with DDS Security in one process that initialises and shuts
+down rclpy again and again grew to 10 GB over a few times, and crashed (SIGSEGV inside
+``libddsc``, 2 of ~400 participants, 2026-12-24) — a fault of that pattern, not of the peers.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -214,12 +221,32 @@ def succeeded(mode: str, out: dict) -> bool:
     return True
 
 
+def run_child(a) -> dict:
+    """One participant in a fresh process (``--one``), its result; its log passed through to
+    stderr. Bounded: it is killed after what its mode can wait, plus a minute."""
+    with tempfile.TemporaryDirectory(prefix="rpp_probe_") as d:
+        res = Path(d) / "one.json"
+        cmd = [sys.executable, "-X", "faulthandler", str(Path(__file__).resolve()), *sys.argv[1:],
+               "--one", "--result", str(res)]
+        limit = 8 * a.timeout + 8 * a.seconds + 60
+        try:
+            p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, timeout=limit)
+            ended, err = (f"exit {p.returncode}" if p.returncode >= 0 else f"signal {-p.returncode}"), p.stderr
+        except subprocess.TimeoutExpired as e:
+            ended = f"timed out after {limit:.0f} s"
+            err = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
+        sys.stderr.write(err)
+        if res.exists():
+            return json.loads(res.read_text())
+        return {"mode": a.mode, "node": f"crashed: {ended}", "stderr": err[-3000:]}
+
+
 def run_tries(a) -> dict:
-    """One time: up to --attempts fresh participants until one succeeds."""
+    """One time: up to --attempts fresh participants (a process each) until one succeeds."""
     failed = []
     t0 = time.monotonic()
     for k in range(max(1, a.attempts)):
-        out = run_once(a)
+        out = run_child(a)
         out["seconds"] = round(time.monotonic() - t0, 2)
         if succeeded(a.mode, out) or k + 1 == max(1, a.attempts):
             break
@@ -238,8 +265,9 @@ def main() -> int:
     ap.add_argument("--attempts", type=int, default=1, help="participants per time until it succeeds")
     ap.add_argument("--result", type=Path, help="also write the result (JSON) here: the DDS libraries "
                     "log to the same stdout, and a line of theirs can share the result's line")
+    ap.add_argument("--one", action="store_true", help="(internal) one participant, whatever --repeat says")
     a = ap.parse_args()
-    if a.repeat == 1 and a.attempts == 1:
+    if a.one or (a.repeat == 1 and a.attempts == 1):
         _emit(run_once(a), a.result)
         return 0
     runs = []

@@ -259,10 +259,14 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         t_attack = time.monotonic() - t0
         for who, (r, res) in got.items():
             runs = res.get("runs", [])
-            assert len(runs) == REPEATS, (who, r.describe())
+            # (how it ended and the stderr's end first: CI's report folds long lines)
+            assert len(runs) == REPEATS, (who, r.rc, r.stderr[-1500:])
+            crashed = [(i, a["node"], a.get("stderr", "")[-1500:]) for i, a in enumerate(runs)
+                       if str(a.get("node", "")).startswith("crashed")]
+            assert not crashed, (who, crashed)
             for i, a in enumerate(runs):
                 if who == "observer":       # its permissions refuse the endpoints when they are created
-                    assert all(a[k].startswith("refused") for k in ("topic", "goal", "param")), (who, i, a)
+                    assert all(str(a.get(k)).startswith("refused") for k in ("topic", "goal", "param")), (who, i, a)
                 else:                       # nothing of ours is visible to it
                     assert a.get("node") == "created", (who, i, a)
                     assert not a.get("topic_matched") and not a.get("server") and not a.get("param_service"), (who, i, a)
