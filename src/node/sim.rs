@@ -4,7 +4,6 @@
 //! command answering its last state has arrived, so a closed loop over the bus
 //! reproduces the offline episode sample for sample.
 
-use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering::Relaxed};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -120,7 +119,14 @@ struct PlantLoop {
     names: Vec<String>,
     period_ns: i64,
     noise: Option<Noise>,
+    /// Wall clock (and simulated time without lockstep): the command subscription, taken
+    /// by this thread at each period ([`PlantLoop::take_commands`]), with its refusals'
+    /// log throttle. `None` in lockstep, where the I/O loop takes each command.
+    commands: Option<(CommandSubscription, LogThrottle)>,
 }
+
+/// The most commands one period takes from the reader (a burst beyond it waits a period).
+const COMMANDS_PER_PERIOD: usize = 64;
 
 impl PlantLoop {
     fn new(shared: Arc<Shared>, p: SimParams, pubs: SimPubs) -> Self {
@@ -134,6 +140,37 @@ impl PlantLoop {
             rules: PlantRules::new(&p),
             p,
             pubs,
+            commands: None,
+        }
+    }
+
+    /// Every command waiting in the reader, each decoded and admitted as the I/O loop
+    /// would ([`decode_command`], [`admit_command`]); the valid ones into `shared.command`
+    /// (the newest wins). No thread is woken for a command: the reader's data-available
+    /// notification has no poller, and the plant reads at its own period anyway (a command
+    /// that arrives just after a period's read is applied from the next one, as before,
+    /// when the I/O thread stored it between the plant's reads). Its receive time is the
+    /// read (≤ one period late: the command timeout is 0.25 s by default).
+    fn take_commands(&mut self) {
+        let Some((sub, throttle)) = self.commands.as_mut() else {
+            return;
+        };
+        for _ in 0..COMMANDS_PER_PERIOD {
+            let input = match sub {
+                CommandSubscription::JointState(s) => match s.take() {
+                    Ok(None) => break,
+                    Ok(Some(m)) => Input::JointState(Ok(m)),
+                    Err(e) => Input::JointState(Err(e)),
+                },
+                CommandSubscription::Array(s) => match s.take() {
+                    Ok(None) => break,
+                    Ok(Some(m)) => Input::Array(Ok(m)),
+                    Err(e) => Input::Array(Err(e)),
+                },
+            };
+            if let Some(c) = admit_command(&self.shared, throttle, decode_command(input, &self.p)) {
+                self.shared.command.write(c);
+            }
         }
     }
 
@@ -172,6 +209,7 @@ impl PlantLoop {
         let mut last: Option<CommandSample> = None;
         while !self.shared.shutdown.load(Relaxed) {
             sleep_until_ns(next);
+            self.take_commands();
             let now = now_ns();
             // after a stall, do not replay the missed periods back to back with old commands
             let late = now - next;
@@ -398,8 +436,9 @@ fn build_node(ctx: &Context, start: &NodeStart<SimParams>) -> Result<(Node, Node
 
 /// The sim's subscriptions and diagnostics (the loop thread's publishers are [`SimPubs`]).
 struct Topics {
-    /// `joint_commands` as `sensor_msgs/JointState` or `std_msgs/Float64MultiArray`.
-    commands: CommandSubscription,
+    /// `joint_commands` as `sensor_msgs/JointState` or `std_msgs/Float64MultiArray`: the I/O
+    /// loop's in lockstep; taken by the plant thread otherwise ([`start_thread`]).
+    commands: Option<CommandSubscription>,
     diagnostics: ros2_client::Publisher<DiagnosticArray>,
     /// Kept alive: `robot_description` (transient local) when `publish_tf`.
     _description: Option<ros2_client::Publisher<StringMsg>>,
@@ -409,8 +448,8 @@ struct Topics {
 /// loop's input stream).
 #[derive(Clone)]
 enum CommandSubscription {
-    JointState(Rc<Subscription<JointState>>),
-    Array(Rc<Subscription<Float64MultiArray>>),
+    JointState(Arc<Subscription<JointState>>),
+    Array(Arc<Subscription<Float64MultiArray>>),
 }
 
 /// Step 3: every topic, with the QoS each needs.
@@ -422,8 +461,10 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
     let cmd_qos = qos_stream_subscription(10);
     let cmd = resolve("joint_commands");
     let commands = match p.command_interface {
-        CommandInterface::JointState => CommandSubscription::JointState(Rc::new(subscription(node, &cmd, &cmd_qos)?)),
-        CommandInterface::Float64MultiArray => CommandSubscription::Array(Rc::new(subscription(node, &cmd, &cmd_qos)?)),
+        CommandInterface::JointState => CommandSubscription::JointState(Arc::new(subscription(node, &cmd, &cmd_qos)?)),
+        CommandInterface::Float64MultiArray => {
+            CommandSubscription::Array(Arc::new(subscription(node, &cmd, &cmd_qos)?))
+        }
     };
     let clock = if p.use_sim_time {
         Some(publisher::<Clock>(node, "/clock", &qos_publisher(1))?)
@@ -442,7 +483,7 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
         tf,
     };
     let topics = Topics {
-        commands,
+        commands: Some(commands),
         diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,
         _description: description,
     };
@@ -465,11 +506,18 @@ fn create_tf(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(TfPub, ro
 
 /// Step 4: the plant loop's thread (wall clock, or simulated time without lockstep), or in
 /// lockstep the plant the I/O thread steps per command.
-fn start_thread(shared: &Arc<Shared>, p: &SimParams, pubs: SimPubs) -> Result<PlantRun> {
-    let pl = PlantLoop::new(shared.clone(), p.clone(), pubs);
+fn start_thread(
+    shared: &Arc<Shared>,
+    p: &SimParams,
+    pubs: SimPubs,
+    commands: &mut Option<CommandSubscription>,
+) -> Result<PlantRun> {
+    let mut pl = PlantLoop::new(shared.clone(), p.clone(), pubs);
     if p.use_sim_time && p.lockstep {
         return Ok(PlantRun::Lockstep(Box::new(Lockstep::start(pl))));
     }
+    // the plant thread takes its own commands: one wake-up fewer per command
+    pl.commands = commands.take().map(|c| (c, LogThrottle::new(1.0)));
     // wall clock: the plant loop at `realtime.priority` (0: the default scheduler, also when
     // the I/O thread's was inherited); in simulated time the default scheduler
     let priority = if p.use_sim_time { 0 } else { p.realtime_priority };
@@ -518,33 +566,51 @@ struct Io {
     generation: u64,
 }
 
-impl Io {
-    /// A validated command to the loop (ignored and counted while inactive); a refusal
-    /// counted (an undecodable message like a refused command, so `/diagnostics` shows
-    /// it) and logged at most once a second.
-    fn on_command(&mut self, r: Result<CommandSample, String>) {
-        match r {
-            Ok(_) if !self.shared.active.load(Relaxed) => {
-                self.shared.ignored_inactive.fetch_add(1, Relaxed);
-            }
-            Ok(c) => match self.lockstep.as_mut() {
-                Some(l) => l.on_command(c),
-                None => {
-                    self.shared.command.write(c);
-                }
-            },
-            Err(e) => self.refuse(e),
+/// One taken `joint_commands` message as a command for the configured joints, or why not
+/// (an undecodable message is refused like an invalid one). Received now.
+fn decode_command(input: Input, p: &SimParams) -> Result<CommandSample, String> {
+    let undecodable = |e| Err(format!("joint_commands: undecodable message: {e:?}"));
+    match input {
+        Input::JointState(Ok((msg, _))) => command_from_msg(&msg, &p.joint_names, now_ns()),
+        Input::Array(Ok((msg, _))) => {
+            let (sec, nsec) = wall_time();
+            let wall_ns = sec as i64 * 1_000_000_000 + nsec as i64;
+            command_from_array(&msg, &p.joint_names, &p.command_order, now_ns(), wall_ns)
+        }
+        Input::JointState(Err(e)) => undecodable(e),
+        Input::Array(Err(e)) => undecodable(e),
+    }
+}
+
+/// A decoded command for the plant, or `None`: ignored and counted while inactive; a
+/// refusal counted (so `/diagnostics` shows it) and logged at most once a second.
+fn admit_command(
+    shared: &Shared,
+    throttle: &mut LogThrottle,
+    r: Result<CommandSample, String>,
+) -> Option<CommandSample> {
+    match r {
+        Ok(_) if !shared.active.load(Relaxed) => {
+            shared.ignored_inactive.fetch_add(1, Relaxed);
+            None
+        }
+        Ok(c) => Some(c),
+        Err(e) => {
+            refuse(shared, throttle, e);
+            None
         }
     }
+}
 
-    fn refuse(&mut self, e: String) {
-        if let Some(skipped) = self.log_throttle.admit(&e, now_ns()) {
-            warn!("refused: {}", LogThrottle::line(&e, skipped));
-        }
-        self.shared.rejected.fetch_add(1, Relaxed);
-        if let Ok(mut g) = self.shared.last_rejection.lock() {
-            *g = e;
-        }
+/// A refused input (a command, a parameter change): logged at most once a second, counted,
+/// kept as the last rejection.
+fn refuse(shared: &Shared, throttle: &mut LogThrottle, e: String) {
+    if let Some(skipped) = throttle.admit(&e, now_ns()) {
+        warn!("refused: {}", LogThrottle::line(&e, skipped));
+    }
+    shared.rejected.fetch_add(1, Relaxed);
+    if let Ok(mut g) = shared.last_rejection.lock() {
+        *g = e;
     }
 }
 
@@ -571,8 +637,9 @@ impl ManagedNode for Io {
         self.generation
     }
 
+    /// Lockstep only: in wall clock the plant thread takes the commands itself.
     fn subscriptions(&self) -> Option<Subscriptions> {
-        self.running.as_ref().map(|r| r.topics.commands.clone())
+        self.running.as_ref().and_then(|r| r.topics.commands.clone())
     }
 
     /// One take per command (`async_take`), as the sim has always read them (a persistent
@@ -602,21 +669,15 @@ impl ManagedNode for Io {
         }
     }
 
-    /// A command validated as it arrives; a refusal (an undecodable message too) counted.
+    /// Lockstep: a command validated as it arrives steps the plant; a refusal (an
+    /// undecodable message too) counted.
     fn on_input(&mut self, _node: &Node, input: Input) {
-        let p = &self.start.params;
-        let undecodable = |e| Err(format!("joint_commands: undecodable message: {e:?}"));
-        let r = match input {
-            Input::JointState(Ok((msg, _))) => command_from_msg(&msg, &p.joint_names, now_ns()),
-            Input::Array(Ok((msg, _))) => {
-                let (sec, nsec) = wall_time();
-                let wall_ns = sec as i64 * 1_000_000_000 + nsec as i64;
-                command_from_array(&msg, &p.joint_names, &p.command_order, now_ns(), wall_ns)
+        let r = decode_command(input, &self.start.params);
+        if let Some(c) = admit_command(&self.shared, &mut self.log_throttle, r) {
+            if let Some(l) = self.lockstep.as_mut() {
+                l.on_command(c);
             }
-            Input::JointState(Err(e)) => undecodable(e),
-            Input::Array(Err(e)) => undecodable(e),
-        };
-        self.on_command(r);
+        }
     }
 
     fn node_params(&self) -> &NodeParams<SimParams> {
@@ -626,7 +687,7 @@ impl ManagedNode for Io {
     /// Every change is refused (read-only); the refusals count as refused inputs.
     fn on_param_event(&mut self, _node: &Node, event: ParamEvent<SimParams>) {
         if let ParamEvent::Refused(r) = event {
-            self.refuse(r);
+            refuse(&self.shared, &mut self.log_throttle, r);
         }
     }
 
@@ -646,10 +707,10 @@ impl Managed for Io {
     /// in lockstep; the plant thread otherwise), inactive: commands ignored.
     fn configure(&mut self, node: &mut Node) -> std::result::Result<(), String> {
         self.start.params = self.node_params.revalidate("model")?;
-        let (topics, pubs) = create_topics(node, &self.start).map_err(|e| format!("creating the topics: {e}"))?;
+        let (mut topics, pubs) = create_topics(node, &self.start).map_err(|e| format!("creating the topics: {e}"))?;
         self.shared.shutdown.store(false, Relaxed);
         self.shared.active.store(false, Relaxed);
-        let thread = match start_thread(&self.shared, &self.start.params, pubs)
+        let thread = match start_thread(&self.shared, &self.start.params, pubs, &mut topics.commands)
             .map_err(|e| format!("starting the plant: {e}"))?
         {
             PlantRun::Thread(h) => Some(h),

@@ -7,7 +7,10 @@
 * `realtime.io_priority:=0`: the loops keep theirs, every other thread the default scheduler;
 * `realtime.priority:=0`: every thread the default scheduler (also the loops, which would
   otherwise have inherited the I/O thread's);
-* `use_sim_time` (lockstep): no thread real-time.
+* `use_sim_time` (lockstep): no thread real-time;
+* the plant's commands wake no I/O thread: on the wall clock the plant thread takes them
+  from the reader at each period (the sim's main thread switches < 0.4× per command, from
+  /proc/PID/task/*/status, while ~1 000 commands/s are applied).
 
 Where SCHED_FIFO is not permitted the nodes say so and run on: then the warnings are asserted.
 
@@ -116,3 +119,50 @@ def test_simulated_time_has_no_real_time_threads(spawn, rust_bin):
         got = threads(proc.popen.pid)
         assert all((p, r) == (SCHED_OTHER, 0) for _, p, r in got.values()), got
         assert any(c.startswith("RustDDS") for c, _, _ in got.values()), got
+
+
+def switches(pid: int) -> dict:
+    """{tid: (comm, voluntary + involuntary context switches)} of a live process."""
+    out = {}
+    for t in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            lines = (t / "status").read_text().splitlines()
+        except OSError:
+            continue
+        f = dict(ln.split(":\t", 1) for ln in lines if ":\t" in ln)
+        out[int(t.name)] = (f["Name"].strip(), int(f["voluntary_ctxt_switches"]) + int(f["nonvoluntary_ctxt_switches"]))
+    return out
+
+
+def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_bin, local_bus):
+    """Wall clock: the plant thread takes the commands from the reader at each period, so the
+    sim's I/O thread (the main thread: services, lifecycle, diagnostics) is not woken per
+    command — it was, once per command, before (1 000+ wake-ups/s at 1 kHz). Counted over 3 s
+    of a closed loop while the controller sends ~1 000 commands/s that the plant applies (no
+    command timeout)."""
+    from node_util import Peer
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"diagnostics_period": 0.2, "state_publish_every": 100}),
+                 name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
+    peer = Peer(local_bus("plant_intake"))
+    peer.listen_diagnostics()
+    ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
+    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+    peer.spin(0.5)
+    d0, s0, t0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag), time.monotonic()
+    sw0 = switches(sim.popen.pid)
+    peer.spin(3.0)
+    sw1, t1 = switches(sim.popen.pid), time.monotonic()
+    peer.spin(0.5)
+    d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
+    per_s = {tid: (c, (n - sw0[tid][1]) / (t1 - t0)) for tid, (c, n) in sw1.items() if tid in sw0}
+    io = per_s[sim.popen.pid]
+    report = f"commands {rate:.0f}/s; sim threads' switches/s: " + ", ".join(f"{c} {v:.0f}" for c, v in per_s.values())
+    print(f"\n[plant intake] {report}")
+    assert rate > 800, report
+    assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
+    assert s1.num("steps") - s0.num("steps") > 0.8 * rate * (s1.t - s0.t), (report, s0, s1)
+    # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~200-250/s
+    assert io[1] < 0.4 * rate, report
+    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
