@@ -6,8 +6,9 @@ Reports per run: cycles, missed cycles (%), period jitter p50/p99/max, compute t
 state->command latency p50/p99 (from each state to the first command computed from it; cycles
 that found no new state and held the last one: "held %"), controller peak RSS (VmHWM), the CPU of
 each process (controller and sim: utime + stime from /proc/PID/stat over the steady part of the run,
-after start-up and the setpoint, in % of one core), and for lockstep the real-time factor (plant
-time / wall time).
+after start-up and the setpoint, in % of one core) and its context switches per plant period
+(all threads, and by thread name in the JSON: `*_switches_per_cycle`, `*_switches_by_thread`;
+each wake-up of a thread is one), and for lockstep the real-time factor (plant time / wall time).
 
 With `--anchor`: the controller's CPU against a bare rclcpp node's, in the same run. Right after
 the 1 kHz wall-clock runs (without 1000 in `--rates`: each round after a controller run at 1 kHz of its own),
@@ -138,6 +139,32 @@ def cpu_ticks(pid):
         return None
     fields = stat[stat.rindex(")") + 2:].split()
     return int(fields[11]) + int(fields[12])
+
+
+def switches_by_thread(pid):
+    """{thread name: voluntary + involuntary context switches} of `pid`, summed over the threads
+    of one name (/proc/<pid>/task/*/status); {} when it is gone. Every wake-up of a thread is a
+    switch, and on this VM each costs ≈ 25 µs of CPU (docs/speed.md), so per cycle it says where
+    a node's CPU goes."""
+    out = {}
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return {}
+    for t in tasks:
+        try:
+            f = dict(ln.split(":\t", 1) for ln in (t / "status").read_text().splitlines() if ":\t" in ln)
+        except OSError:
+            continue
+        name = f["Name"].strip()
+        out[name] = out.get(name, 0) + int(f["voluntary_ctxt_switches"]) + int(f["nonvoluntary_ctxt_switches"])
+    return out
+
+
+def switches_per_cycle(a, b, dt, rate):
+    """(total, {thread: per cycle}) between two `switches_by_thread` readings `dt` s apart."""
+    per = {k: round((b[k] - a.get(k, 0)) / dt / rate, 2) for k in b if (b[k] - a.get(k, 0)) / dt / rate >= 0.05}
+    return round(sum(per.values()), 2), per
 
 
 class ViewClient:
@@ -364,6 +391,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         bt0 = viewer.browser_ticks() if viewer else None
         # the controller's and the plant's CPU over the same steady part
         nodes0 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
+        sw0 = (switches_by_thread(ctl.pid), switches_by_thread(sim.pid))
         n0 = viewer.n if viewer else 0
         time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
         rss = vm_hwm_kb(ctl.pid)
@@ -371,6 +399,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         rc1, rt1 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
         bt1 = viewer.browser_ticks() if viewer else None
         nodes1 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
+        sw1 = (switches_by_thread(ctl.pid), switches_by_thread(sim.pid))
         n1 = viewer.n if viewer else 0
         for p in (ctl, sim):
             os.killpg(p.pid, signal.SIGINT)
@@ -405,6 +434,10 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         res["cpu_window_s"] = round(dt, 2)
         res["anchor_cpu_pct" if anchor else "controller_cpu_pct"] = round(100.0 * (nodes1[0] - nodes0[0]) / CLK_TCK / dt, 1)
         res["sim_cpu_pct"] = round(100.0 * (nodes1[1] - nodes0[1]) / CLK_TCK / dt, 1)
+        # context switches per cycle of the plant's rate, in total and by thread
+        who = "anchor" if anchor else "controller"
+        (res[f"{who}_switches_per_cycle"], res[f"{who}_switches_by_thread"]) = switches_per_cycle(sw0[0], sw1[0], dt, rate)
+        (res["sim_switches_per_cycle"], res["sim_switches_by_thread"]) = switches_per_cycle(sw0[1], sw1[1], dt, rate)
     res["sim_commands_resumed"] = out_sim.count("commands resumed")
     res["sim_command_timeouts"] = out_sim.count("no command for")
     first = sim_first_command_ms(out_sim)
@@ -620,7 +653,9 @@ def print_anchor(ctl, runs, rmws):
     print("  (states/commands: the anchor's counts, the controller's cycles; answered % = commands / the sim's steps;"
           " 1st cmd ms: from the sim's plant start to its first command; unanswered after: the sim's steps without"
           " a command, less those before the first command)")
-    print(f"{'node':>15} {'rmw':>19} {'node CPU %':>10} {'sim CPU %':>9} {'window s':>8} {'states':>7} {'commands':>8} "
+    print("  (switches/cycle: context switches of all the process's threads per plant period — each wake-up is one)")
+    print(f"{'node':>15} {'rmw':>19} {'node CPU %':>10} {'sim CPU %':>9} {'node sw/cyc':>11} {'sim sw/cyc':>10} "
+          f"{'window s':>8} {'states':>7} {'commands':>8} "
           f"{'answered %':>10} {'1st cmd ms':>10} {'unanswered after':>16} {'RSS MB':>7} {'sim resumed':>11} "
           f"{'sim timeouts':>12}")
     nan = float("nan")
@@ -629,7 +664,9 @@ def print_anchor(ctl, runs, rmws):
         # the controller answers no state: it commands once a cycle (its cycles under 'commands')
         cpu = r.get("anchor_cpu_pct", r.get("controller_cpu_pct", nan))
         states = r.get("anchor_received", "-")
-        print(f"{name:>15} {rmw:>19} {cpu:>10.1f} {r.get('sim_cpu_pct', nan):>9.1f} {r.get('cpu_window_s', nan):>8.1f} "
+        sw = r.get("anchor_switches_per_cycle", r.get("controller_switches_per_cycle", nan))
+        print(f"{name:>15} {rmw:>19} {cpu:>10.1f} {r.get('sim_cpu_pct', nan):>9.1f} {sw:>11.2f} "
+              f"{r.get('sim_switches_per_cycle', nan):>10.2f} {r.get('cpu_window_s', nan):>8.1f} "
               f"{states:>7} {r.get('anchor_sent', r.get('cycles', 0)):>8} "
               f"{r.get('answered_pct', nan):>10.3f} {r.get('sim_first_command_ms', nan):>10.1f} "
               f"{r.get('unanswered_after_first', '-'):>16} {r.get('rss_mb') or 0:>7.1f} {r.get('sim_commands_resumed', 0):>11} "

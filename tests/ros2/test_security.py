@@ -24,8 +24,8 @@ through.
   ``/operator`` moves the arm to Table 4's target by the topic and then by a
   FollowJointTrajectory goal (SUCCEEDED), one after another; ``ros2 topic echo --no-daemon``
   and ``ros2 param get --no-daemon`` with ``ROS_SECURITY_ENCLAVE_OVERRIDE`` (five processes
-  at a time); a secured ``rpp_record`` writes a bag ``ros2 bag info`` reads (five at a
-  time). Must fail, arm unmoved and ``mode`` unchanged: an unsecured rclpy node
+  at a time); a secured ``rpp_record`` writes a bag ``ros2 bag info`` reads (two at a
+  time; one with no joint_states in its 8 s is tried once more, counted). Must fail, arm unmoved and ``mode`` unchanged: an unsecured rclpy node
   (trajectory, goal, parameter set), a node certified by another CA, ``/observer``
   publishing a trajectory or setting ``mode`` (its permissions refuse the endpoints); the
   three attackers at once, each one after another. The
@@ -330,10 +330,10 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
         # a secured bag, REPEATS recorders (fresh participants), BAGS_AT_ONCE at a time
         phases.append(("bags", _now()))
         t0 = time.monotonic()
-        def record(i):
-            bag = tmp_path / f"bag{i}"
+        def record_once(name):
+            bag = tmp_path / name
             rec = ros.spawn([bins["rpp_record"], "-o", bag, "--ros-args", "--enclave", "/rpp_record"],
-                            name=f"rpp_record{i}", env={**sec, **log})
+                            name=f"rpp_record_{name}", env={**sec, **log})
             # (five secured participants starting at once: one took over 5 s to authenticate;
             # five at once recording the 1 kHz topics also took enough of the 2 cores that the
             # plant braked: 33 times in a Fast DDS run, hence BAGS_AT_ONCE)
@@ -343,11 +343,20 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
             m = re.search(r"Topic: /joint_states \| Type: sensor_msgs/msg/JointState \| Count: (\d+)", r.stdout)
             return (r.rc == 0 and m is not None and int(m.group(1)) > 100), int(m.group(1)) if m else None, \
                 r.describe() + rec.log()
+
+        def record(i):
+            # a recorder that got no joint_states in its 8 s (its handshake with the sim not done:
+            # 2 of 5 at once on a machine also building, 2026-12-24) is tried once more with a
+            # fresh participant, counted and reported as the CLI's second processes are
+            first = record_once(f"bag{i}")
+            return (first, []) if first[0] else (record_once(f"bag{i}_again"), [first[1]])
         with ThreadPoolExecutor(BAGS_AT_ONCE) as pool:
             recs = list(pool.map(record, range(REPEATS)))
-        assert all(ok for ok, _, _ in recs), [d for ok, _, d in recs if not ok][:2]
+        assert all(ok for (ok, _, _), _ in recs), [d for (ok, _, d), _ in recs if not ok][:2]
+        again = [(i, firsts[0]) for i, (_, firsts) in enumerate(recs) if firsts]
         ru.EXTRA_REPORT.append(f"{cfg.id}: secured bags x{REPEATS} in {time.monotonic() - t0:.0f} s "
-                               f"(joint_states): {[n for _, n, _ in recs]}")
+                               f"(joint_states): {[n for (_, n, _), _ in recs]}; "
+                               f"tried again (time, the first's count): {again}")
 
         assert sim.poll() is None and ctl.poll() is None, ctx()
         # the plant never went its 0.25 s command timeout (and braked) while the tools'
