@@ -486,6 +486,13 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             res["unanswered"] = res["sim_steps"] - res["anchor_sent"]
             if "sim_first_command_ms" in res:
                 res["unanswered_after_first"] = res["unanswered"] - round(res["sim_first_command_ms"] * rate / 1000)
+    if sim_time and res.get("real_time_factor"):
+        # lockstep: a cycle is a plant step, rate × the real-time factor of them a second
+        f = res["real_time_factor"]
+        for k in [k for k in res if k.endswith("_switches_per_cycle")]:
+            res[k] = round(res[k] / f, 2)
+        for k in [k for k in res if k.endswith("_switches_by_thread")]:
+            res[k] = {t: round(v / f, 2) for t, v in res[k].items()}
     return res
 
 
@@ -740,7 +747,7 @@ def bench(a, bin_dir):
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
     print(f"{'mode':>15} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
           f"{'ratio':>6} {'late max µs':>11} {'comp p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} {'RSS MB':>7} "
-          f"{'RT factor':>9} {'held %':>7} {'ctl CPU %':>9} {'sim CPU %':>9}"
+          f"{'RT factor':>9} {'held %':>7} {'ctl CPU %':>9} {'sim CPU %':>9} {'ctl sw/cyc':>10} {'sim sw/cyc':>10}"
           + (f" {'floor∥ %':>9} {'floor∥ p99':>10}" if a.floor_during else ""))
     for r in results:
         f = r.get("floor", {})
@@ -752,7 +759,8 @@ def bench(a, bin_dir):
               f"{r.get('jitter_max_us', 0):>11.1f} {r.get('compute_p99_us', 0):>11.1f} {r.get('latency_p50_us', 0):>11.1f} "
               f"{r.get('latency_p99_us', 0):>11.1f} {r.get('rss_mb') or 0:>7.1f} {r.get('real_time_factor', 0):>9.2f} "
               f"{r.get('held_pct', float('nan')):>7.3f} {r.get('controller_cpu_pct', float('nan')):>9.1f} "
-              f"{r.get('sim_cpu_pct', float('nan')):>9.1f}"
+              f"{r.get('sim_cpu_pct', float('nan')):>9.1f} {r.get('controller_switches_per_cycle', float('nan')):>10.2f} "
+              f"{r.get('sim_switches_per_cycle', float('nan')):>10.2f}"
               + (f" {r.get('floor_during', {}).get('missed_pct', float('nan')):>9.3f}"
                  f" {r.get('floor_during', {}).get('lateness_p99_us', float('nan')):>10.1f}" if a.floor_during else ""))
     if pairs:
