@@ -348,87 +348,111 @@ impl GainSet {
         for line in header.lines() {
             let _ = writeln!(s, "# {line}");
         }
-        let arr = |v: &Vector3<f64>| format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2]);
-        let arr_theta = |v: &Theta| {
-            let parts: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
-            format!("[{}]", parts.join(", "))
-        };
-        let fuzzy = |s: &mut String, group: &str, g: &FuzzyPdGains| {
-            let _ = writeln!(s, "    {group}:");
-            let _ = writeln!(s, "      kp_base: {}", arr(&g.kp_base));
-            let _ = writeln!(s, "      kp_reg: {}", arr(&g.kp_reg));
-            let _ = writeln!(s, "      kd_base: {}", arr(&g.kd_base));
-            let _ = writeln!(s, "      kd_reg: {}", arr(&g.kd_reg));
-        };
         let _ = writeln!(s, "{node}:");
         let _ = writeln!(s, "  ros__parameters:");
         let _ = writeln!(s, "    mode: {}", self.gains.mode_name());
-        match &self.gains {
-            Gains::Pd(g) => {
-                let _ = writeln!(s, "    pd:");
-                let _ = writeln!(s, "      kp: {}", arr(&g.kp));
-                let _ = writeln!(s, "      kd: {}", arr(&g.kd));
-            }
-            Gains::FuzzyPd(g) => fuzzy(&mut s, "fuzzy_pd", g),
-            Gains::FuzzyPid(g) => {
-                fuzzy(&mut s, "fuzzy_pd", &g.pd);
-                let _ = writeln!(s, "    fuzzy_pid:");
-                let _ = writeln!(s, "      ki: {}", arr(&g.ki));
-                let _ = writeln!(s, "      integral_limit: {}", arr(&g.integral_limit));
-            }
-            Gains::Robust(g) => {
-                fuzzy(&mut s, "fuzzy_pd", &g.pd);
-                let r = &g.robust;
-                let _ = writeln!(s, "    robust:");
-                let _ = writeln!(s, "      lambda: {}", arr(&r.lambda));
-                let _ = writeln!(s, "      boundary_layer: {}", arr(&r.boundary_layer));
-                let _ = writeln!(s, "      margin: {}", arr(&r.margin));
-                let _ = writeln!(s, "      theta_min: {}", arr_theta(&r.bounds.lower));
-                let _ = writeln!(s, "      theta_max: {}", arr_theta(&r.bounds.upper));
-            }
-            Gains::Adaptive(g) => {
-                let _ = writeln!(s, "    adaptive:");
-                let _ = writeln!(s, "      lambda: {}", arr(&g.lambda));
-                let _ = writeln!(s, "      kd: {}", arr(&g.kd));
-                let _ = writeln!(s, "      gamma: {}", arr_theta(&g.gamma));
-                let _ = writeln!(s, "      theta_min: {}", arr_theta(&g.bounds.lower));
-                let _ = writeln!(s, "      theta_max: {}", arr_theta(&g.bounds.upper));
-            }
-            Gains::FuzzyDirect(g) => fuzzy(&mut s, "fuzzy_direct", g),
-        }
-        let sc = &self.scheduler;
-        let _ = writeln!(s, "    fuzzy:");
-        let _ = writeln!(s, "      error_scale: {}", arr(&sc.error_scale));
-        let _ = writeln!(s, "      rate_scale: {}", arr(&sc.rate_scale));
-        let _ = writeln!(
-            s,
-            "      dw2_input: {}",
-            match sc.dw2_input {
-                Dw2Input::Error => "error",
-                Dw2Input::ErrorRate => "error_rate",
-            }
-        );
-        let _ = writeln!(s, "      width: {:?}", sc.width);
-        let _ = writeln!(s, "      outer: {:?}", sc.outer);
-        let _ = writeln!(s, "      centre: {:?}", sc.centre);
-        if !self.provenance.is_empty() {
-            let _ = writeln!(s, "    provenance:");
-            for (k, v) in &self.provenance {
-                let text = if let Ok(i) = v.parse::<i64>() {
-                    i.to_string()
-                } else if let Ok(d) = v.parse::<f64>() {
-                    if d.is_finite() {
-                        format!("{d:?}")
-                    } else {
-                        format!("{:?}", v)
-                    }
-                } else {
-                    format!("{v:?}")
-                };
-                let _ = writeln!(s, "      {k}: {text}");
-            }
-        }
+        yaml_gains(&mut s, &self.gains);
+        yaml_scheduler(&mut s, &self.scheduler);
+        yaml_provenance(&mut s, &self.provenance);
         s
+    }
+}
+
+/// A vector as a YAML flow sequence, each value as Rust's `{:?}` writes it (round-trips).
+fn yaml_arr(v: &Vector3<f64>) -> String {
+    format!("[{:?}, {:?}, {:?}]", v[0], v[1], v[2])
+}
+
+/// A parameter vector θ as a YAML flow sequence (`{:?}` values).
+fn yaml_theta(v: &Theta) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+/// A fuzzy PD gain group (`fuzzy_pd`, `fuzzy_direct`): base and range of K_P and K_D.
+fn yaml_fuzzy(s: &mut String, group: &str, g: &FuzzyPdGains) {
+    let _ = writeln!(s, "    {group}:");
+    let _ = writeln!(s, "      kp_base: {}", yaml_arr(&g.kp_base));
+    let _ = writeln!(s, "      kp_reg: {}", yaml_arr(&g.kp_reg));
+    let _ = writeln!(s, "      kd_base: {}", yaml_arr(&g.kd_base));
+    let _ = writeln!(s, "      kd_reg: {}", yaml_arr(&g.kd_reg));
+}
+
+/// The groups of the mode's gains (the fuzzy PD group under the modes built on it).
+fn yaml_gains(s: &mut String, gains: &Gains) {
+    match gains {
+        Gains::Pd(g) => {
+            let _ = writeln!(s, "    pd:");
+            let _ = writeln!(s, "      kp: {}", yaml_arr(&g.kp));
+            let _ = writeln!(s, "      kd: {}", yaml_arr(&g.kd));
+        }
+        Gains::FuzzyPd(g) => yaml_fuzzy(s, "fuzzy_pd", g),
+        Gains::FuzzyPid(g) => {
+            yaml_fuzzy(s, "fuzzy_pd", &g.pd);
+            let _ = writeln!(s, "    fuzzy_pid:");
+            let _ = writeln!(s, "      ki: {}", yaml_arr(&g.ki));
+            let _ = writeln!(s, "      integral_limit: {}", yaml_arr(&g.integral_limit));
+        }
+        Gains::Robust(g) => {
+            yaml_fuzzy(s, "fuzzy_pd", &g.pd);
+            let r = &g.robust;
+            let _ = writeln!(s, "    robust:");
+            let _ = writeln!(s, "      lambda: {}", yaml_arr(&r.lambda));
+            let _ = writeln!(s, "      boundary_layer: {}", yaml_arr(&r.boundary_layer));
+            let _ = writeln!(s, "      margin: {}", yaml_arr(&r.margin));
+            let _ = writeln!(s, "      theta_min: {}", yaml_theta(&r.bounds.lower));
+            let _ = writeln!(s, "      theta_max: {}", yaml_theta(&r.bounds.upper));
+        }
+        Gains::Adaptive(g) => {
+            let _ = writeln!(s, "    adaptive:");
+            let _ = writeln!(s, "      lambda: {}", yaml_arr(&g.lambda));
+            let _ = writeln!(s, "      kd: {}", yaml_arr(&g.kd));
+            let _ = writeln!(s, "      gamma: {}", yaml_theta(&g.gamma));
+            let _ = writeln!(s, "      theta_min: {}", yaml_theta(&g.bounds.lower));
+            let _ = writeln!(s, "      theta_max: {}", yaml_theta(&g.bounds.upper));
+        }
+        Gains::FuzzyDirect(g) => yaml_fuzzy(s, "fuzzy_direct", g),
+    }
+}
+
+/// The `fuzzy` group: the scheduler's scales, its second input, its membership shape.
+fn yaml_scheduler(s: &mut String, sc: &SchedulerConfig) {
+    let _ = writeln!(s, "    fuzzy:");
+    let _ = writeln!(s, "      error_scale: {}", yaml_arr(&sc.error_scale));
+    let _ = writeln!(s, "      rate_scale: {}", yaml_arr(&sc.rate_scale));
+    let _ = writeln!(
+        s,
+        "      dw2_input: {}",
+        match sc.dw2_input {
+            Dw2Input::Error => "error",
+            Dw2Input::ErrorRate => "error_rate",
+        }
+    );
+    let _ = writeln!(s, "      width: {:?}", sc.width);
+    let _ = writeln!(s, "      outer: {:?}", sc.outer);
+    let _ = writeln!(s, "      centre: {:?}", sc.centre);
+}
+
+/// The `provenance` group (none when empty): integers and finite numbers as numbers,
+/// anything else quoted.
+fn yaml_provenance(s: &mut String, provenance: &BTreeMap<String, String>) {
+    if provenance.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "    provenance:");
+    for (k, v) in provenance {
+        let text = if let Ok(i) = v.parse::<i64>() {
+            i.to_string()
+        } else if let Ok(d) = v.parse::<f64>() {
+            if d.is_finite() {
+                format!("{d:?}")
+            } else {
+                format!("{:?}", v)
+            }
+        } else {
+            format!("{v:?}")
+        };
+        let _ = writeln!(s, "      {k}: {text}");
     }
 }
 

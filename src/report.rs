@@ -208,95 +208,111 @@ pub fn metrics_table(runs: &[(&str, &EpisodeMetrics)]) -> String {
 /// plot (with |e_d2| on a log scale below), and the adaptive estimates against the truth
 /// over time on the path with the payload. Returns the files written.
 pub fn compare_figures(dir: &Path, r: &crate::tune::compare::CompareResult) -> Result<Vec<PathBuf>, PlotError> {
-    use crate::control::THETA_NAMES;
     let mut out = Vec::new();
     if !r.traces.is_empty() {
-        let mut pos: Vec<Series> = r
-            .traces
-            .iter()
-            .map(|(label, t)| series(label, t, |s| s.state.position[1], false))
-            .collect();
-        pos.push(series("setpoint", &r.traces[0].1, |s| s.reference.position[1], true));
-        let err: Vec<Series> = r
-            .traces
-            .iter()
-            .map(|(label, t)| {
-                series(
-                    label,
-                    t,
-                    |s| (s.state.position[1] - s.reference.position[1]).abs(),
-                    false,
-                )
-            })
-            .collect();
-        let panels = vec![
-            Panel {
-                title: format!("{} under an unknown 5 kg payload (Table 4 step)", r.joint_names[1]),
-                x_label: "t [s]".into(),
-                y_label: format!("{} [m]", r.joint_names[1]),
-                series: pos,
-                log_y: false,
-            },
-            Panel {
-                title: format!("|e_{}|", r.joint_names[1]),
-                x_label: "t [s]".into(),
-                y_label: "|e| [m]".into(),
-                series: err,
-                log_y: true,
-            },
-        ];
-        let p = dir.join("compare_d2_payload5.png");
-        write_panels(
-            &p,
-            "Every mode with a 5 kg payload the model does not know",
-            &panels,
-            1000,
-            360,
-        )?;
-        out.push(p);
+        out.push(payload_figure(dir, r)?);
     }
     for (label, hist, truth) in &r.estimate_histories {
-        let groups: [(&str, &str, &[usize]); 3] = [
-            ("masses μ, m_lift, m_rad", "kg", &[2, 3, 4]),
-            ("constant efforts b1, b2, b3", "N·m, N", &[5, 6, 7]),
-            ("inertia J_a and first moment h", "kg·m², kg·m", &[0, 1]),
-        ];
-        let panels: Vec<Panel> = groups
-            .iter()
-            .map(|(title, unit, ks)| {
-                let mut ser = Vec::new();
-                for &k in ks.iter() {
-                    ser.push(Series {
-                        label: format!("{} estimate", THETA_NAMES[k]),
-                        x: hist.iter().map(|h| h.t).collect(),
-                        y: hist.iter().map(|h| h.values[k]).collect(),
-                        dashed: false,
-                    });
-                    ser.push(Series {
-                        label: format!("{} true", THETA_NAMES[k]),
-                        x: vec![0.0, hist.last().map_or(1.0, |h| h.t)],
-                        y: vec![truth.get(k).copied().unwrap_or(f64::NAN); 2],
-                        dashed: true,
-                    });
-                }
-                Panel {
-                    title: title.to_string(),
-                    x_label: "t [s]".into(),
-                    y_label: format!("[{unit}]"),
-                    series: ser,
-                    log_y: false,
-                }
-            })
-            .collect();
-        let p = dir.join(format!("compare_estimates_{label}.png"));
-        write_panels(
-            &p,
-            &format!("{label}: estimates on the path with a 5 kg payload (dashed: truth)"),
-            &panels,
-            1000,
-            300,
-        )?;
-        out.push(p);
+        out.push(estimates_figure(dir, label, hist, truth)?);
     }
     Ok(out)
+}
+
+/// `compare_d2_payload5.png`: d2 of every mode under the unknown payload, and |e_d2| (log).
+fn payload_figure(dir: &Path, r: &crate::tune::compare::CompareResult) -> Result<PathBuf, PlotError> {
+    let mut pos: Vec<Series> = r
+        .traces
+        .iter()
+        .map(|(label, t)| series(label, t, |s| s.state.position[1], false))
+        .collect();
+    pos.push(series("setpoint", &r.traces[0].1, |s| s.reference.position[1], true));
+    let err: Vec<Series> = r
+        .traces
+        .iter()
+        .map(|(label, t)| {
+            series(
+                label,
+                t,
+                |s| (s.state.position[1] - s.reference.position[1]).abs(),
+                false,
+            )
+        })
+        .collect();
+    let panels = vec![
+        Panel {
+            title: format!("{} under an unknown 5 kg payload (Table 4 step)", r.joint_names[1]),
+            x_label: "t [s]".into(),
+            y_label: format!("{} [m]", r.joint_names[1]),
+            series: pos,
+            log_y: false,
+        },
+        Panel {
+            title: format!("|e_{}|", r.joint_names[1]),
+            x_label: "t [s]".into(),
+            y_label: "|e| [m]".into(),
+            series: err,
+            log_y: true,
+        },
+    ];
+    let p = dir.join("compare_d2_payload5.png");
+    write_panels(
+        &p,
+        "Every mode with a 5 kg payload the model does not know",
+        &panels,
+        1000,
+        360,
+    )?;
+    Ok(p)
+}
+
+/// `compare_estimates_<label>.png`: an adaptive mode's estimates against the truth (dashed),
+/// in three panels by kind.
+fn estimates_figure(
+    dir: &Path,
+    label: &str,
+    hist: &[crate::tune::eval::EstimateSample],
+    truth: &[f64],
+) -> Result<PathBuf, PlotError> {
+    use crate::control::THETA_NAMES;
+    let groups: [(&str, &str, &[usize]); 3] = [
+        ("masses μ, m_lift, m_rad", "kg", &[2, 3, 4]),
+        ("constant efforts b1, b2, b3", "N·m, N", &[5, 6, 7]),
+        ("inertia J_a and first moment h", "kg·m², kg·m", &[0, 1]),
+    ];
+    let panels: Vec<Panel> = groups
+        .iter()
+        .map(|(title, unit, ks)| {
+            let mut ser = Vec::new();
+            for &k in ks.iter() {
+                ser.push(Series {
+                    label: format!("{} estimate", THETA_NAMES[k]),
+                    x: hist.iter().map(|h| h.t).collect(),
+                    y: hist.iter().map(|h| h.values[k]).collect(),
+                    dashed: false,
+                });
+                ser.push(Series {
+                    label: format!("{} true", THETA_NAMES[k]),
+                    x: vec![0.0, hist.last().map_or(1.0, |h| h.t)],
+                    y: vec![truth.get(k).copied().unwrap_or(f64::NAN); 2],
+                    dashed: true,
+                });
+            }
+            Panel {
+                title: title.to_string(),
+                x_label: "t [s]".into(),
+                y_label: format!("[{unit}]"),
+                series: ser,
+                log_y: false,
+            }
+        })
+        .collect();
+    let p = dir.join(format!("compare_estimates_{label}.png"));
+    write_panels(
+        &p,
+        &format!("{label}: estimates on the path with a 5 kg payload (dashed: truth)"),
+        &panels,
+        1000,
+        300,
+    )?;
+    Ok(p)
 }

@@ -416,17 +416,7 @@ fn tune(a: TuneArgs) -> Result<()> {
         .map(|r| (r.stage.mode_name(), r.pso.history.as_slice()))
         .collect();
     write(&a.out.join("convergence.csv"), &report::convergence_csv(&histories))?;
-    // nominal traces of the winners
-    let names = params.joint_names();
-    let mut nominal = Vec::new();
-    for r in &results {
-        let (trace, m) = nominal_trace(&settings, &params, r.gains)?;
-        write(
-            &a.out.join(format!("trace_{}.csv", r.stage.mode_name())),
-            &report::trace_csv(&trace, &names),
-        )?;
-        nominal.push((trace, m));
-    }
+    let nominal = write_nominal_traces(&a.out, &settings, &params, &results)?;
     // the paper's own gains on the same set-up
     let paper_pd = GainSet::from_yaml_str(PAPER_T3, "paper_table3_pd.yaml", "/rpp_controller")?;
     let paper_fz = GainSet::from_yaml_str(PAPER_T5, "paper_table5_fuzzy_pd.yaml", "/rpp_controller")?;
@@ -439,32 +429,11 @@ fn tune(a: TuneArgs) -> Result<()> {
         (Some(p), Some(f)) => vec![p, f],
         _ => (0..results.len().min(2)).collect(),
     };
-    let label = |st: Stage| match st {
-        Stage::Pd => "optimal PD".to_string(),
-        Stage::FuzzyPd => "optimal fuzzy PD".to_string(),
-        other => format!("optimal {}", other.mode_name()),
+    let (figures, plot_s) = if !a.no_plots && !shown.is_empty() {
+        write_tune_figures(&a.out, &params.joint_names(), &results, &nominal, &shown)?
+    } else {
+        (Vec::new(), 0.0)
     };
-    let labels: Vec<String> = shown.iter().map(|&i| label(results[i].stage)).collect();
-    let mut plot_s = 0.0;
-    let mut figures = Vec::new();
-    if !a.no_plots && !shown.is_empty() {
-        let t0 = Instant::now();
-        figures = report::write_figures(
-            &a.out,
-            &names,
-            &shown
-                .iter()
-                .zip(&labels)
-                .map(|(&i, l)| (l.as_str(), results[i].pso.history.as_slice()))
-                .collect::<Vec<_>>(),
-            &shown
-                .iter()
-                .zip(&labels)
-                .map(|(&i, l)| (l.as_str(), &nominal[i].0))
-                .collect::<Vec<_>>(),
-        )?;
-        plot_s = t0.elapsed().as_secs_f64();
-    }
     let mut md = match (ipd, ifz) {
         (Some(p), Some(f)) => markdown(
             &settings,
@@ -701,6 +670,63 @@ fn modes_markdown(
 const PAPER_T3: &str = include_str!("../../launch_scripts/config/paper_table3_pd.yaml");
 const PAPER_T5: &str = include_str!("../../launch_scripts/config/paper_table5_fuzzy_pd.yaml");
 
+/// The nominal run (Table 4's step) of each winner, its trace written as
+/// `trace_<mode>.csv` in `out`.
+fn write_nominal_traces(
+    out: &Path,
+    settings: &TuneSettings,
+    params: &ModelParams,
+    results: &[StageResult],
+) -> Result<Vec<(Trace, EpisodeMetrics)>> {
+    let names = params.joint_names();
+    let mut nominal = Vec::new();
+    for r in results {
+        let (trace, m) = nominal_trace(settings, params, r.gains)?;
+        write(
+            &out.join(format!("trace_{}.csv", r.stage.mode_name())),
+            &report::trace_csv(&trace, &names),
+        )?;
+        nominal.push((trace, m));
+    }
+    Ok(nominal)
+}
+
+/// The figures of the winners `shown` (convergence and nominal runs, labelled "optimal PD",
+/// "optimal fuzzy PD", "optimal <mode>") in `out`; their paths and the seconds they took.
+fn write_tune_figures(
+    out: &Path,
+    names: &[String; 3],
+    results: &[StageResult],
+    nominal: &[(Trace, EpisodeMetrics)],
+    shown: &[usize],
+) -> Result<(Vec<PathBuf>, f64)> {
+    let label = |st: Stage| match st {
+        Stage::Pd => "optimal PD".to_string(),
+        Stage::FuzzyPd => "optimal fuzzy PD".to_string(),
+        other => format!("optimal {}", other.mode_name()),
+    };
+    let labels: Vec<String> = shown.iter().map(|&i| label(results[i].stage)).collect();
+    let t0 = Instant::now();
+    let figures = report::write_figures(
+        out,
+        names,
+        &shown
+            .iter()
+            .zip(&labels)
+            .map(|(&i, l)| (l.as_str(), results[i].pso.history.as_slice()))
+            .collect::<Vec<_>>(),
+        &shown
+            .iter()
+            .zip(&labels)
+            .map(|(&i, l)| (l.as_str(), &nominal[i].0))
+            .collect::<Vec<_>>(),
+    )?;
+    Ok((figures, t0.elapsed().as_secs_f64()))
+}
+
+/// The report of a `paper` run: the settings, Table 5 against the winners' gains, the IAE
+/// table, why the numbers differ from the paper's, the winners' nominal run, the timings and
+/// the figures (one section each, in that order).
 #[allow(clippy::too_many_arguments)]
 fn markdown(
     s: &TuneSettings,
@@ -714,8 +740,19 @@ fn markdown(
     plot_s: f64,
     figures: &[PathBuf],
 ) -> String {
-    use std::fmt::Write;
     let mut m = String::new();
+    md_settings(&mut m, s);
+    md_table5(&mut m, s, fz);
+    md_iae(&mut m, pd, fz, [fz_m, pd_m, t5_m, t3_m]);
+    md_why_not_the_paper(&mut m, s, t3_m);
+    md_nominal_and_timing(&mut m, pd, fz, pd_m, fz_m, timings, plot_s);
+    md_figures(&mut m, figures);
+    m
+}
+
+/// The preset, model, objective and PSO settings.
+fn md_settings(m: &mut String, s: &TuneSettings) {
+    use std::fmt::Write;
     let _ = writeln!(m, "# rpp_tune report — preset `{}`\n", s.preset);
     let _ = writeln!(
         m,
@@ -728,6 +765,11 @@ fn markdown(
         "PSO: {} particles × {} iterations, inertia {:?}, C1 = {}, C2 = {}, velocity clamp {:?}, seed {}.\n",
         s.pso.particles, s.pso.max_iterations, s.pso.inertia, s.pso.c1, s.pso.c2, s.pso.velocity_clamp_frac, s.pso.seed
     );
+}
+
+/// Table 5 of the paper against the fuzzy PD winner's gains, with the bounds.
+fn md_table5(m: &mut String, s: &TuneSettings, fz: &StageResult) {
+    use std::fmt::Write;
     let _ = writeln!(m, "## Table 5 of the paper against this run\n");
     let _ = writeln!(
         m,
@@ -763,18 +805,25 @@ fn markdown(
             names[i], pv, fz.pso.best_x[i], s.fuzzy_bounds.lower[i], s.fuzzy_bounds.upper[i]
         );
     }
+}
+
+/// ∫|e| dt on Table 4's step: the paper's, the winners', the paper's gains on this model
+/// (`e`: fuzzy PD, PD, Table 5, Table 3); the winners' objectives.
+fn md_iae(m: &mut String, pd: &StageResult, fz: &StageResult, e: [&EpisodeMetrics; 4]) {
+    use std::fmt::Write;
     let iae = |e: &EpisodeMetrics| (e.iae_theta1_deg_s, e.joints[1].iae, e.joints[2].iae);
     let _ = writeln!(
         m,
         "\n| ∫\\|e\\| dt on Table 4's step | θ1 (deg·s) | d2 (m·s) | d3 (m·s) |\n|---|---|---|---|"
     );
     let _ = writeln!(m, "| paper, Table 5 | 43.89 | 0.11 | 1.25 |");
-    for (label, e) in [
-        ("this run, optimal fuzzy PD", fz_m),
-        ("this run, optimal PD", pd_m),
-        ("paper's Table 5 gains on this model", t5_m),
-        ("paper's Table 3 PD gains on this model", t3_m),
-    ] {
+    let labels = [
+        "this run, optimal fuzzy PD",
+        "this run, optimal PD",
+        "paper's Table 5 gains on this model",
+        "paper's Table 3 PD gains on this model",
+    ];
+    for (label, e) in labels.into_iter().zip(e) {
         let (a, b, c) = iae(e);
         let _ = writeln!(m, "| {label} | {a:.3} | {b:.4} | {c:.4} |");
     }
@@ -783,6 +832,11 @@ fn markdown(
         "\nObjective of the winners: PD {:.6}, fuzzy PD {:.6}.\n",
         pd.cost, fz.cost
     );
+}
+
+/// Why the IAE cannot match the paper's (the closed form |e(0)| K_D / K_P).
+fn md_why_not_the_paper(m: &mut String, s: &TuneSettings, t3_m: &EpisodeMetrics) {
+    use std::fmt::Write;
     let _ = writeln!(m, "### Why the numbers differ from the paper's\n");
     let e0 = (20f64.to_radians(), 0.4, 0.5);
     let _ = writeln!(
@@ -804,6 +858,19 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
         s.objective.scenarios[0].dt_s,
         s.model
     );
+}
+
+/// The winners' nominal run, the fuzzy-vs-PD objective and the timings.
+fn md_nominal_and_timing(
+    m: &mut String,
+    pd: &StageResult,
+    fz: &StageResult,
+    pd_m: &EpisodeMetrics,
+    fz_m: &EpisodeMetrics,
+    timings: &[f64],
+    plot_s: f64,
+) {
+    use std::fmt::Write;
     let _ = writeln!(m, "## Nominal run of the winners (Table 4's step)\n");
     m.push_str(&report::metrics_table(&[
         ("optimal PD", pd_m),
@@ -824,6 +891,11 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
         timings[1],
         plot_s
     );
+}
+
+/// Links to the figures (beside the report).
+fn md_figures(m: &mut String, figures: &[PathBuf]) {
+    use std::fmt::Write;
     if !figures.is_empty() {
         let _ = writeln!(m, "## Figures\n");
         for f in figures {
@@ -834,7 +906,6 @@ unit that makes 43.89 plausible), and the masses of the `{}` parameter set.\n",
             let _ = writeln!(m, "![{name}]({name})");
         }
     }
-    m
 }
 
 fn evaluate(a: EvalArgs) -> Result<()> {

@@ -283,91 +283,80 @@ pub fn scan(b: &[u8]) -> Result<ScannedFile> {
         _ => bail!("no complete Header record"),
     }
     out.good_end = p as u64;
-    let stop = |out: &mut ScannedFile, why: String| out.stopped_because = Some(why);
     loop {
         let Some((opcode, body, n)) = record_at(b, p) else {
-            if p < b.len() {
-                stop(&mut out, format!("incomplete record at offset {p}"));
+            out.stopped_because = Some(if p < b.len() {
+                format!("incomplete record at offset {p}")
             } else {
-                stop(&mut out, "end of file before DataEnd".into());
-            }
+                "end of file before DataEnd".into()
+            });
             break;
         };
-        match opcode {
-            op::SCHEMA => match parse_schema(body) {
-                Some(s) => {
-                    out.schemas.insert(s.id, s);
-                }
-                None => {
-                    stop(&mut out, format!("bad Schema record at {p}"));
-                    break;
-                }
-            },
-            op::CHANNEL => match parse_channel(body) {
-                Some(ch) => {
-                    out.channels.insert(ch.id, ch);
-                }
-                None => {
-                    stop(&mut out, format!("bad Channel record at {p}"));
-                    break;
-                }
-            },
-            op::MESSAGE => match parse_message(body, 0) {
-                Some(m) => out.loose_messages.push(m),
-                None => {
-                    stop(&mut out, format!("bad Message record at {p}"));
-                    break;
-                }
-            },
-            op::CHUNK => match scan_chunk(body, p as u64, n as u64) {
-                Ok((info, schemas, channels)) => {
-                    out.schemas.extend(schemas.into_iter().map(|s| (s.id, s)));
-                    out.channels.extend(channels.into_iter().map(|c| (c.id, c)));
-                    out.chunks.push(info);
-                }
-                Err(e) => {
-                    stop(&mut out, format!("chunk at {p}: {e}"));
-                    break;
-                }
-            },
-            op::MESSAGE_INDEX => {
-                let mut c = Cur::new(body);
-                if let (Some(ch), Some(last)) = (c.u16(), out.chunks.last_mut()) {
-                    let chunk_end = last.offset + last.length;
-                    last.index_offsets.insert(ch, p as u64);
-                    last.index_length = (p + n) as u64 - chunk_end;
-                }
+        if opcode == op::DATA_END {
+            out.good_end = p as u64;
+            out.complete = footer_ok(b);
+            if !out.complete {
+                out.stopped_because = Some("DataEnd found but no valid Footer".into());
             }
-            op::METADATA => {
-                let mut c = Cur::new(body);
-                match (c.string(), c.string_map()) {
-                    (Some(name), Some(metadata)) => out.metadata.push(MetadataRec {
-                        offset: p as u64,
-                        length: n as u64,
-                        name,
-                        metadata,
-                    }),
-                    _ => {
-                        stop(&mut out, format!("bad Metadata record at {p}"));
-                        break;
-                    }
-                }
-            }
-            op::DATA_END => {
-                out.good_end = p as u64;
-                out.complete = footer_ok(b);
-                if !out.complete {
-                    stop(&mut out, "DataEnd found but no valid Footer".into());
-                }
-                return Ok(finish(out));
-            }
-            // summary records in the data section would be odd; skip anything else
-            _ => {}
+            return Ok(finish(out));
+        }
+        if let Err(why) = scan_record(&mut out, opcode, body, p, n) {
+            out.stopped_because = Some(why);
+            break;
         }
         p += n;
         out.good_end = p as u64;
     }
     Ok(finish(out))
+}
+
+/// One record of the data section (not DataEnd), at offset `p` and `n` bytes long, into
+/// `out`; `Err(why)` when it is malformed (the scan stops before it). Summary records in
+/// the data section would be odd: anything else is skipped.
+fn scan_record(out: &mut ScannedFile, opcode: u8, body: &[u8], p: usize, n: usize) -> std::result::Result<(), String> {
+    match opcode {
+        op::SCHEMA => {
+            let s = parse_schema(body).ok_or_else(|| format!("bad Schema record at {p}"))?;
+            out.schemas.insert(s.id, s);
+        }
+        op::CHANNEL => {
+            let ch = parse_channel(body).ok_or_else(|| format!("bad Channel record at {p}"))?;
+            out.channels.insert(ch.id, ch);
+        }
+        op::MESSAGE => {
+            let m = parse_message(body, 0).ok_or_else(|| format!("bad Message record at {p}"))?;
+            out.loose_messages.push(m);
+        }
+        op::CHUNK => {
+            let (info, schemas, channels) =
+                scan_chunk(body, p as u64, n as u64).map_err(|e| format!("chunk at {p}: {e}"))?;
+            out.schemas.extend(schemas.into_iter().map(|s| (s.id, s)));
+            out.channels.extend(channels.into_iter().map(|c| (c.id, c)));
+            out.chunks.push(info);
+        }
+        op::MESSAGE_INDEX => {
+            let mut c = Cur::new(body);
+            if let (Some(ch), Some(last)) = (c.u16(), out.chunks.last_mut()) {
+                let chunk_end = last.offset + last.length;
+                last.index_offsets.insert(ch, p as u64);
+                last.index_length = (p + n) as u64 - chunk_end;
+            }
+        }
+        op::METADATA => {
+            let mut c = Cur::new(body);
+            let (Some(name), Some(metadata)) = (c.string(), c.string_map()) else {
+                return Err(format!("bad Metadata record at {p}"));
+            };
+            out.metadata.push(MetadataRec {
+                offset: p as u64,
+                length: n as u64,
+                name,
+                metadata,
+            });
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// A cut-off file: drop a last chunk's partial Message Indexes (they are rebuilt).

@@ -387,6 +387,20 @@ pub fn reader_qos(offers: &[QosPolicies]) -> QosPolicies {
 }
 
 impl Shared {
+    /// (topic, samples received) for every topic subscribed, in subscription order.
+    fn received_per_topic(&self) -> Vec<(String, u64)> {
+        self.names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                (
+                    n.clone(),
+                    self.readers.iter().filter(|r| r.topic == i).map(|r| r.received).sum(),
+                )
+            })
+            .collect()
+    }
+
     /// Take every sample the readers hold and queue it for the writer; returns how many.
     fn take_all(&mut self) -> usize {
         let mut n = 0;
@@ -553,6 +567,40 @@ pub fn resolve_wanted(
 }
 
 /// Record until SIGINT/SIGTERM or `opts.duration_s`.
+/// "all topics of known types" or the wanted topics' names, for the start-up line.
+fn what_is_recorded(opts: &RecordOptions, wanted: &[(String, Option<&'static MessageInfo>)]) -> String {
+    if opts.all && opts.topics.is_empty() {
+        "all topics of known types".to_string()
+    } else {
+        wanted.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// What the bag's writer thread is fed through and reports by.
+type WriterHandles = (
+    SyncSender<WriterMsg>,
+    std::thread::JoinHandle<(BagWriter, Option<String>)>,
+    Arc<AtomicBool>,
+    Arc<AtomicUsize>,
+);
+
+/// The writer thread (`rpp_record_writer`) over `bag`: its channel (batches, one per take
+/// pass, at most `capacity` queued), its handle, its failure flag and the count of samples
+/// queued for it.
+fn spawn_writer(bag: BagWriter, capacity: usize) -> Result<WriterHandles> {
+    let (tx, rx) = sync_channel::<WriterMsg>(capacity);
+    let failed = Arc::new(AtomicBool::new(false));
+    let queued = Arc::new(AtomicUsize::new(0));
+    let writer = {
+        let failed = failed.clone();
+        let queued = queued.clone();
+        std::thread::Builder::new()
+            .name("rpp_record_writer".into())
+            .spawn(move || writer_thread(rx, bag, failed, queued))?
+    };
+    Ok((tx, writer, failed, queued))
+}
+
 pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let name = args.node_name_or("rpp_record").to_string();
     let ns = args.namespace_or_root().to_string();
@@ -566,11 +614,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     info!(
         "{fqn}: domain {domain}, recording to {}: {}",
         dir.display(),
-        if opts.all && opts.topics.is_empty() {
-            "all topics of known types".to_string()
-        } else {
-            wanted.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
-        }
+        what_is_recorded(&opts, &wanted)
     );
     let node = ctx.new_node(
         NodeName::new(&ns, &name)?,
@@ -580,17 +624,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     let sub_qos = QosPolicyBuilder::new().build();
     let subscriber = participant.create_subscriber(&sub_qos)?;
 
-    // Messages are batches (one per take pass); `queued` bounds the samples in them.
-    let (tx, rx) = sync_channel::<WriterMsg>(opts.queue_capacity.max(16));
-    let failed = Arc::new(AtomicBool::new(false));
-    let queued = Arc::new(AtomicUsize::new(0));
-    let writer = {
-        let failed = failed.clone();
-        let queued = queued.clone();
-        std::thread::Builder::new()
-            .name("rpp_record_writer".into())
-            .spawn(move || writer_thread(rx, bag, failed, queued))?
-    };
+    let (tx, writer, failed, queued) = spawn_writer(bag, opts.queue_capacity.max(16))?;
     let dropped = Arc::new(AtomicU64::new(0));
     let shared = Rc::new(RefCell::new(Shared {
         participant,
@@ -636,19 +670,7 @@ pub fn run(opts: RecordOptions, args: &RosArgs) -> Result<RecordSummary> {
     });
     let _ = tx.send(WriterMsg::Stop);
     drop(tx);
-    let received: Vec<(String, u64)> = {
-        let sh = shared.borrow();
-        sh.names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| {
-                (
-                    n.clone(),
-                    sh.readers.iter().filter(|r| r.topic == i).map(|r| r.received).sum(),
-                )
-            })
-            .collect()
-    };
+    let received = shared.borrow().received_per_topic();
     // drop the node while its spinner task still exists, so it can be told to stop
     drop(node);
     drop(local);

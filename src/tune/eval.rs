@@ -328,6 +328,41 @@ pub fn evaluate_gain_set<R: Recorder>(
     )
 }
 
+/// An adaptive mode's final θ̂ against the model's θ and the plant's true θ (`scenario`'s
+/// payload included): the payload the estimate implies (θ̂ − model, kg) and its error
+/// against the truth's (%, none where the true payload term is 0).
+fn estimate_report(
+    e: &crate::control::laws::adaptive::Estimates,
+    params: &ModelParams,
+    plant_params: &ModelParams,
+    scenario: &Scenario,
+) -> EstimateReport {
+    let model: [f64; N_THETA] = theta_of(&params.dynamics()).into();
+    let truth = true_theta(plant_params, scenario);
+    let pick = |v: &[f64; N_THETA]| PayloadEstimate {
+        mu: v[idx::MU] - model[idx::MU],
+        m_lift: v[idx::M_LIFT] - model[idx::M_LIFT],
+        m_rad: v[idx::M_RAD] - model[idx::M_RAD],
+    };
+    let (est, tru) = (pick(&e.values), pick(&truth));
+    let pct = |a: f64, b: f64| (b != 0.0).then(|| 100.0 * (a - b).abs() / b.abs());
+    EstimateReport {
+        names: THETA_NAMES.iter().map(|s| s.to_string()).collect(),
+        model: model.to_vec(),
+        truth: truth.to_vec(),
+        estimate: e.values.to_vec(),
+        lower: e.lower.to_vec(),
+        upper: e.upper.to_vec(),
+        payload_estimate_kg: est,
+        payload_truth_kg: tru,
+        payload_error_pct: PayloadErrorPct {
+            mu: pct(est.mu, tru.mu),
+            m_lift: pct(est.m_lift, tru.m_lift),
+            m_rad: pct(est.m_rad, tru.m_rad),
+        },
+    }
+}
+
 /// [`evaluate_gain_set`] with a plant whose nominal model (`plant_params`, before the
 /// scenario's mismatch) differs from the controller's (`params`): e.g. an identified model
 /// in the controller, the physical preset with payload and friction as the plant; and a
@@ -387,32 +422,9 @@ pub fn evaluate_gain_set_on<R: Recorder>(
         let target = scenario.target_vector();
         run_episode_observed(&mut c, &plant, &scenario, &target, &names, recorder, observe)
     };
-    let estimates = c.estimates().map(|e| {
-        let model: [f64; N_THETA] = theta_of(&params.dynamics()).into();
-        let truth = true_theta(plant_params, &scenario);
-        let pick = |v: &[f64; N_THETA]| PayloadEstimate {
-            mu: v[idx::MU] - model[idx::MU],
-            m_lift: v[idx::M_LIFT] - model[idx::M_LIFT],
-            m_rad: v[idx::M_RAD] - model[idx::M_RAD],
-        };
-        let (est, tru) = (pick(&e.values), pick(&truth));
-        let pct = |a: f64, b: f64| (b != 0.0).then(|| 100.0 * (a - b).abs() / b.abs());
-        EstimateReport {
-            names: THETA_NAMES.iter().map(|s| s.to_string()).collect(),
-            model: model.to_vec(),
-            truth: truth.to_vec(),
-            estimate: e.values.to_vec(),
-            lower: e.lower.to_vec(),
-            upper: e.upper.to_vec(),
-            payload_estimate_kg: est,
-            payload_truth_kg: tru,
-            payload_error_pct: PayloadErrorPct {
-                mu: pct(est.mu, tru.mu),
-                m_lift: pct(est.m_lift, tru.m_lift),
-                m_rad: pct(est.m_rad, tru.m_rad),
-            },
-        }
-    });
+    let estimates = c
+        .estimates()
+        .map(|e| estimate_report(&e, params, plant_params, &scenario));
     Ok(Evaluation {
         scenario,
         metrics,

@@ -644,10 +644,12 @@ def test_a_stopped_reliable_subscriber_does_not_hold_the_loop(spawn, rust_bin, l
 
     def newest():     # per topic: (newest stamp taken, when the reader said so), the last report
         out = {}
-        for ln in reader.output().splitlines():
-            if ln.startswith("resumed "):
-                _, topic, stamp, at = ln.split()
-                out[topic] = (float(stamp), float(at))
+        # complete lines only: the reader's output is read while it writes (a line cut at its
+        # buffer's edge, "resumed <topic>" alone, was seen in CI)
+        for ln in reader.stdout().split("\n")[:-1]:
+            f = ln.split()
+            if len(f) == 4 and f[0] == "resumed":
+                out[f[1]] = (float(f[2]), float(f[3]))
         return out
 
     def caught_up():
