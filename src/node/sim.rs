@@ -482,6 +482,7 @@ fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topic
         clock,
         tf,
     };
+    pubs.states.set_direct_send(p.realtime_direct_send && !p.use_sim_time);
     let topics = Topics {
         commands: Some(commands),
         diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,

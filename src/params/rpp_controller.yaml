@@ -87,6 +87,11 @@ rpp_controller:
       default_value: false
       read_only: true
       description: "lock the process' memory (a warning when not permitted)"
+    direct_send:
+      type: bool
+      default_value: true
+      read_only: true
+      description: "the publisher thread sends `joint_commands` and the state topics itself while every subscriber is best-effort (or none is matched), instead of handing each sample to RustDDS's event-loop thread (RustDDS patch 23: one thread wake-up fewer per cycle, README Speed); a reliable or rate-filtered subscriber, or DDS Security, takes the event loop's path whatever this says; wall clock only"
     spin:
       type: double
       default_value: -1.0

@@ -158,6 +158,11 @@ rpp_sim:
       additional_constraints: "automatic = `priority` − 10 (40 at the default, 0 with `priority` 0), 0 = the default scheduler, else below `priority`"
       validation:
         bounds<>: [-1, 98]
+    direct_send:
+      type: bool
+      default_value: true
+      read_only: true
+      description: "the plant thread sends `joint_states` itself while every subscriber is best-effort (or none is matched), as `rpp_controller`'s `realtime.direct_send`; wall clock only"
   disturbance:
     effort:
       type: double_array

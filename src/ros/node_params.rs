@@ -347,6 +347,8 @@ pub struct ControllerParams {
     /// SCHED_FIFO priority of the I/O and DDS threads (0 = the default scheduler), resolved by
     /// [`io_priority`].
     pub realtime_io_priority: i32,
+    /// The publisher thread sends what it writes itself where RustDDS allows it (patch 23).
+    pub realtime_direct_send: bool,
     /// Busy-wait this long before each deadline instead of sleeping through it (s; 0 = off).
     pub realtime_spin_s: f64,
     /// How long a wall-clock cycle whose state has not arrived by its deadline waits for it
@@ -585,6 +587,7 @@ impl ControllerParams {
             realtime_cpu: p.realtime_cpu as i32,
             realtime_mlockall: p.realtime_mlockall,
             realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
+            realtime_direct_send: p.realtime_direct_send,
             // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
             realtime_spin_s: sub_period(p.realtime_spin, 2e-5_f64.min(0.05 / rate_hz)),
             // 250 µs, at most a quarter period
@@ -656,6 +659,8 @@ pub struct SimParams {
     pub realtime_priority: i32,
     /// SCHED_FIFO priority of the I/O and DDS threads, resolved by [`io_priority`].
     pub realtime_io_priority: i32,
+    /// The plant thread sends `joint_states` itself where RustDDS allows it (patch 23).
+    pub realtime_direct_send: bool,
     pub diagnostics_period_s: f64,
     /// Constant generalized force (N·m, N, N) added to the actuators' effort (after their
     /// limits) from plant time `disturbance_start_s` on.
@@ -738,6 +743,7 @@ impl SimParams {
             lockstep: p.lockstep,
             realtime_priority: p.realtime_priority as i32,
             realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
+            realtime_direct_send: p.realtime_direct_send,
             diagnostics_period_s: p.diagnostics_period,
             disturbance_effort: vec3(&p.disturbance_effort),
             disturbance_start_s: p.disturbance_start,

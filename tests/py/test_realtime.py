@@ -166,3 +166,57 @@ def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_b
     # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~200-250/s
     assert io[1] < 0.4 * rate, report
     assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+
+
+def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str):
+    """Both nodes with `params`, closed loop at 1 kHz: the switches per second of each node's
+    RustDDS event-loop thread ("RustDDS Participant N event loop", 15 characters in /proc)
+    over 3 s, divided by the commands per second; and the report."""
+    from node_util import Peer
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
+                         params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
+                 name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2, **params}), name="rpp_sim")
+    peer = Peer(local_bus(peer_name))
+    peer.listen_diagnostics()
+    ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
+    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+    peer.spin(0.5)
+    d0, s0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+    a = {p: switches(p.popen.pid) for p in (ctrl, sim)}
+    t0 = time.monotonic()
+    peer.spin(3.0)
+    b = {p: switches(p.popen.pid) for p in (ctrl, sim)}
+    t1 = time.monotonic()
+    peer.spin(0.5)
+    d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
+    per = {}
+    for p, name in ((ctrl, "rpp_controller"), (sim, "rpp_sim")):
+        loops = [tid for tid, (c, _) in b[p].items() if c.startswith("RustDDS Partici") and tid in a[p]]
+        assert len(loops) == 1, (name, b[p])
+        per[name] = (b[p][loops[0]][1] - a[p][loops[0]][1]) / (t1 - t0) / rate
+    report = (f"commands {rate:.0f}/s; event-loop switches per command: "
+              + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
+    print(f"\n[direct send {params}] {report}")
+    assert rate > 800, report
+    assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
+    assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * (d1.num("cycles") - d0.num("cycles")), (report, d0, d1)
+    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+    for p in (ctrl, sim):
+        p.stop()
+    return per, report
+
+
+def test_the_streams_are_sent_by_the_threads_that_write_them(spawn, rust_bin, local_bus):
+    """Wall clock, every reader best-effort (RustDDS patch 23): the controller's publisher
+    thread sends each command and the plant thread each state itself, so a node's DDS
+    event-loop thread wakes once per cycle (to receive), not twice (receive, then send what
+    was written). With `realtime.direct_send:=false` the same run shows the second wake-up:
+    the count would not tell the two apart if the patch did nothing."""
+    on, report_on = _event_loop_switches_per_command(spawn, rust_bin, local_bus, {}, "direct_on")
+    off, report_off = _event_loop_switches_per_command(
+        spawn, rust_bin, local_bus, {"realtime.direct_send": False}, "direct_off")
+    for node in on:
+        assert on[node] < 1.5, (node, report_on, report_off)
+        assert off[node] > 1.7, (node, report_on, report_off)

@@ -160,6 +160,11 @@ fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result
         diagnostics: publisher::<DiagnosticArray>(node, &resolve("/diagnostics"), &out)?,
         _description: description,
     };
+    let direct = p.realtime_direct_send && !p.use_sim_time;
+    pubs.command.set_direct_send(direct);
+    pubs.state.set_direct_send(direct);
+    pubs.fuzzy.set_direct_send(direct);
+    pubs.adaptive.set_direct_send(direct);
     Ok((topics, pubs))
 }
 

@@ -60,6 +60,15 @@ pub(super) enum CommandPublisher {
 }
 
 impl CommandPublisher {
+    /// Let the publisher thread send the commands itself while every subscriber is
+    /// best-effort (RustDDS patch 23: one DDS event-loop wake-up fewer per cycle).
+    pub(super) fn set_direct_send(&self, enabled: bool) {
+        match self {
+            Self::JointState(p) => p.set_direct_send(enabled),
+            Self::Array(p, _) => p.set_direct_send(enabled),
+        }
+    }
+
     fn publish(&self, header: &m::Header, names: &[String], effort: &nalgebra::Vector3<f64>) -> bool {
         match self {
             Self::JointState(p) => p
