@@ -233,16 +233,23 @@ def test_secured_bus(cfg, open_config, bins, tmp_path):
 
         # /observer reads both nodes' topics, ten fresh participants in a row (a handshake
         # that loses a message is repeated after a back-off: seen once in 14 Fast DDS runs to
-        # take 13 s, so each waits up to 20 s)
+        # take 13 s, so each waits up to 20 s); a time whose participant got nothing from one
+        # node is tried with a second fresh participant, counted and reported (as operate): seen
+        # once in CI, a secured Fast DDS observer with 0 joint_states in 20 s from the sim
         phases = [("observe", _now())]
-        seen = []
+        seen, retried = [], []
         for i in range(REPEATS):
-            r, o = _probe(ros, tmp_path, "observe", "--seconds", "0.3", "--timeout", "20", timeout=60,
-                          env=as_tool("/observer"))
+            r, res = _probe(ros, tmp_path, "observe", "--seconds", "0.3", "--timeout", "20", "--repeat", "1",
+                            "--attempts", "2", timeout=120, env=as_tool("/observer"))
+            got = res.get("runs", [])
+            assert len(got) == 1, (i, r.describe(), ctx())
+            o = got[0]
+            retried += [(i, {k: f.get(k) for k in ("joint_states", "controller_state", "node")}) for f in o["failed"]]
             seen.append((o.get("joint_states", 0), o.get("controller_state", 0), o.get("first_state_after_s")))
-            assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (i, seen, r.describe(), ctx())
+            assert o.get("joint_states", 0) > 0 and o.get("controller_state", 0) > 0, (i, seen, retried, r.describe(), ctx())
             assert all(abs(a - b) < 1e-6 for a, b in zip(o["position"], START)), o
-        ru.EXTRA_REPORT.append(f"{cfg.id}: secured observe x{REPEATS} (states, controller states, first after s): {seen}")
+        ru.EXTRA_REPORT.append(f"{cfg.id}: secured observe x{REPEATS} (states, controller states, first after s): {seen}; "
+                               f"retried: {json.dumps(retried)}")
         # must fail, each attacker REPEATS times (fresh participants one after another; the
         # three attackers at once): unsecured, another CA, /observer's permissions
         attackers = {"unsecured": {"ROS_SECURITY_ENABLE": None},
