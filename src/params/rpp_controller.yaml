@@ -92,6 +92,11 @@ rpp_controller:
       default_value: true
       read_only: true
       description: "the publisher thread sends `joint_commands` and the state topics itself while every subscriber is best-effort (or none is matched), instead of handing each sample to RustDDS's event-loop thread (RustDDS patch 23: one thread wake-up fewer per cycle, README Speed); a reliable or rate-filtered subscriber, or DDS Security, takes the event loop's path whatever this says; wall clock only"
+    take_states_on_event_loop:
+      type: bool
+      default_value: true
+      read_only: true
+      description: "RustDDS's event-loop thread, which receives each `joint_states` datagram, validates the state and hands it to the loop itself (RustDDS patch 24: a data listener), instead of waking the I/O thread to do it: one thread wake-up fewer per cycle (README Speed); wall clock only (in lockstep the I/O thread steps the loop per state)"
     spin:
       type: double
       default_value: -1.0

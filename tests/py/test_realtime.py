@@ -168,6 +168,57 @@ def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_b
     assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
 
 
+def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
+    """Both nodes, closed loop at 1 kHz, the controller with `params`: the controller's I/O
+    thread's (its main thread's) switches per command over 3 s, and the run's figures, each
+    asserted healthy (commands at the rate, fresh states, phase locked, nothing refused)."""
+    from node_util import Peer
+    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
+                         params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
+                 name="rpp_controller")
+    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
+    peer = Peer(local_bus(peer_name))
+    peer.listen_diagnostics()
+    ctl_diag = "/rpp_controller: control loop"
+    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+    peer.spin(0.5)
+    d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid), time.monotonic()
+    peer.spin(3.0)
+    sw1, t1 = switches(ctrl.popen.pid), time.monotonic()
+    peer.spin(0.5)
+    d1 = peer.diag_last(ctl_diag)
+    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
+    io = (sw1[ctrl.popen.pid][1] - sw0[ctrl.popen.pid][1]) / (t1 - t0) / rate
+    cycles = d1.num("cycles") - d0.num("cycles")
+    report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, held cycles "
+              f"{d1.num('held_cycles') - d0.num('held_cycles')} of {cycles:.0f}, stale "
+              f"{d1.num('stale_cycles') - d0.num('stale_cycles')}, phase error {d1.num('phase_error_us'):.0f} µs")
+    print(f"\n[state intake {params}] {report}")
+    assert rate > 800, report
+    assert d1.num("rejected_inputs") == 0 and d1.num("stale_cycles") == d0.num("stale_cycles"), (report, d1)
+    # each cycle answers a fresh state (a held cycle repeats the last command)
+    assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * cycles, (report, d0, d1)
+    assert d1.values["phase_lock"] == "on" and abs(d1.num("phase_error_us")) < 200, (report, d1)
+    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+    for p in (ctrl, sim):
+        p.stop()
+    return io, report
+
+
+def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, local_bus):
+    """Wall clock (RustDDS patch 24): the event-loop thread that receives each `joint_states`
+    datagram validates the state and hands it to the loop, so the controller's I/O thread is
+    not woken per state. With `realtime.take_states_on_event_loop:=false` the same run shows
+    it woken once per state (the count would not tell the two apart if the listener did
+    nothing); in both the loop answers fresh states, phase-locked."""
+    on, report_on = _controller_io_switches(spawn, rust_bin, local_bus, {}, "intake_on")
+    off, report_off = _controller_io_switches(
+        spawn, rust_bin, local_bus, {"realtime.take_states_on_event_loop": False}, "intake_off")
+    # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~0.2-0.25 per command
+    assert on < 0.4, (report_on, report_off)
+    assert off > 0.8, (report_on, report_off)
+
+
 def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str):
     """Both nodes with `params`, closed loop at 1 kHz: the switches per second of each node's
     RustDDS event-loop thread ("RustDDS Participant N event loop", 15 characters in /proc)

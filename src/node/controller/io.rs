@@ -3,8 +3,7 @@
 //! input is validated here; a refusal is counted, logged (identical ones at most once a
 //! second) and leaves the loop running on its last good state.
 
-use std::sync::atomic::Ordering::Relaxed;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::stream::{LocalBoxStream, StreamExt};
@@ -12,6 +11,7 @@ use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
 use super::diagnostics::{diagnostics, GoalCounts, Rejections};
+use super::intake::{self, lock, SharedRejections, StateIntake};
 use super::rt_loop::RtLoop;
 use super::shared::{GoalSample, Shared};
 use super::{create_topics, shut_down, start_threads, Threads, Topics};
@@ -19,7 +19,6 @@ use crate::action::goals::{status, Outcome};
 use crate::action::tolerance::{GoalJudge, Verdict};
 use crate::action::{error_code, text};
 use crate::gains::ParamValue;
-use crate::node::iae::IaeMonitor;
 use crate::node::loop_core::SetpointCmd;
 use crate::node::params::{NodeParams, ParamEvent};
 use crate::node::shell::{Managed, ManagedNode};
@@ -28,7 +27,7 @@ use crate::ros::action_server::{ActionServer, Event, Feedback, Goal, GoalSink};
 use crate::ros::msgs::{Duration as RosDuration, Header, JointTrajectoryPoint, Time};
 use crate::ros::msgs::{JointState, JointTrajectory};
 use crate::ros::node_params::ControllerParams;
-use crate::ros::setpoint::{goal_trajectory_from_msg, state_from_msg, trajectory_from_msg, StateSample};
+use crate::ros::setpoint::{goal_trajectory_from_msg, trajectory_from_msg};
 use crate::rt::clock::now_ns;
 
 /// What `configure` created: the topics, the loop (and publisher) threads and what they
@@ -47,11 +46,10 @@ pub(super) struct Io {
     running: Option<Running>,
     /// Simulated time: the loop, stepped here as each state comes in.
     inline: Option<RtLoop>,
-    rejections: Rejections,
-    /// Stamp and receive time of the last accepted state.
-    last_stamp: Option<i64>,
-    last_accept_ns: i64,
-    iae: IaeMonitor,
+    /// Shared with the state intake.
+    rejections: SharedRejections,
+    /// The joint states' validation and hand-off (run here, or by RustDDS's event loop).
+    intake: Arc<Mutex<StateIntake>>,
     seen_activation: u64,
     /// Counts configure and cleanup: the I/O loop re-creates its streams when it changes.
     generation: u64,
@@ -70,7 +68,10 @@ impl Io {
         node_params: NodeParams<ControllerParams>,
         action: Option<ActionServer>,
     ) -> Self {
+        let rejections = SharedRejections::new(Mutex::new(Rejections::default()));
         Self {
+            intake: Arc::new(Mutex::new(StateIntake::new(&start.params, rejections.clone()))),
+            rejections,
             start,
             node_params,
             action,
@@ -80,10 +81,6 @@ impl Io {
             goal_counts: GoalCounts::default(),
             running: None,
             inline: None,
-            rejections: Rejections::default(),
-            last_stamp: None,
-            last_accept_ns: 0,
-            iae: IaeMonitor::new(),
             seen_activation: 0,
             generation: 0,
         }
@@ -93,59 +90,29 @@ impl Io {
         &self.start.params
     }
 
-    /// A joint state: validated, then handed to the loop unless it is older than the last
-    /// (in lockstep a repeat is answered again; after a silence an older stamp is a
-    /// restarted plant clock).
-    fn on_state(&mut self, msg: &JointState) {
-        let s = match state_from_msg(msg, &self.start.params.joint_names, now_ns()) {
-            Ok(s) => s,
-            Err(e) => return self.rejections.push(e),
-        };
-        let sim = self.start.params.use_sim_time;
-        // in lockstep the sim repeats a state it got no answer for: answer it again
-        let repeat_ok = sim && self.last_stamp == Some(s.stamp_ns);
-        // in simulated time, after a silence longer than state_timeout an older stamp is a
-        // restarted plant clock, not a late sample: start over
-        let silent = sim && s.recv_ns - self.last_accept_ns > (self.start.params.state_timeout_s * 1e9) as i64;
-        let last = self.last_stamp.unwrap_or_default();
-        if silent && self.last_stamp.is_some_and(|l| s.stamp_ns < l) {
-            info!(
-                "joint_states: plant clock restarted ({} ns after {last} ns) after a silence; starting over",
-                s.stamp_ns
-            );
-        }
-        if !repeat_ok && !silent && self.last_stamp.is_some_and(|l| s.stamp_ns <= l) {
-            if let Some(r) = &self.running {
-                r.shared.older_states.fetch_add(1, Relaxed);
-            }
-            self.rejections.push(format!(
-                "joint_states: stamp {} ns is not newer than the last accepted {last} ns (late, duplicated or out of order)",
-                s.stamp_ns
-            ));
-            return;
-        }
-        self.accept_state(s);
+    /// Wall clock with `realtime.take_states_on_event_loop`: RustDDS's event loop runs the
+    /// intake ([`intake::listen`]); the I/O loop does not read the states.
+    fn takes_states_on_event_loop(&self) -> bool {
+        let p = self.params();
+        p.realtime_take_states_on_event_loop && !p.use_sim_time
     }
 
-    fn accept_state(&mut self, s: StateSample) {
-        let Some(shared) = self.running.as_ref().map(|r| r.shared.clone()) else {
+    /// A joint state taken by the I/O thread ([`StateIntake::on_state`]); once accepted, the
+    /// loop is stepped (lockstep) or woken if a cycle waits for it.
+    fn on_state(&mut self, msg: &JointState) {
+        if !lock(&self.intake).on_state(msg, now_ns()) {
             return;
-        };
-        let fresh = self.last_stamp != Some(s.stamp_ns);
-        self.last_stamp = Some(s.stamp_ns);
-        self.last_accept_ns = s.recv_ns;
-        shared.state.write(s);
-        match self.inline.as_mut() {
-            Some(l) => l.step_now(),
-            None => shared.state_arrived(),
         }
-        if fresh {
-            self.iae.on_state(s.stamp_ns, &s.position);
-            let v = self.iae.iae();
-            for (i, a) in shared.iae_bits.iter().enumerate() {
-                a.store(v[i].to_bits(), Relaxed);
-            }
+        match (self.inline.as_mut(), self.running.as_ref()) {
+            (Some(l), _) => l.step_now(),
+            (None, Some(r)) => r.shared.state_arrived(),
+            (None, None) => {}
         }
+    }
+
+    /// A refusal: counted, logged (throttled), kept for `/diagnostics`.
+    fn reject(&self, what: String) {
+        lock(&self.rejections).push(what);
     }
 
     /// A setpoint: validated, then handed to the loop — only while active: an inactive
@@ -155,10 +122,8 @@ impl Io {
             return;
         };
         if !shared.active.load(std::sync::atomic::Ordering::SeqCst) {
-            self.rejections.dropped_inactive += 1;
-            return self
-                .rejections
-                .push("joint_trajectory: dropped: the controller is inactive (lifecycle)".into());
+            lock(&self.rejections).dropped_inactive += 1;
+            return self.reject("joint_trajectory: dropped: the controller is inactive (lifecycle)".into());
         }
         match trajectory_from_msg(msg, &self.start.params.joint_names, &self.start.params.model.limits()) {
             Ok(Some(t)) => {
@@ -173,7 +138,7 @@ impl Io {
                 shared.setpoint.write(SetpointCmd::Hold);
                 info!("empty setpoint: holding");
             }
-            Err(e) => self.rejections.push(e),
+            Err(e) => self.reject(e),
         }
     }
 
@@ -211,8 +176,7 @@ impl Io {
                 Event::Rejected(reason) => {
                     self.goal_counts.rejected += 1;
                     warn!("goal rejected: {reason}");
-                    self.rejections
-                        .push(format!("follow_joint_trajectory: goal rejected: {reason}"));
+                    self.reject(format!("follow_joint_trajectory: goal rejected: {reason}"));
                 }
                 Event::Finished(id, o) => {
                     match o.status {
@@ -271,12 +235,10 @@ impl Io {
             Some(ParamValue::String(path)) if !path.is_empty() => {
                 match node.set_parameter("gains_file", ParameterValue::String(path.clone())) {
                     Ok(()) => info!("SIGHUP: reloaded gains from {path}"),
-                    Err(e) => self.rejections.push(format!("reload of {path}: {e}")),
+                    Err(e) => self.reject(format!("reload of {path}: {e}")),
                 }
             }
-            _ => self
-                .rejections
-                .push("SIGHUP: no gains_file parameter set, nothing to reload".into()),
+            _ => self.reject("SIGHUP: no gains_file parameter set, nothing to reload".into()),
         }
     }
 
@@ -289,6 +251,7 @@ impl Io {
             }
             r.shared.config.write((p.controller, p.state_timeout_s));
         }
+        lock(&self.intake).apply(&p);
         self.start.params = p;
     }
 }
@@ -299,9 +262,10 @@ pub(super) enum Input {
     Trajectory(ros2_client::ReadResult<(JointTrajectory, ros2_client::MessageInfo)>),
 }
 
-/// The subscriptions of a configuration.
+/// The subscriptions of a configuration the I/O loop reads: the joint states unless the
+/// event loop takes them.
 pub(super) type Subscriptions = (
-    std::rc::Rc<ros2_client::Subscription<JointState>>,
+    Option<Arc<ros2_client::Subscription<JointState>>>,
     std::rc::Rc<ros2_client::Subscription<JointTrajectory>>,
 );
 
@@ -328,29 +292,31 @@ impl ManagedNode for Io {
     }
 
     fn subscriptions(&self) -> Option<Subscriptions> {
-        self.running
-            .as_ref()
-            .map(|r| (r.topics.states.clone(), r.topics.trajectories.clone()))
+        let own_states = !self.takes_states_on_event_loop();
+        self.running.as_ref().map(|r| {
+            (
+                own_states.then(|| r.topics.states.clone()),
+                r.topics.trajectories.clone(),
+            )
+        })
     }
 
     fn inputs((states, trajectories): &Subscriptions) -> LocalBoxStream<'_, Input> {
-        futures::stream::select(
-            states.async_stream().map(Input::State),
-            trajectories.async_stream().map(Input::Trajectory),
-        )
-        .boxed_local()
+        let trajectories = trajectories.async_stream().map(Input::Trajectory);
+        match states {
+            Some(states) => {
+                futures::stream::select(states.async_stream().map(Input::State), trajectories).boxed_local()
+            }
+            None => trajectories.boxed_local(),
+        }
     }
 
     fn on_input(&mut self, _node: &Node, input: Input) {
         match input {
             Input::State(Ok((msg, _))) => self.on_state(&msg),
-            Input::State(Err(e)) => self
-                .rejections
-                .push(format!("joint_states: undecodable message: {e:?}")),
+            Input::State(Err(e)) => lock(&self.intake).undecodable(e),
             Input::Trajectory(Ok((msg, _))) => self.on_trajectory(&msg),
-            Input::Trajectory(Err(e)) => self
-                .rejections
-                .push(format!("joint_trajectory: undecodable message: {e:?}")),
+            Input::Trajectory(Err(e)) => self.reject(format!("joint_trajectory: undecodable message: {e:?}")),
         }
     }
 
@@ -360,7 +326,7 @@ impl ManagedNode for Io {
 
     fn on_param_event(&mut self, _node: &Node, event: ParamEvent<ControllerParams>) {
         match event {
-            ParamEvent::Refused(r) => self.rejections.push(r),
+            ParamEvent::Refused(r) => self.reject(r),
             ParamEvent::Applied(a) => self.apply(a.view),
         }
     }
@@ -372,7 +338,7 @@ impl ManagedNode for Io {
         if let Some(r) = &self.running {
             if let Some((s, a)) = r.shared.activation.read().filter(|(s, _)| *s > self.seen_activation) {
                 self.seen_activation = s;
-                self.iae.on_activation(a);
+                lock(&self.intake).on_activation(a);
             }
             let warnings = r.threads.rt_warnings.lock().map(|mut g| std::mem::take(&mut *g));
             for w in warnings.unwrap_or_default() {
@@ -395,7 +361,7 @@ impl ManagedNode for Io {
             &r.shared,
             &self.start.fqn,
             &self.start.params,
-            &self.rejections,
+            &lock(&self.rejections),
             &self.goal_counts,
             &md,
         ));
@@ -422,9 +388,10 @@ impl Managed for Io {
         let mut threads =
             start_threads(&shared, &self.start.params, pubs).map_err(|e| format!("starting the loop: {e}"))?;
         self.inline = threads.inline.take();
-        self.last_stamp = None;
-        self.last_accept_ns = 0;
-        self.iae = IaeMonitor::new();
+        lock(&self.intake).reset(&self.start.params, Some(shared.clone()));
+        if self.takes_states_on_event_loop() {
+            intake::listen(&topics.states, self.intake.clone());
+        }
         self.seen_activation = 0;
         self.running = Some(Running {
             shared,
@@ -461,6 +428,10 @@ impl Managed for Io {
     fn cleanup(&mut self) -> std::result::Result<(), String> {
         self.inline = None;
         self.generation += 1;
+        if let Some(r) = self.running.as_ref() {
+            intake::stop_listening(&r.topics.states);
+        }
+        lock(&self.intake).reset(&self.start.params, None);
         if let Some(r) = self.running.take() {
             shut_down(&r.shared, r.threads, &self.start.fqn, self.start.params.rate_hz);
         }
@@ -479,7 +450,7 @@ impl GoalSink for Io {
     /// ROS time: the last joint state's stamp in simulated time, else the wall clock.
     fn now_ns(&self) -> i64 {
         if self.start.params.use_sim_time {
-            return self.last_stamp.unwrap_or(0);
+            return lock(&self.intake).last_stamp().unwrap_or(0);
         }
         let (sec, nsec) = crate::rt::clock::wall_time();
         sec as i64 * 1_000_000_000 + nsec as i64

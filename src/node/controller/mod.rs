@@ -10,6 +10,7 @@
 //! `configure` creates the topics and starts the threads and `cleanup` stops them.
 
 mod diagnostics;
+mod intake;
 mod io;
 mod publisher;
 mod rt_loop;
@@ -114,8 +115,9 @@ fn build_node(
 
 /// What the I/O side reads and the diagnostics it writes.
 struct Topics {
-    /// Shared with the I/O loop's streams (which must outlive a borrow of the node's state).
-    states: Rc<Subscription<JointState>>,
+    /// Shared with the I/O loop's streams (which must outlive a borrow of the node's state),
+    /// or held weakly by the event loop's data listener ([`intake::listen`]).
+    states: Arc<Subscription<JointState>>,
     trajectories: Rc<Subscription<JointTrajectory>>,
     diagnostics: ros2_client::Publisher<DiagnosticArray>,
     /// Kept alive: `robot_description` (transient local) when `publish_tf`.
@@ -151,7 +153,7 @@ fn create_topics(node: &mut Node, start: &NodeStart<ControllerParams>) -> Result
         tf,
     };
     let topics = Topics {
-        states: Rc::new(subscription::<JointState>(node, &resolve("joint_states"), &state_qos)?),
+        states: Arc::new(subscription::<JointState>(node, &resolve("joint_states"), &state_qos)?),
         trajectories: Rc::new(subscription::<JointTrajectory>(
             node,
             &resolve(&format!("{name}/joint_trajectory")),
