@@ -452,6 +452,20 @@ enum CommandSubscription {
     Array(Arc<Subscription<Float64MultiArray>>),
 }
 
+impl CommandSubscription {
+    /// The plant thread reads at its own period, so nobody needs telling that a command came:
+    /// an empty data listener (RustDDS patch 24) keeps the event loop from writing a
+    /// notification byte per command and the plant's take from reading it (two syscalls per
+    /// command).
+    fn without_notifications(&self) {
+        let quiet: Arc<dyn Fn() + Send + Sync> = Arc::new(|| {});
+        match self {
+            Self::JointState(s) => s.set_data_listener(Some(quiet)),
+            Self::Array(s) => s.set_data_listener(Some(quiet)),
+        }
+    }
+}
+
 /// Step 3: every topic, with the QoS each needs.
 fn create_topics(node: &mut Node, start: &NodeStart<SimParams>) -> Result<(Topics, SimPubs)> {
     let p = &start.params;
@@ -518,7 +532,10 @@ fn start_thread(
         return Ok(PlantRun::Lockstep(Box::new(Lockstep::start(pl))));
     }
     // the plant thread takes its own commands: one wake-up fewer per command
-    pl.commands = commands.take().map(|c| (c, LogThrottle::new(1.0)));
+    pl.commands = commands.take().map(|c| {
+        c.without_notifications();
+        (c, LogThrottle::new(1.0))
+    });
     // wall clock: the plant loop at `realtime.priority` (0: the default scheduler, also when
     // the I/O thread's was inherited); in simulated time the default scheduler
     let priority = if p.use_sim_time { 0 } else { p.realtime_priority };
