@@ -2,7 +2,9 @@
 //! loop on its own thread (`rt_loop`), publishing on a third (`publisher`). Hand-offs
 //! never block the loop: inputs arrive through [`Slot`](crate::rt::handoff::Slot)s the
 //! loop only `try_lock`s, commands leave through a lock-free
-//! [`Ring`](crate::rt::ring::Ring) the publisher drains after each cycle's deadline. In
+//! [`Ring`](crate::rt::ring::Ring) the publisher drains after each cycle's deadline. The
+//! joint states are validated and handed to the loop by the state intake (`intake`), on the
+//! wall clock run by RustDDS's event loop as each state's datagram comes in. In
 //! simulated time (`use_sim_time`) there is no loop or publisher thread: the I/O thread
 //! steps the loop once per accepted state and publishes the command itself. Start-up is a
 //! sequence of named steps ([`main`]): parse, build the node (parameters from the schema,

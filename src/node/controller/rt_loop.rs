@@ -32,7 +32,7 @@ pub(super) struct LoopTiming {
     /// Phase lock to the states' arrival (wall-clock mode only).
     pub phase: Option<PhaseLock>,
     /// Wall-clock mode: how long a cycle whose state has not come yet waits for it (ns),
-    /// parked and unparked by the I/O side as it arrives (`state_grace`; 0 = answer what is
+    /// parked and unparked by the state intake as it arrives (`state_grace`; 0 = answer what is
     /// there).
     pub grace_ns: i64,
     /// Wall-clock mode: wake this long before each deadline and spin to it (ns; 0 = sleep).

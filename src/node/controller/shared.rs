@@ -112,7 +112,7 @@ impl Shared {
         }
     }
 
-    /// I/O side, after each accepted state: wake a cycle that waits for it.
+    /// The state intake, after each accepted state: wake a cycle that waits for it.
     pub fn state_arrived(&self) {
         if self.waiting_for_state.load(SeqCst) {
             if let Some(t) = self.loop_thread.get() {
