@@ -121,8 +121,10 @@ def test_simulated_time_has_no_real_time_threads(spawn, rust_bin):
         assert any(c.startswith("RustDDS") for c, _, _ in got.values()), got
 
 
-def switches(pid: int) -> dict:
-    """{tid: (comm, voluntary + involuntary context switches)} of a live process."""
+def switches(pid: int, involuntary: bool = True) -> dict:
+    """{tid: (comm, voluntary + involuntary context switches)} of a live process; with
+    `involuntary=False` the voluntary ones only: a thread's wake-ups, not the preemptions of
+    a running thread by a higher-priority one."""
     out = {}
     for t in Path(f"/proc/{pid}/task").iterdir():
         try:
@@ -130,7 +132,8 @@ def switches(pid: int) -> dict:
         except OSError:
             continue
         f = dict(ln.split(":\t", 1) for ln in lines if ":\t" in ln)
-        out[int(t.name)] = (f["Name"].strip(), int(f["voluntary_ctxt_switches"]) + int(f["nonvoluntary_ctxt_switches"]))
+        out[int(t.name)] = (f["Name"].strip(), int(f["voluntary_ctxt_switches"])
+                            + (int(f["nonvoluntary_ctxt_switches"]) if involuntary else 0))
     return out
 
 
@@ -170,7 +173,7 @@ def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_b
 
 def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
     """Both nodes, closed loop at 1 kHz, the controller with `params`: the controller's I/O
-    thread's (its main thread's) switches per command over 3 s, and the run's figures, each
+    thread's (its main thread's) wake-ups (voluntary switches) per command over 3 s, and the run's figures, each
     asserted healthy (commands at the rate, fresh states, phase locked, nothing refused)."""
     from node_util import Peer
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
@@ -182,9 +185,9 @@ def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name:
     ctl_diag = "/rpp_controller: control loop"
     peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
     peer.spin(0.5)
-    d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid), time.monotonic()
+    d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid, involuntary=False), time.monotonic()
     peer.spin(3.0)
-    sw1, t1 = switches(ctrl.popen.pid), time.monotonic()
+    sw1, t1 = switches(ctrl.popen.pid, involuntary=False), time.monotonic()
     peer.spin(0.5)
     d1 = peer.diag_last(ctl_diag)
     rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
@@ -220,9 +223,9 @@ def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, loca
 
 
 def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str):
-    """Both nodes with `params`, closed loop at 1 kHz: the switches per second of each node's
-    RustDDS event-loop thread ("RustDDS Participant N event loop", 15 characters in /proc)
-    over 3 s, divided by the commands per second; and the report."""
+    """Both nodes with `params`, closed loop at 1 kHz: the wake-ups (voluntary switches) per
+    second of each node's RustDDS event-loop thread ("RustDDS Participant N event loop", 15
+    characters in /proc) over 3 s, divided by the commands per second; and the report."""
     from node_util import Peer
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
                          params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
@@ -234,10 +237,12 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
     peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
     peer.spin(0.5)
     d0, s0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
-    a = {p: switches(p.popen.pid) for p in (ctrl, sim)}
+    # wake-ups: the controller's event loop now runs the state intake at SCHED_FIFO 40, where
+    # the loop and the publisher (50, 49) preempt it in ~1 cycle of 3 (involuntary switches)
+    a = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
     t0 = time.monotonic()
     peer.spin(3.0)
-    b = {p: switches(p.popen.pid) for p in (ctrl, sim)}
+    b = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
     t1 = time.monotonic()
     peer.spin(0.5)
     d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
