@@ -97,7 +97,8 @@ impl StateIntake {
     /// silence an older stamp is a restarted plant clock). Whether it was accepted; the
     /// caller wakes (or, in lockstep, steps) the loop.
     pub fn on_state(&mut self, msg: &JointState, recv_ns: i64) -> bool {
-        let Some(shared) = self.shared.clone() else {
+        // borrowed, not cloned: no reference count touched per state
+        let Some(shared) = self.shared.as_deref() else {
             return false;
         };
         let s = match state_from_msg(msg, &self.joint_names, recv_ns) {

@@ -1,8 +1,9 @@
 //! The controller's I/O side (step 5 of start-up): a tokio current-thread loop over the
 //! setpoints, parameter changes, signals and the diagnostics timer, and over the joint
 //! states where the event loop does not take them ([`intake`]: lockstep, or
-//! `realtime.take_states_on_event_loop:=false`). Every input is validated; a refusal is counted, logged (identical ones at most once a
-//! second) and leaves the loop running on its last good state.
+//! `realtime.take_states_on_event_loop:=false`). Every input is validated; a refusal is
+//! counted, logged (identical ones at most once a second) and leaves the loop running on its
+//! last good state.
 
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
