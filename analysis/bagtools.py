@@ -577,8 +577,13 @@ def _resolve_start(run: Run, i: int) -> None:
                 if lo < start:  # decimated: the start lies in (lo, start]
                     cand_js = js.stamp_ns[(js.stamp_ns > lo) & (js.stamp_ns <= start)]
                     if len(cand_js) > 1 and log_mapped is not None:
-                        start = int(np.clip(log_mapped, cand_js[0], start))
-                        start = int(cand_js[np.searchsorted(cand_js, start)])
+                        # The first recorded joint state at or after the log-mapped time; when
+                        # that lies past the last one recorded in (lo, start] (the state the
+                        # controller answered was lost on the way to the recorder), the
+                        # controller_state stamp itself.
+                        at = max(log_mapped, int(cand_js[0]))
+                        if at <= cand_js[-1]:
+                            start = int(cand_js[np.searchsorted(cand_js, at)])
             sp.start_ns, sp.start_source = start, "controller_state"
             return
     if sp.stamp_ns and js is not None and len(js) and \

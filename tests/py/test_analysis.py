@@ -473,6 +473,47 @@ def test_metric_helpers():
     assert bagtools.resolve_topic(["/joint_states", "/b/joint_states"], "joint_states") == "/joint_states"
 
 
+def _start_of(js_ms, cs_ms, ref_at_ms, sp_log_ms):
+    """Resolve one step setpoint on a hand-made run: joint_states stamped (and logged) at
+    ``js_ms``, controller_state at ``cs_ms`` whose reference is the target from ``ref_at_ms``
+    on, the setpoint logged at ``sp_log_ms``. Returns (start in ms, its source)."""
+    ms = 1_000_000
+    js_ns = np.array(js_ms, dtype=np.int64) * ms
+    cs_ns = np.array(cs_ms, dtype=np.int64) * ms
+    n = len(cs_ns)
+    ref = np.where((cs_ns >= ref_at_ms * ms)[:, None], 0.5, 0.0) * np.ones((n, 1))
+    nan = np.full((n, 1), np.nan)
+    z = np.zeros((len(js_ns), 1))
+    run = bagtools.Run(
+        path=Path("/nonexistent"), ns="", topics={}, resolved={},
+        joint_states=bagtools.JointSeries("/joint_states", ["j"], js_ns, js_ns, z, z, z),
+        joint_commands=None,
+        setpoints=[bagtools.Setpoint(0, sp_log_ms * ms, ["j"], [0.0], [[0.5]])],
+        fuzzy=None,
+        controller_state=bagtools.ControllerStateSeries(
+            "/rpp_controller/controller_state", ["j"], cs_ns, cs_ns, ref, nan, nan, nan, nan,
+            np.ones(n)),
+        diagnostics=[], clock_ns=None, clock_log_ns=None)
+    bagtools._resolve_start(run, 0)
+    sp = run.setpoints[0]
+    return sp.start_ns / ms, sp.start_source
+
+
+def test_resolve_start_decimated_and_lost_states():
+    """A controller_state sample at 15 ms whose reference is the target, the previous one at
+    5 ms: the start lies in (5, 15]. Logged after the state of 11 ms, the start is the first
+    joint state at or after it. When the joint state the controller answered at 15 ms never
+    reached the recorder (a lossy link, CI's two-host test at 10 % loss) and the setpoint was
+    logged after the last one recorded, the start is the controller_state stamp itself (this
+    used to index past the candidates and raise IndexError)."""
+    js = list(range(1, 21))
+    assert _start_of(js, [5, 15, 25], 15, 11.5) == (12.0, "controller_state")
+    assert _start_of(js, [5, 15, 25], 15, 1.0) == (6.0, "controller_state")
+    lost = [t for t in js if t != 15]
+    assert _start_of(lost, [5, 15, 25], 15, 14.5) == (15.0, "controller_state")
+    assert _start_of(lost, [5, 15, 25], 15, 13.5) == (14.0, "controller_state")
+
+
 # ----------------------------------------------------------------------------- (c) scripts
 
 
