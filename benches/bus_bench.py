@@ -23,7 +23,8 @@ Each anchor run checks that every state was answered (states received, commands 
 the sim's steps) and that the sim took the commands (its "commands resumed" / "no command" log).
 `--domain-base B` (default 150) moves every run's ROS_DOMAIN_ID: rates B+i, lockstep B+9, the
 anchor's controller run B+6 and its RMWs B+7, B+8, recorder pairs B+10.., phase pairs B+30..,
-view pairs B+50...
+state-subscriber pairs B+40.., view pairs B+50.., browser pairs B+70.. (ROS 2 domain IDs end at
+232: keep B + 70 + 2 N below it).
 
 With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
 (`phase_lock.enabled`), for the state->command latency with and without it.
@@ -44,6 +45,11 @@ With `--browser-pairs N`: the same with the Lichtblick web app (../shared/lichtb
 tests/browser runs it: headless chromium via Playwright) showing the shipped layout
 (launch_scripts/foxglove_layout.json) from `rpp_view` at its default `--max-rate`; also the
 browser's CPU (all its processes). Domains B+70...
+With `--state-sub-pairs N`: N pairs of 1 kHz wall-clock runs, each once without and once with
+one reliable subscriber on controller_state (benches/state_sub.py: Eclipse Cyclone DDS for
+Python, depth 100, reading everything; started before the nodes), for the controller's CPU with
+a client attached (controller_state is published every cycle by default); also the
+subscriber's received rate. Domains B+40...
 
 The floor: before and after each wall-clock run, `rpp_floor` (the controller's absolute-deadline
 loop with nothing in it, same rate and priority) runs for `--floor-seconds` (default: half of
@@ -62,7 +68,8 @@ the bench makes (`ros2 security`, an allow-all enclave per domain): the cost of 
 
 Usage: python3 benches/bus_bench.py [--seconds 60] [--rates 1000,2000,5000] [--priority 0] [--secure]
        [--floor-seconds SECONDS/2] [--floor-during] [--repeats 1] [--load 0]
-       [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--browser-pairs 0] [--bin-dir target/release]
+       [--lockstep-seconds 20] [--recorder-pairs 0] [--view-pairs 0] [--browser-pairs 0] [--state-sub-pairs 0]
+       [--bin-dir target/release]
        [--anchor] [--anchor-rmws rmw_fastrtps_cpp,rmw_cyclonedds_cpp] [--anchor-build-dir out/rclcpp_anchor_ws]
        [--ros2-env ../shared/ros2-jazzy/env.sh] [--domain-base 150] [--json out.json]
 """
@@ -82,6 +89,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "launch_scripts"))
 
+SUB_LINE = re.compile(r"state_sub: received (\d+) in ([\d.]+) s")
 FLOOR = re.compile(r"floor summary: (\d+) cycles at ([\d.]+) Hz, missed (\d+) \(([\d.]+) %\); lateness p50 ([\d.]+) µs "
                    r"p99 ([\d.]+) µs p99.9 ([\d.]+) µs max ([\d.]+) µs")
 
@@ -337,7 +345,7 @@ def floor_med(runs, key):
 
 
 def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record=False, view=False,
-        floor_during=False, anchor=None):
+        floor_during=False, anchor=None, state_sub=False):
     """One run of the sim with the controller; with `anchor` = {"exe", "rmw", "env"} (the ROS 2
     bundle's environment), with rpp_anchor under that RMW instead (wall clock, no setpoint)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
@@ -350,7 +358,12 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         # started first, so it has matched the publishers before they publish
         rec = subprocess.Popen([str(bin_dir / "rpp_record"), *RECORDED, "-o", str(rec_dir / "bag")], stdout=rec_log,
                                stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True)
-    viewer = None
+    viewer = sub = None
+    if state_sub:
+        # started first, so it has matched the controller's writer before it publishes
+        sub = subprocess.Popen([sys.executable, str(REPO / "benches" / "state_sub.py"), str(domain)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                               start_new_session=True)
     try:
         viewer = ViewClient(bin_dir, env, 8790 + domain % 100, browser=view == "browser") if view else None
         common = ["--ros-args", "-p", f"rate_hz:={float(rate)}", "-p", f"use_sim_time:={'true' if sim_time else 'false'}"]
@@ -387,6 +400,8 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             viewer.connect()
             rec = viewer.proc       # its CPU is measured like the recorder's
         # the recorder's (or relay's) CPU over the steady part (after start-up and the setpoint)
+        if sub:
+            rec = sub               # its CPU is measured like the recorder's
         rc0, rt0 = (cpu_ticks(rec.pid), time.monotonic()) if rec else (None, None)
         bt0 = viewer.browser_ticks() if viewer else None
         # the controller's and the plant's CPU over the same steady part
@@ -406,9 +421,12 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         out_ctl = ctl.communicate(timeout=10)[0]
         out_sim = sim.communicate(timeout=10)[0]
         out_fl = fl.communicate(timeout=30)[0] if fl else ""
-        rec_line = None
+        rec_line = sub_line = None
         if viewer:
             viewer.close()
+        elif sub:
+            os.killpg(sub.pid, signal.SIGINT)
+            sub_line = SUB_LINE.search(sub.communicate(timeout=30)[0])
         elif rec:
             os.killpg(rec.pid, signal.SIGINT)
             rec.wait(timeout=30)
@@ -416,7 +434,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             lines = [ln for ln in rec_log.read().splitlines() if ln.startswith("rpp_record:")]
             rec_line = lines[-1] if lines else None
     finally:
-        for p in (ctl, sim, rec, fl, viewer.proc if viewer else None):
+        for p in (ctl, sim, rec, fl, sub, viewer.proc if viewer else None):
             if p is not None and p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(5)
@@ -425,7 +443,8 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
             shutil.rmtree(rec_dir, ignore_errors=True)
     m = SUMMARY.search(out_ctl)
     res = {"rate_hz": rate, "seconds": round(wall, 1), "sim_time": sim_time, "priority": priority, "rss_mb": rss / 1024 if rss else None,
-           "recorder": bool(record), "view": view or False, "secure": SECURE["keystore"] is not None}
+           "recorder": bool(record), "view": view or False, "state_sub": bool(state_sub),
+           "secure": SECURE["keystore"] is not None}
     if anchor:
         res.update(node="rpp_anchor", rmw=anchor["rmw"])
     # no CPU figure from a window under 1 s (10 ms ticks; a short run whose setpoint took its time)
@@ -459,6 +478,12 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
                 res["view_relayed"] = viewer.relayed
         else:
             res["view_client_msg_s"] = round((n1 - n0) / (rt1 - rt0))
+    elif sub:
+        if rc0 is not None and rc1 is not None and rt1 > rt0:
+            res["state_sub_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 1)
+        if sub_line and float(sub_line.group(2)) > 0:
+            res["state_sub_received"] = int(sub_line.group(1))
+            res["state_sub_msg_s"] = round(int(sub_line.group(1)) / float(sub_line.group(2)))
     elif rec:
         if rc0 is not None and rc1 is not None and rt1 > rt0:
             res["recorder_cpu_pct"] = round(100.0 * (rc1 - rc0) / CLK_TCK / (rt1 - rt0), 2)
@@ -510,6 +535,8 @@ def main():
                     help="pairs of 1 kHz runs without/with rpp_view and one Foxglove client (0 = none)")
     ap.add_argument("--browser-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs without/with rpp_view and Lichtblick in headless chromium (shipped layout)")
+    ap.add_argument("--state-sub-pairs", type=int, default=0,
+                    help="pairs of 1 kHz runs without/with one reliable controller_state subscriber")
     ap.add_argument("--phase-pairs", type=int, default=0,
                     help="pairs of 1 kHz runs with phase_lock.enabled false/true (0 = none)")
     ap.add_argument("--ctl-param", action="append", default=[], metavar="NAME:=VALUE",
@@ -692,6 +719,36 @@ def print_anchor(ctl, runs, rmws):
             print(f"{'median anchor':>15} {rmw:>19} {med(rs, 'anchor_cpu_pct'):>10.1f} {med(rs, 'sim_cpu_pct'):>9.1f}")
 
 
+def print_state_sub(subs, floor_during):
+    """The controller with and without one reliable controller_state subscriber."""
+    nan = float("nan")
+    print()
+    print("state subscriber: rpp_controller at 1 kHz without / with one reliable controller_state reader "
+          "(benches/state_sub.py); CPU % of one core")
+    cols = (f"{'subscriber':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11} "
+            f"{'ctl CPU %':>9} {'sim CPU %':>9} {'ctl/sim':>7} {'ctl sw/cyc':>10} {'sub CPU %':>9} {'sub msg/s':>9}")
+    print(cols + (f" {'floor∥ %':>9}" if floor_during else ""))
+
+    def line(name, g):
+        ratio = g("controller_cpu_pct") / g("sim_cpu_pct") if g("sim_cpu_pct") else nan
+        print(f"{name:>10} {g('missed_pct'):>9.3f} {g('jitter_p99_us'):>11.1f} {g('latency_p50_us'):>11.1f} "
+              f"{g('latency_p99_us'):>11.1f} {g('controller_cpu_pct'):>9.1f} {g('sim_cpu_pct'):>9.1f} {ratio:>7.2f} "
+              f"{g('controller_switches_per_cycle'):>10.2f} {g('state_sub_cpu_pct'):>9.1f} {g('state_sub_msg_s'):>9.0f}"
+              + (f" {g('floor_missed_pct'):>9.3f}" if floor_during else ""))
+
+    def getter(rs):
+        def g(k):
+            v = [r.get("floor_during", {}).get("missed_pct") if k == "floor_missed_pct" else r.get(k) for r in rs]
+            v = [x for x in v if x is not None]
+            return statistics.median(v) if v else nan
+        return g
+    for r in subs:
+        line("with" if r["state_sub"] else "without", getter([r]))
+    if len(subs) > 2:
+        for side in (False, True):
+            line("med " + ("with" if side else "w/o"), getter([r for r in subs if r["state_sub"] == side]))
+
+
 def bench(a, bin_dir):
     extra = [x for p in a.ctl_param for x in ("-p", p)]
     SIM_EXTRA[:] = [x for p in a.sim_param for x in ("-p", p)]
@@ -735,6 +792,12 @@ def bench(a, bin_dir):
             views.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 70 + 2 * i + int(bool(v)), extra, view=v,
                              floor_during=a.floor_during))
             print(json.dumps(views[-1]), flush=True)
+    subs = []
+    for i in range(a.state_sub_pairs):
+        for on in (False, True):
+            subs.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 40 + 2 * i + int(on), extra,
+                            floor_during=a.floor_during, state_sub=on))
+            print(json.dumps(subs[-1]), flush=True)
     phase = []
     for i in range(a.phase_pairs):
         for on in (False, True):
@@ -742,7 +805,7 @@ def bench(a, bin_dir):
             phase.append(run(bin_dir, 1000, a.seconds, a.priority, False, base + 30 + 2 * i + int(on), extra + lock))
             phase[-1]["phase_lock"] = on
             print(json.dumps(phase[-1]), flush=True)
-    results += pairs + views + phase
+    results += pairs + views + subs + phase
     print()
     print(f"load {a.load}, priority {a.priority}; 'floor' = rpp_floor at the same rate and priority (mean of before/after)")
     print(f"{'mode':>15} {'rate':>6} {'cycles':>8} {'missed %':>9} {'floor %':>8} {'late p99 µs':>11} {'floor µs':>9} "
@@ -808,6 +871,8 @@ def bench(a, bin_dir):
                   f"{'':>12} {vmed('browser_cpu_pct'):>13.1f}"
                   + (f" {floor_med(rs, 'missed_pct'):>9.3f} {floor_med(rs, 'lateness_p99_us'):>10.1f}"
                      if a.floor_during else ""))
+    if subs:
+        print_state_sub(subs, a.floor_during)
     if phase:
         print()
         print(f"{'phase lock':>10} {'missed %':>9} {'jit p99 µs':>11} {'lat p50 µs':>11} {'lat p99 µs':>11}")

@@ -222,21 +222,30 @@ def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, loca
     assert off > 0.8, (report_on, report_off)
 
 
-def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str):
+def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str,
+                                     state_subscriber: bool = False):
     """Both nodes with `params`, closed loop at 1 kHz: the wake-ups (voluntary switches) per
     second of each node's RustDDS event-loop thread ("RustDDS Participant N event loop", 15
-    characters in /proc) over 3 s, divided by the commands per second; and the report."""
+    characters in /proc) over 3 s, divided by the commands per second; and the report. With
+    `state_subscriber`, controller_state at every cycle and the peer reading it reliably."""
     from node_util import Peer
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
-                         params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
+                         params={"diagnostics_period": 0.2,
+                                 "state_publish_every": 1 if state_subscriber else 100, **params}),
                  name="rpp_controller")
     sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2, **params}), name="rpp_sim")
     peer = Peer(local_bus(peer_name))
     peer.listen_diagnostics()
+    if state_subscriber:
+        peer.listen("state", "/rpp_controller/controller_state",
+                    "control_msgs/msg/JointTrajectoryControllerState", reliable=True, depth=100)
     ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
     peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+    if state_subscriber:
+        peer.wait(lambda: len(peer.rec["state"]) > 500, 10.0, "controller_state arriving")
     peer.spin(0.5)
     d0, s0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+    n0 = len(peer.rec.get("state", []))
     # wake-ups: the controller's event loop now runs the state intake at SCHED_FIFO 40, where
     # the loop and the publisher (50, 49) preempt it in ~1 cycle of 3 (involuntary switches)
     a = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
@@ -244,6 +253,7 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
     peer.spin(3.0)
     b = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
     t1 = time.monotonic()
+    n1 = len(peer.rec.get("state", []))
     peer.spin(0.5)
     d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
     rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
@@ -254,8 +264,12 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
         per[name] = (b[p][loops[0]][1] - a[p][loops[0]][1]) / (t1 - t0) / rate
     report = (f"commands {rate:.0f}/s; event-loop switches per command: "
               + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
+    if state_subscriber:
+        report += f"; controller_state received {(n1 - n0) / (t1 - t0):.0f}/s (reliable)"
     print(f"\n[direct send {params}] {report}")
     assert rate > 800, report
+    if state_subscriber:
+        assert (n1 - n0) / (t1 - t0) > 0.95 * rate, report
     assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
     assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * (d1.num("cycles") - d0.num("cycles")), (report, d0, d1)
     assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
@@ -276,3 +290,15 @@ def test_the_streams_are_sent_by_the_threads_that_write_them(spawn, rust_bin, lo
     for node in on:
         assert on[node] < 1.5, (node, report_on, report_off)
         assert off[node] > 1.7, (node, report_on, report_off)
+
+
+def test_a_reliable_reader_costs_the_writer_no_wake_up_per_sample(spawn, rust_bin, local_bus):
+    """Wall clock, a reliable reader on controller_state at 1 kHz (RustDDS patch 25): the
+    publisher thread still sends each sample itself, and a HEARTBEAT rides on at most one
+    DATA per 5 ms, so the reader acknowledges ~200 times a second rather than a thousand.
+    Upstream (a HEARTBEAT on every DATA, the event loop sending for reliable readers) the
+    controller's event loop woke 2.95 times per command with this reader against 1.02
+    without it; now ~1.2. Every sample still reaches the reader."""
+    per, report = _event_loop_switches_per_command(spawn, rust_bin, local_bus, {}, "reliable_reader",
+                                                   state_subscriber=True)
+    assert per["rpp_controller"] < 1.6, report
