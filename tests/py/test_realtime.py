@@ -238,7 +238,7 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
     peer.listen_diagnostics()
     if state_subscriber:
         peer.listen("state", "/rpp_controller/controller_state",
-                    "control_msgs/msg/JointTrajectoryControllerState", reliable=True, depth=100)
+                    "control_msgs/msg/JointTrajectoryControllerState", reliable=True, depth=2000)
     ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
     peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
     if state_subscriber:
@@ -265,11 +265,21 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
     report = (f"commands {rate:.0f}/s; event-loop switches per command: "
               + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
     if state_subscriber:
-        report += f"; controller_state received {(n1 - n0) / (t1 - t0):.0f}/s (reliable)"
+        # counted by the samples' stamps (the state each answered, 1 ms apart), not by when
+        # the Python reader got to them: every sample of the window's stamp span, whenever
+        # it was taken (the reader's depth, 2000, outlasts its lags); held cycles repeat a
+        # stamp, so the span holds commands/s x span samples
+        rec = peer.rec["state"]
+        stamp = lambda m: m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec  # noqa: E731
+        lo, hi = stamp(rec[n0][1]), stamp(rec[n1 - 1][1])
+        got = sum(1 for _, m in rec if lo <= stamp(m) <= hi)
+        span = (hi - lo) / 1e9
+        report += (f"; controller_state {(n1 - n0) / (t1 - t0):.0f}/s (reliable), {got} samples in "
+                   f"{span * 1e3:.0f} ms of stamps")
     print(f"\n[direct send {params}] {report}")
     assert rate > 800, report
     if state_subscriber:
-        assert (n1 - n0) / (t1 - t0) > 0.95 * rate, report
+        assert span > 2.5 and got > 0.97 * rate * span, report
     assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
     assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * (d1.num("cycles") - d0.num("cycles")), (report, d0, d1)
     assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
