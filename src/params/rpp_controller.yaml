@@ -91,12 +91,17 @@ rpp_controller:
       type: bool
       default_value: true
       read_only: true
-      description: "the publisher thread sends `joint_commands` and the state topics itself while every subscriber is best-effort (or none is matched), instead of handing each sample to RustDDS's event-loop thread (RustDDS patch 23: one thread wake-up fewer per cycle, README Speed); a reliable or rate-filtered subscriber, or DDS Security, takes the event loop's path whatever this says; wall clock only"
+      description: "the publisher thread sends `joint_commands` and the state topics itself, to best-effort and reliable subscribers alike (a due heartbeat rides along at most every 5 ms), instead of handing each sample to RustDDS's event-loop thread (RustDDS patches 23 and 25: one thread wake-up fewer per cycle, README Speed); a rate-filtered or multicast-only subscriber, a sample too big for one datagram, or DDS Security takes the event loop's path whatever this says; wall clock only"
     take_states_on_event_loop:
       type: bool
       default_value: true
       read_only: true
       description: "RustDDS's event-loop thread, which receives each `joint_states` datagram, validates the state and hands it to the loop itself (RustDDS patch 24: a data listener), instead of waking the I/O thread to do it: one thread wake-up fewer per cycle (README Speed); wall clock only (in lockstep the I/O thread steps the loop per state)"
+    publish_on_loop:
+      type: bool
+      default_value: false
+      read_only: true
+      description: "the loop thread puts each command (and every `state_publish_every` the state topics) on the bus itself right after its cycle, instead of the publisher thread finding it just after the deadline: one thread wake-up fewer per cycle (README Speed), at the price of the serialization, the DDS writer's lock and the send on the real-time thread, after the cycle's compute (the step itself still allocates nothing); wall clock only"
     spin:
       type: double
       default_value: -1.0

@@ -162,7 +162,7 @@ rpp_sim:
       type: bool
       default_value: true
       read_only: true
-      description: "the plant thread sends `joint_states` itself while every subscriber is best-effort (or none is matched), as `rpp_controller`'s `realtime.direct_send`; wall clock only"
+      description: "the plant thread sends `joint_states` itself, to best-effort and reliable subscribers alike, as `rpp_controller`'s `realtime.direct_send`; wall clock only"
   disturbance:
     effort:
       type: double_array

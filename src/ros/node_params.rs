@@ -352,6 +352,9 @@ pub struct ControllerParams {
     /// Wall clock: RustDDS's event loop validates each joint state and hands it to the loop
     /// (patch 24), no I/O thread wake-up per state.
     pub realtime_take_states_on_event_loop: bool,
+    /// Wall clock: the loop thread publishes each command itself after its cycle (no
+    /// publisher thread).
+    pub realtime_publish_on_loop: bool,
     /// Busy-wait this long before each deadline instead of sleeping through it (s; 0 = off).
     pub realtime_spin_s: f64,
     /// How long a wall-clock cycle whose state has not arrived by its deadline waits for it
@@ -592,6 +595,7 @@ impl ControllerParams {
             realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
             realtime_direct_send: p.realtime_direct_send,
             realtime_take_states_on_event_loop: p.realtime_take_states_on_event_loop,
+            realtime_publish_on_loop: p.realtime_publish_on_loop,
             // 20 µs, at most a twentieth of the period (10 µs at 5 kHz): at most 5 % of a core
             realtime_spin_s: sub_period(p.realtime_spin, 2e-5_f64.min(0.05 / rate_hz)),
             // 250 µs, at most a quarter period

@@ -175,6 +175,13 @@ def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name:
     """Both nodes, closed loop at 1 kHz, the controller with `params`: the controller's I/O
     thread's (its main thread's) wake-ups (voluntary switches) per command over 3 s, and the run's figures, each
     asserted healthy (commands at the rate, fresh states, phase locked, nothing refused)."""
+    per, report = _controller_switches(spawn, rust_bin, local_bus, params, peer_name)
+    return per["io"], report
+
+
+def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
+    """`_controller_io_switches`' run; returns ({"io": the I/O thread's, "total": the whole
+    process', "threads": {thread name: its}} voluntary switches per command, the report)."""
     from node_util import Peer
     ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
                          params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
@@ -192,8 +199,14 @@ def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name:
     d1 = peer.diag_last(ctl_diag)
     rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
     io = (sw1[ctrl.popen.pid][1] - sw0[ctrl.popen.pid][1]) / (t1 - t0) / rate
+    threads = {}
+    for tid, (name, n) in sw1.items():
+        if tid in sw0:
+            threads[name] = threads.get(name, 0.0) + (n - sw0[tid][1]) / (t1 - t0) / rate
+    total = sum(threads.values())
     cycles = d1.num("cycles") - d0.num("cycles")
-    report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, held cycles "
+    report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, all threads {total:.2f} ("
+              + ", ".join(f"{k} {v:.2f}" for k, v in sorted(threads.items()) if v >= 0.01) + "), held cycles "
               f"{d1.num('held_cycles') - d0.num('held_cycles')} of {cycles:.0f}, stale "
               f"{d1.num('stale_cycles') - d0.num('stale_cycles')}, phase error {d1.num('phase_error_us'):.0f} µs")
     print(f"\n[state intake {params}] {report}")
@@ -205,7 +218,7 @@ def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name:
     assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
     for p in (ctrl, sim):
         p.stop()
-    return io, report
+    return {"io": io, "total": total, "threads": threads}, report
 
 
 def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, local_bus):
@@ -220,6 +233,21 @@ def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, loca
     # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~0.2-0.25 per command
     assert on < 0.4, (report_on, report_off)
     assert off > 0.8, (report_on, report_off)
+
+
+def test_the_loop_can_publish_its_own_commands(spawn, rust_bin, local_bus):
+    """Wall clock, `realtime.publish_on_loop:=true`: there is no publisher thread, the loop
+    thread puts each command on the bus after its cycle, so the controller wakes once fewer
+    per cycle (the publisher thread's wake-up just after each deadline), while the loop
+    still answers fresh states at the rate, phase-locked (the run's health is asserted by
+    `_controller_switches`). The default run beside it shows the publisher thread waking
+    once per command."""
+    on, report_on = _controller_switches(spawn, rust_bin, local_bus, {"realtime.publish_on_loop": True},
+                                         "publish_on_loop")
+    off, report_off = _controller_switches(spawn, rust_bin, local_bus, {}, "publisher_thread")
+    assert "rpp_publisher" not in on["threads"], (report_on, report_off)
+    assert off["threads"]["rpp_publisher"] > 0.8, (report_on, report_off)
+    assert on["total"] < off["total"] - 0.6, (report_on, report_off)
 
 
 def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str,

@@ -189,8 +189,9 @@ fn create_tf(
 /// The loop and publisher threads (wall clock), or the loop the I/O thread steps (simulated
 /// time), and what the I/O side shares with them.
 struct Threads {
-    /// Wall clock: the loop thread and the publisher thread.
-    control: Option<(std::thread::JoinHandle<()>, std::thread::JoinHandle<()>)>,
+    /// Wall clock: the loop thread and the publisher thread (none with
+    /// `realtime.publish_on_loop`).
+    control: Option<(std::thread::JoinHandle<()>, Option<std::thread::JoinHandle<()>>)>,
     /// Simulated time: the loop, stepped by the I/O thread per state (taken by `Io`).
     inline: Option<RtLoop>,
     /// The mode the state topics name (changed by the I/O side).
@@ -201,7 +202,8 @@ struct Threads {
 
 /// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
 /// thread one priority below it (it sleeps between commands, so it cannot starve ordinary
-/// threads). Simulated time: no threads; the I/O thread steps the loop as each state comes
+/// threads); with `realtime.publish_on_loop` the loop publishes after each cycle itself and
+/// there is no publisher thread. Simulated time: no threads; the I/O thread steps the loop as each state comes
 /// in and publishes the command itself (lockstep has no deadline; each thread hop is a
 /// wake-up in every round trip), so `realtime.*` do not apply there.
 fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
@@ -241,7 +243,12 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         threads.inline = Some(RtLoop::new(shared.clone(), core, timing, Some(publishing)));
         return Ok(threads);
     }
-    let mut rt_loop = RtLoop::new(shared.clone(), core, timing, None);
+    let (on_loop, publishing) = if p.realtime_publish_on_loop {
+        (Some(publishing), None)
+    } else {
+        (None, Some(publishing))
+    };
+    let mut rt_loop = RtLoop::new(shared.clone(), core, timing, on_loop);
     let rtw = threads.rt_warnings.clone();
     let (prio, cpu, lock) = (p.realtime_priority, p.realtime_cpu, p.realtime_mlockall);
     let control = std::thread::Builder::new()
@@ -257,7 +264,11 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             }
             rt_loop.run()
         })?;
-    threads.control = Some((control, spawn_publisher(p, publishing)?));
+    let publisher = match publishing {
+        Some(publishing) => Some(spawn_publisher(p, publishing)?),
+        None => None,
+    };
+    threads.control = Some((control, publisher));
     Ok(threads)
 }
 
@@ -278,7 +289,9 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
     shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
     if let Some((control, publisher)) = threads.control {
         let _ = control.join();
-        let _ = publisher.join();
+        if let Some(publisher) = publisher {
+            let _ = publisher.join();
+        }
     }
     let line = shared.stats.snapshot().summary_line(rate_hz);
     info!("{fqn}: {line}");

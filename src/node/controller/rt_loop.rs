@@ -9,7 +9,10 @@
 //! cycle unparks a publisher that is waiting for it. In simulated time there is no
 //! deadline to protect and lockstep speed is one round trip per step, made of thread hops:
 //! state → I/O thread → loop thread → publisher thread → bus was three hops on the
-//! controller's side, now it is one.
+//! controller's side, now it is one. With `realtime.publish_on_loop` the wall-clock loop
+//! publishes too, after each cycle is computed and timed ([`RtLoop::publish_pending`]): the
+//! cycle itself stays allocation-free, but the thread then serializes, takes the DDS
+//! writer's lock and sends (one wake-up fewer per cycle than the publisher thread; opt-in).
 
 use std::sync::atomic::{Ordering::Relaxed, Ordering::SeqCst};
 use std::sync::Arc;
@@ -44,9 +47,10 @@ pub(super) struct RtLoop {
     shared: Arc<Shared>,
     core: LoopCore,
     timing: LoopTiming,
-    /// Simulated time: the loop publishes itself (no publisher thread).
+    /// Simulated time, or the wall clock with `realtime.publish_on_loop`: the loop
+    /// publishes itself (no publisher thread).
     direct: Option<Publishing>,
-    /// Simulated time: this step's command, published after its compute time is taken.
+    /// With `direct`: this cycle's command, published after its compute time is taken.
     pending: Option<Outgoing>,
     period_ns: i64,
     seen: (u64, u64, u64),
@@ -58,7 +62,8 @@ pub(super) struct RtLoop {
 }
 
 impl RtLoop {
-    /// `direct`: simulated time, publish from the stepping thread (no publisher thread).
+    /// `direct`: publish from the stepping thread (simulated time, or
+    /// `realtime.publish_on_loop`), no publisher thread.
     pub fn new(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, direct: Option<Publishing>) -> Self {
         let period_ns = (1e9 / timing.rate_hz).round() as i64;
         Self {
@@ -84,6 +89,15 @@ impl RtLoop {
             let t_start = self.wait_for_deadline();
             self.cycle(t_start);
             self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
+            self.publish_pending();
+        }
+    }
+
+    /// With `direct`: put the cycle's command on the bus from this thread, after the cycle
+    /// (the allocation-free part) is done and timed.
+    fn publish_pending(&mut self) {
+        if let (Some(p), Some(o)) = (self.direct.as_mut(), self.pending.take()) {
+            p.publish(&o);
         }
     }
 
@@ -98,9 +112,7 @@ impl RtLoop {
         let t_start = now_ns();
         self.cycle(t_start);
         self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
-        if let (Some(p), Some(o)) = (self.direct.as_mut(), self.pending.take()) {
-            p.publish(&o);
-        }
+        self.publish_pending();
     }
 
     /// Sleep to the next absolute deadline (or to `spin_ns` before it, then spin), count lateness and missed periods; then take
@@ -215,7 +227,7 @@ impl RtLoop {
     }
 
     /// Hand a command to the publisher thread (dropped and counted when its queue is full),
-    /// or in simulated time publish it here.
+    /// or with `direct` keep it for [`Self::publish_pending`].
     fn emit(&mut self, out: CycleOutput) {
         let stats = &self.shared.stats;
         match out {
