@@ -23,8 +23,8 @@ Each anchor run checks that every state was answered (states received, commands 
 the sim's steps) and that the sim took the commands (its "commands resumed" / "no command" log).
 `--domain-base B` (default 150) moves every run's ROS_DOMAIN_ID: rates B+i, lockstep B+9, the
 anchor's controller run B+6 and its RMWs B+7, B+8, recorder pairs B+10.., phase pairs B+30..,
-state-subscriber pairs B+40.., view pairs B+50.., browser pairs B+70.. (ROS 2 domain IDs end at
-232: keep B + 70 + 2 N below it).
+state-subscriber pairs B+40.., view pairs B+50.., browser pairs B+70..; the bench refuses a base
+whose runs would go past 232, the last ROS 2 domain ID.
 
 With `--phase-pairs N`: N pairs of 1 kHz runs with the controller's phase lock off and on
 (`phase_lock.enabled`), for the state->command latency with and without it.
@@ -569,6 +569,10 @@ def main():
                     help="ROS_DOMAIN_ID of the first rate's run; every other run's moves with it")
     ap.add_argument("--json")
     a = ap.parse_args()
+    top = highest_domain(a)
+    if a.domain_base < 0 or top > MAX_DOMAIN_ID:
+        ap.error(f"--domain-base {a.domain_base}: this bench's runs would use ROS_DOMAIN_IDs up to {top}; "
+                 f"ROS 2 domain IDs are 0..{MAX_DOMAIN_ID} (the nodes refuse the rest)")
     if a.secure:
         SECURE["keystore"] = Path(tempfile.mkdtemp(prefix="bus_bench_ks_"))
     if a.floor_seconds is None:
@@ -581,6 +585,24 @@ def main():
         for h in hogs:
             h.kill()
             h.wait(5)
+
+
+MAX_DOMAIN_ID = 232   # the largest ROS 2 domain ID whose RTPS ports fit (ROS 2 docs, "The ROS_DOMAIN_ID")
+
+
+def highest_domain(a) -> int:
+    """The largest ROS_DOMAIN_ID the runs `a` asks for use (the offsets of the module's text)."""
+    n_rates = len([x for x in a.rates.split(",") if x])
+    used = [n_rates - 1] if n_rates else [0]
+    if a.anchor:
+        used.append(8)
+    if a.lockstep_seconds > 0:
+        used.append(9)
+    for first, pairs in ((10, a.recorder_pairs), (30, a.phase_pairs), (40, a.state_sub_pairs),
+                         (50, a.view_pairs), (70, a.browser_pairs)):
+        if pairs > 0:
+            used.append(first + 2 * pairs - 1)
+    return a.domain_base + max(used)
 
 
 def med_dict(ds):

@@ -203,9 +203,9 @@ struct Threads {
 /// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
 /// thread one priority below it (it sleeps between commands, so it cannot starve ordinary
 /// threads); with `realtime.publish_on_loop` the loop publishes after each cycle itself and
-/// there is no publisher thread. Simulated time: no threads; the I/O thread steps the loop as each state comes
-/// in and publishes the command itself (lockstep has no deadline; each thread hop is a
-/// wake-up in every round trip), so `realtime.*` do not apply there.
+/// there is no publisher thread. Simulated time: no threads; the I/O thread steps the loop
+/// as each state comes in and publishes the command itself (lockstep has no deadline; each
+/// thread hop is a wake-up in every round trip), so `realtime.*` do not apply there.
 fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
     let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
     let mode = Arc::new(Mutex::new(p.mode().to_string()));
