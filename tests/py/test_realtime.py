@@ -13,12 +13,15 @@
   /proc/PID/task/*/status, while ~1 000 commands/s are applied).
 
 Where SCHED_FIFO is not permitted the nodes say so and run on: then the warnings are asserted.
+The wake-up counts are judged on a fed run only (`on_a_fed_run`): one the machine starved
+(held or missed cycles, commands under the rate) is measured again, at most twice.
 
 Run: python3 -m pytest -q tests/py/test_realtime.py   (cargo build --workspace first)
 """
 from __future__ import annotations
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -137,6 +140,70 @@ def switches(pid: int, involuntary: bool = True) -> dict:
     return out
 
 
+STARVED_RETRIES, STARVED_PAUSE_S = 2, 3.0
+
+
+def on_a_fed_run(measure, what: str):
+    """`measure(attempt)` -> (result, report, starved): a wall-clock run of both nodes whose
+    counts mean something only if the machine let the loops keep their period. `starved`
+    lists what said it did not (commands under 800/s by the nodes' own stamps, missed, held
+    or stale cycles, the phase lock lost, command timeouts, a loop that ran for less of the
+    window than it should): then the run says nothing about the claim and is measured again,
+    up to `STARVED_RETRIES` times after a pause (CI shares its 2 cores with other work: a
+    1 kHz loop of debug builds held 9-12 % of its cycles there for ~10 s once). What no load
+    explains (a refused input, a node that died, a lost sample) `measure` asserts itself.
+    Returns (result, report) of the first fed run; fails, naming why, if none was."""
+    reports = []
+    for attempt in range(1 + STARVED_RETRIES):
+        result, report, starved = measure(attempt)
+        if not starved:
+            return result, report
+        reports.append(f"attempt {attempt + 1}: {report}; starved: {'; '.join(starved)}")
+        print(f"\n[{what}] {reports[-1]}: measured again")
+        time.sleep(STARVED_PAUSE_S)
+    pytest.fail(f"{what}: the machine starved every run, nothing measured:\n" + "\n".join(reports))
+
+
+def _starved(rate: float, d0, d1, s0=None, s1=None, phase: bool = False) -> list:
+    """What in a run's diagnostics (controller d0 -> d1, plant s0 -> s1) says the machine
+    did not let the loops keep their period (see `on_a_fed_run`)."""
+    out = []
+    cycles = d1.num("cycles") - d0.num("cycles")
+    held = d1.num("held_cycles") - d0.num("held_cycles")
+    stale = d1.num("stale_cycles") - d0.num("stale_cycles")
+    missed = d1.num("missed_cycles") - d0.num("missed_cycles")
+    if rate <= 800:
+        out.append(f"commands {rate:.0f}/s")
+    if missed >= 0.01 * cycles:
+        out.append(f"missed cycles {missed:.0f} of {cycles:.0f}")
+    # each cycle answers a fresh state (a held cycle repeats the last command)
+    if held >= 0.05 * cycles:
+        out.append(f"held cycles {held:.0f} of {cycles:.0f}")
+    if stale > 0:
+        out.append(f"stale cycles {stale:.0f}")
+    if phase and not (d1.values.get("phase_lock") == "on" and abs(d1.num("phase_error_us")) < 200):
+        out.append(f"phase lock {d1.values.get('phase_lock')}, error {d1.num('phase_error_us'):.0f} µs")
+    if s0 is not None and s1.num("command_timeouts") != s0.num("command_timeouts"):
+        out.append(f"command timeouts {s1.num('command_timeouts') - s0.num('command_timeouts'):.0f}")
+    return out
+
+
+def test_a_starved_run_is_measured_again_and_only_a_fed_one_counts(monkeypatch):
+    """`on_a_fed_run` on made-up runs: starved runs are measured again, the first fed run's
+    result is returned, and runs starved every time fail the test naming why."""
+    monkeypatch.setattr(sys.modules[__name__], "STARVED_PAUSE_S", 0.0)
+    runs = iter([("a", "run a", ["held cycles 400 of 3500"]), ("b", "run b", []), ("c", "run c", [])])
+    seen = []
+
+    def measure(attempt):
+        seen.append(attempt)
+        return next(runs)
+    assert on_a_fed_run(measure, "made up") == ("b", "run b")
+    assert seen == [0, 1]
+    with pytest.raises(pytest.fail.Exception, match=r"(?s)starved every run.*attempt 3: r; starved: missed"):
+        on_a_fed_run(lambda attempt: ("x", "r", ["missed cycles 90 of 3000"]), "made up")
+
+
 def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_bin, local_bus):
     """Wall clock: the plant thread takes the commands from the reader at each period, so the
     sim's I/O thread (the main thread: services, lifecycle, diagnostics) is not woken per
@@ -144,37 +211,46 @@ def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_b
     of a closed loop while the controller sends ~1 000 commands/s that the plant applies (no
     command timeout)."""
     from node_util import Peer
-    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"), params={"diagnostics_period": 0.2, "state_publish_every": 100}),
-                 name="rpp_controller")
-    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
-    peer = Peer(local_bus("plant_intake"))
-    peer.listen_diagnostics()
-    ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
-    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
-    peer.spin(0.5)
-    d0, s0, t0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag), time.monotonic()
-    sw0 = switches(sim.popen.pid)
-    peer.spin(3.0)
-    sw1, t1 = switches(sim.popen.pid), time.monotonic()
-    peer.spin(0.5)
-    d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
-    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
-    per_s = {tid: (c, (n - sw0[tid][1]) / (t1 - t0)) for tid, (c, n) in sw1.items() if tid in sw0}
-    io = per_s[sim.popen.pid]
-    report = f"commands {rate:.0f}/s; sim threads' switches/s: " + ", ".join(f"{c} {v:.0f}" for c, v in per_s.values())
-    print(f"\n[plant intake] {report}")
-    assert rate > 800, report
-    assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
-    assert s1.num("steps") - s0.num("steps") > 0.8 * rate * (s1.t - s0.t), (report, s0, s1)
-    # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~200-250/s
-    assert io[1] < 0.4 * rate, report
-    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+
+    def measure(attempt):
+        ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
+                             params={"diagnostics_period": 0.2, "state_publish_every": 100}), name="rpp_controller")
+        sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
+        peer = Peer(local_bus(f"plant_intake_{attempt}"))
+        peer.listen_diagnostics()
+        ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
+        peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+        peer.spin(0.5)
+        d0, s0, t0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag), time.monotonic()
+        sw0 = switches(sim.popen.pid)
+        peer.spin(3.0)
+        sw1, t1 = switches(sim.popen.pid), time.monotonic()
+        peer.spin(0.5)
+        d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+        rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.stamp - d0.stamp)
+        per_s = {tid: (c, (n - sw0[tid][1]) / (t1 - t0)) for tid, (c, n) in sw1.items() if tid in sw0}
+        report = (f"commands {rate:.0f}/s; sim threads' switches/s: "
+                  + ", ".join(f"{c} {v:.0f}" for c, v in per_s.values()))
+        print(f"\n[plant intake] {report}")
+        starved = _starved(rate, d0, d1, s0, s1)
+        if s1.num("steps") - s0.num("steps") <= 0.8 * rate * (s1.stamp - s0.stamp):
+            starved.append(f"plant steps {s1.num('steps') - s0.num('steps'):.0f} in {s1.stamp - s0.stamp:.2f} s")
+        assert s1.num("rejected_inputs") == 0, (report, s1)
+        assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+        for p in (ctrl, sim):
+            p.stop()
+        return per_s[sim.popen.pid][1] / rate, report, starved
+
+    io, report = on_a_fed_run(measure, "plant intake")
+    # per command; the I/O thread's own ticks (services every 5 ms, diagnostics) are ~200-250/s
+    assert io < 0.4, report
 
 
 def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
     """Both nodes, closed loop at 1 kHz, the controller with `params`: the controller's I/O
-    thread's (its main thread's) wake-ups (voluntary switches) per command over 3 s, and the run's figures, each
-    asserted healthy (commands at the rate, fresh states, phase locked, nothing refused)."""
+    thread's (its main thread's) wake-ups (voluntary switches) per command over 3 s, and the
+    report of a fed run (`on_a_fed_run`: commands at the rate, fresh states, phase locked),
+    in which nothing was refused."""
     per, report = _controller_switches(spawn, rust_bin, local_bus, params, peer_name)
     return per["io"], report
 
@@ -183,42 +259,42 @@ def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: st
     """`_controller_io_switches`' run; returns ({"io": the I/O thread's, "total": the whole
     process', "threads": {thread name: its}} voluntary switches per command, the report)."""
     from node_util import Peer
-    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
-                         params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
-                 name="rpp_controller")
-    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
-    peer = Peer(local_bus(peer_name))
-    peer.listen_diagnostics()
-    ctl_diag = "/rpp_controller: control loop"
-    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
-    peer.spin(0.5)
-    d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid, involuntary=False), time.monotonic()
-    peer.spin(3.0)
-    sw1, t1 = switches(ctrl.popen.pid, involuntary=False), time.monotonic()
-    peer.spin(0.5)
-    d1 = peer.diag_last(ctl_diag)
-    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
-    io = (sw1[ctrl.popen.pid][1] - sw0[ctrl.popen.pid][1]) / (t1 - t0) / rate
-    threads = {}
-    for tid, (name, n) in sw1.items():
-        if tid in sw0:
-            threads[name] = threads.get(name, 0.0) + (n - sw0[tid][1]) / (t1 - t0) / rate
-    total = sum(threads.values())
-    cycles = d1.num("cycles") - d0.num("cycles")
-    report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, all threads {total:.2f} ("
-              + ", ".join(f"{k} {v:.2f}" for k, v in sorted(threads.items()) if v >= 0.01) + "), held cycles "
-              f"{d1.num('held_cycles') - d0.num('held_cycles')} of {cycles:.0f}, stale "
-              f"{d1.num('stale_cycles') - d0.num('stale_cycles')}, phase error {d1.num('phase_error_us'):.0f} µs")
-    print(f"\n[state intake {params}] {report}")
-    assert rate > 800, report
-    assert d1.num("rejected_inputs") == 0 and d1.num("stale_cycles") == d0.num("stale_cycles"), (report, d1)
-    # each cycle answers a fresh state (a held cycle repeats the last command)
-    assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * cycles, (report, d0, d1)
-    assert d1.values["phase_lock"] == "on" and abs(d1.num("phase_error_us")) < 200, (report, d1)
-    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
-    for p in (ctrl, sim):
-        p.stop()
-    return {"io": io, "total": total, "threads": threads}, report
+
+    def measure(attempt):
+        ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
+                             params={"diagnostics_period": 0.2, "state_publish_every": 100, **params}),
+                     name="rpp_controller")
+        sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
+        peer = Peer(local_bus(f"{peer_name}_{attempt}"))
+        peer.listen_diagnostics()
+        ctl_diag = "/rpp_controller: control loop"
+        peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+        peer.spin(0.5)
+        d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid, involuntary=False), time.monotonic()
+        peer.spin(3.0)
+        sw1, t1 = switches(ctrl.popen.pid, involuntary=False), time.monotonic()
+        peer.spin(0.5)
+        d1 = peer.diag_last(ctl_diag)
+        rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.stamp - d0.stamp)
+        io = (sw1[ctrl.popen.pid][1] - sw0[ctrl.popen.pid][1]) / (t1 - t0) / rate
+        threads = {}
+        for tid, (name, n) in sw1.items():
+            if tid in sw0:
+                threads[name] = threads.get(name, 0.0) + (n - sw0[tid][1]) / (t1 - t0) / rate
+        total = sum(threads.values())
+        cycles = d1.num("cycles") - d0.num("cycles")
+        report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, all threads {total:.2f} ("
+                  + ", ".join(f"{k} {v:.2f}" for k, v in sorted(threads.items()) if v >= 0.01) + "), held cycles "
+                  f"{d1.num('held_cycles') - d0.num('held_cycles')} of {cycles:.0f}, stale "
+                  f"{d1.num('stale_cycles') - d0.num('stale_cycles')}, phase error {d1.num('phase_error_us'):.0f} µs")
+        print(f"\n[state intake {params}] {report}")
+        assert d1.num("rejected_inputs") == 0, (report, d1)
+        assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+        for p in (ctrl, sim):
+            p.stop()
+        return {"io": io, "total": total, "threads": threads}, report, _starved(rate, d0, d1, phase=True)
+
+    return on_a_fed_run(measure, f"state intake {params}")
 
 
 def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, local_bus):
@@ -255,65 +331,72 @@ def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, p
     """Both nodes with `params`, closed loop at 1 kHz: the wake-ups (voluntary switches) per
     second of each node's RustDDS event-loop thread ("RustDDS Participant N event loop", 15
     characters in /proc) over 3 s, divided by the commands per second; and the report. With
-    `state_subscriber`, controller_state at every cycle and the peer reading it reliably."""
+    `state_subscriber`, controller_state at every cycle and the peer reading it reliably.
+    Of a fed run (`on_a_fed_run`), in which nothing was refused."""
     from node_util import Peer
-    ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
-                         params={"diagnostics_period": 0.2,
-                                 "state_publish_every": 1 if state_subscriber else 100, **params}),
-                 name="rpp_controller")
-    sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2, **params}), name="rpp_sim")
-    peer = Peer(local_bus(peer_name))
-    peer.listen_diagnostics()
-    if state_subscriber:
-        peer.listen("state", "/rpp_controller/controller_state",
-                    "control_msgs/msg/JointTrajectoryControllerState", reliable=True, depth=2000)
-    ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
-    peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
-    if state_subscriber:
-        peer.wait(lambda: len(peer.rec["state"]) > 500, 10.0, "controller_state arriving")
-    peer.spin(0.5)
-    d0, s0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
-    n0 = len(peer.rec.get("state", []))
-    # wake-ups: the controller's event loop now runs the state intake at SCHED_FIFO 40, where
-    # the loop and the publisher (50, 49) preempt it in ~1 cycle of 3 (involuntary switches)
-    a = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
-    t0 = time.monotonic()
-    peer.spin(3.0)
-    b = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
-    t1 = time.monotonic()
-    n1 = len(peer.rec.get("state", []))
-    peer.spin(0.5)
-    d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
-    rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.t - d0.t)
-    per = {}
-    for p, name in ((ctrl, "rpp_controller"), (sim, "rpp_sim")):
-        loops = [tid for tid, (c, _) in b[p].items() if c.startswith("RustDDS Partici") and tid in a[p]]
-        assert len(loops) == 1, (name, b[p])
-        per[name] = (b[p][loops[0]][1] - a[p][loops[0]][1]) / (t1 - t0) / rate
-    report = (f"commands {rate:.0f}/s; event-loop switches per command: "
-              + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
-    if state_subscriber:
-        # counted by the samples' stamps (the state each answered, 1 ms apart), not by when
-        # the Python reader got to them: every sample of the window's stamp span, whenever
-        # it was taken (the reader's depth, 2000, outlasts its lags); held cycles repeat a
-        # stamp, so the span holds commands/s x span samples
-        rec = peer.rec["state"]
-        stamp = lambda m: m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec  # noqa: E731
-        lo, hi = stamp(rec[n0][1]), stamp(rec[n1 - 1][1])
-        got = sum(1 for _, m in rec if lo <= stamp(m) <= hi)
-        span = (hi - lo) / 1e9
-        report += (f"; controller_state {(n1 - n0) / (t1 - t0):.0f}/s (reliable), {got} samples in "
-                   f"{span * 1e3:.0f} ms of stamps")
-    print(f"\n[direct send {params}] {report}")
-    assert rate > 800, report
-    if state_subscriber:
-        assert span > 2.5 and got > 0.97 * rate * span, report
-    assert s1.num("command_timeouts") == s0.num("command_timeouts") and s1.num("rejected_inputs") == 0, (report, s1)
-    assert d1.num("held_cycles") - d0.num("held_cycles") < 0.05 * (d1.num("cycles") - d0.num("cycles")), (report, d0, d1)
-    assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
-    for p in (ctrl, sim):
-        p.stop()
-    return per, report
+
+    def measure(attempt):
+        ctrl = spawn(ros_cmd(rust_bin("rpp_controller"),
+                             params={"diagnostics_period": 0.2,
+                                     "state_publish_every": 1 if state_subscriber else 100, **params}),
+                     name="rpp_controller")
+        sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2, **params}), name="rpp_sim")
+        peer = Peer(local_bus(f"{peer_name}_{attempt}"))
+        peer.listen_diagnostics()
+        if state_subscriber:
+            peer.listen("state", "/rpp_controller/controller_state",
+                        "control_msgs/msg/JointTrajectoryControllerState", reliable=True, depth=2000)
+        ctl_diag, sim_diag = "/rpp_controller: control loop", "/rpp_sim: plant"
+        peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+        if state_subscriber:
+            peer.wait(lambda: len(peer.rec["state"]) > 500, 10.0, "controller_state arriving")
+        peer.spin(0.5)
+        d0, s0 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+        n0 = len(peer.rec.get("state", []))
+        # wake-ups: the controller's event loop now runs the state intake at SCHED_FIFO 40, where
+        # the loop and the publisher (50, 49) preempt it in ~1 cycle of 3 (involuntary switches)
+        a = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
+        t0 = time.monotonic()
+        peer.spin(3.0)
+        b = {p: switches(p.popen.pid, involuntary=False) for p in (ctrl, sim)}
+        t1 = time.monotonic()
+        n1 = len(peer.rec.get("state", []))
+        peer.spin(0.5)
+        d1, s1 = peer.diag_last(ctl_diag), peer.diag_last(sim_diag)
+        rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.stamp - d0.stamp)
+        per = {}
+        for p, name in ((ctrl, "rpp_controller"), (sim, "rpp_sim")):
+            loops = [tid for tid, (c, _) in b[p].items() if c.startswith("RustDDS Partici") and tid in a[p]]
+            assert len(loops) == 1, (name, b[p])
+            per[name] = (b[p][loops[0]][1] - a[p][loops[0]][1]) / (t1 - t0) / rate
+        report = (f"commands {rate:.0f}/s; event-loop switches per command: "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in per.items()))
+        if state_subscriber:
+            # counted by the samples' stamps (the state each answered, 1 ms apart), not by when
+            # the Python reader got to them: every sample of the window's stamp span, whenever
+            # it was taken (the reader's depth, 2000, outlasts its lags); held cycles repeat a
+            # stamp, so the span holds commands/s x span samples
+            rec = peer.rec["state"]
+            stamp = lambda m: m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec  # noqa: E731
+            lo, hi = stamp(rec[n0][1]), stamp(rec[n1 - 1][1])
+            got = sum(1 for _, m in rec if lo <= stamp(m) <= hi)
+            span = (hi - lo) / 1e9
+            report += (f"; controller_state {(n1 - n0) / (t1 - t0):.0f}/s (reliable), {got} samples in "
+                       f"{span * 1e3:.0f} ms of stamps")
+        print(f"\n[direct send {params}] {report}")
+        starved = _starved(rate, d0, d1, s0, s1)
+        if state_subscriber:
+            if span <= 2.5:     # the loop ran less than 2.5 s of the 3 s window
+                starved.append(f"controller_state stamps span {span * 1e3:.0f} ms of the 3 s window")
+            else:
+                assert got > 0.97 * rate * span, report
+        assert s1.num("rejected_inputs") == 0 and d1.num("rejected_inputs") == 0, (report, d1, s1)
+        assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
+        for p in (ctrl, sim):
+            p.stop()
+        return per, report, starved
+
+    return on_a_fed_run(measure, f"direct send {params}")
 
 
 def test_the_streams_are_sent_by_the_threads_that_write_them(spawn, rust_bin, local_bus):
