@@ -146,6 +146,7 @@ fn param(name: &str, m: &Mapping) -> Param {
         "int" => ("Integer", "i64", "read_i64"),
         "double" => ("Double", "f64", "read_f64"),
         "string" => ("String", "String", "read_string"),
+        "int_array" => ("IntegerArray", "Vec<i64>", "read_i64s"),
         "double_array" => ("DoubleArray", "Vec<f64>", "read_f64s"),
         "string_array" => ("StringArray", "Vec<String>", "read_strings"),
         other => fail(format!("`{name}`: unsupported type `{other}`")),

@@ -213,6 +213,15 @@ pub fn apply_io_priority(io_priority: i32, use_sim_time: bool) {
     }
 }
 
+/// Step 0 too: this thread's CPU cores (`realtime.cpu_affinity`; empty: as started), which
+/// every thread it creates inherits, in both clock modes; one warning naming the cores the
+/// machine does not offer.
+pub fn apply_cpu_affinity(cpus: &[usize]) {
+    if let Some(w) = crate::rt::realtime::apply_affinity(cpus) {
+        warn!("{w}");
+    }
+}
+
 /// How often the parameter and lifecycle services are answered (s).
 pub const SERVICE_PERIOD: Duration = Duration::from_millis(5);
 

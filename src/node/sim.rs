@@ -777,6 +777,7 @@ impl Managed for Io {
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
     shell::apply_io_priority(start.params.realtime_io_priority, start.params.use_sim_time);
+    shell::apply_cpu_affinity(&start.params.realtime_cpu_affinity);
     let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (node, node_params, services) = build_node(&ctx, &start)?;

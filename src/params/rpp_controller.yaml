@@ -62,7 +62,7 @@ rpp_controller:
       type: int
       default_value: 50
       read_only: true
-      description: "SCHED_FIFO priority of the loop thread (the publisher thread runs one below); as `ros2_control_node`, 50 is tried and, when not permitted, the node runs on with one warning; wall clock only: with `use_sim_time` the I/O thread steps the loop per state and publishes (lockstep), and `realtime.*` do not apply"
+      description: "SCHED_FIFO priority of the loop thread (the publisher thread runs one below); as `ros2_control_node`, 50 is tried and, when not permitted, the node runs on with one warning; wall clock only: with `use_sim_time` the I/O thread steps the loop per state and publishes (lockstep), and the other `realtime.*` but `realtime.cpu_affinity` do not apply"
       additional_constraints: "0 = the default scheduler"
       validation:
         bounds<>: [0, 99]
@@ -82,6 +82,15 @@ rpp_controller:
       additional_constraints: "-1 = none"
       validation:
         bounds<>: [-1, 4095]
+    cpu_affinity:
+      type: int_array
+      default_value: []
+      read_only: true
+      description: "CPU cores every thread of the node may run on (`sched_setaffinity`, as `ros2_control_node`'s `cpu_affinity`): set on the I/O thread before the DDS participant exists, so RustDDS's threads and the loop and publisher threads inherit it (`realtime.cpu` then moves the loop thread alone); one core for the whole node spares the cross-core wake-ups of its thread hand-offs (README Speed); cores this machine does not offer are named in one warning and left out (none left: it keeps the cores it started on); wall clock and lockstep alike"
+      additional_constraints: "[] = as started (taskset, systemd CPUAffinity=)"
+      validation:
+        element_bounds<>: [0, 1023]
+        unique<>: null
     mlockall:
       type: bool
       default_value: false

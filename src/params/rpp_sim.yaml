@@ -158,6 +158,15 @@ rpp_sim:
       additional_constraints: "automatic = `priority` − 10 (40 at the default, 0 with `priority` 0), 0 = the default scheduler, else below `priority`"
       validation:
         bounds<>: [-1, 98]
+    cpu_affinity:
+      type: int_array
+      default_value: []
+      read_only: true
+      description: "CPU cores every thread of the node may run on, as `rpp_controller`'s `realtime.cpu_affinity` (set before the DDS participant exists: RustDDS's threads and the plant thread inherit it); cores this machine does not offer are named in one warning and left out; wall clock and lockstep alike"
+      additional_constraints: "[] = as started (taskset, systemd CPUAffinity=)"
+      validation:
+        element_bounds<>: [0, 1023]
+        unique<>: null
     direct_send:
       type: bool
       default_value: true

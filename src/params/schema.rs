@@ -447,6 +447,14 @@ impl ParamSpec {
         }
     }
 
+    /// The value of an `int_array` parameter in `map`, validated.
+    pub fn read_i64s(&self, map: &ParamMap) -> Result<Vec<i64>, ParamError> {
+        match self.value(map)? {
+            v @ ParamValue::IntegerArray(x) => self.validate(v, map).map(|_| x.clone()),
+            o => Err(self.wrong_type(o)),
+        }
+    }
+
     /// The value of a `double_array` parameter in `map` (an integer array widened), validated.
     pub fn read_f64s(&self, map: &ParamMap) -> Result<Vec<f64>, ParamError> {
         match self.value(map)? {

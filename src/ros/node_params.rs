@@ -72,6 +72,11 @@ pub fn io_priority(io: i64, priority: i64) -> Result<i32, NodeParamError> {
     Ok(io as i32)
 }
 
+/// `realtime.cpu_affinity` as core indices (the schema bounds each to [0, 1023]).
+fn cores(v: &[i64]) -> Vec<usize> {
+    v.iter().map(|&c| c.clamp(0, 1023) as usize).collect()
+}
+
 fn invalid(param: &str, problem: impl Into<String>) -> NodeParamError {
     NodeParamError::Invalid {
         param: param.to_string(),
@@ -343,6 +348,8 @@ pub struct ControllerParams {
     pub controller: ControllerConfig,
     pub realtime_priority: i32,
     pub realtime_cpu: i32,
+    /// The cores every thread of the node may run on (empty: as started).
+    pub realtime_cpu_affinity: Vec<usize>,
     pub realtime_mlockall: bool,
     /// SCHED_FIFO priority of the I/O and DDS threads (0 = the default scheduler), resolved by
     /// [`io_priority`].
@@ -591,6 +598,7 @@ impl ControllerParams {
             controller,
             realtime_priority: p.realtime_priority as i32,
             realtime_cpu: p.realtime_cpu as i32,
+            realtime_cpu_affinity: cores(&p.realtime_cpu_affinity),
             realtime_mlockall: p.realtime_mlockall,
             realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
             realtime_direct_send: p.realtime_direct_send,
@@ -667,6 +675,8 @@ pub struct SimParams {
     pub realtime_priority: i32,
     /// SCHED_FIFO priority of the I/O and DDS threads, resolved by [`io_priority`].
     pub realtime_io_priority: i32,
+    /// The cores every thread of the node may run on (empty: as started).
+    pub realtime_cpu_affinity: Vec<usize>,
     /// The plant thread sends `joint_states` itself where RustDDS allows it (patch 23).
     pub realtime_direct_send: bool,
     pub diagnostics_period_s: f64,
@@ -751,6 +761,7 @@ impl SimParams {
             lockstep: p.lockstep,
             realtime_priority: p.realtime_priority as i32,
             realtime_io_priority: io_priority(p.realtime_io_priority, p.realtime_priority)?,
+            realtime_cpu_affinity: cores(&p.realtime_cpu_affinity),
             realtime_direct_send: p.realtime_direct_send,
             diagnostics_period_s: p.diagnostics_period,
             disturbance_effort: vec3(&p.disturbance_effort),

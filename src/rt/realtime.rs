@@ -1,6 +1,6 @@
 //! Optional real-time settings of the loop thread: SCHED_FIFO priority, CPU affinity,
-//! locked memory; and the priority the node's other threads inherit ([`apply_io`]). Each
-//! returns a clear message when the system refuses it.
+//! locked memory; and what the node's other threads inherit: the priority ([`apply_io`]) and
+//! the cores ([`apply_affinity`]). Each returns a clear message when the system refuses it.
 
 /// This thread's scheduling policy and priority (`SCHED_OTHER` = 0, `SCHED_FIFO` = 1).
 pub fn current() -> (i32, i32) {
@@ -33,6 +33,61 @@ fn set_fifo(priority: i32) -> bool {
     };
     // SAFETY: pid 0 = this thread; valid param.
     unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 }
+}
+
+/// The CPU cores this thread may run on, ascending.
+pub fn affinity() -> Vec<usize> {
+    // SAFETY: cpu_set_t is plain data; pid 0 = this thread; CPU_ISSET with in-range indices.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Pin this thread, and so every thread it creates from now on (Linux threads inherit
+/// their creator's mask), to `cpus` (`realtime.cpu_affinity`): called by the I/O thread
+/// before the DDS participant exists, it covers RustDDS's threads and the loop threads.
+/// Empty: nothing. The kernel keeps of the mask what this machine offers (online cores, the
+/// cgroup's cpuset); the cores it left out are named in the warning returned, and when it
+/// left none the thread keeps the mask it had.
+pub fn apply_affinity(cpus: &[usize]) -> Option<String> {
+    if cpus.is_empty() {
+        return None;
+    }
+    let before = affinity();
+    // SAFETY: cpu_set_t is plain data; CPU_SET only with in-range indices; pid 0 = this thread.
+    let r = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cpus.iter().filter(|&&c| c < libc::CPU_SETSIZE as usize) {
+            libc::CPU_SET(c, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    let after = if r == 0 { affinity() } else { before.clone() };
+    let missing: Vec<usize> = cpus.iter().copied().filter(|c| !after.contains(c)).collect();
+    if missing.is_empty() {
+        return None;
+    }
+    let list = |v: &[usize]| v.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(", ");
+    Some(if r != 0 {
+        format!(
+            "realtime.cpu_affinity: cannot pin the node to CPU(s) [{}] ({}); it runs on [{}] as started",
+            list(cpus),
+            std::io::Error::last_os_error(),
+            list(&before)
+        )
+    } else {
+        format!(
+            "realtime.cpu_affinity: CPU(s) [{}] not available here; the node runs on [{}]",
+            list(&missing),
+            list(&after)
+        )
+    })
 }
 
 /// Apply what is asked; returns one human-readable warning per refused setting. Priority 0
@@ -89,6 +144,39 @@ mod tests {
     /// The I/O thread's priority is inherited by the threads it creates (RustDDS's), and a
     /// loop asked for priority 0 leaves it for the default scheduler. Where SCHED_FIFO is not
     /// permitted, the refusal names the parameter and nothing changes.
+    /// The mask set on a thread is the one its children get; a core the machine does not have
+    /// is named and left out; none left: the mask stays as it was, and the warning says so.
+    #[test]
+    fn affinity_is_inherited_and_missing_cores_are_named() {
+        let (all, one, child, partial, none) = std::thread::spawn(|| {
+            let all = affinity();
+            let first = all[0];
+            let one = (apply_affinity(&[first]), affinity());
+            let child = std::thread::spawn(affinity).join().unwrap();
+            let partial = (apply_affinity(&[first, 1000]), affinity());
+            let none = (apply_affinity(&[1000, 1001]), affinity());
+            (all, one, child, partial, none)
+        })
+        .join()
+        .unwrap();
+        let first = all[0];
+        assert_eq!(one, (None, vec![first]));
+        assert_eq!(child, vec![first]);
+        assert_eq!(partial.1, vec![first]);
+        let w = partial.0.expect("a warning for CPU 1000");
+        assert!(
+            w.contains("[1000] not available") && w.contains(&format!("runs on [{first}]")),
+            "{w}"
+        );
+        assert_eq!(none.1, vec![first], "no core left: the mask is kept");
+        let w = none.0.expect("a warning when no core is left");
+        assert!(
+            w.contains("cannot pin the node to CPU(s) [1000, 1001]") && w.contains(&format!("[{first}] as started")),
+            "{w}"
+        );
+        assert_eq!(apply_affinity(&[]), None);
+    }
+
     #[test]
     fn io_priority_is_inherited_and_priority_zero_leaves_it() {
         let got = std::thread::spawn(|| {

@@ -124,6 +124,51 @@ def test_simulated_time_has_no_real_time_threads(spawn, rust_bin):
         assert any(c.startswith("RustDDS") for c, _, _ in got.values()), got
 
 
+def allowed_cpus(pid: int) -> dict:
+    """{tid: (comm, the CPU cores it may run on)} of a live process (Cpus_allowed_list)."""
+    out = {}
+    for t in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            f = dict(ln.split(":\t", 1) for ln in (t / "status").read_text().splitlines() if ":\t" in ln)
+            comm = (t / "comm").read_text().strip()
+        except OSError:
+            continue
+        cores = set()
+        for part in f["Cpus_allowed_list"].strip().split(","):
+            lo, _, hi = part.partition("-")
+            cores.update(range(int(lo), int(hi or lo) + 1))
+        out[int(t.name)] = (comm, cores)
+    return out
+
+
+@pytest.mark.parametrize("use_sim_time", [False, True], ids=["wall_clock", "lockstep"])
+def test_every_thread_runs_on_the_asked_cores(spawn, rust_bin, use_sim_time):
+    """`realtime.cpu_affinity`: every thread of each node (the I/O thread, RustDDS's, the loop
+    and publisher threads, tokio's) on the one core asked for — the last this process may
+    use, so it differs from the default mask on any machine with two cores or more; a core
+    the machine does not have (1000) is named in one warning and left out. Without the
+    parameter the threads keep the mask they were started with."""
+    mine = sorted(os.sched_getaffinity(0))
+    core = mine[-1]
+    for node in ("rpp_controller", "rpp_sim"):
+        loops = LOOP[node][:1] if not use_sim_time else ()
+        pinned = _start(spawn, rust_bin, node, {"use_sim_time": use_sim_time, "realtime.cpu_affinity": [core, 1000]})
+        free = _start(spawn, rust_bin, node, {"use_sim_time": use_sim_time})
+        for proc in (pinned, free):
+            wait_threads(proc, loops)
+        got, base = allowed_cpus(pinned.popen.pid), allowed_cpus(free.popen.pid)
+        assert len(got) >= 3 and all(c == {core} for _, c in got.values()), (node, got)
+        assert all(c == set(mine) for _, c in base.values()), (node, base)
+        if not use_sim_time:
+            assert {c for c, _ in got.values()} >= set(LOOP[node]), got
+        log = pinned.stderr()
+        assert log.count("realtime.cpu_affinity: CPU(s) [1000] not available here; "
+                         f"the node runs on [{core}]") == 1, pinned.log()
+        assert "cpu_affinity" not in free.stderr(), free.log()
+        for proc in (pinned, free):
+            proc.stop()
+
+
 def switches(pid: int, involuntary: bool = True) -> dict:
     """{tid: (comm, voluntary + involuntary context switches)} of a live process; with
     `involuntary=False` the voluntary ones only: a thread's wake-ups, not the preemptions of

@@ -305,6 +305,7 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
 pub fn main(argv: Vec<String>) -> Result<()> {
     let start = parse(argv)?;
     super::shell::apply_io_priority(start.params.realtime_io_priority, start.params.use_sim_time);
+    super::shell::apply_cpu_affinity(&start.params.realtime_cpu_affinity);
     let (ctx, domain) = make_context(&start.args)?;
     log_start(&start, domain);
     let (mut node, params, services) = build_node(&ctx, &start)?;
