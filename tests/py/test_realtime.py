@@ -124,20 +124,28 @@ def test_simulated_time_has_no_real_time_threads(spawn, rust_bin):
         assert any(c.startswith("RustDDS") for c, _, _ in got.values()), got
 
 
-def allowed_cpus(pid: int) -> dict:
-    """{tid: (comm, the CPU cores it may run on)} of a live process (Cpus_allowed_list)."""
+def task_status(pid: int) -> dict:
+    """{tid: the fields of /proc/PID/task/TID/status} of a live process (threads gone
+    meanwhile are left out)."""
     out = {}
     for t in Path(f"/proc/{pid}/task").iterdir():
         try:
-            f = dict(ln.split(":\t", 1) for ln in (t / "status").read_text().splitlines() if ":\t" in ln)
-            comm = (t / "comm").read_text().strip()
+            lines = (t / "status").read_text().splitlines()
         except OSError:
             continue
+        out[int(t.name)] = {k: v.strip() for k, v in (ln.split(":\t", 1) for ln in lines if ":\t" in ln)}
+    return out
+
+
+def allowed_cpus(pid: int) -> dict:
+    """{tid: (comm, the CPU cores it may run on)} of a live process (Cpus_allowed_list)."""
+    out = {}
+    for tid, f in task_status(pid).items():
         cores = set()
-        for part in f["Cpus_allowed_list"].strip().split(","):
+        for part in f["Cpus_allowed_list"].split(","):
             lo, _, hi = part.partition("-")
             cores.update(range(int(lo), int(hi or lo) + 1))
-        out[int(t.name)] = (comm, cores)
+        out[tid] = (f["Name"], cores)
     return out
 
 
@@ -173,16 +181,9 @@ def switches(pid: int, involuntary: bool = True) -> dict:
     """{tid: (comm, voluntary + involuntary context switches)} of a live process; with
     `involuntary=False` the voluntary ones only: a thread's wake-ups, not the preemptions of
     a running thread by a higher-priority one."""
-    out = {}
-    for t in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            lines = (t / "status").read_text().splitlines()
-        except OSError:
-            continue
-        f = dict(ln.split(":\t", 1) for ln in lines if ":\t" in ln)
-        out[int(t.name)] = (f["Name"].strip(), int(f["voluntary_ctxt_switches"])
-                            + (int(f["nonvoluntary_ctxt_switches"]) if involuntary else 0))
-    return out
+    return {tid: (f["Name"], int(f["voluntary_ctxt_switches"])
+                  + (int(f["nonvoluntary_ctxt_switches"]) if involuntary else 0))
+            for tid, f in task_status(pid).items()}
 
 
 STARVED_RETRIES, STARVED_PAUSE_S = 2, 3.0

@@ -264,10 +264,9 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             }
             rt_loop.run()
         })?;
-    let publisher = match publishing {
-        Some(publishing) => Some(spawn_publisher(p, publishing)?),
-        None => None,
-    };
+    let publisher = publishing
+        .map(|publishing| spawn_publisher(p, publishing))
+        .transpose()?;
     threads.control = Some((control, publisher));
     Ok(threads)
 }

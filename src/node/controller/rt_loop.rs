@@ -10,7 +10,7 @@
 //! deadline to protect and lockstep speed is one round trip per step, made of thread hops:
 //! state → I/O thread → loop thread → publisher thread → bus was three hops on the
 //! controller's side, now it is one. With `realtime.publish_on_loop` the wall-clock loop
-//! publishes too, after each cycle is computed and timed ([`RtLoop::publish_pending`]): the
+//! publishes too, after each cycle is computed and timed ([`RtLoop::timed_cycle`]): the
 //! cycle itself stays allocation-free, but the thread then serializes, takes the DDS
 //! writer's lock and sends (one wake-up fewer per cycle than the publisher thread; opt-in).
 
@@ -87,15 +87,15 @@ impl RtLoop {
         let _ = self.shared.loop_thread.set(std::thread::current());
         while !self.shared.shutdown.load(Relaxed) {
             let t_start = self.wait_for_deadline();
-            self.cycle(t_start);
-            self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
-            self.publish_pending();
+            self.timed_cycle(t_start);
         }
     }
 
-    /// With `direct`: put the cycle's command on the bus from this thread, after the cycle
-    /// (the allocation-free part) is done and timed.
-    fn publish_pending(&mut self) {
+    /// One cycle from `t_start`, its compute time recorded; with `direct` its command is then
+    /// put on the bus from this thread, after the cycle (the allocation-free part) is timed.
+    fn timed_cycle(&mut self, t_start: i64) {
+        self.cycle(t_start);
+        self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
         if let (Some(p), Some(o)) = (self.direct.as_mut(), self.pending.take()) {
             p.publish(&o);
         }
@@ -109,10 +109,7 @@ impl RtLoop {
     /// Simulated time: one step for the state the I/O side has just stored (its command
     /// is published before this returns).
     pub fn step_now(&mut self) {
-        let t_start = now_ns();
-        self.cycle(t_start);
-        self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
-        self.publish_pending();
+        self.timed_cycle(now_ns());
     }
 
     /// Sleep to the next absolute deadline (or to `spin_ns` before it, then spin), count lateness and missed periods; then take
@@ -227,7 +224,7 @@ impl RtLoop {
     }
 
     /// Hand a command to the publisher thread (dropped and counted when its queue is full),
-    /// or with `direct` keep it for [`Self::publish_pending`].
+    /// or with `direct` keep it for [`Self::timed_cycle`].
     fn emit(&mut self, out: CycleOutput) {
         let stats = &self.shared.stats;
         match out {
