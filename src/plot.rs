@@ -314,6 +314,30 @@ where
         draw_y_desc(area, &panel.y_label, (Y_DESC_CENTER_X, center_y), max_len)?;
     }
 
+    let legend_entries = draw_lines(&mut chart, panel)?;
+    if !legend_entries.is_empty() {
+        let position = legend_position(panel, &chart, legend_entries)?;
+        chart
+            .configure_series_labels()
+            .position(position)
+            .label_font((FONT_FAMILY, LEGEND_FONT_PX))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(120, 120, 120))
+            .margin(LEGEND_MARGIN_PX)
+            .draw()
+            .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Every series of `panel` on `chart` (solid or dashed lines; a dot for a segment of one
+/// point), each labelled once; a labelled series with nothing to draw keeps its legend entry
+/// as "(no data)". Returns the legend's entries.
+fn draw_lines<DB, CT>(chart: &mut ChartContext<'_, DB, CT>, panel: &PreparedPanel) -> Result<Vec<String>, RenderError>
+where
+    DB: DrawingBackend,
+    CT: plotters::coord::CoordTranslate<From = (f64, f64)>,
+{
     let mut legend_entries: Vec<String> = Vec::new();
     for (i, s) in panel.series.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
@@ -353,20 +377,7 @@ where
             legend_entries.push(label);
         }
     }
-
-    if !legend_entries.is_empty() {
-        let position = legend_position(panel, &chart, legend_entries)?;
-        chart
-            .configure_series_labels()
-            .position(position)
-            .label_font((FONT_FAMILY, LEGEND_FONT_PX))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(120, 120, 120))
-            .margin(LEGEND_MARGIN_PX)
-            .draw()
-            .map_err(draw_err)?;
-    }
-    Ok(())
+    Ok(legend_entries)
 }
 
 /// Horizontal centre (px from the panel's left edge) of the rotated y-axis description.

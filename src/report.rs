@@ -94,29 +94,7 @@ pub fn write_figures(
 ) -> Result<Vec<PathBuf>, PlotError> {
     let mut out = Vec::new();
     // Fig. 3: convergence
-    let panels: Vec<Panel> = histories
-        .iter()
-        .map(|(name, h)| Panel {
-            title: format!("PSO convergence: {name}"),
-            x_label: "iteration".into(),
-            y_label: "objective".into(),
-            series: vec![
-                Series {
-                    label: "best".into(),
-                    x: h.iter().map(|r| r.iteration as f64).collect(),
-                    y: h.iter().map(|r| r.best_cost).collect(),
-                    dashed: false,
-                },
-                Series {
-                    label: "swarm mean".into(),
-                    x: h.iter().map(|r| r.iteration as f64).collect(),
-                    y: h.iter().map(|r| r.mean_cost).collect(),
-                    dashed: true,
-                },
-            ],
-            log_y: true,
-        })
-        .collect();
+    let panels: Vec<Panel> = histories.iter().map(|(name, h)| convergence_panel(name, h)).collect();
     let p = dir.join("convergence.png");
     write_panels(&p, "Convergence of the PSO (cf. paper Fig. 3)", &panels, 1000, 320)?;
     out.push(p);
@@ -147,30 +125,60 @@ pub fn write_figures(
     ];
     for (file, title, units, get, with_ref) in figs {
         let panels: Vec<Panel> = (0..3)
-            .map(|i| {
-                let mut ser: Vec<Series> = traces
-                    .iter()
-                    .map(|(label, t)| series(label, t, |s| get(s, i), false))
-                    .collect();
-                if with_ref {
-                    if let Some((_, t)) = traces.first() {
-                        ser.push(series("setpoint", t, |s| s.reference.position[i], true));
-                    }
-                }
-                Panel {
-                    title: names[i].clone(),
-                    x_label: "t [s]".into(),
-                    y_label: format!("{} [{}]", names[i], units[i]),
-                    series: ser,
-                    log_y: false,
-                }
-            })
+            .map(|i| joint_panel(&names[i], units[i], traces, |s| get(s, i), with_ref.then_some(i)))
             .collect();
         let p = dir.join(file);
         write_panels(&p, title, &panels, 1000, 300)?;
         out.push(p);
     }
     Ok(out)
+}
+
+/// Fig. 3's panel for one swarm: its best and mean objective per iteration (log scale).
+fn convergence_panel(name: &str, h: &[IterationRecord]) -> Panel {
+    let iterations = || h.iter().map(|r| r.iteration as f64).collect();
+    Panel {
+        title: format!("PSO convergence: {name}"),
+        x_label: "iteration".into(),
+        y_label: "objective".into(),
+        series: vec![
+            Series {
+                label: "best".into(),
+                x: iterations(),
+                y: h.iter().map(|r| r.best_cost).collect(),
+                dashed: false,
+            },
+            Series {
+                label: "swarm mean".into(),
+                x: iterations(),
+                y: h.iter().map(|r| r.mean_cost).collect(),
+                dashed: true,
+            },
+        ],
+        log_y: true,
+    }
+}
+
+/// One joint's panel of Figs. 4–6: `get` over time for each labelled trace, and with
+/// `reference` = Some(joint) the first trace's setpoint of that joint, dashed.
+fn joint_panel(
+    name: &str,
+    unit: &str,
+    traces: &[(&str, &Trace)],
+    get: impl Fn(&crate::sim::Sample) -> f64,
+    reference: Option<usize>,
+) -> Panel {
+    let mut ser: Vec<Series> = traces.iter().map(|(label, t)| series(label, t, &get, false)).collect();
+    if let (Some(i), Some((_, t))) = (reference, traces.first()) {
+        ser.push(series("setpoint", t, |s| s.reference.position[i], true));
+    }
+    Panel {
+        title: name.to_string(),
+        x_label: "t [s]".into(),
+        y_label: format!("{name} [{unit}]"),
+        series: ser,
+        log_y: false,
+    }
 }
 
 /// A Markdown table of per-joint metrics for several labelled runs.

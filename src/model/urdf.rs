@@ -18,7 +18,7 @@
 
 use std::fmt::Write;
 
-use super::params::{JointKind, ModelParams};
+use super::params::{JointKind, JointSpec, LinkSpec, ModelParams};
 
 fn num(v: f64) -> String {
     // shortest round-trip representation: parsing it back gives the same f64
@@ -170,7 +170,6 @@ pub fn to_urdf(params: &ModelParams) -> String {
     let _ = writeln!(s, "  <link name=\"base_link\">");
     shapes_xml(&mut s, &shapes, "base_link");
     let _ = writeln!(s, "  </link>");
-    let link_names = ["link1", "link2", "link3"];
     let parents = ["base_link", "link1", "link2"];
     let origins = [
         format!("0 0 {}", num(params.base_height_m)),
@@ -179,51 +178,76 @@ pub fn to_urdf(params: &ModelParams) -> String {
     ];
     let axes = ["0 0 1", "0 0 1", "0 1 0"];
     for i in 0..3 {
-        let l = &params.links[i];
-        let j = &params.joints[i];
-        let [ixx, iyy, izz] = l.inertia_kg_m2;
-        let _ = writeln!(s, "  <link name=\"{}\">", link_names[i]);
-        let _ = writeln!(s, "    <!-- {} -->", l.name);
-        let _ = writeln!(s, "    <inertial>");
-        let _ = writeln!(
-            s,
-            "      <origin xyz=\"{} {} {}\" rpy=\"0 0 0\"/>",
-            num(l.com_m[0]),
-            num(l.com_m[1]),
-            num(l.com_m[2])
+        link_xml(&mut s, &params.links[i], LINK_NAMES[i], &shapes);
+        joint_xml(
+            &mut s,
+            &params.joints[i],
+            parents[i],
+            LINK_NAMES[i],
+            &origins[i],
+            axes[i],
         );
-        let _ = writeln!(s, "      <mass value=\"{}\"/>", num(l.mass_kg));
-        let _ = writeln!(
-            s,
-            "      <inertia ixx=\"{}\" ixy=\"0\" ixz=\"0\" iyy=\"{}\" iyz=\"0\" izz=\"{}\"/>",
-            num(ixx),
-            num(iyy),
-            num(izz)
-        );
-        let _ = writeln!(s, "    </inertial>");
-        shapes_xml(&mut s, &shapes, link_names[i]);
-        let _ = writeln!(s, "  </link>");
-        let kind = match j.kind {
-            JointKind::Revolute => "revolute",
-            JointKind::Prismatic => "prismatic",
-        };
-        let _ = writeln!(s, "  <joint name=\"{}\" type=\"{kind}\">", j.name);
-        let _ = writeln!(s, "    <parent link=\"{}\"/>", parents[i]);
-        let _ = writeln!(s, "    <child link=\"{}\"/>", link_names[i]);
-        let _ = writeln!(s, "    <origin xyz=\"{}\" rpy=\"0 0 0\"/>", origins[i]);
-        let _ = writeln!(s, "    <axis xyz=\"{}\"/>", axes[i]);
-        let _ = writeln!(
-            s,
-            "    <limit lower=\"{}\" upper=\"{}\" velocity=\"{}\" effort=\"{}\"/>",
-            num(j.position_min),
-            num(j.position_max),
-            num(j.velocity_max),
-            num(j.effort_max)
-        );
-        let _ = writeln!(s, "  </joint>");
     }
+    tool_xml(&mut s, &shapes);
+    let _ = writeln!(s, "</robot>");
+    s
+}
+
+/// The URDF names of the three moving links, base to tip.
+const LINK_NAMES: [&str; 3] = ["link1", "link2", "link3"];
+
+/// One moving link: its inertial block (centre of mass, mass, principal inertia) and shapes.
+fn link_xml(s: &mut String, l: &LinkSpec, name: &str, shapes: &ArmShapes) {
+    let [ixx, iyy, izz] = l.inertia_kg_m2;
+    let _ = writeln!(s, "  <link name=\"{name}\">");
+    let _ = writeln!(s, "    <!-- {} -->", l.name);
+    let _ = writeln!(s, "    <inertial>");
+    let _ = writeln!(
+        s,
+        "      <origin xyz=\"{} {} {}\" rpy=\"0 0 0\"/>",
+        num(l.com_m[0]),
+        num(l.com_m[1]),
+        num(l.com_m[2])
+    );
+    let _ = writeln!(s, "      <mass value=\"{}\"/>", num(l.mass_kg));
+    let _ = writeln!(
+        s,
+        "      <inertia ixx=\"{}\" ixy=\"0\" ixz=\"0\" iyy=\"{}\" iyz=\"0\" izz=\"{}\"/>",
+        num(ixx),
+        num(iyy),
+        num(izz)
+    );
+    let _ = writeln!(s, "    </inertial>");
+    shapes_xml(s, shapes, name);
+    let _ = writeln!(s, "  </link>");
+}
+
+/// The joint from `parent` to `child`: its kind, origin, axis and limits.
+fn joint_xml(s: &mut String, j: &JointSpec, parent: &str, child: &str, origin: &str, axis: &str) {
+    let kind = match j.kind {
+        JointKind::Revolute => "revolute",
+        JointKind::Prismatic => "prismatic",
+    };
+    let _ = writeln!(s, "  <joint name=\"{}\" type=\"{kind}\">", j.name);
+    let _ = writeln!(s, "    <parent link=\"{parent}\"/>");
+    let _ = writeln!(s, "    <child link=\"{child}\"/>");
+    let _ = writeln!(s, "    <origin xyz=\"{origin}\" rpy=\"0 0 0\"/>");
+    let _ = writeln!(s, "    <axis xyz=\"{axis}\"/>");
+    let _ = writeln!(
+        s,
+        "    <limit lower=\"{}\" upper=\"{}\" velocity=\"{}\" effort=\"{}\"/>",
+        num(j.position_min),
+        num(j.position_max),
+        num(j.velocity_max),
+        num(j.effort_max)
+    );
+    let _ = writeln!(s, "  </joint>");
+}
+
+/// `tool0`, fixed on link3, turned −π/2 about x.
+fn tool_xml(s: &mut String, shapes: &ArmShapes) {
     let _ = writeln!(s, "  <link name=\"tool0\">");
-    shapes_xml(&mut s, &shapes, "tool0");
+    shapes_xml(s, shapes, "tool0");
     let _ = writeln!(s, "  </link>");
     let _ = writeln!(s, "  <joint name=\"tool0_fixed\" type=\"fixed\">");
     let _ = writeln!(s, "    <parent link=\"link3\"/>");
@@ -234,6 +258,4 @@ pub fn to_urdf(params: &ModelParams) -> String {
         num(-std::f64::consts::FRAC_PI_2)
     );
     let _ = writeln!(s, "  </joint>");
-    let _ = writeln!(s, "</robot>");
-    s
 }

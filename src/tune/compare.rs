@@ -78,44 +78,12 @@ pub fn run(
         .flat_map(|g| (0..matrix.len()).map(move |s| (g, s)))
         .collect();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
-    type Out = (Cell, Option<Trace>, Option<(Vec<EstimateSample>, Vec<f64>)>);
-    let outs: Vec<Result<Out, ControllerError>> = pool.install(|| {
+    let outs: Vec<Result<CellOut, ControllerError>> = pool.install(|| {
         jobs.par_iter()
             .map(|&(g, k)| {
                 let (file, set) = &sets[g];
                 let (name, spec) = &matrix[k];
-                let keep_trace = name == TRACE_SCENARIO;
-                let keep_est = name == ESTIMATE_SCENARIO;
-                let mut trace = Trace::default();
-                let ev = if keep_trace {
-                    evaluate_gain_set(params, set, base, spec, saturate, &mut trace, 0)?
-                } else {
-                    evaluate_gain_set(
-                        params,
-                        set,
-                        base,
-                        spec,
-                        saturate,
-                        &mut (),
-                        if keep_est { ESTIMATE_EVERY } else { 0 },
-                    )?
-                };
-                let est = (keep_est && ev.estimates.is_some()).then(|| {
-                    let truth = ev.estimates.as_ref().map(|e| e.truth.clone()).unwrap_or_default();
-                    (ev.estimate_history.clone(), truth)
-                });
-                Ok((
-                    Cell {
-                        label: label_of(file),
-                        mode: set.gains.mode_name().to_string(),
-                        file: file.clone(),
-                        scenario: name.clone(),
-                        metrics: ev.metrics,
-                        estimates: ev.estimates,
-                    },
-                    keep_trace.then_some(trace),
-                    est,
-                ))
+                run_cell(params, file, set, base, name, spec, saturate)
             })
             .collect()
     });
@@ -149,6 +117,44 @@ pub fn run(
         estimate_histories,
         joint_names: params.joint_names(),
     })
+}
+
+/// One cell's result: the cell, the trace (of [`TRACE_SCENARIO`] only) and the estimate
+/// history with the true parameters (of [`ESTIMATE_SCENARIO`], adaptive sets only).
+type CellOut = (Cell, Option<Trace>, Option<(Vec<EstimateSample>, Vec<f64>)>);
+
+/// Evaluate gain set `set` (from `file`) on scenario `name` (`spec` over `base`).
+fn run_cell(
+    params: &ModelParams,
+    file: &std::path::Path,
+    set: &GainSet,
+    base: &Scenario,
+    name: &str,
+    spec: &ScenarioSpec,
+    saturate: bool,
+) -> Result<CellOut, ControllerError> {
+    let keep_trace = name == TRACE_SCENARIO;
+    let keep_est = name == ESTIMATE_SCENARIO;
+    let mut trace = Trace::default();
+    let ev = if keep_trace {
+        evaluate_gain_set(params, set, base, spec, saturate, &mut trace, 0)?
+    } else {
+        let every = if keep_est { ESTIMATE_EVERY } else { 0 };
+        evaluate_gain_set(params, set, base, spec, saturate, &mut (), every)?
+    };
+    let est = (keep_est && ev.estimates.is_some()).then(|| {
+        let truth = ev.estimates.as_ref().map(|e| e.truth.clone()).unwrap_or_default();
+        (ev.estimate_history.clone(), truth)
+    });
+    let cell = Cell {
+        label: label_of(file),
+        mode: set.gains.mode_name().to_string(),
+        file: file.to_path_buf(),
+        scenario: name.to_string(),
+        metrics: ev.metrics,
+        estimates: ev.estimates,
+    };
+    Ok((cell, keep_trace.then_some(trace), est))
 }
 
 fn triple(m: &EpisodeMetrics, f: impl Fn(&crate::sim::JointMetrics) -> String) -> String {

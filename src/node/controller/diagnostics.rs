@@ -11,6 +11,7 @@ use crate::node::log_throttle::LogThrottle;
 use crate::ros::msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use crate::ros::node_params::ControllerParams;
 use crate::rt::clock::now_ns;
+use crate::rt::stats::LoopStatsSnapshot;
 
 /// Refusals kept for diagnostics (all counted; identical ones logged at most once a second).
 pub(super) struct Rejections {
@@ -67,18 +68,7 @@ pub(super) fn diagnostics(
     let s = shared.stats.snapshot();
     let stale = shared.stale.load(Relaxed);
     let active = shared.active.load(Relaxed);
-    let (level, message) = if !active {
-        (DiagnosticStatus::OK, "inactive: not commanding (lifecycle)".to_string())
-    } else if stale {
-        (
-            DiagnosticStatus::WARN,
-            "no fresh joint state: not commanding".to_string(),
-        )
-    } else if s.missed_cycles > 0 && s.missed_cycles * 1000 > s.cycles {
-        (DiagnosticStatus::WARN, "missing more than 0.1 % of cycles".to_string())
-    } else {
-        (DiagnosticStatus::OK, "running".to_string())
-    };
+    let (level, message) = verdict(active, stale, &s);
     let mut values = vec![
         kv("lifecycle", if active { "active" } else { "inactive" }),
         kv("inactive_cycles", shared.inactive_cycles.load(Relaxed)),
@@ -102,21 +92,9 @@ pub(super) fn diagnostics(
         kv("stale_events", shared.stale_events.load(Relaxed)),
         kv("resume_events", shared.resume_events.load(Relaxed)),
         kv("older_states_discarded", shared.older_states.load(Relaxed)),
-        kv("jitter_p50_us", format!("{:.2}", s.jitter.p50_us)),
-        kv("jitter_p99_us", format!("{:.2}", s.jitter.p99_us)),
-        kv("jitter_max_us", format!("{:.2}", s.jitter.max_us)),
-        kv("compute_p50_us", format!("{:.2}", s.compute.p50_us)),
-        kv("compute_p99_us", format!("{:.2}", s.compute.p99_us)),
-        kv("latency_p50_us", format!("{:.2}", s.latency.p50_us)),
-        kv("latency_p99_us", format!("{:.2}", s.latency.p99_us)),
-        kv("latency_max_us", format!("{:.2}", s.latency.max_us)),
-        kv("phase_lock", if p.phase_lock && !p.use_sim_time { "on" } else { "off" }),
-        kv(
-            "phase_error_us",
-            format!("{:.1}", shared.phase_error_ns.load(Relaxed) as f64 * 1e-3),
-        ),
-        kv("rejected_inputs", rej.count),
     ];
+    timing_values(shared, p, &s, &mut values);
+    values.push(kv("rejected_inputs", rej.count));
     for (i, n) in p.joint_names.iter().enumerate() {
         values.push(kv(
             &format!("iae_{n}"),
@@ -136,6 +114,40 @@ pub(super) fn diagnostics(
         hardware_id: "rpp_arm".into(),
         values,
     })
+}
+
+/// The status's level and message: inactive, stale, missing cycles (> 0.1 %) or running.
+fn verdict(active: bool, stale: bool, s: &LoopStatsSnapshot) -> (u8, String) {
+    let (level, message) = if !active {
+        (DiagnosticStatus::OK, "inactive: not commanding (lifecycle)")
+    } else if stale {
+        (DiagnosticStatus::WARN, "no fresh joint state: not commanding")
+    } else if s.missed_cycles > 0 && s.missed_cycles * 1000 > s.cycles {
+        (DiagnosticStatus::WARN, "missing more than 0.1 % of cycles")
+    } else {
+        (DiagnosticStatus::OK, "running")
+    };
+    (level, message.to_string())
+}
+
+/// The loop's timing keys: period jitter, compute time and state→command latency (µs), and
+/// the phase lock with its last error.
+fn timing_values(shared: &Shared, p: &ControllerParams, s: &LoopStatsSnapshot, values: &mut Vec<KeyValue>) {
+    values.extend([
+        kv("jitter_p50_us", format!("{:.2}", s.jitter.p50_us)),
+        kv("jitter_p99_us", format!("{:.2}", s.jitter.p99_us)),
+        kv("jitter_max_us", format!("{:.2}", s.jitter.max_us)),
+        kv("compute_p50_us", format!("{:.2}", s.compute.p50_us)),
+        kv("compute_p99_us", format!("{:.2}", s.compute.p99_us)),
+        kv("latency_p50_us", format!("{:.2}", s.latency.p50_us)),
+        kv("latency_p99_us", format!("{:.2}", s.latency.p99_us)),
+        kv("latency_max_us", format!("{:.2}", s.latency.max_us)),
+        kv("phase_lock", if p.phase_lock && !p.use_sim_time { "on" } else { "off" }),
+        kv(
+            "phase_error_us",
+            format!("{:.1}", shared.phase_error_ns.load(Relaxed) as f64 * 1e-3),
+        ),
+    ]);
 }
 
 /// One key per adaptive estimate, and which of them sit on a bound of the box.
