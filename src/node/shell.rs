@@ -9,9 +9,11 @@
 //! its steps and its diagnostics; `rpp_record` and `rpp_view`, plain nodes, use the
 //! runtime, the spinner and [`Signals`].
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use futures::stream::LocalBoxStream;
+use ros2_client::dds::rustdds::DataListener;
 use ros2_client::Node;
 use tracing::warn;
 
@@ -192,6 +194,16 @@ impl Lifecycle {
         true
     }
 
+    /// Call `wake` when a lifecycle request arrives.
+    pub fn set_wake(&self, wake: &DataListener) {
+        self.services.set_wake(wake);
+    }
+
+    /// Lifecycle requests kept back or deferred (poll again soon).
+    pub fn busy(&self) -> bool {
+        self.services.busy()
+    }
+
     /// Answer the pending lifecycle requests, running the steps they ask for.
     pub fn poll(&mut self, m: &mut dyn Managed, node: &mut Node) {
         let fqn = &self.fqn;
@@ -222,8 +234,16 @@ pub fn apply_cpu_affinity(cpus: &[usize]) {
     }
 }
 
-/// How often the parameter and lifecycle services are answered (s).
+/// The service tick's period while work is left that no arrival announces (a request
+/// kept back for its requester's reply reader, a deferred reply, an executing action
+/// goal's feedback and verdict): s.
 pub const SERVICE_PERIOD: Duration = Duration::from_millis(5);
+
+/// The service tick's period otherwise (s): requests wake the tick when they arrive (a
+/// listener on every service's request reader), so this only bounds how late the node's
+/// own polled work runs (the loop's warnings logged, its setpoint activations taken into
+/// the IAE monitor — whose history covers 1 024 states — and old action results expired).
+pub const IDLE_SERVICE_PERIOD: Duration = Duration::from_millis(50);
 
 /// A managed node, as the shell's [`run`] drives it: its steps ([`Managed`]), its inputs
 /// (one stream per configuration, over the subscriptions `configure` created), its
@@ -264,6 +284,13 @@ pub trait ManagedNode: Managed {
     fn on_param_event(&mut self, node: &Node, event: ParamEvent<Self::Params>);
     /// Work of the service tick before the services are answered (default: none).
     fn on_service_tick(&mut self, _node: &Node) {}
+    /// Call `wake` when a request arrives for services of the node's own (the action's;
+    /// default: none).
+    fn set_service_wake(&mut self, _wake: &DataListener) {}
+    /// Whether the node's tick work needs the short [`SERVICE_PERIOD`] now (default: no).
+    fn service_busy(&self) -> bool {
+        false
+    }
     /// SIGHUP (default: ignored).
     fn on_hangup(&mut self, _node: &Node) {}
     /// Publish `/diagnostics` (configured only).
@@ -279,11 +306,32 @@ fn service_tick<N: ManagedNode>(io: &mut N, node: &Node, services: &ParameterSer
     }
 }
 
+/// The service tick is due: its period ran out, or a request arrived.
+async fn service_due(period: std::pin::Pin<&mut tokio::time::Sleep>, wake: &tokio::sync::Notify) {
+    tokio::select! {
+        _ = period => {}
+        _ = wake.notified() => {}
+    }
+}
+
+/// The service tick's next period: short while anything has work left that no request
+/// announces, else idle.
+fn service_period<N: ManagedNode>(io: &N, services: &ParameterServices, lifecycle: &Lifecycle) -> Duration {
+    if io.service_busy() || services.busy() || lifecycle.busy() {
+        SERVICE_PERIOD
+    } else {
+        IDLE_SERVICE_PERIOD
+    }
+}
+
 /// Run a managed node until SIGINT or SIGTERM or a lifecycle shutdown: the runtime and the
 /// spinner, the lifecycle services (with `lifecycle.autostart` it configures and
 /// activates first), then one select over signals, the node's inputs, the service tick and
 /// the diagnostics tick; on the way out the last diagnostics and the shutdown transition
-/// from whatever state it is in.
+/// from whatever state it is in. The service tick runs when a request arrives (the
+/// services' readers wake it from RustDDS's event loop) and otherwise every
+/// [`SERVICE_PERIOD`] while there is work left, every [`IDLE_SERVICE_PERIOD`] when not: a
+/// node at rest is not woken 200 times a second to find nothing.
 pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServices) -> anyhow::Result<()> {
     let (rt, local) = runtime()?;
     local.block_on(&rt, async {
@@ -295,8 +343,18 @@ pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServic
                 io.fqn()
             );
         }
+        let wake = Arc::new(tokio::sync::Notify::new());
+        let listener: DataListener = {
+            let wake = wake.clone();
+            Arc::new(move || wake.notify_one())
+        };
+        services.set_wake(&listener);
+        lifecycle.set_wake(&listener);
+        io.set_service_wake(&listener);
         let mut diag_tick = tokio::time::interval(io.diagnostics_period());
-        let mut svc_tick = tokio::time::interval(SERVICE_PERIOD);
+        // due at once: requests that came before the listeners were set are answered now
+        let svc_tick = tokio::time::sleep(Duration::ZERO);
+        tokio::pin!(svc_tick);
         let mut signals = Signals::new()?;
         'configuration: loop {
             let generation = io.generation();
@@ -308,15 +366,21 @@ pub fn run<N: ManagedNode>(io: &mut N, mut node: Node, services: ParameterServic
                 tokio::select! {
                     s = signals.next() => match s {
                         Signal::Stop => break 'configuration,
-                        Signal::Hangup => io.on_hangup(&node),
+                        // a reload's parameter events are taken at once
+                        Signal::Hangup => {
+                            io.on_hangup(&node);
+                            svc_tick.as_mut().reset(tokio::time::Instant::now());
+                        }
                     },
                     Some(input) = next_of(inputs.as_mut()) => io.on_input(&node, input),
                     _ = tick_of(timer.as_mut()) => io.on_timer(&node),
-                    _ = svc_tick.tick() => {
+                    _ = service_due(svc_tick.as_mut(), &wake) => {
                         service_tick(io, &node, &services);
                         if lifecycle.tick(io, &mut node).await {
                             break 'configuration;
                         }
+                        let next = tokio::time::Instant::now() + service_period(io, &services, &lifecycle);
+                        svc_tick.as_mut().reset(next);
                         if io.generation() != generation {
                             break;
                         }

@@ -205,6 +205,18 @@ impl ActionServer {
         Ok(s)
     }
 
+    /// Call `wake` when a goal, cancel or result request arrives ([`DualServices::set_wake`]).
+    pub fn set_wake(&self, wake: &ros2_client::dds::rustdds::DataListener) {
+        self.services.set_wake(wake);
+    }
+
+    /// Work left that no request announces: a goal executing (its feedback, its verdict
+    /// from the loop), `get_result` requests waiting for it, requests kept back
+    /// ([`DualServices::busy`]).
+    pub fn busy(&self) -> bool {
+        self.executing_token.is_some() || !self.waiting.is_empty() || self.services.busy()
+    }
+
     /// The executing goal and the loop's token for it.
     pub fn executing(&self) -> Option<(u64, GoalId)> {
         self.executing_token

@@ -128,6 +128,16 @@ impl LifecycleServices {
         Ok(Self { core, events, fqn })
     }
 
+    /// Call `wake` when a request arrives ([`DualServices::set_wake`]).
+    pub fn set_wake(&self, wake: &ros2_client::dds::rustdds::DataListener) {
+        self.core.set_wake(wake);
+    }
+
+    /// Work left that no arrival announces ([`DualServices::busy`]).
+    pub fn busy(&self) -> bool {
+        self.core.busy()
+    }
+
     /// Publish `events` on `~/transition_event` and log each change.
     pub fn publish(&self, events: &[Event]) {
         for e in events {

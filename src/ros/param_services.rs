@@ -204,6 +204,16 @@ impl ParameterServices {
         self.core.poll(&mut |r| self.dispatch(node, r))
     }
 
+    /// Call `wake` when a request arrives ([`DualServices::set_wake`]).
+    pub fn set_wake(&self, wake: &ros2_client::dds::rustdds::DataListener) {
+        self.core.set_wake(wake);
+    }
+
+    /// Work left that no arrival announces ([`DualServices::busy`]).
+    pub fn busy(&self) -> bool {
+        self.core.busy()
+    }
+
     /// Requests dropped so far (undecodable, wrong mapping, unreadable, overflow).
     pub fn dropped(&self) -> u64 {
         self.core.dropped()

@@ -397,11 +397,31 @@ impl DualServices {
         })
     }
 
+    /// Call `wake` (on RustDDS's event-loop thread, RustDDS patch 24) whenever a request
+    /// arrives for any of these services, so the node's loop can answer it then instead
+    /// of polling: keep `wake` cheap and non-blocking (a `Notify`). A request already in
+    /// a reader before this call wakes nobody: poll once after it.
+    pub fn set_wake(&self, wake: &rustdds::DataListener) {
+        for endpoint in &self.endpoints {
+            endpoint.reader.set_data_listener(Some(wake.clone()));
+        }
+    }
+
+    /// Whether a poll has work left that no arrival will announce: requests kept back
+    /// while their requester's reply reader is not matched yet (they are answered within
+    /// [`REPLY_READER_WAIT`]), or deferred replies ([`Answer::Later`]). Poll such services
+    /// on a short period until it is false.
+    pub fn busy(&self) -> bool {
+        let pending = !self.pending.lock().unwrap_or_else(|e| e.into_inner()).is_empty();
+        pending || !self.deferred.lock().unwrap_or_else(|e| e.into_inner()).is_empty()
+    }
+
     /// Handle every pending request without blocking (a reply write waits at most
     /// 10 ms on a full reliable send window) and return how many were answered. `handle`
     /// decodes a request (with [`decode_exact`]), acts on it and returns the encoded reply
     /// body ([`encode`]), or why the request does not decode (it is dropped, unanswered).
-    /// Call it from the node's loop, e.g. every 5 ms.
+    /// Call it from the node's loop when [`set_wake`](Self::set_wake)'s listener fired, and
+    /// on a short period while [`busy`](Self::busy).
     pub fn poll(&self, handle: &mut dyn FnMut(Request<'_>) -> Result<Vec<u8>, String>) -> usize {
         self.poll_deferring(&mut |r| handle(r).map(Answer::Now))
     }

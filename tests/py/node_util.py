@@ -297,9 +297,9 @@ def kill_and_reap(proc, timeout: float = 5.0) -> None:
 # ----------------------------------------------------------------------------------------
 # parameters (Cyclone-mapping client of tests/py/param_client.py)
 
-def param_client(node_fqn: str, domain_id: int, timeout: float = 10.0):
+def param_client(node_fqn: str, domain_id: int, timeout: float = 10.0, poll_s: float = 0.01):
     import param_client as pc
-    return pc.ParamClient(node_fqn, domain=domain_id, timeout=timeout)
+    return pc.ParamClient(node_fqn, domain=domain_id, timeout=timeout, poll_s=poll_s)
 
 
 # ----------------------------------------------------------------------------------------

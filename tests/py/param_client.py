@@ -304,9 +304,11 @@ class ServiceTimeout(TimeoutError):
 class ParamClient:
     """Parameter-service client for one node, Cyclone request mapping."""
 
-    def __init__(self, node_fqn, domain=None, participant=None, timeout=DEFAULT_TIMEOUT):
+    def __init__(self, node_fqn, domain=None, participant=None, timeout=DEFAULT_TIMEOUT, poll_s=0.01):
         self.node = "/" + node_fqn.strip("/")
         self.timeout = timeout
+        # how often a reply is looked for (s): the resolution of a measured round trip
+        self.poll_s = poll_s
         self.participant = participant or DomainParticipant(domain_id() if domain is None else domain)
         self._endpoints = {}
         self._seq = 0
@@ -369,7 +371,7 @@ class ParamClient:
             if not resent and time.monotonic() - start > timeout / 2:
                 writer.write(request)
                 resent = True
-            time.sleep(0.01)
+            time.sleep(self.poll_s)
         raise ServiceTimeout(f"no reply from {self.node}/{srv} (seq {seq})")
 
     def list_parameters(self, prefixes=(), depth=0):

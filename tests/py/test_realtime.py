@@ -9,8 +9,10 @@
   otherwise have inherited the I/O thread's);
 * `use_sim_time` (lockstep): no thread real-time;
 * the plant's commands wake no I/O thread: on the wall clock the plant thread takes them
-  from the reader at each period (the sim's main thread switches < 0.4× per command, from
-  /proc/PID/task/*/status, while ~1 000 commands/s are applied).
+  from the reader at each period (the sim's main thread switches < 0.1× per command, from
+  /proc/PID/task/*/status, while ~1 000 commands/s are applied);
+* a service request wakes the node's I/O thread when it arrives, and little else does (< 60
+  wake-ups/s at rest, a parameter round trip well under the 50 ms idle tick).
 
 Where SCHED_FIFO is not permitted the nodes say so and run on: then the warnings are asserted.
 The wake-up counts are judged on a fed run only (`on_a_fed_run`): one the machine starved
@@ -288,8 +290,48 @@ def test_the_plant_takes_its_commands_without_waking_the_io_thread(spawn, rust_b
         return per_s[sim.popen.pid][1] / rate, report, starved
 
     io, report = on_a_fed_run(measure, "plant intake")
-    # per command; the I/O thread's own ticks (services every 5 ms, diagnostics) are ~200-250/s
-    assert io < 0.4, report
+    # per command; the I/O thread's own ticks (the idle service tick every 50 ms, diagnostics
+    # every 0.2 s) are ~30-40/s: it was 200-250/s with the services polled every 5 ms
+    assert io < 0.1, report
+
+
+IDLE_SERVICE_PERIOD_S = 0.05  # src/node/shell.rs IDLE_SERVICE_PERIOD
+
+
+@pytest.mark.parametrize("node", ["rpp_controller", "rpp_sim"])
+def test_a_request_wakes_the_services_and_nothing_else_does(spawn, rust_bin, domain_id, node):
+    """The service tick runs when a request arrives (a listener on every service's request
+    reader, RustDDS patch 24) and otherwise every 50 ms: a node at rest wakes its I/O thread
+    a few dozen times a second (it was 200+ with the 5 ms poll), and still answers at once.
+    Both halves fail without the listener — polling every 5 ms wakes too often, polling every
+    50 ms answers late (median ~25 ms) — and the reply is the value asked for."""
+    from node_util import param_client
+
+    proc = spawn(ros_cmd(rust_bin(node), params={"diagnostics_period": 1.0}), name=node)
+    with param_client(f"/{node}", domain_id, poll_s=0.0005) as pc:
+        assert pc.get_parameters(["diagnostics_period"]) == [1.0]
+        time.sleep(1.0)
+        sw0, t0 = switches(proc.popen.pid, involuntary=False), time.monotonic()
+        time.sleep(3.0)
+        sw1, t1 = switches(proc.popen.pid, involuntary=False), time.monotonic()
+        io = (sw1[proc.popen.pid][1] - sw0[proc.popen.pid][1]) / (t1 - t0)
+        rtts = []
+        for _ in range(25):
+            start = time.monotonic()
+            assert pc.get_parameters(["diagnostics_period"]) == [1.0]
+            rtts.append(time.monotonic() - start)
+            # not in phase with the idle tick
+            time.sleep(0.0137)
+    rtts.sort()
+    median = rtts[len(rtts) // 2]
+    report = (f"{node}: I/O thread wake-ups at rest {io:.0f}/s; get_parameters round trips "
+              f"median {median * 1e3:.1f} ms, max {rtts[-1] * 1e3:.1f} ms")
+    print(f"\n[service wake] {report}")
+    assert proc.popen.poll() is None, proc.log()
+    # the idle tick (20/s), diagnostics (1/s), RustDDS discovery's status events: < 60;
+    # the 5 ms poll alone was 200
+    assert io < 60, report
+    assert median < IDLE_SERVICE_PERIOD_S / 4, report
 
 
 def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
@@ -352,8 +394,9 @@ def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, loca
     on, report_on = _controller_io_switches(spawn, rust_bin, local_bus, {}, "intake_on")
     off, report_off = _controller_io_switches(
         spawn, rust_bin, local_bus, {"realtime.take_states_on_event_loop": False}, "intake_off")
-    # the I/O thread's own ticks (services every 5 ms, diagnostics) are ~0.2-0.25 per command
-    assert on < 0.4, (report_on, report_off)
+    # the I/O thread's own ticks (the idle service tick every 50 ms, diagnostics every 0.2 s)
+    # are ~0.03-0.04 per command (0.2-0.25 with the services polled every 5 ms)
+    assert on < 0.1, (report_on, report_off)
     assert off > 0.8, (report_on, report_off)
 
 

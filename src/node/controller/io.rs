@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use futures::stream::{LocalBoxStream, StreamExt};
+use ros2_client::dds::rustdds::DataListener;
 use ros2_client::{Node, ParameterValue};
 use tracing::{info, warn};
 
@@ -347,6 +348,18 @@ impl ManagedNode for Io {
                 warn!("{w}");
             }
         }
+    }
+
+    fn set_service_wake(&mut self, wake: &DataListener) {
+        if let Some(a) = &self.action {
+            a.set_wake(wake);
+        }
+    }
+
+    /// A goal executing or judged, or action requests kept back: feedback at
+    /// `action_monitor_rate` and the loop's verdict need the short period.
+    fn service_busy(&self) -> bool {
+        self.judge.is_some() || self.action.as_ref().is_some_and(ActionServer::busy)
     }
 
     fn on_hangup(&mut self, node: &Node) {
