@@ -108,9 +108,9 @@ rpp_controller:
       description: "RustDDS's event-loop thread, which receives each `joint_states` datagram, validates the state and hands it to the loop itself (RustDDS patch 24: a data listener), instead of waking the I/O thread to do it: one thread wake-up fewer per cycle (README Speed); wall clock only (in lockstep the I/O thread steps the loop per state)"
     publish_on_loop:
       type: bool
-      default_value: false
+      default_value: true
       read_only: true
-      description: "the loop thread puts each command (and every `state_publish_every` the state topics) on the bus itself right after its cycle, instead of the publisher thread finding it just after the deadline: one thread wake-up fewer per cycle (README Speed), at the price of the serialization, the DDS writer's lock and the send on the real-time thread, after the cycle's compute (the step itself still allocates nothing); wall clock only"
+      description: "the loop thread puts each command on the bus itself right after its cycle (as ros2_control's `write()` runs on the control thread), and the publisher thread only the state topics and `/tf`, waking only while somebody reads them; false: the publisher thread finds each command just after the deadline and sends it, one thread wake-up more per cycle (README Speed) but no serialization, DDS writer lock or `sendto` on the real-time thread (the cycle itself allocates nothing either way); wall clock only"
     spin:
       type: double
       default_value: -1.0
@@ -129,7 +129,7 @@ rpp_controller:
   state_publish_every:
     type: int
     default_value: 1
-    description: "publish `controller_state`, `fuzzy_state` and `adaptive_state` every N commands"
+    description: "publish `controller_state`, `fuzzy_state` and `adaptive_state` every N commands, each only while a subscriber is matched (nothing is built for nobody: the topics are volatile)"
     validation:
       bounds<>: [1, 10000]
   phase_lock:

@@ -359,8 +359,8 @@ pub struct ControllerParams {
     /// Wall clock: RustDDS's event loop validates each joint state and hands it to the loop
     /// (patch 24), no I/O thread wake-up per state.
     pub realtime_take_states_on_event_loop: bool,
-    /// Wall clock: the loop thread publishes each command itself after its cycle (no
-    /// publisher thread).
+    /// Wall clock: the loop thread publishes each command itself after its cycle (the
+    /// publisher thread the state topics and `/tf` only).
     pub realtime_publish_on_loop: bool,
     /// Busy-wait this long before each deadline instead of sleeping through it (s; 0 = off).
     pub realtime_spin_s: f64,

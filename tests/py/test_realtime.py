@@ -343,9 +343,11 @@ def _controller_io_switches(spawn, rust_bin, local_bus, params: dict, peer_name:
     return per["io"], report
 
 
-def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str):
+def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: str, state_reader: bool = False):
     """`_controller_io_switches`' run; returns ({"io": the I/O thread's, "total": the whole
-    process', "threads": {thread name: its}} voluntary switches per command, the report)."""
+    process', "threads": {thread name: its}} voluntary switches per command, and with
+    `state_reader` "states": controller_state samples per command a best-effort peer got in
+    the window), the report."""
     from node_util import Peer
 
     def measure(attempt):
@@ -355,12 +357,19 @@ def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: st
         sim = spawn(ros_cmd(rust_bin("rpp_sim"), params={"diagnostics_period": 0.2}), name="rpp_sim")
         peer = Peer(local_bus(f"{peer_name}_{attempt}"))
         peer.listen_diagnostics()
+        if state_reader:
+            peer.listen("state", "/rpp_controller/controller_state",
+                        "control_msgs/msg/JointTrajectoryControllerState", depth=2000)
         ctl_diag = "/rpp_controller: control loop"
         peer.wait_diag(ctl_diag, lambda d: d.num("commands_sent") > 500, 20.0, "commands flowing")
+        if state_reader:
+            peer.wait(lambda: len(peer.rec["state"]) > 20, 10.0, "controller_state arriving")
         peer.spin(0.5)
         d0, sw0, t0 = peer.diag_last(ctl_diag), switches(ctrl.popen.pid, involuntary=False), time.monotonic()
+        n0 = len(peer.rec.get("state", []))
         peer.spin(3.0)
         sw1, t1 = switches(ctrl.popen.pid, involuntary=False), time.monotonic()
+        n1 = len(peer.rec.get("state", []))
         peer.spin(0.5)
         d1 = peer.diag_last(ctl_diag)
         rate = (d1.num("commands_sent") - d0.num("commands_sent")) / (d1.stamp - d0.stamp)
@@ -371,16 +380,20 @@ def _controller_switches(spawn, rust_bin, local_bus, params: dict, peer_name: st
                 threads[name] = threads.get(name, 0.0) + (n - sw0[tid][1]) / (t1 - t0) / rate
         total = sum(threads.values())
         cycles = d1.num("cycles") - d0.num("cycles")
+        out = {"io": io, "total": total, "threads": threads}
         report = (f"commands {rate:.0f}/s, I/O thread switches per command {io:.2f}, all threads {total:.2f} ("
                   + ", ".join(f"{k} {v:.2f}" for k, v in sorted(threads.items()) if v >= 0.01) + "), held cycles "
                   f"{d1.num('held_cycles') - d0.num('held_cycles')} of {cycles:.0f}, stale "
                   f"{d1.num('stale_cycles') - d0.num('stale_cycles')}, phase error {d1.num('phase_error_us'):.0f} µs")
+        if state_reader:
+            out["states"] = (n1 - n0) / (t1 - t0) / rate
+            report += f", controller_state {out['states']:.3f} per command"
         print(f"\n[state intake {params}] {report}")
         assert d1.num("rejected_inputs") == 0, (report, d1)
         assert [p.popen.poll() for p in (ctrl, sim)] == [None, None], (ctrl.log(), sim.log())
         for p in (ctrl, sim):
             p.stop()
-        return {"io": io, "total": total, "threads": threads}, report, _starved(rate, d0, d1, phase=True)
+        return out, report, _starved(rate, d0, d1, phase=True)
 
     return on_a_fed_run(measure, f"state intake {params}")
 
@@ -400,19 +413,35 @@ def test_the_controller_takes_its_states_on_the_event_loop(spawn, rust_bin, loca
     assert off > 0.8, (report_on, report_off)
 
 
-def test_the_loop_can_publish_its_own_commands(spawn, rust_bin, local_bus):
-    """Wall clock, `realtime.publish_on_loop:=true`: there is no publisher thread, the loop
-    thread puts each command on the bus after its cycle, so the controller wakes once fewer
-    per cycle (the publisher thread's wake-up just after each deadline), while the loop
-    still answers fresh states at the rate, phase-locked (the run's health is asserted by
-    `_controller_switches`). The default run beside it shows the publisher thread waking
-    once per command."""
-    on, report_on = _controller_switches(spawn, rust_bin, local_bus, {"realtime.publish_on_loop": True},
-                                         "publish_on_loop")
-    off, report_off = _controller_switches(spawn, rust_bin, local_bus, {}, "publisher_thread")
-    assert "rpp_publisher" not in on["threads"], (report_on, report_off)
+def test_the_loop_sends_the_commands_and_an_unread_state_topic_wakes_nobody(spawn, rust_bin, local_bus):
+    """Wall clock, `realtime.publish_on_loop` (the default): the loop thread puts each command
+    on the bus after its cycle, and the publisher thread, which publishes only the state
+    topics, sleeps while nobody reads them — at `state_publish_every:=1`, every cycle a
+    state-topic step. So the controller wakes once fewer per cycle than with
+    `realtime.publish_on_loop:=false` (the publisher thread's wake-up just after each
+    deadline to send the command), while the loop still answers fresh states at the rate,
+    phase-locked (the run's health is asserted by `_controller_switches`). A publisher
+    thread woken per state-topic step regardless, or a loop that did not send, fails."""
+    on, report_on = _controller_switches(spawn, rust_bin, local_bus, {"state_publish_every": 1}, "on_loop")
+    off, report_off = _controller_switches(
+        spawn, rust_bin, local_bus, {"state_publish_every": 1, "realtime.publish_on_loop": False}, "publisher")
+    # 50 ms sleeps: 20 wake-ups a second, 0.02 per command
+    assert on["threads"]["rpp_publisher"] < 0.05, (report_on, report_off)
     assert off["threads"]["rpp_publisher"] > 0.8, (report_on, report_off)
     assert on["total"] < off["total"] - 0.6, (report_on, report_off)
+
+
+def test_a_read_state_topic_wakes_the_publisher_once_per_state_topic_step(spawn, rust_bin, local_bus):
+    """Wall clock, `realtime.publish_on_loop`, a reader on controller_state and
+    `state_publish_every:=10`: the loop hands every tenth step to the publisher thread and
+    tells it when the next is due, so that thread wakes about once per ten commands, and the
+    reader gets one sample per ten commands. A publisher that looked after every deadline
+    would wake ten times as often; one that stopped publishing once read, or published
+    every step, would get the count wrong."""
+    got, report = _controller_switches(spawn, rust_bin, local_bus, {"state_publish_every": 10}, "read_every_10",
+                                       state_reader=True)
+    assert 0.085 < got["states"] < 0.115, report
+    assert got["threads"]["rpp_publisher"] < 0.3, report
 
 
 def _event_loop_switches_per_command(spawn, rust_bin, local_bus, params: dict, peer_name: str,

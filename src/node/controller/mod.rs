@@ -25,8 +25,8 @@ use anyhow::Result;
 use ros2_client::{Context, Node, ParameterValue, Subscription};
 use tracing::info;
 
-use self::publisher::{CommandPublisher, Publishers, Publishing};
-use self::rt_loop::{LoopTiming, RtLoop};
+use self::publisher::{CommandPublisher, PublisherWork, Publishers, Publishing};
+use self::rt_loop::{LoopTiming, OnLoop, RtLoop};
 use self::shared::Shared;
 use super::loop_core::LoopCore;
 use super::params::{self as node_params, NodeParams};
@@ -189,9 +189,8 @@ fn create_tf(
 /// The loop and publisher threads (wall clock), or the loop the I/O thread steps (simulated
 /// time), and what the I/O side shares with them.
 struct Threads {
-    /// Wall clock: the loop thread and the publisher thread (none with
-    /// `realtime.publish_on_loop`).
-    control: Option<(std::thread::JoinHandle<()>, Option<std::thread::JoinHandle<()>>)>,
+    /// Wall clock: the loop thread and the publisher thread.
+    control: Option<(std::thread::JoinHandle<()>, std::thread::JoinHandle<()>)>,
     /// Simulated time: the loop, stepped by the I/O thread per state (taken by `Io`).
     inline: Option<RtLoop>,
     /// The mode the state topics name (changed by the I/O side).
@@ -201,9 +200,10 @@ struct Threads {
 }
 
 /// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
-/// thread one priority below it (it sleeps between commands, so it cannot starve ordinary
-/// threads); with `realtime.publish_on_loop` the loop publishes after each cycle itself and
-/// there is no publisher thread. Simulated time: no threads; the I/O thread steps the loop
+/// thread one priority below it (it sleeps between items, so it cannot starve ordinary
+/// threads); with `realtime.publish_on_loop` (the default) the loop sends each command
+/// itself after its cycle and the publisher thread the state topics and `/tf`, without it
+/// the publisher thread everything. Simulated time: no threads; the I/O thread steps the loop
 /// as each state comes in and publishes the command itself (lockstep has no deadline; each
 /// thread hop is a wake-up in every round trip), so `realtime.*` do not apply there.
 fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
@@ -227,6 +227,7 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         } else {
             0
         },
+        tf_period_ns: pubs.tf.as_ref().map(|t| t.2),
     };
     let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
         .iter()
@@ -240,13 +241,22 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         rt_warnings,
     };
     if p.use_sim_time {
-        threads.inline = Some(RtLoop::new(shared.clone(), core, timing, Some(publishing)));
+        threads.inline = Some(RtLoop::new(
+            shared.clone(),
+            core,
+            timing,
+            OnLoop::Everything(Box::new(publishing)),
+        ));
         return Ok(threads);
     }
-    let (on_loop, publishing) = if p.realtime_publish_on_loop {
-        (Some(publishing), None)
+    let (on_loop, work) = if p.realtime_publish_on_loop {
+        let readers = publishing.state_readers();
+        (
+            OnLoop::Commands(Box::new(publishing.commands), readers.clone()),
+            PublisherWork::States(Box::new(publishing.states), readers),
+        )
     } else {
-        (None, Some(publishing))
+        (OnLoop::Nothing, PublisherWork::All(Box::new(publishing)))
     };
     let mut rt_loop = RtLoop::new(shared.clone(), core, timing, on_loop);
     let rtw = threads.rt_warnings.clone();
@@ -264,14 +274,16 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
             }
             rt_loop.run()
         })?;
-    let publisher = publishing
-        .map(|publishing| spawn_publisher(p, publishing))
-        .transpose()?;
+    let publisher = spawn_publisher(p, work, shared.clone())?;
     threads.control = Some((control, publisher));
     Ok(threads)
 }
 
-fn spawn_publisher(p: &ControllerParams, publishing: Publishing) -> Result<std::thread::JoinHandle<()>> {
+fn spawn_publisher(
+    p: &ControllerParams,
+    work: PublisherWork,
+    shared: Arc<Shared>,
+) -> Result<std::thread::JoinHandle<()>> {
     // a refusal of the priority was already reported for the loop
     let pub_priority = p.realtime_priority - 1;
     Ok(std::thread::Builder::new()
@@ -279,7 +291,7 @@ fn spawn_publisher(p: &ControllerParams, publishing: Publishing) -> Result<std::
         .spawn(move || {
             // 0: the default scheduler, also when the I/O thread's priority was inherited
             let _ = realtime::apply(pub_priority.max(0), -1, false);
-            publisher::run_publisher(publishing)
+            publisher::run_publisher(work, shared)
         })?)
 }
 
@@ -288,9 +300,7 @@ fn shut_down(shared: &Shared, threads: Threads, fqn: &str, rate_hz: f64) {
     shared.shutdown.store(true, std::sync::atomic::Ordering::Relaxed);
     if let Some((control, publisher)) = threads.control {
         let _ = control.join();
-        if let Some(publisher) = publisher {
-            let _ = publisher.join();
-        }
+        let _ = publisher.join();
     }
     let line = shared.stats.snapshot().summary_line(rate_hz);
     info!("{fqn}: {line}");

@@ -1,24 +1,27 @@
 //! The controller's loop: on the wall clock a fixed-rate thread (absolute deadlines) that runs
-//! [`LoopCore::cycle`] and hands the command to the publisher thread; in simulated time
-//! (lockstep) one step per new joint state, run by the I/O thread as the state comes in
-//! ([`RtLoop::step_now`]), which publishes the command itself. On the wall clock it allocates
-//! nothing and never blocks on I/O: inputs come through [`Slot`](crate::rt::handoff::Slot)s
-//! it only `try_lock`s, outputs leave through a [`Ring`] it only `push`es to. An on-time
-//! cycle wakes nobody (the publisher thread finds each command on its own schedule, just
-//! after the cycle's deadline, which the loop announces in `next_cycle_ns`); only a late
-//! cycle unparks a publisher that is waiting for it. In simulated time there is no
-//! deadline to protect and lockstep speed is one round trip per step, made of thread hops:
-//! state → I/O thread → loop thread → publisher thread → bus was three hops on the
-//! controller's side, now it is one. With `realtime.publish_on_loop` the wall-clock loop
-//! publishes too, after each cycle is computed and timed ([`RtLoop::timed_cycle`]): the
-//! cycle itself stays allocation-free, but the thread then serializes, takes the DDS
-//! writer's lock and sends (one wake-up fewer per cycle than the publisher thread; opt-in).
+//! [`LoopCore::cycle`] and then, with `realtime.publish_on_loop` (the default), sends the
+//! command itself ([`RtLoop::timed_cycle`], after the cycle is computed and timed); in
+//! simulated time (lockstep) one step per new joint state, run by the I/O thread as the
+//! state comes in ([`RtLoop::step_now`]), which publishes everything itself. The cycle
+//! allocates nothing and never blocks on I/O: inputs come through
+//! [`Slot`](crate::rt::handoff::Slot)s it only `try_lock`s, what the publisher thread
+//! publishes leaves through a [`Ring`](crate::rt::ring::Ring) it only `push`es to — every command without
+//! `realtime.publish_on_loop`, with it a state-topic step only while a state topic is read
+//! (the writers' matched-reader counts, atomic loads) and a `/tf` step. An on-time cycle wakes
+//! nobody (the publisher thread finds each item on its own schedule, just after the deadline
+//! the loop announces in `next_cycle_ns`); only a late cycle unparks a publisher that is
+//! waiting for it. What the loop thread does beyond the cycle with `realtime.publish_on_loop`
+//! is what ros2_control's `write()` does on its control thread: serialize, take the DDS
+//! writer's send-buffer lock (the event loop holds it for map lookups only; the writers are
+//! KEEP_LAST and never block) and `sendto`. In simulated time there is no deadline to
+//! protect and lockstep speed is one round trip per step, made of thread hops, so the
+//! stepping thread publishes: state → I/O thread → bus.
 
 use std::sync::atomic::{Ordering::Relaxed, Ordering::SeqCst};
 use std::sync::Arc;
 use std::time::Duration;
 
-use super::publisher::Publishing;
+use super::publisher::{CommandOut, Publishing, StateReaders};
 use super::shared::GoalSample;
 use super::shared::{Outgoing, Shared};
 use crate::node::loop_core::{CycleEvents, CycleOutput, LoopCore};
@@ -40,6 +43,19 @@ pub(super) struct LoopTiming {
     pub grace_ns: i64,
     /// Wall-clock mode: wake this long before each deadline and spin to it (ns; 0 = sleep).
     pub spin_ns: i64,
+    /// `publish_tf`: the `/tf` period (ns); the loop marks the command each is due with.
+    pub tf_period_ns: Option<i64>,
+}
+
+/// What the loop puts on the bus from its own thread.
+pub(super) enum OnLoop {
+    /// Nothing: it hands every command to the publisher thread.
+    Nothing,
+    /// `realtime.publish_on_loop` (wall clock): the commands; a state-topic step goes to
+    /// the publisher thread only while a state topic is read, a `/tf` one always.
+    Commands(Box<CommandOut>, StateReaders),
+    /// Simulated time: everything (the I/O thread steps the loop).
+    Everything(Box<Publishing>),
 }
 
 /// The loop's own state between cycles.
@@ -47,11 +63,13 @@ pub(super) struct RtLoop {
     shared: Arc<Shared>,
     core: LoopCore,
     timing: LoopTiming,
-    /// Simulated time, or the wall clock with `realtime.publish_on_loop`: the loop
-    /// publishes itself (no publisher thread).
-    direct: Option<Publishing>,
-    /// With `direct`: this cycle's command, published after its compute time is taken.
+    /// What the loop publishes itself.
+    on_loop: OnLoop,
+    /// With [`OnLoop::Commands`] or [`OnLoop::Everything`]: this cycle's command, published
+    /// after its compute time is taken.
     pending: Option<Outgoing>,
+    /// When the next `/tf` is due (monotonic ns).
+    next_tf_ns: i64,
     period_ns: i64,
     seen: (u64, u64, u64),
     next: i64,
@@ -62,16 +80,16 @@ pub(super) struct RtLoop {
 }
 
 impl RtLoop {
-    /// `direct`: publish from the stepping thread (simulated time, or
-    /// `realtime.publish_on_loop`), no publisher thread.
-    pub fn new(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, direct: Option<Publishing>) -> Self {
+    /// `on_loop`: what this thread publishes itself (the rest goes to the publisher thread).
+    pub fn new(shared: Arc<Shared>, core: LoopCore, timing: LoopTiming, on_loop: OnLoop) -> Self {
         let period_ns = (1e9 / timing.rate_hz).round() as i64;
         Self {
             shared,
             core,
             timing,
-            direct,
+            on_loop,
             pending: None,
+            next_tf_ns: 0,
             period_ns,
             seen: (0, 0, 0),
             next: now_ns() + period_ns,
@@ -91,13 +109,17 @@ impl RtLoop {
         }
     }
 
-    /// One cycle from `t_start`, its compute time recorded; with `direct` its command is then
-    /// put on the bus from this thread, after the cycle (the allocation-free part) is timed.
+    /// One cycle from `t_start`, its compute time recorded; then what this thread publishes
+    /// itself goes on the bus, after the cycle (the allocation-free part) is timed.
     fn timed_cycle(&mut self, t_start: i64) {
         self.cycle(t_start);
         self.shared.stats.compute.record((now_ns() - t_start).max(0) as u64);
-        if let (Some(p), Some(o)) = (self.direct.as_mut(), self.pending.take()) {
-            p.publish(&o);
+        if let Some(o) = self.pending.take() {
+            match &self.on_loop {
+                OnLoop::Commands(c, _) => c.publish(&o),
+                OnLoop::Everything(p) => p.publish(&o),
+                OnLoop::Nothing => {}
+            }
         }
     }
 
@@ -117,7 +139,10 @@ impl RtLoop {
     /// (woken by the I/O side) up to the grace rather than answer it a period later.
     /// Returns the cycle's start (monotonic ns).
     fn wait_for_deadline(&mut self) -> i64 {
-        self.shared.next_cycle_ns.store(self.next, SeqCst);
+        if matches!(self.on_loop, OnLoop::Nothing) {
+            // the publisher takes every command: it looks after each deadline
+            self.shared.next_cycle_ns.store(self.next, SeqCst);
+        }
         if self.timing.spin_ns > 0 {
             sleep_until_ns(self.next - self.timing.spin_ns);
             while now_ns() < self.next {
@@ -184,7 +209,7 @@ impl RtLoop {
         let out = self.core.cycle(t_start, step_dt, st, sp, &mut self.events);
         self.report_goal(&out);
         self.count_events();
-        self.emit(out);
+        self.emit(out, t_start);
     }
 
     /// The action goal's verdict and, while it runs, its last cycle (lock-free slots).
@@ -223,9 +248,9 @@ impl RtLoop {
         }
     }
 
-    /// Hand a command to the publisher thread (dropped and counted when its queue is full),
-    /// or with `direct` keep it for [`Self::timed_cycle`].
-    fn emit(&mut self, out: CycleOutput) {
+    /// Keep the command for [`Self::timed_cycle`] when this thread publishes it, and hand
+    /// the publisher thread what it publishes ([`Self::hand_over`]).
+    fn emit(&mut self, out: CycleOutput, t_start: i64) {
         let stats = &self.shared.stats;
         match out {
             CycleOutput::Stale => {
@@ -249,39 +274,65 @@ impl RtLoop {
                 }
                 self.k += 1;
                 let with_state_topics = self.k % self.timing.every as u64 == 0;
+                let with_tf = match self.timing.tf_period_ns {
+                    Some(period) if t_start >= self.next_tf_ns => {
+                        self.next_tf_ns = t_start + period;
+                        true
+                    }
+                    _ => false,
+                };
+                // a Copy of fixed-size arrays: no allocation in the loop
+                let estimates = if with_state_topics {
+                    self.core.controller().estimates()
+                } else {
+                    None
+                };
+                if let Some(est) = estimates {
+                    // for /diagnostics (kept on contention: the next step's lands)
+                    self.shared.estimates.try_write(est);
+                }
                 let o = Outgoing {
                     state,
                     reference,
                     command,
                     with_state_topics,
+                    with_tf,
                     fresh_state,
-                    // a Copy of fixed-size arrays: no allocation in the loop
-                    estimates: if with_state_topics {
-                        self.core.controller().estimates()
-                    } else {
-                        None
-                    },
+                    estimates,
                 };
-                if self.direct.is_some() {
-                    self.pending = Some(o);
-                    return;
-                }
-                if !self.shared.outgoing.push(o) {
-                    stats.outgoing_dropped.fetch_add(1, Relaxed);
-                    return;
-                }
-                // this cycle is done: the publisher's next look is after the next deadline
-                // (stored after the push: a publisher that reads it finds the command; one
-                // that read the old deadline parks, and is unparked just below)
-                self.shared.next_cycle_ns.store(self.next, SeqCst);
-                // (a full fence between the stores and the flag's load: no store→load
-                // reordering, so a parked publisher is never missed)
-                std::sync::atomic::fence(SeqCst);
-                if self.shared.publisher_waiting.load(SeqCst) {
-                    if let Some(t) = self.shared.publisher_thread.get() {
-                        t.unpark();
+                match &self.on_loop {
+                    OnLoop::Nothing => self.hand_over(o, self.next),
+                    OnLoop::Commands(_, readers) => {
+                        self.pending = Some(o);
+                        if with_tf || (with_state_topics && readers.any()) {
+                            // the publisher's next look: at the next state-topic step
+                            let every = i64::from(self.timing.every.max(1));
+                            self.hand_over(o, self.next + (every - 1) * self.period_ns);
+                        }
                     }
+                    OnLoop::Everything(_) => self.pending = Some(o),
                 }
+            }
+        }
+    }
+
+    /// Push `o` to the publisher thread (dropped and counted when its queue is full) and
+    /// tell it when to look next (`next_look_ns`, a deadline); unpark it if it parked for
+    /// this one.
+    fn hand_over(&self, o: Outgoing, next_look_ns: i64) {
+        if !self.shared.outgoing.push(o) {
+            self.shared.stats.outgoing_dropped.fetch_add(1, Relaxed);
+            return;
+        }
+        // (stored after the push: a publisher that reads it finds the item; one that read
+        // the old deadline parks, and is unparked just below)
+        self.shared.next_cycle_ns.store(next_look_ns, SeqCst);
+        // (a full fence between the stores and the flag's load: no store→load
+        // reordering, so a parked publisher is never missed)
+        std::sync::atomic::fence(SeqCst);
+        if self.shared.publisher_waiting.load(SeqCst) {
+            if let Some(t) = self.shared.publisher_thread.get() {
+                t.unpark();
             }
         }
     }

@@ -14,16 +14,19 @@ use crate::rt::handoff::Slot;
 use crate::rt::ring::Ring;
 use crate::rt::stats::LoopStats;
 
-/// How many commands may wait for the publisher thread (256 periods: 0.26 s at 1 kHz).
+/// How many items may wait for the publisher thread (256 periods: 0.26 s at 1 kHz).
 pub(super) const OUTGOING_CAPACITY: usize = 256;
 
-/// What the loop hands to the publisher thread.
+/// One cycle's output, as the loop hands it to whoever publishes it.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Outgoing {
     pub state: StateSample,
     pub reference: Reference,
     pub command: Command,
+    /// A state-topic step (every `state_publish_every` commands).
     pub with_state_topics: bool,
+    /// `/tf` is due with this command (`publish_tf`, at most every `SIM_TF_PERIOD_S`).
+    pub with_tf: bool,
     /// The first command computed from this state (a held cycle's repeat: false).
     pub fresh_state: bool,
     /// The adaptive mode's estimates after this step (on state-topic steps only).
@@ -62,12 +65,14 @@ pub(super) struct Shared {
     pub activation: Slot<Activation>,
     /// ∫|e| dt per joint since that setpoint (f64 bits), from the IAE monitor.
     pub iae_bits: [AtomicU64; 3],
-    /// The adaptive mode's newest published estimates (written by the publisher thread).
+    /// The adaptive mode's newest estimates of a state-topic step (written by the loop).
     pub estimates: Slot<Estimates>,
-    /// Commands on their way to the publisher thread.
+    /// Commands (or, with `realtime.publish_on_loop`, state-topic and `/tf` steps) on their
+    /// way to the publisher thread.
     pub outgoing: Ring<Outgoing>,
-    /// Wall clock, for the publisher: the deadline the loop sleeps to (monotonic ns), or
-    /// once that cycle's command is computed, the next one.
+    /// Wall clock, for the publisher: the deadline after which it looks for its next item
+    /// (monotonic ns): the one the loop sleeps to, or once that cycle's item is pushed, the
+    /// next (with `realtime.publish_on_loop`: the next state-topic step's).
     pub next_cycle_ns: AtomicI64,
     /// The publisher thread is parked until the next push (it found a deadline passed
     /// and no command): the loop unparks it.
