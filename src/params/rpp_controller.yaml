@@ -129,7 +129,7 @@ rpp_controller:
   state_publish_every:
     type: int
     default_value: 1
-    description: "publish `controller_state`, `fuzzy_state` and `adaptive_state` every N commands, each only while a subscriber is matched (nothing is built for nobody: the topics are volatile)"
+    description: "publish `controller_state`, `fuzzy_state` and `adaptive_state` every N commands, on the wall clock each only while a subscriber is matched (nothing is built for nobody: the topics are volatile)"
     validation:
       bounds<>: [1, 10000]
   phase_lock:

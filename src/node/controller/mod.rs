@@ -241,6 +241,11 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         rt_warnings,
     };
     if p.use_sim_time {
+        // lockstep is a race of round trips: skipping the unread state topics saves CPU but
+        // lets this thread and the event loop go idle between states, and waking them again
+        // cost more than the serialization: 3.9-4.4x real time against 4.8-4.9x (docs/speed.md)
+        let mut publishing = publishing;
+        publishing.states.always = true;
         threads.inline = Some(RtLoop::new(
             shared.clone(),
             core,

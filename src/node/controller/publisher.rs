@@ -164,11 +164,14 @@ pub(super) struct StateOut {
     names: Vec<String>,
     mode: Arc<Mutex<String>>,
     initial_theta: Vec<f64>,
+    /// Build every sample, read or not (simulated time: see `start_threads`).
+    pub always: bool,
 }
 
 impl StateOut {
     /// What a pushed [`Outgoing`] asks for: `/tf` when due, the state topics on state-topic
-    /// steps — each only while a reader is matched (nothing is built for nobody).
+    /// steps — on the wall clock each only while a reader is matched (nothing is built for
+    /// nobody), in simulated time each (`always`).
     pub fn publish(&self, o: &Outgoing) {
         if !self.shared.active.load(SeqCst) {
             return;
@@ -182,6 +185,11 @@ impl StateOut {
         }
     }
 
+    /// Whether to build a sample for a writer with these readers.
+    fn read(&self, m: &ros2_client::dds::rustdds::MatchedReaders) -> bool {
+        self.always || m.count() > 0
+    }
+
     /// `controller_state`, `adaptive_state` (adaptive mode) and `fuzzy_state` of one
     /// command, each if somebody reads it.
     fn publish_state_topics(&self, o: &Outgoing, header: m::Header) {
@@ -192,7 +200,7 @@ impl StateOut {
             velocities: vel,
             ..Default::default()
         };
-        if self.state.matched_readers().count() > 0 {
+        if self.read(&self.state.matched_readers()) {
             let cs = JointTrajectoryControllerState {
                 header: header.clone(),
                 joint_names: names.to_vec(),
@@ -213,7 +221,7 @@ impl StateOut {
             };
             let _ = self.state.publish(cs);
         }
-        if let (Some(est), true) = (o.estimates, self.adaptive.matched_readers().count() > 0) {
+        if let (Some(est), true) = (o.estimates, self.read(&self.adaptive.matched_readers())) {
             let ad = AdaptiveState {
                 header: header.clone(),
                 names: est.names.iter().map(|n| n.to_string()).collect(),
@@ -226,7 +234,7 @@ impl StateOut {
             };
             let _ = self.adaptive.publish(ad);
         }
-        if self.fuzzy.matched_readers().count() > 0 {
+        if self.read(&self.fuzzy.matched_readers()) {
             let fz = FuzzyPdState {
                 header,
                 joint_names: names.to_vec(),
@@ -282,6 +290,7 @@ impl Publishing {
                 names,
                 mode,
                 initial_theta,
+                always: false,
             },
         }
     }
