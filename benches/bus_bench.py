@@ -8,7 +8,7 @@ that found no new state and held the last one: "held %"), controller peak RSS (V
 each process (controller and sim: utime + stime from /proc/PID/stat over the steady part of the run,
 after start-up and the setpoint, in % of one core) and its context switches per plant period
 (all threads, and by thread name in the JSON: `*_switches_per_cycle`, `*_switches_by_thread`;
-each wake-up of a thread is one), and for lockstep the real-time factor (plant time / wall time).
+each wake-up of a thread is one; the CPU by thread name too: `*_cpu_by_thread`), and for lockstep the real-time factor (plant time / wall time).
 
 With `--anchor`: the controller's CPU against a bare rclcpp node's, in the same run. Right after
 the 1 kHz wall-clock runs (without 1000 in `--rates`: each round after a controller run at 1 kHz of its own),
@@ -167,6 +167,32 @@ def switches_by_thread(pid):
         name = f["Name"].strip()
         out[name] = out.get(name, 0) + int(f["voluntary_ctxt_switches"]) + int(f["nonvoluntary_ctxt_switches"])
     return out
+
+
+def ticks_by_thread(pid):
+    """{thread name: utime + stime in clock ticks} of `pid`, summed over the threads of one name
+    (/proc/<pid>/task/*/stat); {} when it is gone: where a node's CPU goes, thread by thread."""
+    out = {}
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return {}
+    for t in tasks:
+        try:
+            stat = (t / "stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2:].split()
+        out[name] = out.get(name, 0) + int(fields[11]) + int(fields[12])
+    return out
+
+
+def cpu_pct_by_thread(a, b, dt):
+    """{thread: % of one core} between two `ticks_by_thread` readings `dt` s apart (threads
+    under 0.1 % left out)."""
+    per = {k: round(100.0 * (b[k] - a.get(k, 0)) / CLK_TCK / dt, 1) for k in b}
+    return {k: v for k, v in per.items() if v >= 0.1}
 
 
 def switches_per_cycle(a, b, dt, rate):
@@ -407,6 +433,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         # the controller's and the plant's CPU over the same steady part
         nodes0 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         sw0 = (switches_by_thread(ctl.pid), switches_by_thread(sim.pid))
+        th0 = (ticks_by_thread(ctl.pid), ticks_by_thread(sim.pid))
         n0 = viewer.n if viewer else 0
         time.sleep(max(0.0, seconds - (time.monotonic() - t0)))
         rss = vm_hwm_kb(ctl.pid)
@@ -415,6 +442,7 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         bt1 = viewer.browser_ticks() if viewer else None
         nodes1 = (cpu_ticks(ctl.pid), cpu_ticks(sim.pid), time.monotonic())
         sw1 = (switches_by_thread(ctl.pid), switches_by_thread(sim.pid))
+        th1 = (ticks_by_thread(ctl.pid), ticks_by_thread(sim.pid))
         n1 = viewer.n if viewer else 0
         for p in (ctl, sim):
             os.killpg(p.pid, signal.SIGINT)
@@ -457,6 +485,8 @@ def run(bin_dir, rate, seconds, priority, sim_time, domain, extra_ctl=(), record
         who = "anchor" if anchor else "controller"
         (res[f"{who}_switches_per_cycle"], res[f"{who}_switches_by_thread"]) = switches_per_cycle(sw0[0], sw1[0], dt, rate)
         (res["sim_switches_per_cycle"], res["sim_switches_by_thread"]) = switches_per_cycle(sw0[1], sw1[1], dt, rate)
+        res[f"{who}_cpu_by_thread"] = cpu_pct_by_thread(th0[0], th1[0], dt)
+        res["sim_cpu_by_thread"] = cpu_pct_by_thread(th0[1], th1[1], dt)
     res["sim_commands_resumed"] = out_sim.count("commands resumed")
     res["sim_command_timeouts"] = out_sim.count("no command for")
     first = sim_first_command_ms(out_sim)

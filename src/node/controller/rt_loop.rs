@@ -306,8 +306,9 @@ impl RtLoop {
                         self.pending = Some(o);
                         if with_tf || (with_state_topics && readers.any()) {
                             // the publisher's next look: at the next state-topic step
-                            let every = i64::from(self.timing.every.max(1));
-                            self.hand_over(o, self.next + (every - 1) * self.period_ns);
+                            let every = self.timing.every.max(1);
+                            let since = (self.k % u64::from(every)) as u32;
+                            self.hand_over(o, look_ns(self.next, self.period_ns, every, since));
                         }
                     }
                     OnLoop::Everything(_) => self.pending = Some(o),
@@ -335,5 +336,32 @@ impl RtLoop {
                 t.unpark();
             }
         }
+    }
+}
+
+/// The deadline (monotonic ns) of the next state-topic step, with the loop's next deadline
+/// `next_ns`, period `period_ns`, a state-topic step every `every` commands and `since`
+/// commands since the last one (`k mod every`): `next + (every − since − 1)·T` (the command
+/// `m` ahead is computed just after `next + (m − 1)·T`). Pure.
+pub(super) fn look_ns(next_ns: i64, period_ns: i64, every: u32, since: u32) -> i64 {
+    let m = i64::from(every) - i64::from(since);
+    next_ns + (m - 1) * period_ns
+}
+
+#[cfg(test)]
+mod tests {
+    use super::look_ns;
+
+    #[test]
+    fn the_publisher_looks_at_the_next_state_topic_step() {
+        let (next, t) = (1_000_000_000i64, 1_000_000i64);
+        // every command: the next cycle's deadline
+        assert_eq!(look_ns(next, t, 1, 0), next);
+        // every 10th command: at a state-topic step the next one is 10 commands on
+        assert_eq!(look_ns(next, t, 10, 0), next + 9 * t);
+        // a /tf step 3 commands after a state-topic step: the next one is 7 on (it was
+        // announced 10 on, so the publisher slept through it)
+        assert_eq!(look_ns(next, t, 10, 3), next + 6 * t);
+        assert_eq!(look_ns(next, t, 10, 9), next);
     }
 }
