@@ -86,6 +86,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from procstat import CLK_TCK, by_name, cpu_ticks, parse_stat, thread_switches, thread_ticks, vm_hwm_kb
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "launch_scripts"))
 
@@ -125,67 +127,20 @@ SUMMARY = re.compile(
     r"latency p50 ([\d.]+) µs p99 ([\d.]+) µs max ([\d.]+) µs(?:; held (\d+) \(([\d.]+) %\))?")
 
 
-def vm_hwm_kb(pid):
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
-
-
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 RECORDED = ("joint_states", "joint_commands", "rpp_controller/controller_state")
-
-
-def cpu_ticks(pid):
-    """utime + stime of `pid` in clock ticks (fields 14 and 15 of /proc/<pid>/stat)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(")") + 2:].split()
-    return int(fields[11]) + int(fields[12])
 
 
 def switches_by_thread(pid):
     """{thread name: voluntary + involuntary context switches} of `pid`, summed over the threads
-    of one name (/proc/<pid>/task/*/status); {} when it is gone. Every wake-up of a thread is a
-    switch, and on this VM each costs ≈ 25 µs of CPU (docs/speed.md), so per cycle it says where
-    a node's CPU goes."""
-    out = {}
-    try:
-        tasks = list(Path(f"/proc/{pid}/task").iterdir())
-    except OSError:
-        return {}
-    for t in tasks:
-        try:
-            f = dict(ln.split(":\t", 1) for ln in (t / "status").read_text().splitlines() if ":\t" in ln)
-        except OSError:
-            continue
-        name = f["Name"].strip()
-        out[name] = out.get(name, 0) + int(f["voluntary_ctxt_switches"]) + int(f["nonvoluntary_ctxt_switches"])
-    return out
+    of one name; {} when it is gone. Every wake-up of a thread is a switch, and on this VM each
+    costs ≈ 25 µs of CPU (docs/speed.md), so per cycle it says where a node's CPU goes."""
+    return by_name(thread_switches(pid))
 
 
 def ticks_by_thread(pid):
-    """{thread name: utime + stime in clock ticks} of `pid`, summed over the threads of one name
-    (/proc/<pid>/task/*/stat); {} when it is gone: where a node's CPU goes, thread by thread."""
-    out = {}
-    try:
-        tasks = list(Path(f"/proc/{pid}/task").iterdir())
-    except OSError:
-        return {}
-    for t in tasks:
-        try:
-            stat = (t / "stat").read_text()
-        except OSError:
-            continue
-        name = stat[stat.index("(") + 1:stat.rindex(")")]
-        fields = stat[stat.rindex(")") + 2:].split()
-        out[name] = out.get(name, 0) + int(fields[11]) + int(fields[12])
-    return out
+    """{thread name: utime + stime in clock ticks} of `pid`, summed over the threads of one name;
+    {} when it is gone: where a node's CPU goes, thread by thread."""
+    return by_name(thread_ticks(pid))
 
 
 def cpu_pct_by_thread(a, b, dt):
@@ -280,10 +235,10 @@ class ViewClient:
         for d in Path("/proc").iterdir():
             if d.name.isdigit():
                 try:
-                    st = (d / "stat").read_text()
+                    fields = parse_stat((d / "stat").read_text())[1]
                 except OSError:
                     continue
-                kids.setdefault(int(st[st.rindex(")") + 2:].split()[1]), []).append(int(d.name))
+                kids.setdefault(int(fields[1]), []).append(int(d.name))
         total, todo = 0, list(kids.get(me, []))
         while todo:
             pid = todo.pop()

@@ -24,37 +24,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from procstat import CLK_TCK, cpu_ticks, thread_ticks, vm_hwm_kb
+
 REPO = Path(__file__).resolve().parents[1]
 TESTS_PY = REPO / "tests" / "py"
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
-def cpu_ticks(pid):
-    """utime + stime of `pid` in clock ticks (fields 14 and 15 of /proc/<pid>/stat)."""
-    stat = Path(f"/proc/{pid}/stat").read_text()
-    fields = stat[stat.rindex(")") + 2:].split()
-    return int(fields[11]) + int(fields[12])
-
-
-def thread_ticks(pid):
-    """{thread name: utime + stime} for every thread of `pid`."""
-    out = {}
-    for t in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            stat = (t / "stat").read_text()
-        except OSError:
-            continue
-        name = stat[stat.index("(") + 1:stat.rindex(")")]
-        fields = stat[stat.rindex(")") + 2:].split()
-        out[f"{name}#{t.name}"] = int(fields[11]) + int(fields[12])
-    return out
-
-
-def vm_hwm_kb(pid):
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1])
-    return None
+def thread_ticks_by_tid(pid):
+    """{"name#tid": utime + stime} for every thread of `pid`."""
+    return {f"{name}#{tid}": v for tid, (name, v) in thread_ticks(pid).items()}
 
 
 def default_bin():
@@ -99,9 +77,9 @@ def main():
         line = pub.stdout.readline()
         if "matched" not in line:
             raise SystemExit(f"publisher did not match: {line!r} {pub.stderr.read()}")
-        t0, c0, th0 = time.monotonic(), cpu_ticks(rec.pid), thread_ticks(rec.pid)
+        t0, c0, th0 = time.monotonic(), cpu_ticks(rec.pid), thread_ticks_by_tid(rec.pid)
         out, err = pub.communicate(timeout=args.seconds * 3 + 60)
-        t1, c1, th1 = time.monotonic(), cpu_ticks(rec.pid), thread_ticks(rec.pid)
+        t1, c1, th1 = time.monotonic(), cpu_ticks(rec.pid), thread_ticks_by_tid(rec.pid)
         if pub.returncode != 0:
             raise SystemExit(f"publisher failed: {err}")
         published = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", out.strip().splitlines()[-1])}

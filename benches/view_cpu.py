@@ -22,10 +22,11 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "py"))
 sys.path.insert(0, str(REPO / "launch_scripts"))
 
+from procstat import CLK_TCK, cpu_ticks  # noqa: E402  (benches/, the script's own directory)
+
 
 def cpu_s(pid: int) -> float:
-    f = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()
-    return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    return cpu_ticks(pid) / CLK_TCK
 
 
 def main():
