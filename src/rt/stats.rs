@@ -93,7 +93,8 @@ pub struct LoopStats {
     pub stale_cycles: AtomicU64,
     /// Cycles with at least one actuator at its limit.
     pub saturated_cycles: AtomicU64,
-    /// Outgoing messages dropped because the publisher queue was full.
+    /// Outgoing messages dropped: a command or state-topic step refused by the full
+    /// publisher queue, or a publish the DDS writer refused.
     pub outgoing_dropped: AtomicU64,
     /// Cycles that answered the same state as the command before them (no new state by
     /// the deadline and `state_grace`): the command holds on to the last state. Not in

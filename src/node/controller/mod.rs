@@ -233,7 +233,17 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         .iter()
         .copied()
         .collect();
-    let publishing = Publishing::new(shared.clone(), pubs, p.joint_names.clone(), mode.clone(), initial_theta);
+    // lockstep is a race of round trips: skipping the unread state topics saves CPU but
+    // lets this thread and the event loop go idle between states, and waking them again
+    // cost more than the serialization: 3.9-4.4x real time against 4.8-4.9x (docs/speed.md)
+    let publishing = Publishing::new(
+        shared.clone(),
+        pubs,
+        p.joint_names.clone(),
+        mode.clone(),
+        initial_theta,
+        p.use_sim_time,
+    );
     let mut threads = Threads {
         control: None,
         inline: None,
@@ -241,11 +251,6 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         rt_warnings,
     };
     if p.use_sim_time {
-        // lockstep is a race of round trips: skipping the unread state topics saves CPU but
-        // lets this thread and the event loop go idle between states, and waking them again
-        // cost more than the serialization: 3.9-4.4x real time against 4.8-4.9x (docs/speed.md)
-        let mut publishing = publishing;
-        publishing.states.always = true;
         threads.inline = Some(RtLoop::new(
             shared.clone(),
             core,

@@ -165,7 +165,7 @@ pub(super) struct StateOut {
     mode: Arc<Mutex<String>>,
     initial_theta: Vec<f64>,
     /// Build every sample, read or not (simulated time: see `start_threads`).
-    pub always: bool,
+    always: bool,
 }
 
 impl StateOut {
@@ -267,12 +267,14 @@ pub(super) struct Publishing {
 }
 
 impl Publishing {
+    /// `always_build_states`: build every state-topic sample, read or not (simulated time).
     pub fn new(
         shared: Arc<Shared>,
         pubs: Publishers,
         names: [String; 3],
         mode: Arc<Mutex<String>>,
         initial_theta: Vec<f64>,
+        always_build_states: bool,
     ) -> Self {
         let names = names.to_vec();
         Self {
@@ -290,7 +292,7 @@ impl Publishing {
                 names,
                 mode,
                 initial_theta,
-                always: false,
+                always: always_build_states,
             },
         }
     }
