@@ -199,18 +199,10 @@ struct Threads {
     rt_warnings: Arc<Mutex<Vec<String>>>,
 }
 
-/// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
-/// thread one priority below it (it sleeps between items, so it cannot starve ordinary
-/// threads); with `realtime.publish_on_loop` (the default) the loop sends each command
-/// itself after its cycle and the publisher thread the state topics and `/tf`, without it
-/// the publisher thread everything. Simulated time: no threads; the I/O thread steps the loop
-/// as each state comes in and publishes the command itself (lockstep has no deadline; each
-/// thread hop is a wake-up in every round trip), so `realtime.*` do not apply there.
-fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
-    let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
-    let mode = Arc::new(Mutex::new(p.mode().to_string()));
-    let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
-    let timing = LoopTiming {
+/// How the loop is clocked, from the parameters (`tf_period_ns`: `/tf`'s period with
+/// `publish_tf`).
+fn loop_timing(p: &ControllerParams, tf_period_ns: Option<i64>) -> LoopTiming {
+    LoopTiming {
         rate_hz: p.rate_hz,
         sim_time: p.use_sim_time,
         every: p.state_publish_every,
@@ -227,8 +219,22 @@ fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -
         } else {
             0
         },
-        tf_period_ns: pubs.tf.as_ref().map(|t| t.2),
-    };
+        tf_period_ns,
+    }
+}
+
+/// Step 4, wall clock: the real-time loop (SCHED_FIFO `realtime.priority`) and the publisher
+/// thread one priority below it (it sleeps between items, so it cannot starve ordinary
+/// threads); with `realtime.publish_on_loop` (the default) the loop sends each command
+/// itself after its cycle and the publisher thread the state topics and `/tf`, without it
+/// the publisher thread everything. Simulated time: no threads; the I/O thread steps the loop
+/// as each state comes in and publishes the command itself (lockstep has no deadline; each
+/// thread hop is a wake-up in every round trip), so `realtime.*` do not apply there.
+fn start_threads(shared: &Arc<Shared>, p: &ControllerParams, pubs: Publishers) -> Result<Threads> {
+    let core = LoopCore::new(Controller::new(p.controller)?, p.state_timeout_s, p.use_sim_time);
+    let mode = Arc::new(Mutex::new(p.mode().to_string()));
+    let rt_warnings = Arc::new(Mutex::new(Vec::<String>::new()));
+    let timing = loop_timing(p, pubs.tf.as_ref().map(|t| t.2));
     let initial_theta: Vec<f64> = crate::control::regressor::theta_of(&p.controller.model)
         .iter()
         .copied()
